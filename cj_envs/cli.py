@@ -69,7 +69,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     run = train(
         args.algo, args.env, seed=args.seed, n_timesteps=args.n_timesteps, conf_file=args.conf_file,
         env_kwargs=env_kwargs, log_dir=args.log_dir, verbose=args.verbose, progress_bar=args.progress,
-        vec_env=args.vec_env, tensorboard=args.tensorboard,
+        vec_env=args.vec_env, tensorboard=args.tensorboard, num_threads=args.num_threads,
     )
     print(f"trained {args.algo} on {args.env} ({run.config['n_timesteps']} steps): {run.run_dir}")
     if args.evaluate:
@@ -176,6 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--randomization", default=None, help="randomization preset (nominal, moderate, wide)")
     t.add_argument("--log-dir", default="runs")
     t.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
+    t.add_argument("--num-threads", type=int, default=None,
+                   help="torch threads for training (default: torch's; 1 is fastest for these small MLPs)")
     t.add_argument("--verbose", type=int, default=0)
     t.add_argument("--progress", action="store_true", help="show a progress bar")
     t.add_argument("--tensorboard", action="store_true", help="log to <run>/tb")

@@ -331,11 +331,15 @@ def train(
     progress_bar: bool = False,
     tensorboard: bool = False,
     hyperparams: Mapping[str, Any] | None = None,
+    num_threads: int | None = None,
 ) -> TrainedRun:
     """Train ``algo`` on ``env_id`` from its config entry; see the module docstring.
 
     ``hyperparams`` override entries of the config (as the zoo's ``--hyperparams``);
-    ``save_freq`` (env steps, default n_timesteps/10) spaces the checkpoints.
+    ``save_freq`` (env steps, default n_timesteps/10) spaces the checkpoints. ``num_threads``
+    sets torch's intra-op threads for this process (as the zoo's ``--num-threads``; None leaves
+    torch's default). The small MLPs here train fastest on 1 thread, and several runs side by side
+    on a few cores slow down badly when each one spawns a thread per core.
     """
     import gymnasium as gym
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -361,6 +365,12 @@ def train(
     total = int(n_timesteps) if n_timesteps is not None else hp.n_timesteps
     if total < 1:
         raise ValueError(f"n_timesteps must be >= 1, got {total}")
+    if num_threads is not None:
+        if int(num_threads) != num_threads or num_threads < 1:
+            raise ValueError(f"num_threads must be an int >= 1 (or None), got {num_threads!r}")
+        import torch
+
+        torch.set_num_threads(int(num_threads))
     env_kwargs = dict(env_kwargs or {})
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = _new_run_dir(Path(log_dir), run_name or f"{_slug(env_id)}__{algo}__{seed}__{stamp}")

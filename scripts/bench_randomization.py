@@ -82,6 +82,7 @@ def main() -> None:
     ap.add_argument("--n-timesteps", type=int, default=None, help="training budget (default: the config's)")
     ap.add_argument("--conf-file", default=None, help="config file (default configs/<algo>.yml)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--num-threads", type=int, default=1, help="torch threads per training run (default 1)")
     ap.add_argument("--episodes", type=int, default=None)
     ap.add_argument("--log-dir", default="runs")
     ap.add_argument("--db", default=None)
@@ -102,7 +103,8 @@ def main() -> None:
             runs = []
             for rand in ("nominal", "moderate"):
                 run = train(algo, env_id, seed=args.seed, n_timesteps=args.n_timesteps, log_dir=args.log_dir,
-                            conf_file=args.conf_file, env_kwargs={"randomization": rand})
+                            conf_file=args.conf_file, env_kwargs={"randomization": rand},
+                            num_threads=args.num_threads)
                 print(f"trained {algo} on {env_id} ({rand}): {run.run_dir}", flush=True)
                 runs.append(run.run_dir)
             pairs.append((env_id, *runs))

@@ -114,3 +114,17 @@ def test_runs_started_together_get_their_own_directories(tmp_path):
     a = _new_run_dir(tmp_path, "x")
     b = _new_run_dir(tmp_path, "x")
     assert a != b and a.is_dir() and b.is_dir()
+
+
+def test_num_threads_is_set_and_checked(tmp_path):
+    import torch
+
+    with pytest.raises(ValueError, match="num_threads"):
+        train("sac", "cj_envs/WristSuture-v0", n_timesteps=10, log_dir=tmp_path, run_name="bad", num_threads=0)
+    assert not (tmp_path / "bad").exists()
+    before = torch.get_num_threads()
+    try:
+        train("sac", "cj_envs/WristSuture-v0", n_timesteps=10, log_dir=tmp_path, num_threads=2)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
