@@ -142,7 +142,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     lb.add_result(res, config={"env_kwargs": needed}, notes="demo")
     print(f"[2/3] training SAC for {args.n_timesteps} steps on cj_envs/WristSutureForce-v0")
     run = train("sac", "cj_envs/WristSutureForce-v0", seed=args.seed, n_timesteps=args.n_timesteps,
-                log_dir=args.log_dir, hyperparams={"learning_starts": min(1000, args.n_timesteps // 2)})
+                log_dir=args.log_dir, hyperparams={"learning_starts": min(1000, args.n_timesteps // 2)},
+                num_threads=args.num_threads)
     print("[3/3] evaluating it on the eq. (7) reference")
     res = evaluate("cj_envs/WristSutureForce-v0", load_agent(run.run_dir), n_episodes=args.episodes)
     _print_row(res)
@@ -204,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--episodes", type=int, default=5)
     d.add_argument("--log-dir", default="runs")
     d.add_argument("--db", default=None)
+    d.add_argument("--num-threads", type=int, default=1, help="torch threads for the training (default 1)")
     d.set_defaults(func=cmd_demo)
     return p
 

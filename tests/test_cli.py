@@ -32,3 +32,12 @@ def test_errors_are_one_clear_line(tmp_path):
     assert out.returncode == 2 and "no agent 'oracle'" in out.stderr and "Traceback" not in out.stderr
     out = _cli("train", "--algo", "sac", "--env-kwargs", "{not json", cwd=tmp_path)
     assert out.returncode == 2 and "not valid JSON" in out.stderr
+
+
+def test_demo_runs_end_to_end(tmp_path):
+    db = tmp_path / "lb.sqlite"
+    out = _cli("demo", "--n-timesteps", "200", "--episodes", "1", "--db", str(db), "--log-dir", str(tmp_path / "runs"),
+               cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "[3/3]" in out.stdout and "| cascade |" in out.stdout and "| sac |" in out.stdout
+    assert list((tmp_path / "runs").glob("*/model.zip"))
