@@ -11,7 +11,11 @@ a leaderboard row (``eval_domain`` = ``nominal`` or the shift).
 Usage::
 
     python scripts/bench_randomization.py --envs cj_envs/WristSutureForce-v0 --n-timesteps 100000
-    python scripts/bench_randomization.py --runs-nominal runs/a --runs-moderate runs/b   # no training
+    python scripts/bench_randomization.py --runs-nominal runs/a --runs-randomized runs/b   # no training
+    python scripts/bench_randomization.py --envs cj_envs/WristSutureForce-v0 --preset wide
+
+``--preset`` picks the randomization of the second policy (default ``moderate``); the table's
+columns name the preset each run was trained under (read from its ``config.yml``).
 """
 
 from __future__ import annotations
@@ -57,7 +61,7 @@ def evaluate_run(run_dir: Path, lb: Leaderboard, episodes: int | None) -> dict[s
     nominal_params = env_class(env_id).params_class()
     out = {}
     protocol = env_class(env_id).eval_protocol
-    rand = cfg.get("env_kwargs", {}).get("randomization") or "nominal"
+    rand = _preset(cfg)
     for domain, params in (("nominal", None), (domain_name(shift), apply_shift(nominal_params, shift))):
         kw = dict(kwargs) if params is None else {**kwargs, "params": params}
         res = evaluate(env_id, agent, n_episodes=episodes, env_kwargs=kw)
@@ -68,6 +72,11 @@ def evaluate_run(run_dir: Path, lb: Leaderboard, episodes: int | None) -> dict[s
                       model_path=str(run_dir / "model.zip"), notes="bench_randomization")
         out[domain] = res.summary[protocol.primary_metric]
     return out
+
+
+def _preset(cfg: dict) -> str:
+    rand = cfg.get("env_kwargs", {}).get("randomization")
+    return rand if isinstance(rand, str) else ("nominal" if not rand else "custom spec")
 
 
 def drop(values: dict[str, float], higher_is_better: bool) -> float:
@@ -87,21 +96,28 @@ def main() -> None:
     ap.add_argument("--log-dir", default="runs")
     ap.add_argument("--db", default=None)
     ap.add_argument("--runs-nominal", nargs="*", type=Path, default=[])
-    ap.add_argument("--runs-moderate", nargs="*", type=Path, default=[])
+    ap.add_argument("--runs-randomized", "--runs-moderate", nargs="*", type=Path, default=[],
+                    help="runs trained under randomization, paired with --runs-nominal")
+    ap.add_argument("--preset", default="moderate", help="randomization preset of the second policy")
     args = ap.parse_args()
     lb = Leaderboard(args.db)
     pairs: list[tuple[str, Path, Path]] = []
-    if args.runs_nominal or args.runs_moderate:
-        if len(args.runs_nominal) != len(args.runs_moderate):
-            raise SystemExit("give as many --runs-moderate as --runs-nominal (pairs)")
-        for a, b in zip(args.runs_nominal, args.runs_moderate, strict=True):
-            pairs.append((load_run_config(a)["env_id"], a, b))
+    if args.runs_nominal or args.runs_randomized:
+        if len(args.runs_nominal) != len(args.runs_randomized):
+            raise SystemExit("give as many --runs-randomized as --runs-nominal (pairs)")
+        for a, b in zip(args.runs_nominal, args.runs_randomized, strict=True):
+            ca, cb = load_run_config(a), load_run_config(b)
+            if ca["env_id"] != cb["env_id"]:
+                raise SystemExit(f"{a} and {b} were trained on different envs ({ca['env_id']}, {cb['env_id']})")
+            if _preset(ca) != "nominal":
+                raise SystemExit(f"{a} was trained under randomization {_preset(ca)!r}, not nominal")
+            pairs.append((ca["env_id"], a, b))
     else:
         for env_id in args.envs:
             gym.spec(env_id)
             algo = args.algo or DEFAULT_ALGO.get(env_id, "sac")
             runs = []
-            for rand in ("nominal", "moderate"):
+            for rand in ("nominal", args.preset):
                 run = train(algo, env_id, seed=args.seed, n_timesteps=args.n_timesteps, log_dir=args.log_dir,
                             conf_file=args.conf_file, env_kwargs={"randomization": rand},
                             num_threads=args.num_threads)
@@ -116,11 +132,13 @@ def main() -> None:
         d_nom, d_mod = drop(a, proto.higher_is_better), drop(b, proto.higher_is_better)
         ratio = d_mod / d_nom if d_nom > 0 else float("nan")
         domains = list(a)
-        rows.append([env_id, proto.primary_metric, f"{a[domains[0]]:.4g}", f"{a[domains[1]]:.4g}",
-                     f"{b[domains[0]]:.4g}", f"{b[domains[1]]:.4g}", f"{d_nom:.4g}", f"{d_mod:.4g}",
+        rows.append([env_id, proto.primary_metric, _preset(load_run_config(mod_run)), f"{a[domains[0]]:.4g}",
+                     f"{a[domains[1]]:.4g}", f"{b[domains[0]]:.4g}", f"{b[domains[1]]:.4g}",
+                     f"{d_nom:.4g}", f"{d_mod:.4g}",
                      f"{ratio:.2f}" if d_nom > 0 else "n/a (no nominal drop)", domains[1]])
-    head = ["env", "metric", "nominal-trained @nominal", "@shifted", "moderate-trained @nominal", "@shifted",
-            "drop nominal-trained", "drop moderate-trained", "ratio (aim < 0.33)", "shift"]
+    head = ["env", "metric", "randomized preset", "nominal-trained @nominal", "@shifted",
+            "randomized-trained @nominal", "@shifted", "drop nominal-trained", "drop randomized-trained",
+            "ratio (aim < 0.33)", "shift"]
     print("| " + " | ".join(head) + " |")
     print("|" + "|".join("---" for _ in head) + "|")
     for r in rows:
