@@ -87,7 +87,7 @@ def test_residual_config_trains_through_its_wrapper(tmp_path):
     run = train("sac", "cj_envs/WristSutureForce-v0", conf_file=conf, n_timesteps=200, log_dir=tmp_path,
                 hyperparams={"learning_starts": 100, "batch_size": 32})
     agent = load_agent(run.run_dir)
-    assert agent.env_wrapper is not None
+    assert agent.env_wrapper is not None and agent.name == "sac-residual"
     env = agent.env_wrapper(gym.make("cj_envs/WristSutureForce-v0"))
     obs, info = env.reset(seed=0)
     _, _, _, _, info = env.step(env.action_space.sample())
