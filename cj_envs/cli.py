@@ -135,22 +135,24 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from cj_envs.training import load_agent, train
 
     lb = Leaderboard(args.db)
-    print(f"[1/3] evaluating the paper's cascade controller on {DEFAULT_ENV} (force-reference mode)")
-    agent, needed = make_agent(DEFAULT_ENV, "cascade")
-    res = evaluate(DEFAULT_ENV, agent, n_episodes=args.episodes, env_kwargs=needed)
+    # both on the force-reference variant of the default env, so they share one leaderboard table
+    env_id = "cj_envs/WristSutureForce-v0"
+    print(f"[1/3] evaluating the paper's cascade controller on {env_id}")
+    agent, needed = make_agent(env_id, "cascade")
+    res = evaluate(env_id, agent, n_episodes=args.episodes, env_kwargs=needed)
     _print_row(res)
     lb.add_result(res, config={"env_kwargs": needed}, notes="demo")
-    print(f"[2/3] training SAC for {args.n_timesteps} steps on cj_envs/WristSutureForce-v0")
-    run = train("sac", "cj_envs/WristSutureForce-v0", seed=args.seed, n_timesteps=args.n_timesteps,
+    print(f"[2/3] training SAC for {args.n_timesteps} steps on {env_id}")
+    run = train("sac", env_id, seed=args.seed, n_timesteps=args.n_timesteps,
                 log_dir=args.log_dir, hyperparams={"learning_starts": min(1000, args.n_timesteps // 2)},
                 num_threads=args.num_threads)
     print("[3/3] evaluating it on the eq. (7) reference")
-    res = evaluate("cj_envs/WristSutureForce-v0", load_agent(run.run_dir), n_episodes=args.episodes)
+    res = evaluate(env_id, load_agent(run.run_dir), n_episodes=args.episodes)
     _print_row(res)
     lb.add_result(res, algo="sac", train_seed=args.seed, n_timesteps=args.n_timesteps, config=run.config,
                   model_path=str(run.model_path), notes="demo (short run)")
     print(f"\nleaderboard ({lb.path}):\n")
-    print(lb.markdown())
+    print(lb.markdown(env_id))
     return 0
 
 
