@@ -167,21 +167,30 @@ class Leaderboard:
 
     def entries(self, env_id: str | None = None) -> list[dict[str, Any]]:
         """Rows grouped over training seeds: one entry per (env, agent, algo, budget,
-        training randomization, evaluation domain), with the per-seed metric lists."""
-        groups: dict[tuple, dict[str, Any]] = {}
-        for r in self.rows(env_id):
+        training randomization, evaluation domain), with the per-seed metric lists.
+
+        A seed recorded more than once (a re-evaluation, or a re-run of the same configuration)
+        counts once, by its newest row: an entry's ``seeds`` are distinct."""
+        groups: dict[tuple, dict[tuple, dict[str, Any]]] = {}
+        for r in self.rows(env_id):  # ordered by id: a later row replaces an earlier one of its seed
             key = (r["env_id"], r["agent"], r["algo"], r["n_timesteps"], r["train_randomization"], r["eval_domain"])
-            g = groups.setdefault(key, {
-                "env_id": r["env_id"], "agent": r["agent"], "algo": r["algo"], "n_timesteps": r["n_timesteps"],
-                "train_randomization": r["train_randomization"], "eval_domain": r["eval_domain"],
-                "seeds": [], "n_episodes": 0, "metrics": {}, "latest": r["created_at"],
-            })
-            g["seeds"].append(r["train_seed"])
-            g["n_episodes"] += r["n_episodes"]
-            g["latest"] = max(g["latest"], r["created_at"])
-            for k, v in r["metrics"].items():
-                g["metrics"].setdefault(k, []).append(v)
-        return list(groups.values())
+            groups.setdefault(key, {})[(r["train_seed"],)] = r
+        out = []
+        for by_seed in groups.values():
+            rows = list(by_seed.values())
+            first = rows[0]
+            g: dict[str, Any] = {
+                "env_id": first["env_id"], "agent": first["agent"], "algo": first["algo"],
+                "n_timesteps": first["n_timesteps"], "train_randomization": first["train_randomization"],
+                "eval_domain": first["eval_domain"], "seeds": [r["train_seed"] for r in rows],
+                "n_episodes": sum(r["n_episodes"] for r in rows), "metrics": {},
+                "latest": max(r["created_at"] for r in rows),
+            }
+            for r in rows:
+                for k, v in r["metrics"].items():
+                    g["metrics"].setdefault(k, []).append(v)
+            out.append(g)
+        return out
 
     def markdown(self, env_id: str | None = None, *, metrics: Iterable[str] | None = None) -> str:
         """The leaderboard as Markdown: one table per env, best first by the env's primary metric."""

@@ -54,6 +54,20 @@ def test_seeds_are_grouped_into_an_iqm_with_interval(tmp_path):
     assert lo <= point <= hi
 
 
+def test_a_seed_recorded_twice_counts_once_by_its_newest_row(tmp_path):
+    lb = Leaderboard(tmp_path / "lb.sqlite")
+    for seed, v in [(0, 1.0), (1, 2.0), (0, 1.5)]:  # seed 0 re-evaluated
+        lb.add(env_id=ENV, agent="sac", algo="sac", train_seed=seed, n_timesteps=1000,
+               metrics={"rmse_delta_deg": v}, n_episodes=10)
+    lb.add(env_id=ENV, agent="cascade", metrics={"rmse_delta_deg": 0.7}, n_episodes=10)
+    lb.add(env_id=ENV, agent="cascade", metrics={"rmse_delta_deg": 0.6}, n_episodes=10)
+    sac, cascade = sorted(lb.entries(ENV), key=lambda e: e["agent"], reverse=True)
+    assert sorted(sac["seeds"]) == [0, 1] and sac["n_episodes"] == 20
+    assert sorted(sac["metrics"]["rmse_delta_deg"]) == [1.5, 2.0]
+    assert cascade["metrics"]["rmse_delta_deg"] == [0.6] and cascade["n_episodes"] == 10
+    assert len(lb.rows(ENV)) == 5  # nothing is deleted
+
+
 def test_iqm_and_aggregate():
     assert iqm([1, 2, 3, 4]) == pytest.approx(2.5)
     assert iqm([0, 1, 1, 1, 1, 1, 1, 100]) == pytest.approx(1.0)
