@@ -4,7 +4,9 @@ Every evaluation of an agent on an env (a classical controller, a trained SB3 po
 seed of a sweep) is one row: env ID, agent, algorithm, training seed and budget, training
 randomization, evaluation domain, the metrics of :func:`cj_envs.evaluation.evaluate` (as
 JSON), the resolved config, the model path, the git commit and the package version. Rows that
-differ only by training seed form one *entry*; an entry with several seeds is reported by the
+differ only by training seed form one *entry* (same agent, algorithm, budget, training
+randomization, evaluation domain and configuration: hyperparameters and env kwargs, see
+:func:`config_fingerprint`); an entry with several seeds is reported by the
 interquartile mean over seeds with a 95 % stratified-bootstrap confidence interval (rliable's
 recommendation, ECOSYSTEM.md), a single run by its value.
 
@@ -16,6 +18,7 @@ writers from several processes of a sweep.
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import math
 import os
@@ -173,7 +176,8 @@ class Leaderboard:
         counts once, by its newest row: an entry's ``seeds`` are distinct."""
         groups: dict[tuple, dict[tuple, dict[str, Any]]] = {}
         for r in self.rows(env_id):  # ordered by id: a later row replaces an earlier one of its seed
-            key = (r["env_id"], r["agent"], r["algo"], r["n_timesteps"], r["train_randomization"], r["eval_domain"])
+            key = (r["env_id"], r["agent"], r["algo"], r["n_timesteps"], r["train_randomization"], r["eval_domain"],
+                   config_fingerprint(r["config"]))
             groups.setdefault(key, {})[(r["train_seed"],)] = r
         out = []
         for by_seed in groups.values():
@@ -182,7 +186,8 @@ class Leaderboard:
             g: dict[str, Any] = {
                 "env_id": first["env_id"], "agent": first["agent"], "algo": first["algo"],
                 "n_timesteps": first["n_timesteps"], "train_randomization": first["train_randomization"],
-                "eval_domain": first["eval_domain"], "seeds": [r["train_seed"] for r in rows],
+                "eval_domain": first["eval_domain"], "config_fingerprint": config_fingerprint(first["config"]),
+                "seeds": [r["train_seed"] for r in rows],
                 "n_episodes": sum(r["n_episodes"] for r in rows), "metrics": {},
                 "latest": max(r["created_at"] for r in rows),
             }
@@ -209,9 +214,16 @@ class Leaderboard:
             head = ["agent", "algo", "train rand.", "eval domain", "timesteps", "seeds", "episodes", *cols]
             out.append("| " + " | ".join(head) + " |")
             out.append("|" + "|".join("---" for _ in head) + "|")
+            # entries that would print alike but differ in configuration get its fingerprint
+            alike: dict[tuple, set[str]] = {}
             for e in rows:
+                alike.setdefault(_shown_key(e), set()).add(e["config_fingerprint"])
+            for e in rows:
+                agent = e["agent"]
+                if len(alike[_shown_key(e)]) > 1:
+                    agent += f" (config {e['config_fingerprint']})"
                 cells = [
-                    e["agent"], e["algo"] or "–", e["train_randomization"], e["eval_domain"],
+                    agent, e["algo"] or "–", e["train_randomization"], e["eval_domain"],
                     _fmt_steps(e["n_timesteps"]), str(len(e["seeds"])), str(e["n_episodes"]),
                 ]
                 for c in cols:
@@ -220,6 +232,29 @@ class Leaderboard:
                 out.append("| " + " | ".join(cells) + " |")
             out.append("")
         return "\n".join(out)
+
+
+_VOLATILE_CONFIG_KEYS = {"algo", "env_id", "seed", "n_timesteps", "conf_file", "cj_envs_version", "created"}
+
+
+def config_fingerprint(config: Mapping[str, Any] | None) -> str:
+    """A short hash of what makes two runs the same configuration.
+
+    The stored config minus what differs between runs of one configuration or is a column of its
+    own (seed, budget, creation time, version, the config file's path) and minus the env kwargs
+    ``randomization`` (a column) and ``params`` (an evaluation-domain override).
+    """
+    cfg = {k: v for k, v in dict(config or {}).items() if k not in _VOLATILE_CONFIG_KEYS}
+    if isinstance(cfg.get("env_kwargs"), Mapping):
+        cfg["env_kwargs"] = {k: v for k, v in cfg["env_kwargs"].items() if k not in ("randomization", "params")}
+        if not cfg["env_kwargs"]:
+            del cfg["env_kwargs"]
+    blob = json.dumps(cfg, sort_keys=True, default=str)
+    return hashlib.sha1(blob.encode()).hexdigest()[:6]
+
+
+def _shown_key(e: dict[str, Any]) -> tuple:
+    return (e["agent"], e["algo"], e["n_timesteps"], e["train_randomization"], e["eval_domain"])
 
 
 def _rank_value(entry: dict[str, Any], primary: str, higher: bool) -> float:

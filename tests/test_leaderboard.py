@@ -68,6 +68,26 @@ def test_a_seed_recorded_twice_counts_once_by_its_newest_row(tmp_path):
     assert len(lb.rows(ENV)) == 5  # nothing is deleted
 
 
+def test_configurations_are_entries_of_their_own(tmp_path):
+    lb = Leaderboard(tmp_path / "lb.sqlite")
+    for scale, v in [(0.1, 1.0), (0.3, 2.0)]:
+        cfg = {"hyperparams": {"scale": scale}, "env_kwargs": {"randomization": "nominal"}, "seed": 0,
+               "created": f"t{scale}", "conf_file": "/somewhere/sac.yml"}
+        lb.add(env_id=ENV, agent="sac", algo="sac", train_seed=0, n_timesteps=1000,
+               metrics={"rmse_delta_deg": v}, n_episodes=10, config=cfg)
+    assert len(lb.entries(ENV)) == 2
+    assert "(config " in lb.markdown(ENV)
+    # what differs between runs of one configuration does not split it
+    lb2 = Leaderboard(tmp_path / "lb2.sqlite")
+    for seed in range(2):
+        cfg = {"hyperparams": {"scale": 0.1}, "env_kwargs": {"randomization": "moderate", "params": f"p{seed}"},
+               "seed": seed, "created": f"t{seed}", "conf_file": f"/run{seed}/sac.yml"}
+        lb2.add(env_id=ENV, agent="sac", algo="sac", train_seed=seed, n_timesteps=1000,
+                metrics={"rmse_delta_deg": 1.0 + seed}, n_episodes=10, config=cfg)
+    (entry,) = lb2.entries(ENV)
+    assert entry["seeds"] == [0, 1] and "(config " not in lb2.markdown(ENV)
+
+
 def test_iqm_and_aggregate():
     assert iqm([1, 2, 3, 4]) == pytest.approx(2.5)
     assert iqm([0, 1, 1, 1, 1, 1, 1, 100]) == pytest.approx(1.0)
