@@ -44,8 +44,8 @@ def _row(name: str, res7, res6) -> list[str]:
 def tracking_table(runs: list[Path], db: str | None, episodes: int | None) -> None:
     lb = Leaderboard(db)
     rows = []
-    agent, needed = make_agent(ID, "cascade")
-    res7 = evaluate(FORCE_ID, agent, n_episodes=episodes)
+    agent, needed = make_agent(FORCE_ID, "cascade")
+    res7 = evaluate(FORCE_ID, agent, n_episodes=episodes, env_kwargs=needed)
     res6 = evaluate(FORCE_ID, agent, n_episodes=episodes, env_kwargs={"reference": "bend"},
                     protocol=_protocol_with_reference("bend"))
     lb.add_result(res7, config={"env_kwargs": needed, "kp": agent.kp, "kd": agent.kd, "v_eps": agent.v_eps,
