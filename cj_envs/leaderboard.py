@@ -170,7 +170,8 @@ class Leaderboard:
 
     def entries(self, env_id: str | None = None) -> list[dict[str, Any]]:
         """Rows grouped over training seeds: one entry per (env, agent, algo, budget,
-        training randomization, evaluation domain), with the per-seed metric lists.
+        training randomization, evaluation domain, :func:`config_fingerprint`), with the per-seed
+        metric lists.
 
         A seed recorded more than once (a re-evaluation, or a re-run of the same configuration)
         counts once, by its newest row: an entry's ``seeds`` are distinct."""
