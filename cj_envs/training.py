@@ -463,7 +463,10 @@ def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: s
         normalizer.training = False
         normalizer.norm_reward = False
     # the wrappers the policy was trained under are part of the policy (e.g. a residual action)
+    from cj_envs.wrappers import ResidualAction
+
     wrappers = _parse_wrappers(cfg.get("hyperparams", {}).get("env_wrapper"), str(run_dir))
-    residual = any(path.rsplit(".", 1)[-1] == "ResidualAction" for path, _ in wrappers)
+    # by class, not by name: a path may be "module.Class" or "module:Class", or a subclass
+    residual = any(issubclass(_import(path), ResidualAction) for path, _ in wrappers)
     return SB3Agent(model, obs_normalizer=normalizer, deterministic=deterministic,
                     name=f"{cfg['algo']}-residual" if residual else cfg["algo"], env_wrapper=_wrapper_fn(wrappers))

@@ -82,8 +82,12 @@ def test_smoke_training_saves_and_evaluates(tmp_path, algo, env_id, overrides):
     assert "rmse_delta_deg" in res.episodes[0]
 
 
-def test_residual_config_trains_through_its_wrapper(tmp_path):
-    conf = configs_dir() / "residual" / "sac.yml"
+@pytest.mark.parametrize("spelling", ["cj_envs.wrappers.ResidualAction", "cj_envs.wrappers:ResidualAction"])
+def test_residual_config_trains_through_its_wrapper(tmp_path, spelling):
+    conf = tmp_path / "sac.yml"
+    text = (configs_dir() / "residual" / "sac.yml").read_text()
+    assert "cj_envs.wrappers.ResidualAction" in text
+    conf.write_text(text.replace("cj_envs.wrappers.ResidualAction", spelling))
     run = train("sac", "cj_envs/WristSutureForce-v0", conf_file=conf, n_timesteps=200, log_dir=tmp_path,
                 hyperparams={"learning_starts": 100, "batch_size": 32})
     agent = load_agent(run.run_dir)
