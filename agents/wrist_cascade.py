@@ -45,6 +45,11 @@ class WristCascadeController:
         self.dt = 0.02
         self.n_preview = 0
 
+    @property
+    def gains(self) -> dict[str, float]:
+        """``kp``, ``kd``, ``v_eps``, ``friction_ff``: what a leaderboard row records of this agent."""
+        return {"kp": self.kp, "kd": self.kd, "v_eps": self.v_eps, "friction_ff": self.friction_ff}
+
     def reset(self, env: Any, obs: Any, info: Mapping[str, Any]) -> None:
         base = env.unwrapped
         if getattr(base, "action_mode", None) != "force":

@@ -141,8 +141,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     agent, needed = make_agent(env_id, "cascade")
     res = evaluate(env_id, agent, n_episodes=args.episodes, env_kwargs=needed)
     _print_row(res)
-    gains = {k: getattr(agent, k) for k in ("kp", "kd", "v_eps", "friction_ff")}  # as bench_wrist records them
-    lb.add_result(res, config={"env_kwargs": needed, **gains}, notes="demo")
+    lb.add_result(res, config={"env_kwargs": needed, **agent.gains}, notes="demo")
     print(f"[2/3] training SAC for {args.n_timesteps} steps on {env_id}")
     run = train("sac", env_id, seed=args.seed, n_timesteps=args.n_timesteps,
                 log_dir=args.log_dir, hyperparams={"learning_starts": min(1000, args.n_timesteps // 2)},

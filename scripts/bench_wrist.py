@@ -48,8 +48,7 @@ def tracking_table(runs: list[Path], db: str | None, episodes: int | None) -> No
     res7 = evaluate(FORCE_ID, agent, n_episodes=episodes, env_kwargs=needed)
     res6 = evaluate(FORCE_ID, agent, n_episodes=episodes, env_kwargs={"reference": "bend"},
                     protocol=_protocol_with_reference("bend"))
-    lb.add_result(res7, config={"env_kwargs": needed, "kp": agent.kp, "kd": agent.kd, "v_eps": agent.v_eps,
-                                "friction_ff": agent.friction_ff}, notes="bench_wrist")
+    lb.add_result(res7, config={"env_kwargs": needed, **agent.gains}, notes="bench_wrist")
     rows.append(_row("cascade (force mode)", res7, res6))
     for run_dir in runs:
         cfg = load_run_config(run_dir)

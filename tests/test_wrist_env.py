@@ -146,6 +146,11 @@ def test_cascade_tracks_eq7_under_three_degrees():
     assert s["rmse_delta_deg"] < 3.0 and s["rmse_theta_deg"] < 3.0
 
 
+def test_cascade_gains_are_what_it_was_built_with():
+    assert WristCascadeController(kp=3, kd=0.2, v_eps=1, friction_ff=0.5).gains == {
+        "kp": 3.0, "kd": 0.2, "v_eps": 1.0, "friction_ff": 0.5}
+
+
 def test_cascade_refuses_valve_mode():
     env = gym.make(ID)
     obs, info = env.reset(seed=0)
