@@ -175,20 +175,17 @@ class Leaderboard:
 
         A seed recorded more than once (a re-evaluation, or a re-run of the same configuration)
         counts once, by its newest row: an entry's ``seeds`` are distinct."""
-        groups: dict[tuple, dict[tuple, dict[str, Any]]] = {}
+        fields = ("env_id", "agent", "algo", "n_timesteps", "train_randomization", "eval_domain")
+        groups: dict[tuple, dict[Any, dict[str, Any]]] = {}
         for r in self.rows(env_id):  # ordered by id: a later row replaces an earlier one of its seed
-            key = (r["env_id"], r["agent"], r["algo"], r["n_timesteps"], r["train_randomization"], r["eval_domain"],
-                   config_fingerprint(r["config"]))
-            groups.setdefault(key, {})[(r["train_seed"],)] = r
+            key = (*(r[f] for f in fields), config_fingerprint(r["config"]))
+            groups.setdefault(key, {})[r["train_seed"]] = r
         out = []
-        for by_seed in groups.values():
+        for key, by_seed in groups.items():
             rows = list(by_seed.values())
-            first = rows[0]
             g: dict[str, Any] = {
-                "env_id": first["env_id"], "agent": first["agent"], "algo": first["algo"],
-                "n_timesteps": first["n_timesteps"], "train_randomization": first["train_randomization"],
-                "eval_domain": first["eval_domain"], "config_fingerprint": config_fingerprint(first["config"]),
-                "seeds": [r["train_seed"] for r in rows],
+                **dict(zip(fields, key, strict=False)), "config_fingerprint": key[-1],
+                "seeds": list(by_seed),
                 "n_episodes": sum(r["n_episodes"] for r in rows), "metrics": {},
                 "latest": max(r["created_at"] for r in rows),
             }
