@@ -7,7 +7,8 @@ import importlib
 import gymnasium as gym
 
 # (id, entry point, max_episode_steps, kwargs). One line per ID; a behaviour change bumps the
-# version (…-v1) and keeps the old line, as Gymnasium does.
+# version (…-v1) and keeps the old line, as Gymnasium does. Each env class has a native vector env
+# named in _VECTOR (batched numpy, see cj_envs/envs/vector.py): `gym.make_vec` uses it.
 _SPECS: list[tuple[str, str, int, dict]] = [
     ("cj_envs/WristSuture-v0", "cj_envs.envs.wrist_suture:WristSutureEnv", 500, {}),
     # the same task with force references tracked by the paper's inner PI loop (Fig. 6)
@@ -31,6 +32,17 @@ _SPECS: list[tuple[str, str, int, dict]] = [
     ("cj_envs/HelicalReach2-v0", "cj_envs.envs.helical_reach:HelicalReach2Env", 50, {}),
 ]
 
+# single-env entry point -> its native vector env, in the same module
+_VECTOR: dict[str, str] = {
+    "cj_envs.envs.wrist_suture:WristSutureEnv": "cj_envs.envs.wrist_suture:WristSutureVectorEnv",
+    "cj_envs.envs.notched_tube_reach:NotchedTubeReachEnv": "cj_envs.envs.notched_tube_reach:NotchedTubeReachVectorEnv",
+    "cj_envs.envs.hybrid_arm_reach:HybridArmReachEnv": "cj_envs.envs.hybrid_arm_reach:HybridArmReachVectorEnv",
+    "cj_envs.envs.hybrid_arm_reach:HybridArmReachGoalEnv": "cj_envs.envs.hybrid_arm_reach:HybridArmReachGoalVectorEnv",
+    "cj_envs.envs.lattice_shape:LatticeShapeEnv": "cj_envs.envs.lattice_shape:LatticeShapeVectorEnv",
+    "cj_envs.envs.helical_reach:HelicalReachEnv": "cj_envs.envs.helical_reach:HelicalReachVectorEnv",
+    "cj_envs.envs.helical_reach:HelicalReach2Env": "cj_envs.envs.helical_reach:HelicalReach2VectorEnv",
+}
+
 ENV_IDS: tuple[str, ...] = tuple(s[0] for s in _SPECS)
 
 
@@ -39,12 +51,22 @@ def register_all() -> None:
     for env_id, entry_point, max_steps, kwargs in _SPECS:
         if env_id in gym.registry:
             continue
-        gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=dict(kwargs))
+        gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=dict(kwargs),
+                     vector_entry_point=_VECTOR[entry_point])
 
 
 def env_class(env_id: str) -> type:
     """The class behind a registered ID (its entry point, imported)."""
     entry = gym.spec(env_id).entry_point
+    if isinstance(entry, str):
+        module, _, attr = entry.partition(":")
+        return getattr(importlib.import_module(module), attr)
+    return entry
+
+
+def vector_env_class(env_id: str) -> type:
+    """The native vector env class behind a registered ID (its vector entry point, imported)."""
+    entry = gym.spec(env_id).vector_entry_point
     if isinstance(entry, str):
         module, _, attr = entry.partition(":")
         return getattr(importlib.import_module(module), attr)

@@ -15,7 +15,9 @@ import dataclasses
 import math
 from typing import Any
 
-__all__ = ["param", "validate_params", "param_info", "ParamInfo", "scalar_fields"]
+import numpy as np
+
+__all__ = ["param", "validate_params", "param_info", "ParamInfo", "scalar_fields", "stack_params"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,3 +100,50 @@ def validate_params(params: Any) -> None:
     owner = type(params).__name__
     for name, info in param_info(params).items():
         check_value(info, getattr(params, name), owner)
+
+
+def stack_params(params_seq: Any) -> Any:
+    """One params object for a batch: each scalar field that differs across ``params_seq``
+    becomes an array of shape ``(n,)`` (fields equal in every element stay scalars, so the
+    nominal batch costs nothing extra); nested params dataclasses are stacked field by field.
+
+    The result is an instance of the same class built without ``__post_init__`` (each element
+    was validated when it was made), so its derived properties (``params.EI``…) evaluate to
+    arrays too, provided the model computes them with numpy rather than ``math``. Models take it
+    wherever they take params and broadcast its fields against their leading batch axis (a field
+    of shape ``(n,)`` needs ``[:, None]`` against per-env arrays of shape ``(n, k)``).
+    """
+    seq = list(params_seq)
+    if not seq:
+        raise ValueError("stack_params needs at least one params object")
+    cls = type(seq[0])
+    if not dataclasses.is_dataclass(cls) or any(type(p) is not cls for p in seq):
+        names = sorted({type(p).__name__ for p in seq})
+        raise TypeError(f"stack_params needs params dataclasses of one class, got {names}")
+    if len(seq) == 1:
+        return seq[0]
+    obj = object.__new__(cls)
+    for f in dataclasses.fields(cls):
+        values = [getattr(p, f.name) for p in seq]
+        first = values[0]
+        if dataclasses.is_dataclass(first):
+            value = stack_params(values)
+        elif all(_same(v, first) for v in values[1:]):
+            value = first
+        elif isinstance(first, (int, float)) and not isinstance(first, bool):
+            value = np.asarray(values, dtype=float)
+        elif isinstance(first, (tuple, list, np.ndarray)):
+            value = np.asarray(values, dtype=float)
+        else:  # strings (a material name) and other labels: kept per element
+            value = np.asarray(values, dtype=object)
+        object.__setattr__(obj, f.name, value)
+    return obj
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return bool(np.array_equal(a, b))
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):
+        return a is b
