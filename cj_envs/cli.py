@@ -10,6 +10,8 @@ Verbs::
                   [--env-kwargs JSON] [--record] [--db PATH] [--notes TEXT]
     cj-envs leaderboard [--env ID] [--db PATH]
     cj-envs demo  [--n-timesteps N] [--db PATH]    # short train + evaluate + leaderboard row
+    cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
+                  [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
 """
 
 from __future__ import annotations
@@ -178,7 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--env-kwargs", type=_json_arg, default=None, help="JSON object of env kwargs")
     t.add_argument("--randomization", default=None, help="randomization preset (nominal, moderate, wide)")
     t.add_argument("--log-dir", default="runs")
-    t.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
+    t.add_argument("--vec-env", choices=["auto", "native", "dummy", "subproc"], default="auto",
+                   help="auto (default): the native batched vector env when the config has n_envs > 1 and no "
+                   "env_wrapper, else SB3's DummyVecEnv")
     t.add_argument("--num-threads", type=int, default=None,
                    help="torch threads for training (default: torch's; 1 is fastest for these small MLPs)")
     t.add_argument("--verbose", type=int, default=0)
@@ -209,7 +213,41 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--db", default=None)
     d.add_argument("--num-threads", type=int, default=1, help="torch threads for the training (default 1)")
     d.set_defaults(func=cmd_demo)
+
+    b = sub.add_parser("bench", help="steps/s of every env (single and native vector) against Gymnasium's envs")
+    b.add_argument("--env", action="append", default=None, help="an env ID (repeatable; default: all)")
+    b.add_argument("--backend", action="append", default=None, help="a backend (repeatable; default: all)")
+    b.add_argument("--ns", type=int, nargs="+", default=None, help="vector sizes (default 1 64 1024 4096)")
+    b.add_argument("--seconds", type=float, default=None, help="length of each timed window (default 1)")
+    b.add_argument("--repeats", type=int, default=None, help="timed windows per rate; the median is kept (3)")
+    b.add_argument("--training", action="store_true", help="also SB3 PPO/SAC training frames/s (1 thread)")
+    b.add_argument("--training-steps", type=int, default=None, help="steps per training measure (2048)")
+    b.add_argument("--quick", action="store_true", help="smoke mode: N = 1, 8; 0.05 s windows; one repeat")
+    b.add_argument("--json", default=None, help="write the results as JSON here")
+    b.add_argument("--md", default=None, help="write the Markdown tables here")
+    b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
+    b.set_defaults(func=cmd_bench)
     return p
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from cj_envs import bench
+
+    ns = args.ns or ([1, 8] if args.quick else list(bench.DEFAULT_NS))
+    seconds = args.seconds if args.seconds is not None else (0.05 if args.quick else 1.0)
+    repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
+    if seconds <= 0 or repeats < 1 or any(n < 1 for n in ns):
+        raise ValueError("--seconds must be > 0, --repeats >= 1 and every --ns >= 1")
+    steps = args.training_steps if args.training_steps is not None else (64 if args.quick else 2048)
+    log = (lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)) if not args.silent else None
+    res = bench.run_bench(args.env or None, ns=ns, seconds=seconds, repeats=repeats, training=args.training,
+                          training_steps=steps, backends=args.backend or None, log=log)
+    bench.write(res, args.json, args.md)
+    print(bench.to_markdown(res))
+    for path in (args.json, args.md):
+        if path:
+            print(f"wrote {path}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

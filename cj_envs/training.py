@@ -251,6 +251,27 @@ def _wrapper_fn(wrappers: list[tuple[str, dict[str, Any]]]) -> Callable[[Any], A
     return wrap
 
 
+#: the ``vec_env=`` choices of :func:`make_train_env` / ``cj-envs train --vec-env``
+VEC_ENVS = ("auto", "native", "dummy", "subproc")
+
+
+def resolve_vec_env(vec_env: str, hp: Hyperparams) -> str:
+    """The vector env a run uses: ``"auto"`` is the native batched env (:mod:`cj_envs.sb3_vec_env`)
+    when the config asks for ``n_envs > 1`` and has no ``env_wrapper`` (a single-env wrapper
+    cannot wrap a batched env), else SB3's ``DummyVecEnv``."""
+    if vec_env not in VEC_ENVS:
+        raise ValueError(f"vec_env must be one of {VEC_ENVS}, got {vec_env!r}")
+    if vec_env == "native" and hp.env_wrapper:
+        wrappers = ", ".join(path for path, _ in hp.env_wrapper)
+        raise ValueError(
+            f"vec_env='native' cannot apply the config's env_wrapper ({wrappers}) to a batched env; "
+            "use vec_env='dummy' (or 'auto', which picks it)"
+        )
+    if vec_env == "auto":
+        return "native" if hp.n_envs > 1 and not hp.env_wrapper else "dummy"
+    return vec_env
+
+
 def make_train_env(
     env_id: str,
     hp: Hyperparams,
@@ -258,31 +279,44 @@ def make_train_env(
     seed: int,
     env_kwargs: Mapping[str, Any] | None = None,
     monitor_dir: str | None = None,
-    vec_env: str = "dummy",
+    vec_env: str = "auto",
 ) -> Any:
-    """The vectorized training env of a config entry (Monitor, wrappers, VecNormalize)."""
+    """The vectorized training env of a config entry (Monitor, wrappers, VecNormalize).
+
+    ``vec_env``: ``"native"`` (the ID's batched vector env through :class:`~cj_envs.sb3_vec_env.SB3VecEnv`,
+    one :class:`VecMonitor`), ``"dummy"`` / ``"subproc"`` (SB3's, one ``Monitor`` per env), or
+    ``"auto"`` (see :func:`resolve_vec_env`). Env ``i`` is seeded with ``seed + i`` in every case.
+    """
     import gymnasium as gym
     from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor, VecNormalize
 
     import cj_envs  # noqa: F401
 
     spec = gym.spec(env_id)
-    vec_cls = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}.get(vec_env)
-    if vec_cls is None:
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
-    venv = make_vec_env(
-        lambda **kw: spec.make(**kw),
-        n_envs=hp.n_envs,
-        seed=seed,
-        env_kwargs=dict(env_kwargs or {}),
-        monitor_dir=monitor_dir,
-        wrapper_class=_wrapper_fn(hp.env_wrapper),
-        vec_env_cls=vec_cls,
-        vec_env_kwargs={"start_method": "forkserver"} if vec_env == "subproc" else None,
-        monitor_kwargs={"info_keywords": ("is_success",)} if getattr(env_class(env_id), "reports_success", False)
-        else None,
-    )
+    kind = resolve_vec_env(vec_env, hp)
+    info_keywords = ("is_success",) if getattr(env_class(env_id), "reports_success", False) else ()
+    if kind == "native":
+        from cj_envs.sb3_vec_env import make_sb3_vec_env
+
+        venv = make_sb3_vec_env(env_id, hp.n_envs, seed=seed, env_kwargs=env_kwargs)
+        if monitor_dir is not None:
+            Path(monitor_dir).mkdir(parents=True, exist_ok=True)
+        venv = VecMonitor(venv, filename=None if monitor_dir is None else str(Path(monitor_dir) / "vec"),
+                          info_keywords=info_keywords)
+    else:
+        vec_cls = {"dummy": DummyVecEnv, "subproc": SubprocVecEnv}[kind]
+        venv = make_vec_env(
+            lambda **kw: spec.make(**kw),
+            n_envs=hp.n_envs,
+            seed=seed,
+            env_kwargs=dict(env_kwargs or {}),
+            monitor_dir=monitor_dir,
+            wrapper_class=_wrapper_fn(hp.env_wrapper),
+            vec_env_cls=vec_cls,
+            vec_env_kwargs={"start_method": "forkserver"} if kind == "subproc" else None,
+            monitor_kwargs={"info_keywords": info_keywords} if info_keywords else None,
+        )
     if hp.normalize:
         venv = VecNormalize(venv, **hp.normalize_kwargs)
     return venv
@@ -326,7 +360,7 @@ def train(
     log_dir: str | Path = "runs",
     run_name: str | None = None,
     save_freq: int | None = None,
-    vec_env: str = "dummy",
+    vec_env: str = "auto",
     verbose: int = 0,
     progress_bar: bool = False,
     tensorboard: bool = False,
@@ -336,7 +370,8 @@ def train(
     """Train ``algo`` on ``env_id`` from its config entry; see the module docstring.
 
     ``hyperparams`` override entries of the config (as the zoo's ``--hyperparams``);
-    ``save_freq`` (env steps, default n_timesteps/10) spaces the checkpoints. ``num_threads``
+    ``save_freq`` (env steps, default n_timesteps/10) spaces the checkpoints. ``vec_env``: see
+    :func:`make_train_env` (``"auto"``: the native batched env for ``n_envs > 1``). ``num_threads``
     sets torch's intra-op threads for this process (as the zoo's ``--num-threads``; None leaves
     torch's default). The small MLPs here train fastest on 1 thread, and several runs side by side
     on a few cores slow down badly when each one spawns a thread per core.
@@ -371,13 +406,14 @@ def train(
         import torch
 
         torch.set_num_threads(int(num_threads))
+    vec_kind = resolve_vec_env(vec_env, hp)  # before the run dir exists: a bad choice leaves nothing behind
     env_kwargs = dict(env_kwargs or {})
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = _new_run_dir(Path(log_dir), run_name or f"{_slug(env_id)}__{algo}__{seed}__{stamp}")
     config = {
         "algo": algo, "env_id": env_id, "seed": int(seed), "n_timesteps": total, "env_kwargs": env_kwargs,
         "hyperparams": hp.raw | dict(hyperparams or {}), "conf_file": str(conf_file or f"configs/{algo}.yml"),
-        "cj_envs_version": cj_envs.__version__, "created": stamp,
+        "cj_envs_version": cj_envs.__version__, "created": stamp, "vec_env": vec_kind,
     }
     import yaml
 
@@ -385,7 +421,7 @@ def train(
 
     set_random_seed(seed)
     venv = make_train_env(env_id, hp, seed=seed, env_kwargs=env_kwargs, monitor_dir=str(run_dir / "monitor"),
-                          vec_env=vec_env)
+                          vec_env=vec_kind)
     cls = _algo_class(algo)
     kwargs = hp.build_algo_kwargs()
     kwargs.update(_action_noise(hp, venv))
