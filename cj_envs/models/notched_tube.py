@@ -177,8 +177,8 @@ class NotchedTubeParams:
 
     @property
     def section_inertia(self) -> float:
-        """I_z of eq. (1) for the default beam thickness, mm⁴."""
-        return float(section_inertia(self.beam_thickness, self.inner_radius, self.outer_radius))
+        """I_z of eq. (1) for the beam thickness, mm⁴ (an array for a stacked batch of params)."""
+        return section_inertia(self.beam_thickness, self.inner_radius, self.outer_radius)
 
     @property
     def EI(self) -> float:
@@ -764,41 +764,122 @@ class NotchedTubeState:
         return np.stack([th[..., 0::2].sum(-1), th[..., 1::2].sum(-1)], axis=-1)
 
 
-def _cross(a, b):
-    """Cross product over the last axis (np.cross's overhead dominates at these sizes)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
-    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
-    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    return out
-
-
-def _corner_ratio(alpha, mu):
-    """:func:`corner_ratio` (deforming) without input checks, for the solver's inner loop."""
-    c, s = np.cos(0.5 * alpha), np.sin(0.5 * alpha)
-    den = c - mu * s
-    with np.errstate(divide="ignore"):
-        return np.where(den > 0, (c + mu * s) / np.where(den > 0, den, 1.0), np.inf)
-
-
 def _tube_geometry(params):
-    n = params.n_beams
-    odd, e_t, normal = _beam_axes(n)
+    """What every element of a batch shares: the beam planes, the holes' in-plane coordinates
+    per unit wire radius and which wire crosses which gap.
+
+    Returns ``odd`` (n,) (beam in the x–z plane), ``unit_t`` (W, n) — the coordinate of wire w's
+    hole along beam g's in-plane transverse axis e_t, per mm of wire radius — and ``crosses``
+    (W, n). The holes lie in the rings' faces, so a segment stays in its beam's plane: what lies
+    across the plane (the other plane's wires) is carried rigidly (module docstring).
+    """
+    for name in ("n_beams", "wire_angles", "wire_anchor_rings"):
+        value = np.asarray(getattr(params, name))
+        if value.ndim > (0 if name == "n_beams" else 1):
+            raise ValueError(f"NotchedTubeParams.{name} must be the same for every element of a batch "
+                             f"(it sets the layout of the solve), got shape {value.shape}")
+    n = int(params.n_beams)
+    odd = (np.arange(n) % 2) == 0  # beam numbers 1, 3, 5, …: x–z plane, e_t = x; even: y–z, e_t = y
     ang = np.asarray(params.wire_angles, dtype=float)
-    holes = params.wire_radius * np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], -1)  # (W, 3)
+    unit_t = np.where(odd[None, :], np.cos(ang)[:, None], np.sin(ang)[:, None])  # (W, n)
     anchors = np.asarray(params.wire_anchor_rings, dtype=int)
-    crosses = (np.arange(1, n + 1)[None, :] >= anchors[:, None])  # (W, n)
-    return odd, e_t, normal, holes, crosses
+    crosses = np.arange(1, n + 1)[None, :] >= anchors[:, None]  # (W, n)
+    return odd, unit_t, crosses
 
 
-def _beam_wire_geometry(defl, odd, e_t, holes):
-    """Tip rotations, hole points and unit segment directions (toward the base) per beam/wire."""
-    R = _beam_rotation(defl[..., 2], odd)  # (B, n, 3, 3)
-    t = defl[..., 0, None] * np.array([0.0, 0.0, 1.0]) + defl[..., 1, None] * e_t  # (B, n, 3)
-    arm = np.einsum("bnij,wj->bnwi", R, holes)  # hole offset from the beam tip, (B, n, W, 3)
-    seg = holes - (t[:, :, None, :] + arm)
-    length = np.linalg.norm(seg, axis=-1)
-    return R, arm, seg / length[..., None], length
+def _per_element(value, lead, B, name):
+    """A params field as a flat (B,) array over the batch: scalars broadcast, and the (N,) fields
+    of :func:`~cj_envs.models._params.stack_params` must broadcast to the leading shape."""
+    v = np.asarray(value, dtype=float)
+    if v.ndim == 0:
+        return np.full(B, float(v))
+    try:
+        return np.broadcast_to(v, lead).reshape(B)
+    except ValueError:
+        raise ValueError(f"NotchedTubeParams.{name} has shape {v.shape}, which does not broadcast to the "
+                         f"leading shape {lead} of wire_pull (one value per element of the batch)") from None
+
+
+def _segments(defl, h_t):
+    """Wire segments across each gap in their beam's plane, from the beam tips (B, n, 3).
+
+    With the beam tip at (a, b) and turned by θ, the hole h_t (B, W, n) of the proximal face of
+    the ring is at (a − h_t sin θ, b + h_t cos θ) in (z, e_t) and the one it runs to (distal face
+    of the next ring) at (0, h_t): the segment toward the base is (h_t sin θ − a,
+    h_t (1 − cos θ) − b). Returns its unit direction (d_z, d_t), its length (B, W, n) and
+    cos θ, sin θ (B, 1, n).
+    """
+    c = np.cos(defl[:, None, :, 2])
+    s = np.sin(defl[:, None, :, 2])
+    seg_z = h_t * s - defl[:, None, :, 0]
+    seg_t = h_t * (1.0 - c) - defl[:, None, :, 1]
+    length = np.sqrt(seg_z * seg_z + seg_t * seg_t)
+    return seg_z / length, seg_t / length, length, c, s
+
+
+def _end_loads(T, h_t, d_z, d_t, c, s):
+    """In-plane end load (f_axial, f_transverse, M) of every beam, eqs. (9)–(10), (B, n) each:
+    the segment tensions along their directions, applied at the holes (moment arm R·h about the
+    beam tip: (−h_t sin θ, h_t cos θ))."""
+    fa = np.einsum("bwn,bwn->bn", T, d_z)
+    ft = np.einsum("bwn,bwn->bn", T, d_t)
+    q = T * h_t
+    mz = -(np.einsum("bwn,bwn->bn", q, d_t) * s[:, 0] + np.einsum("bwn,bwn->bn", q, d_z) * c[:, 0])
+    return fa, ft, mz
+
+
+def _ring_ratios(d_z, d_t, c, s, mu):
+    """Tension ratio across each ring (eq. 8, deforming branch), (B, W, n).
+
+    ``ratio[..., g]`` is the cone between segment g and its proximal neighbour: the entry edge of
+    ring g+1's distal face (turn angle between d and the ring axis z) times the exit edge of ring
+    g+2's proximal face (between d of segment g+1 and that ring's axis (cos θ, sin θ)); for
+    g = n−1 the entry edge of the base tube alone. Each edge from the half-angle tangent
+    τ = tan(α/2) = sin α/(1 + cos α) (cos α = −d·axis), so that the ratio (1 + μτ)/(1 − μτ) = corner_ratio(α)
+    keeps full precision at the small angles of the tube; an edge that self-locks (μτ ≥ 1)
+    gives 1e300 (∞ in :func:`corner_ratio`; finite so that 0 · ratio stays 0).
+    """
+    tau = np.abs(d_t) / (1.0 - d_z)
+    tau_out = np.abs(d_z[..., 1:] * s[..., 1:] - d_t[..., 1:] * c[..., 1:]) / (
+        1.0 - d_z[..., 1:] * c[..., 1:] - d_t[..., 1:] * s[..., 1:])
+    ratio = _edge_ratio(mu * tau)
+    ratio[..., :-1] *= _edge_ratio(mu * tau_out)
+    return np.minimum(ratio, 1e300)
+
+
+def _edge_ratio(mu_tau):
+    den = 1.0 - mu_tau
+    return np.where(den > 0.0, (1.0 + mu_tau) / np.where(den > 0.0, den, 1.0), 1e300)
+
+
+def _tension_profile(pull, memory, ratio, crosses, branch):
+    """Segment tensions from the base pull through the friction cones (eq. 8), (B, W, n).
+
+    ``ratio[..., g]`` is the cone between segment g and its proximal neighbour (segment g+1,
+    or the pull itself for g = n−1): proximal/ratio ≤ T_g ≤ proximal·ratio. The hysteretic
+    branch keeps each segment's memory where the cone allows it (a scan from the base, one
+    gap at a time, every element of the batch at once).
+    """
+    if branch == "hysteretic":
+        T = np.empty_like(ratio)
+        proximal = pull
+        for g in range(ratio.shape[-1] - 1, -1, -1):
+            r = ratio[..., g]
+            proximal = T[..., g] = np.minimum(np.maximum(memory[..., g], proximal / r), proximal * r)
+    else:
+        # a full branch: the cumulative ratio from the base (reverse cumulative product)
+        cum = np.cumprod(ratio[..., ::-1], axis=-1)[..., ::-1]
+        T = pull[..., None] / cum if branch == "deforming" else pull[..., None] * cum
+    return np.where(crosses, T, 0.0)
+
+
+def _slip(pull, memory, T, ratio, crosses, branch):
+    """Slip state of each segment's proximal ring (+1 deforming, −1 returning, 0 stuck), int8."""
+    if branch != "hysteretic":
+        return np.where(crosses, 1 if branch == "deforming" else -1, 0).astype(np.int8)
+    proximal = np.concatenate([T[..., 1:], pull[..., None]], axis=-1)
+    slip = np.where(memory < proximal / ratio, 1, np.where(memory > proximal * ratio, -1, 0))
+    return np.where(crosses, slip, 0).astype(np.int8)
 
 
 def solve_statics(
@@ -820,26 +901,41 @@ def solve_statics(
     propagating those ratios from the base toward the tip. Iterated to ``tol`` (relative change
     of tensions and deflections), warm-started from ``previous`` when given.
 
+    Batched: every beam of every element of ``wire_pull``'s leading axes is solved at once, and
+    each element stops at its own convergence (it leaves the batch when its residual reaches
+    ``tol``), so an element's result does not depend on what else is in the batch — the batch
+    of one is the single solve. ``params`` may be a :func:`~cj_envs.models._params.stack_params`
+    batch: its per-element fields (``E``, ``mu``, ``beam_thickness``, ``wire_radius``, …, shape
+    ``(N,)``) broadcast to the leading shape; the layout (``n_beams``, ``wire_angles``,
+    ``wire_anchor_rings``) is shared.
+
     ``branch``: ``"hysteretic"`` (default) keeps each segment's previous tension where friction
     can hold it (stiff-wire Coulomb model, the module docstring) — pass the last state as
     ``previous`` at every step, ``None`` meaning the tube at rest, unloaded; ``"deforming"`` /
     ``"returning"`` give eq. (8)'s two branches everywhere (no memory used). Non-convergence is
-    reported in ``converged`` / ``residual``, never as NaN.
+    reported per element in ``converged`` / ``residual`` (the last iterate is returned, finite),
+    never as NaN; ``iterations`` is the most any element took.
     """
     params = NotchedTubeParams() if params is None else params
     if branch not in _BRANCHES:
         raise ValueError(f"unknown branch {branch!r}; choose one of {_BRANCHES}")
+    if not (tol > 0 and int(max_iter) >= 1):
+        raise ValueError(f"solve_statics needs tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
+    max_iter = int(max_iter)
     pull = np.asarray(wire_pull, dtype=float)
-    W, n = params.n_wires, params.n_beams
+    odd, unit_t, crosses = _tube_geometry(params)
+    W, n = unit_t.shape
     if pull.ndim == 0 or pull.shape[-1] != W:
         raise ValueError(f"wire_pull must have a last axis of {W} wires (N), got shape {pull.shape}")
-    if np.any(~np.isfinite(pull)) or np.any(pull < 0):
+    if not np.all(np.isfinite(pull)) or np.any(pull < 0):
         raise ValueError("wire_pull must be finite and >= 0 N (a wire cannot push)")
     lead = pull.shape[:-1]
     B = int(np.prod(lead, dtype=int))
     P = pull.reshape(B, W)
-    L, EI, mu = params.beam_length, params.EI, params.mu
-    odd, e_t, normal, holes, crosses = _tube_geometry(params)
+    L = _per_element(params.beam_length, lead, B, "beam_length")
+    EI = _per_element(params.EI, lead, B, "EI")
+    mu = _per_element(params.mu, lead, B, "mu")
+    h_t = _per_element(params.wire_radius, lead, B, "wire_radius")[:, None, None] * unit_t  # (B, W, n) mm
 
     if previous is not None:
         if previous.segment_tension.shape != lead + (W, n):
@@ -848,86 +944,109 @@ def solve_statics(
         memory = previous.segment_tension.reshape(B, W, n)
         defl = previous.beam_deflection.reshape(B, n, 3).copy()
         kap = previous.base_curvature.reshape(B, n).copy()
+        T = memory.copy()
     else:
         memory = np.zeros((B, W, n))
         defl = np.zeros((B, n, 3))
-        defl[..., 0] = L
+        defl[..., 0] = L[:, None]
         kap = np.zeros((B, n))
-    T = np.where(crosses, P[:, :, None], 0.0) if previous is None else memory.copy()
+        T = np.where(crosses, P[:, :, None], 0.0)
 
-    tscale = np.maximum(P.max(axis=-1), 1e-3)[:, None, None]  # N
-    flat_L, flat_EI = np.full(B * n, L), np.full(B * n, EI)
-    n_infl = np.zeros((B, n), dtype=np.int64)
-    residual = np.full(B, np.inf)
-    beam_res = np.full(B, np.inf)
-    geom = _beam_wire_geometry(defl, odd, e_t, holes)
-    it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007 (reported after the loop)
-        R, arm, d, _ = geom
-        force = T.transpose(0, 2, 1)[..., None] * d  # (B, n, W, 3): eqs. (9)–(10)
-        F = force.sum(axis=2)
-        M = _cross(arm, force).sum(axis=2)
-        fa = F[..., 2]
-        ft = np.einsum("bni,ni->bn", F, e_t)
-        mz = np.einsum("bni,ni->bn", M, normal)
-        k0 = kap.ravel()
-        if it <= max_iter // 2:
-            # one Newton step per sweep on θ'(L) = M/EI, the shape moved along the same
-            # finite-difference tangent: beams and wires converge together
-            h = 1e-7 * (np.abs(k0) + 1.0 / L)
-            both = _ceis_shape(np.concatenate([k0, k0 + h]), np.tile(flat_L, 2), np.tile(flat_EI, 2),
-                               np.tile(fa.ravel(), 2), np.tile(ft.ravel(), 2))
-            x0, x1 = np.split(np.stack([both[0], both[1], both[2]], -1), 2)
-            kl0, kl1 = np.split(both[4], 2)
-            g = kl0 - mz.ravel() / EI
-            slope = (kl1 - kl0) / h
-            slope = np.where(np.abs(slope) > 1e-12, slope, 1e-12)
-            dk = np.clip(-g / slope, -2.0 / L, 2.0 / L)
-            k_new = k0 + dk
-            new_defl = (x0 + (x1 - x0) * (dk / h)[:, None]).reshape(B, n, 3)
-            n_infl = both[3][: B * n].reshape(B, n)
-            beam_res = (np.abs(g) * L).reshape(B, n).max(axis=1)
-        else:  # fallback for hard cases: every beam solved to convergence at each sweep
-            k_new, res_b, _ok = _ceis_base_curvature(flat_L, flat_EI, fa.ravel(), ft.ravel(),
-                                                    mz.ravel() / EI, k0, 1e-12, 30)
-            x, y, th, ni, _ = _ceis_shape(k_new, flat_L, flat_EI, fa.ravel(), ft.ravel())
-            new_defl = np.stack([x, y, th], -1).reshape(B, n, 3)
-            n_infl = ni.reshape(B, n)
-            beam_res = res_b.reshape(B, n).max(axis=1)
-        kap = k_new.reshape(B, n)
+    # the results, filled as elements converge (or at the end)
+    out = {
+        "T": np.zeros((B, W, n)), "ratio": np.ones((B, W, n)), "length": np.zeros((B, W, n)),
+        "defl": defl.copy(), "kap": kap.copy(), "n_infl": np.zeros((B, n), dtype=np.int64),
+        "loads": np.zeros((B, n, 3)), "residual": np.full(B, np.inf), "iterations": np.zeros(B, dtype=np.int64),
+    }
+    # the elements still iterating: their rows of everything that varies per element
+    work = {"idx": np.arange(B), "P": P, "memory": memory, "T": T, "defl": defl, "kap": kap, "L": L, "EI": EI,
+            "mu": mu, "h_t": h_t, "tscale": np.maximum(P.max(axis=-1), 1e-3)}
+    geom = _segments(defl, h_t)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for it in range(1, max_iter + 1):
+            w = work
+            Ba = w["idx"].size
+            Lb, EIb = w["L"][:, None], w["EI"][:, None]
+            d_z, d_t, _length, c, s = geom
+            fa, ft, mz = _end_loads(w["T"], w["h_t"], d_z, d_t, c, s)
+            k0 = w["kap"].ravel()
+            Lf, EIf = np.broadcast_to(Lb, (Ba, n)).ravel(), np.broadcast_to(EIb, (Ba, n)).ravel()
+            if it <= max_iter // 2:
+                # one Newton step per sweep on θ'(L) = M/EI, the shape moved along the same
+                # finite-difference tangent: beams and wires converge together
+                f, cphi, sphi, s0, c0 = _force_frame(fa.ravel(), ft.ravel())
+                k = np.sqrt(f / EIf)
+                h = 1e-7 * (np.abs(k0) + 1.0 / Lf)
+                two = [np.concatenate([v, v]) for v in (Lf, k, s0, c0, cphi, sphi)]
+                xi, zeta, th, kap_l, n_infl = _ceis_tip(np.concatenate([k0, k0 + h]), *two[:4])
+                x = xi * two[4] - zeta * two[5]
+                y = xi * two[5] + zeta * two[4]
+                m = k0.size
+                g = kap_l[:m] - mz.ravel() / EIf
+                slope = (kap_l[m:] - kap_l[:m]) / h
+                slope = np.where(np.abs(slope) > 1e-12, slope, 1e-12)
+                dk = np.clip(-g / slope, -2.0 / Lf, 2.0 / Lf)
+                k_new = k0 + dk
+                frac = dk / h
+                new_defl = np.stack([x[:m] + (x[m:] - x[:m]) * frac, y[:m] + (y[m:] - y[:m]) * frac,
+                                     th[:m] + (th[m:] - th[:m]) * frac], axis=-1).reshape(Ba, n, 3)
+                n_infl = n_infl[:m].reshape(Ba, n)
+                beam_res = (np.abs(g) * Lf).reshape(Ba, n).max(axis=1)
+            else:  # fallback for hard cases: every beam solved to convergence at each sweep
+                k_new, res_b, _ok = _ceis_base_curvature(Lf, EIf, fa.ravel(), ft.ravel(), mz.ravel() / EIf,
+                                                        k0, 1e-12, 30)
+                x, y, th, n_infl, _ = _ceis_shape(k_new, Lf, EIf, fa.ravel(), ft.ravel())
+                new_defl = np.stack([x, y, th], -1).reshape(Ba, n, 3)
+                n_infl = n_infl.reshape(Ba, n)
+                beam_res = res_b.reshape(Ba, n).max(axis=1)
+            k_new = k_new.reshape(Ba, n)
 
-        # hole-edge angles at the new shape: exit of ring g+1 (into gap g), entry of the next ring
-        geom = _beam_wire_geometry(new_defl, odd, e_t, holes)
-        R, _arm, d, _ = geom
-        cos_out = -np.einsum("bnwi,bni->bnw", d, R[..., :, 2])
-        cos_in = -d[..., 2]
-        a_out = np.arccos(np.clip(cos_out, -1.0, 1.0)).transpose(0, 2, 1)  # (B, W, n)
-        a_in = np.arccos(np.clip(cos_in, -1.0, 1.0)).transpose(0, 2, 1)
-        r_in, r_out = _corner_ratio(a_in, mu), _corner_ratio(a_out, mu)
-        ring_ratio = r_in[..., :-1] * r_out[..., 1:]  # between segment g and g+1, g = 0..n−2
-        new_T, slip = _tension_profile(P, memory, ring_ratio, r_in[..., -1], crosses, branch)
+            # hole-edge angles at the new shape → cones → tensions from the base
+            geom = _segments(new_defl, w["h_t"])
+            ratio = _ring_ratios(geom[0], geom[1], geom[3], geom[4], w["mu"][:, None, None])
+            new_T = _tension_profile(w["P"], w["memory"], ratio, crosses, branch)
 
-        change_T = (np.abs(new_T - T) / tscale).max(axis=(1, 2))
-        change_d = (np.abs(new_defl - defl) / L).max(axis=(1, 2))
-        residual = np.maximum(np.maximum(change_T, change_d), beam_res)
-        T, defl = new_T, new_defl
-        if np.all(residual <= tol):
-            break
+            change_T = (np.abs(new_T - w["T"]).max(axis=(1, 2))) / w["tscale"]
+            change_d = (np.abs(new_defl - w["defl"]).max(axis=(1, 2))) / w["L"]
+            residual = np.maximum(np.maximum(change_T, change_d), beam_res)
+            w["T"], w["defl"], w["kap"] = new_T, new_defl, k_new
+            done = residual <= tol
+            if it == max_iter:
+                done[:] = True
+            if done.any():
+                sel = np.flatnonzero(done)
+                rows = w["idx"][sel]
+                out["T"][rows] = new_T[sel]
+                out["ratio"][rows] = ratio[sel]
+                out["length"][rows] = geom[2][sel]
+                out["defl"][rows] = new_defl[sel]
+                out["kap"][rows] = k_new[sel]
+                out["n_infl"][rows] = n_infl[sel]
+                out["loads"][rows] = np.stack([fa[sel], ft[sel], mz[sel]], -1)
+                out["residual"][rows] = residual[sel]
+                out["iterations"][rows] = it
+                if done.all():
+                    break
+                keep = np.flatnonzero(~done)
+                work = {key: v[keep] for key, v in w.items()}
+                geom = tuple(v[keep] for v in geom)
 
-    seg_len = geom[3].transpose(0, 2, 1)  # (B, W, n)
-    shortening = np.where(crosses, L - seg_len, 0.0).sum(axis=-1)
-    locked = ~np.isfinite(ring_ratio).all(axis=(1, 2)) | ~np.isfinite(r_in[..., -1]).all(axis=1)
+    T = out["T"]
+    slip = _slip(P, memory, T, out["ratio"], crosses, branch)
+    shortening = np.where(crosses, L[:, None, None] - out["length"], 0.0).sum(axis=-1)
+    locked = (out["ratio"] >= 1e300).any(axis=(1, 2))
+    residual = out["residual"]
     converged = residual <= tol
-    frames, tip, backbone = _chain(defl, params, odd)
-    loads = np.stack([fa, ft, mz], -1)
+    defl = out["defl"]
+    frames, tip, backbone = _chain(defl, params, odd, lead, B)
     return NotchedTubeState(
         wire_pull=pull.copy(),
         segment_tension=T.reshape(lead + (W, n)),
         slip=slip.reshape(lead + (W, n)),
         beam_deflection=defl.reshape(lead + (n, 3)),
-        base_curvature=kap.reshape(lead + (n,)),
-        inflection_points=n_infl.reshape(lead + (n,)),
-        beam_loads=loads.reshape(lead + (n, 3)),
+        base_curvature=out["kap"].reshape(lead + (n,)),
+        inflection_points=out["n_infl"].reshape(lead + (n,)),
+        beam_loads=out["loads"].reshape(lead + (n, 3)),
         ring_frames=frames.reshape(lead + (n, 4, 4)),
         tip_pose=tip.reshape(lead + (4, 4)),
         backbone=backbone.reshape(lead + (2 * n + 2, 3)),
@@ -935,57 +1054,35 @@ def solve_statics(
         converged=converged.reshape(lead),
         residual=residual.reshape(lead),
         locked=locked.reshape(lead),
-        iterations=it,
+        iterations=int(out["iterations"].max()),
         branch=branch,
     )
 
 
-def _tension_profile(pull, memory, ring_ratio, base_ratio, crosses, branch):
-    """Segment tensions from the base pull through the friction cones (eq. 8); (B, W, n), slip.
+def _chain(defl, params, odd, lead, B):
+    """Ring frames, tip pose and centre line from the beam deflections (eq. 11).
 
-    ``ratio[..., g]`` is the cone between segment g and its proximal neighbour (segment g+1,
-    or the pull itself for g = n−1): proximal/ratio ≤ T_g ≤ proximal·ratio.
+    Each beam and the ring distal to it make one 4×4 step (all built at once); the chain of the
+    steps from the base is one matrix product per beam.
     """
-    ratio = np.minimum(np.concatenate([ring_ratio, base_ratio[..., None]], axis=-1), 1e300)
-    n = ratio.shape[-1]
-    if branch == "hysteretic":
-        T = np.empty_like(ratio)
-        low = np.empty_like(ratio)
-        high = np.empty_like(ratio)
-        proximal = pull
-        for g in range(n - 1, -1, -1):
-            r = ratio[..., g]
-            low[..., g] = lo = proximal / r
-            high[..., g] = hi = proximal * r
-            proximal = T[..., g] = np.minimum(np.maximum(memory[..., g], lo), hi)
-        slip = np.where(memory < low, 1, np.where(memory > high, -1, 0)).astype(np.int8)
-    else:
-        # a full branch: the cumulative ratio from the base (reverse cumulative product)
-        cum = np.cumprod(ratio[..., ::-1], axis=-1)[..., ::-1]
-        T = pull[..., None] / cum if branch == "deforming" else pull[..., None] * cum
-        slip = np.full(T.shape, 1 if branch == "deforming" else -1, dtype=np.int8)
-    T = np.where(crosses, T, 0.0)
-    slip = np.where(crosses, slip, 0).astype(np.int8)
-    return T, slip
-
-
-def _chain(defl, params, odd):
-    """Ring frames, tip pose and centre line from the beam deflections (eq. 11)."""
-    B, n = defl.shape[:2]
-    beam_T = beam_transform(defl[..., 0], defl[..., 1], defl[..., 2], np.arange(1, n + 1))  # (B, n, 4, 4)
-    ring = np.eye(4)
-    ring[2, 3] = params.ring_length
+    n = defl.shape[1]
+    ring_length = _per_element(params.ring_length, lead, B, "ring_length")
+    step = beam_transform(defl[..., 0], defl[..., 1], defl[..., 2], np.arange(1, n + 1))  # (B, n, 4, 4)
+    step[..., :3, 3] += ring_length[:, None, None] * step[..., :3, 2]  # then along the ring's axis
     pose = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-    pose[:, 2, 3] = params.base_length
-    frames = np.empty((B, n, 4, 4))
-    points = [np.zeros((B, 3)), pose[:, :3, 3].copy()]
+    pose[:, 2, 3] = _per_element(params.base_length, lead, B, "base_length")
+    base_end = pose[:, :3, 3].copy()
+    after = np.empty((B, n, 4, 4))  # distal face of each ring
     for g in range(n - 1, -1, -1):  # from the proximal beam n to beam 1
-        pose = pose @ beam_T[:, g]
-        frames[:, g] = pose
-        points.append(pose[:, :3, 3].copy())
-        pose = pose @ ring
-        points.append(pose[:, :3, 3].copy())
-    return frames, pose, np.stack(points, axis=1)
+        pose = after[:, g] = pose @ step[:, g]
+    frames = after.copy()
+    frames[..., :3, 3] -= ring_length[:, None, None] * after[..., :3, 2]
+    points = np.empty((B, 2 * n + 2, 3))
+    points[:, 0] = 0.0
+    points[:, 1] = base_end
+    points[:, 2::2] = frames[:, ::-1, :3, 3]  # beam tips, from the proximal beam n to beam 1
+    points[:, 3::2] = after[:, ::-1, :3, 3]
+    return frames, pose, points
 
 
 # ------------------------------------------------------------------------------------------
