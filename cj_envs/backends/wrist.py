@@ -2,10 +2,16 @@
 
 :class:`WristBackend` is the protocol the wrist env talks to; :class:`AnalyticWristBackend`
 implements it with :class:`cj_envs.models.pneumatic_wrist.WristSimulator`.
+
+A backend is batched: the single env holds one wrist (quantities of shape ``(4,)``…), the
+vector env ``n`` of them (``(n, 4)``…) with per-env params (``set_params`` of the
+:func:`~cj_envs.models._params.stack_params` of their params) and resets some of them at a time
+(``reset(q=..., rows=...)``). Both run the same code.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Protocol
 
 import numpy as np
@@ -21,8 +27,9 @@ class WristBackend(Backend, Protocol):
 
     control_dt: float
 
-    def reset(self, *, q: np.ndarray) -> None:
-        """At rest at joint position q = (δ, θ) rad, valves closed, pressures holding it."""
+    def reset(self, *, q: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """At rest at joint position q = (δ, θ) rad, valves closed, pressures holding it; with
+        ``rows``, only those wrists of a batch (q then has one row per entry of ``rows``)."""
 
     def step(self, command: np.ndarray, *, mode: str = "valve") -> None:
         """Advance one control step: spool commands in [-1, 1] (``"valve"``) or force references
@@ -81,8 +88,20 @@ class AnalyticWristBackend:
             raise TypeError(f"expected WristParams, got {type(params).__name__}")
         self._sim = WristSimulator(params, dt=self.sim_dt)
 
-    def reset(self, *, q: np.ndarray) -> None:
-        self._state = self._sim.rest_state(np.asarray(q, dtype=float))
+    def reset(self, *, q: np.ndarray, rows: np.ndarray | None = None) -> None:
+        q = np.asarray(q, dtype=float)
+        if rows is None:
+            self._state = self._sim.rest_state(q)
+            return
+        rows = np.asarray(rows, dtype=np.intp)
+        batch = self._state.batch_shape
+        if len(batch) != 1 or q.shape != (rows.size, 2):
+            raise ValueError(f"reset(rows=...) needs a state of shape (n,) and q of shape ({rows.size}, 2); "
+                             f"got a state of shape {batch} and q of shape {q.shape}")
+        sub = WristSimulator(_param_rows(self.params, rows), dt=self.sim_dt).rest_state(q)
+        # the state's arrays belong to this backend (advance returns fresh ones): write in place
+        for name in ("b", "b_dot", "pressure", "spool", "force_integral", "force_ref_prev"):
+            getattr(self._state, name)[rows] = getattr(sub, name)
 
     def step(self, command: np.ndarray, *, mode: str = "valve") -> None:
         self._state = self._sim.advance(self._state, command, self.n_substeps, mode=mode)
@@ -114,3 +133,13 @@ class AnalyticWristBackend:
     def spool_positions(self) -> np.ndarray:
         return self._state.spool.copy()
 
+
+
+def _param_rows(params: WristParams, rows: np.ndarray) -> WristParams:
+    """The per-env params of ``rows`` out of stacked params (fields of shape (n,) are indexed,
+    scalars shared by every env stay scalars)."""
+    obj = object.__new__(type(params))
+    for f in dataclasses.fields(params):
+        v = getattr(params, f.name)
+        object.__setattr__(obj, f.name, v[rows] if isinstance(v, np.ndarray) and v.ndim else v)
+    return obj

@@ -97,13 +97,24 @@ import numpy as np
 from gymnasium import spaces
 
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
-from cj_envs.models.pneumatic_wrist import P_ATM, WristParams, wire_displacements
+from cj_envs.models._params import stack_params
+from cj_envs.models.pneumatic_wrist import P_ATM, WristParams, bending_vector, wire_displacements
 
-__all__ = ["WristSutureEnv", "Reference"]
+__all__ = ["WristSutureEnv", "WristSutureVectorEnv", "Reference"]
 
 _DEG = math.pi / 180.0
 _DELTA_DEFINED_DEG = 5.0
+
+
+def _reference_q(suture, amplitude_deg, level_deg, frequency_hz, phase_rad, direction_deg, t) -> np.ndarray:
+    """q_ref(t) = (δ, θ) in rad of the suture (eq. 7) or bend (eq. 6) kind, shape [..., 2]: every
+    argument broadcasts against the others (one reference, or one per env of a batch)."""
+    wave = np.sin(2 * math.pi * frequency_hz * t + phase_rad)
+    delta = np.where(suture, (direction_deg + amplitude_deg * wave) * _DEG, direction_deg * _DEG)
+    theta = np.where(suture, level_deg * _DEG, amplitude_deg * _DEG * wave)
+    return np.stack(np.broadcast_arrays(delta, theta), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -173,24 +184,80 @@ class Reference:
 
     def q(self, t: np.ndarray | float) -> np.ndarray:
         """q_ref(t) = (δ, θ) in rad, shape t.shape + (2,)."""
-        t = np.asarray(t, dtype=float)
-        wave = np.sin(2 * math.pi * self.frequency_hz * t + self.phase_rad)
-        if self.kind == "suture":
-            delta = (self.direction_deg + self.amplitude_deg * wave) * _DEG
-            theta = np.full_like(t, self.level_deg * _DEG)
-        else:
-            delta = np.full_like(t, self.direction_deg * _DEG)
-            theta = self.amplitude_deg * _DEG * wave
-        return np.stack([delta, theta], axis=-1)
+        return _reference_q(self.kind == "suture", self.amplitude_deg, self.level_deg, self.frequency_hz,
+                            self.phase_rad, self.direction_deg, np.asarray(t, dtype=float))
 
     def bending_vector(self, t: np.ndarray | float) -> np.ndarray:
         """b_ref(t) = θ_ref·(cos δ_ref, sin δ_ref) in rad (signed θ gives the opposite side)."""
-        q = self.q(t)
-        return np.stack([q[..., 1] * np.cos(q[..., 0]), q[..., 1] * np.sin(q[..., 0])], axis=-1)
+        return bending_vector(self.q(t))
 
 
-def _wrap(a: float) -> float:
+class _References:
+    """The references of a batch of envs as arrays over the batch (shape ``(n,)``, or ``()`` for
+    the single env): the per-step reference of every env in one call of :func:`_reference_q`."""
+
+    _FIELDS = ("amplitude_deg", "level_deg", "frequency_hz", "phase_rad", "direction_deg")
+
+    def __init__(self, refs: Sequence[Reference] | Reference) -> None:
+        single = isinstance(refs, Reference)
+        refs = [refs] if single else list(refs)
+        shape: tuple[int, ...] = () if single else (len(refs),)
+        self.suture = np.array([r.kind == "suture" for r in refs]).reshape(shape)
+        for name in self._FIELDS:
+            setattr(self, name, np.array([getattr(r, name) for r in refs], dtype=float).reshape(shape))
+
+    def set_rows(self, rows: np.ndarray, refs: Sequence[Reference]) -> None:
+        self.suture[rows] = [r.kind == "suture" for r in refs]
+        for name in self._FIELDS:
+            getattr(self, name)[rows] = [getattr(r, name) for r in refs]
+
+    def q(self, t: np.ndarray) -> np.ndarray:
+        """q_ref (rad) at times ``t`` of shape batch + (k,): shape batch + (k, 2)."""
+        return _reference_q(*(np.asarray(getattr(self, n))[..., None] for n in ("suture", *self._FIELDS)), t)
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _tracking_errors(b: np.ndarray, q: np.ndarray, q_ref: np.ndarray) -> dict[str, np.ndarray]:
+    """The info terms comparing the joint (bending vector b, q = (δ, θ)) with the reference
+    q_ref (signed θ), batched over the leading axes (0-d arrays for one env)."""
+    b_ref = bending_vector(q_ref)
+    err = np.hypot(b[..., 0] - b_ref[..., 0], b[..., 1] - b_ref[..., 1]) / _DEG
+    d_ref, th_ref = q_ref[..., 0], q_ref[..., 1]
+    # a negative bend is the positive bend of the opposite direction
+    d_ref = np.where(th_ref < 0, d_ref + math.pi, d_ref)
+    th_ref = np.abs(th_ref)
+    defined = th_ref >= _DELTA_DEFINED_DEG * _DEG
+    along = b[..., 0] * np.cos(d_ref) + b[..., 1] * np.sin(d_ref)
+    return {
+        "tracking_error_deg": err,
+        "delta_error_deg": np.where(defined, _wrap(q[..., 0] - d_ref) / _DEG, 0.0),
+        "delta_defined": defined,
+        "theta_error_deg": (along - th_ref) / _DEG,
+        "q_deg": q / _DEG,
+        "q_ref_deg": np.stack([_wrap(d_ref), th_ref], axis=-1) / _DEG,
+    }
+
+
+def _start_pose(b_ref0: np.ndarray, noise: np.ndarray, theta_limit: np.ndarray | float) -> np.ndarray:
+    """q0 = (δ, θ) of the start: the reference's bending vector plus the noise, pulled back
+    within ``theta_limit`` (rad); batched over the leading axes."""
+    b0 = b_ref0 + noise
+    theta0 = np.hypot(b0[..., 0], b0[..., 1])
+    b0 = b0 * np.where(theta0 > theta_limit, theta_limit / np.maximum(theta0, 1e-300), 1.0)[..., None]
+    return np.stack([np.arctan2(b0[..., 1], b0[..., 0]), np.hypot(b0[..., 0], b0[..., 1])], axis=-1)
+
+
+def _per_env(v: np.ndarray | float) -> np.ndarray | float:
+    """A (possibly per-env) params value against per-env rows [n, k]."""
+    return np.asarray(v)[..., None] if np.ndim(v) else v
+
+
+def _scalars(info: Mapping[str, Any]) -> dict[str, Any]:
+    """One env's info with 0-d arrays as Python floats and bools (vectors stay arrays)."""
+    return {k: v.item() if isinstance(v, np.ndarray) and v.ndim == 0 else v for k, v in info.items()}
 
 
 class WristSutureEnv(CJEnv):
@@ -240,9 +307,10 @@ class WristSutureEnv(CJEnv):
                         ("rate_weight", rate_weight), ("init_noise_deg", init_noise_deg)):
             if not (math.isfinite(w) and w >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {w!r}")
-        bk = {"control_dt": 1.0 / control_frequency, "sim_dt": 1.0 / sim_frequency, **dict(backend_kwargs or {})}
-        super().__init__(params=params, backend=backend, backend_kwargs=bk, randomization=randomization,
-                         render_mode=render_mode)
+        self._backend_kwargs = {"control_dt": 1.0 / control_frequency, "sim_dt": 1.0 / sim_frequency,
+                                **dict(backend_kwargs or {})}
+        super().__init__(params=params, backend=backend, backend_kwargs=self._backend_kwargs,
+                         randomization=randomization, render_mode=render_mode)
         self.action_mode = action_mode
         self.reference_arg = Reference.parse(reference)
         self.n_preview = int(n_preview)
@@ -264,90 +332,94 @@ class WristSutureEnv(CJEnv):
         high = np.concatenate([np.full(4, stroke), np.full(4, v_max), np.full(8, p_max), np.ones(4),
                                np.full(4 * (self.n_preview + 1), stroke)])
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self._obs_low = self.observation_space.low.astype(float)
+        self._obs_high = self.observation_space.high.astype(float)
+        self._preview = self.dt * np.arange(self.n_preview + 1)  # s, the preview times after t
 
         self.reference: Reference = Reference() if self.reference_arg == "random" else self.reference_arg
+        self._refs = _References(self.reference)
         self._t = 0.0
         self._step = 0
         self._prev_action = np.zeros(4)
+        self._max_force = self.params.max_force
         self._trace: list[np.ndarray] = []
 
-    # --- helpers --------------------------------------------------------------------------
-    def _x_ref(self, t0: float) -> np.ndarray:
-        times = t0 + self.dt * np.arange(self.n_preview + 1)
-        return wire_displacements(self.reference.q(times), self.nominal_params).reshape(-1)
-
-    def _obs(self) -> np.ndarray:
-        be = self.backend
-        obs = np.concatenate(
-            [be.wire_positions(), be.wire_velocities(), be.gauge_pressures(), self._prev_action, self._x_ref(self._t)]
-        )
+    # --- the task, batched (shared with WristSutureVectorEnv) ----------------------------------
+    def _observe(self, backend: Any, refs: _References, t: np.ndarray | float,
+                 prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """Observation and tracking info terms of ``backend``'s wrists at time(s) ``t`` (s) for
+        the references ``refs``, batched over the backend's batch (none for one env)."""
+        q_ref = refs.q(np.asarray(t)[..., None] + self._preview)  # [..., n_preview + 1, 2]
+        x_ref = wire_displacements(q_ref, self.nominal_params)
+        obs = np.concatenate([backend.wire_positions(), backend.wire_velocities(), backend.gauge_pressures(),
+                              prev_action, x_ref.reshape(x_ref.shape[:-2] + (-1,))], axis=-1)
         # a reference beyond the stroke (a user dict asking for it) is shown at the stroke
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        obs = np.minimum(np.maximum(obs, self._obs_low), self._obs_high).astype(np.float32)
+        info = _tracking_errors(backend.bending_vector(), backend.joint_position(), q_ref[..., 0, :])
+        info["t"] = t
+        return obs, info
 
-    def _errors(self) -> dict[str, Any]:
-        b = self.backend.bending_vector()
-        q_ref = self.reference.q(self._t)
-        b_ref = self.reference.bending_vector(self._t)
-        err = float(np.hypot(*(b - b_ref))) / _DEG
-        d_ref, th_ref = float(q_ref[0]), float(q_ref[1])
-        if th_ref < 0:  # a negative bend is the positive bend of the opposite direction
-            d_ref, th_ref = d_ref + math.pi, -th_ref
-        delta, theta = (float(v) for v in self.backend.joint_position())
-        defined = th_ref >= _DELTA_DEFINED_DEG * _DEG
-        along = float(b @ np.array([math.cos(d_ref), math.sin(d_ref)]))
+    def _reward_terms(self, tracking_error_deg: np.ndarray, a: np.ndarray, prev_action: np.ndarray) -> dict:
+        """The reward terms (see ## Rewards), batched over the leading axes of the actions."""
+        n = a.shape[-1]
+        da = a - prev_action
         return {
-            "tracking_error_deg": err,
-            "delta_error_deg": _wrap(delta - d_ref) / _DEG if defined else 0.0,
-            "delta_defined": bool(defined),
-            "theta_error_deg": (along - th_ref) / _DEG,
-            "q_deg": np.array([delta, theta]) / _DEG,
-            "q_ref_deg": np.array([_wrap(d_ref), th_ref]) / _DEG,
-            "t": self._t,
+            "reward_tracking": -self.tracking_weight * tracking_error_deg,
+            "reward_ctrl": -self.ctrl_weight * ((a * a).sum(axis=-1) / n),
+            "reward_rate": -self.rate_weight * ((da * da).sum(axis=-1) / n),
         }
 
+    def _command(self, a: np.ndarray, max_force: np.ndarray | float) -> np.ndarray:
+        """The backend command of clipped actions: spool commands, or force references (N)."""
+        return a if self.action_mode == "valve" else a * max_force
+
+    def _errors(self) -> dict[str, Any]:
+        """The tracking info terms now (as in the step info)."""
+        return _scalars(self._observe(self.backend, self._refs, self._t, self._prev_action)[1])
+
     # --- gym API ----------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        randomized = self._begin_episode()
+    def _reference_for_episode(self, options: Mapping[str, Any] | None) -> Reference | str:
         options = dict(options or {})
         ref_arg = Reference.parse(options.pop("reference")) if "reference" in options else self.reference_arg
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: ['reference']")
+        return ref_arg
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        randomized = self._begin_episode()
+        ref_arg = self._reference_for_episode(options)
         self.reference = Reference.sample(self.np_random) if ref_arg == "random" else ref_arg
+        self._refs = _References(self.reference)
         self._t, self._step = 0.0, 0
         self._prev_action = np.zeros(4)
-        b0 = self.reference.bending_vector(0.0) + self.np_random.uniform(-self.init_noise, self.init_noise, 2)
-        theta0 = float(np.hypot(*b0))
-        limit = 0.98 * self.params.theta_max
-        if theta0 > limit:
-            b0 = b0 * (limit / theta0)
-        self.backend.reset(q=np.array([math.atan2(b0[1], b0[0]), math.hypot(*b0)]))
+        self._max_force = self.params.max_force
+        noise = self.np_random.uniform(-self.init_noise, self.init_noise, 2)
+        q0 = _start_pose(self.reference.bending_vector(0.0), noise, 0.98 * self.params.theta_max)
+        self.backend.reset(q=q0)
         self._trace = []
-        info = self._errors()
+        obs, info = self._observe(self.backend, self._refs, self._t, self._prev_action)
+        info = _scalars(info)
         info["randomized"] = randomized
         info["reference"] = dict(self.reference.__dict__)
-        return self._obs(), info
+        return obs, info
 
     def step(self, action: np.ndarray):
         a = np.asarray(action, dtype=float).reshape(4)
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
-        a = np.clip(a, -1.0, 1.0)
-        command = a if self.action_mode == "valve" else a * self.params.max_force
-        self.backend.step(command, mode=self.action_mode)
-        self._t = (self._step + 1) * self.dt
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        self.backend.step(self._command(a, self._max_force), mode=self.action_mode)
         self._step += 1
-        info = self._errors()
-        terms = {
-            "reward_tracking": -self.tracking_weight * info["tracking_error_deg"],
-            "reward_ctrl": -self.ctrl_weight * float(np.mean(a * a)),
-            "reward_rate": -self.rate_weight * float(np.mean((a - self._prev_action) ** 2)),
-        }
+        self._t = self._step * self.dt
+        obs, info = self._observe(self.backend, self._refs, self._t, a)
+        terms = self._reward_terms(info["tracking_error_deg"], a, self._prev_action)
         info.update(terms)
+        info = _scalars(info)
         self._prev_action = a
         if self.render_mode is not None:
             self._trace.append(self._tip_points(self.backend.joint_position())[-1])
-        return self._obs(), float(sum(terms.values())), False, False, info
+        return obs, info["reward_tracking"] + info["reward_ctrl"] + info["reward_rate"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -414,3 +486,85 @@ class WristSutureEnv(CJEnv):
         )
         ax.legend(loc="upper left", fontsize=8)
         return canvas.to_rgb()
+
+
+class WristSutureVectorEnv(CJVectorEnv):
+    """``num_envs`` copies of :class:`WristSutureEnv` stepped in batched numpy.
+
+    One :class:`~cj_envs.backends.wrist.AnalyticWristBackend` holds every wrist (a state of
+    batch shape ``(num_envs,)``); under randomization it integrates each env with its own
+    params (the :func:`~cj_envs.models._params.stack_params` of the envs' draws, restacked when
+    envs reset). Observation, reward and info come from the single env's own batched code
+    (``WristSutureEnv._observe`` / ``_reward_terms`` of the template env), so the two cannot
+    drift apart. Env ``i`` draws, at its reset and from its own generator, in the single env's
+    order: its params, then its reference (``reference="random"``), then its start offset.
+    ``reset(options={"reference": ...})`` sets the reference of the envs being reset.
+    """
+
+    single_env_class = WristSutureEnv
+
+    def _setup(self) -> None:
+        env: WristSutureEnv = self.template
+        if env.backend_name != "analytic":
+            raise ValueError(f"WristSutureVectorEnv runs the analytic backend only, got backend={env.backend_name!r}")
+        from cj_envs.backends.wrist import AnalyticWristBackend
+
+        n = self.num_envs
+        self.backend = AnalyticWristBackend(env.nominal_params, **env._backend_kwargs)
+        self._params: list[WristParams] = [env.nominal_params] * n
+        ref = env.reference
+        self._references: list[Reference] = [ref] * n
+        self._refs = _References([ref] * n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._prev_action = np.zeros((n, 4))
+        self._max_force: np.ndarray | float = env.nominal_params.max_force
+
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        env: WristSutureEnv = self.template
+        ref_arg = env._reference_for_episode(options)
+        draws, refs, noise = [], [], np.empty((idx.size, 2))
+        for j, i in enumerate(idx):
+            rng = self.rngs[i]
+            params, draw = self.draw_params(int(i))
+            self._params[i] = params
+            draws.append(draw)
+            refs.append(Reference.sample(rng) if ref_arg == "random" else ref_arg)
+            noise[j] = rng.uniform(-env.init_noise, env.init_noise, 2)
+        for i, ref in zip(idx, refs, strict=True):
+            self._references[i] = ref
+        self._refs.set_rows(idx, refs)
+        if self.randomizer.active:
+            stacked = stack_params(self._params)
+            self.backend.set_params(stacked)
+            self._max_force = _per_env(stacked.max_force)
+        theta_max = np.array([self._params[i].theta_max for i in idx])
+        b_ref0 = bending_vector(self._refs.q(np.zeros((self.num_envs, 1)))[idx, 0])
+        q0 = _start_pose(b_ref0, noise, 0.98 * theta_max)
+        if idx.size == self.num_envs:
+            self.backend.reset(q=q0)
+        else:
+            self.backend.reset(q=q0, rows=idx)
+        self._steps[idx] = 0
+        self._prev_action[idx] = 0.0
+        t = self._steps * env.dt
+        obs, info = env._observe(self.backend, self._refs, t, self._prev_action)
+        infos = []
+        for j, i in enumerate(idx):
+            row = _scalars({k: v[i] for k, v in info.items()})
+            row["randomized"] = draws[j]
+            row["reference"] = dict(refs[j].__dict__)
+            infos.append(row)
+        return obs[idx], infos
+
+    def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        env: WristSutureEnv = self.template
+        a = np.minimum(np.maximum(actions, -1.0), 1.0)
+        # envs about to be reset step too (their result is dropped); nothing here draws
+        self.backend.step(env._command(a, self._max_force), mode=env.action_mode)
+        self._steps += 1
+        obs, info = env._observe(self.backend, self._refs, self._steps * env.dt, a)
+        terms = env._reward_terms(info["tracking_error_deg"], a, self._prev_action)
+        info.update(terms)
+        self._prev_action = a
+        reward = terms["reward_tracking"] + terms["reward_ctrl"] + terms["reward_rate"]
+        return obs, reward, np.zeros(self.num_envs, dtype=bool), info

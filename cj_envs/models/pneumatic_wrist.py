@@ -157,12 +157,43 @@ class WristParams:
 
 
 # ------------------------------------------------------------------------------------------
-# kinematics, eqs. (2), (3) and (5)
+# per-env params (stack_params): a field is a scalar or an array over the batch axes
 # ------------------------------------------------------------------------------------------
 
 
+def _col(v: float | np.ndarray) -> float | np.ndarray:
+    """A params field against arrays with one trailing per-element axis ([..., k]): a scalar stays
+    a float, a per-env array of the batch shape gets a trailing axis of 1."""
+    if np.ndim(v) == 0:
+        return float(v)
+    return np.asarray(v, dtype=float)[..., None]
+
+
+def _mat(v: float | np.ndarray) -> float | np.ndarray:
+    """A params field that scales a constant matrix: a scalar stays a float, a per-env array
+    gets two trailing axes (a stack of matrices, one per env)."""
+    if np.ndim(v) == 0:
+        return float(v)
+    return np.asarray(v, dtype=float)[..., None, None]
+
+
+def _rowdot(x: np.ndarray, m: np.ndarray) -> np.ndarray:
+    """``x @ m`` over the last axis of x, for one matrix m (2-D) or a stack of them (one per env)."""
+    if m.ndim == 2:
+        return x @ m
+    return (x[..., None, :] @ m)[..., 0, :]
+
+
+# ------------------------------------------------------------------------------------------
+# kinematics, eqs. (2), (3) and (5)
+# ------------------------------------------------------------------------------------------
+
+_B_UNIT = np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 0.0], [0.0, 1.0]])  # X = r·B_UNIT·b
+_BT_UNIT = _B_UNIT.T.copy()
+
+
 def _b_matrix(r: float) -> np.ndarray:
-    return r * np.array([[-1.0, 0.0], [0.0, -1.0], [1.0, 0.0], [0.0, 1.0]])
+    return r * _B_UNIT
 
 
 def bending_vector(q: np.ndarray) -> np.ndarray:
@@ -180,7 +211,7 @@ def joint_from_bending_vector(b: np.ndarray) -> np.ndarray:
 
 def wire_displacements(q: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
     """Eq. (2): X[..., 4] (mm) = [-r θ cos δ, -r θ sin δ, r θ cos δ, r θ sin δ]."""
-    return bending_vector(q) @ _b_matrix(params.r).T
+    return (bending_vector(q) @ _BT_UNIT) * _col(params.r)
 
 
 def joint_position(X: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
@@ -194,14 +225,14 @@ def joint_position(X: np.ndarray, params: WristParams = WristParams()) -> np.nda
         raise ValueError(f"X must have 4 entries on its last axis (one per wire), got shape {X.shape}")
     dx = X[..., 2] - X[..., 0]
     dy = X[..., 3] - X[..., 1]
-    return np.stack([np.arctan2(dy, dx), np.hypot(dx, dy) / (2.0 * params.r)], axis=-1)
+    return np.stack([np.arctan2(dy, dx), np.hypot(dx, dy) / (2.0 * np.asarray(params.r))], axis=-1)
 
 
 def wire_jacobian(q: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
     """J_xq = ∂X/∂q of eq. (5), shape [..., 4, 2] (columns: ∂/∂δ in mm/rad, ∂/∂θ in mm/rad)."""
     q = np.asarray(q, dtype=float)
     delta, theta = q[..., 0], q[..., 1]
-    r = params.r
+    r = np.asarray(params.r)
     s, c = np.sin(delta), np.cos(delta)
     col_d = np.stack([r * theta * s, -r * theta * c, -r * theta * s, r * theta * c], axis=-1)
     col_t = np.stack([-r * c, -r * s, r * c, r * s], axis=-1)
@@ -209,16 +240,14 @@ def wire_jacobian(q: np.ndarray, params: WristParams = WristParams()) -> np.ndar
 
 
 def _wire_lengths_terms(b: np.ndarray, params: WristParams) -> np.ndarray:
-    """L − r θ cos(π/2·(i−1) − δ) for i = 1..4, written in the bending vector: L ∓ r b_x, L ∓ r b_y."""
-    r, L = params.r, params.L
-    bx, by = b[..., 0], b[..., 1]
-    return np.stack([L - r * bx, L - r * by, L + r * bx, L + r * by], axis=-1)
+    """L − r θ cos(π/2·(i−1) − δ) for i = 1..4, written in the bending vector: L + X_i."""
+    return _col(params.L) + (b @ _BT_UNIT) * _col(params.r)
 
 
 def _energy_b(b: np.ndarray, params: WristParams) -> np.ndarray:
     lens = _wire_lengths_terms(b, params)
     theta2 = np.sum(b * b, axis=-1)
-    return 0.5 * theta2 * (params.EsIs / params.L + np.sum(params.EwIw / lens, axis=-1))
+    return 0.5 * theta2 * (np.asarray(params.EsIs) / params.L + np.sum(_col(params.EwIw) / lens, axis=-1))
 
 
 def strain_energy(q: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
@@ -227,18 +256,16 @@ def strain_energy(q: np.ndarray, params: WristParams = WristParams()) -> np.ndar
 
 
 def strain_energy_gradient(b: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
-    """∂E/∂b[..., 2] (N·mm/rad) with respect to the bending vector b (analytic, smooth at θ = 0)."""
+    """∂E/∂b[..., 2] (N·mm/rad) with respect to the bending vector b (analytic, smooth at θ = 0).
+
+    With len_i = L + X_i and X = r·B_UNIT·b: ∂E/∂b = stiff·b − ½ θ² r B_UNITᵀ (E_wI_w/len²).
+    """
     b = np.asarray(b, dtype=float)
-    r, L = params.r, params.L
     lens = _wire_lengths_terms(b, params)
     theta2 = np.sum(b * b, axis=-1, keepdims=True)
-    stiff = params.EsIs / L + np.sum(params.EwIw / lens, axis=-1, keepdims=True)
-    inv2 = params.EwIw / lens**2  # d/d(len) of 1/len is -1/len²; len_i depends on b linearly
-    # d len/d b_x: (-r, 0, +r, 0); d len/d b_y: (0, -r, 0, +r)
-    dstiff_dbx = -(inv2[..., 0] * (-r) + inv2[..., 2] * r)
-    dstiff_dby = -(inv2[..., 1] * (-r) + inv2[..., 3] * r)
-    dstiff = np.stack([dstiff_dbx, dstiff_dby], axis=-1)
-    return stiff * b + 0.5 * theta2 * dstiff
+    inv = _col(params.EwIw) / lens
+    stiff = _col(params.EsIs) / _col(params.L) + np.sum(inv, axis=-1, keepdims=True)
+    return stiff * b - (0.5 * theta2 * _col(params.r)) * ((inv / lens) @ _B_UNIT)
 
 
 def elastic_force(q: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
@@ -246,10 +273,11 @@ def elastic_force(q: np.ndarray, params: WristParams = WristParams()) -> np.ndar
 
     Computed through the bending vector (X = B b, K = B (BᵀB)⁻¹ ∂E/∂b), the same minimum-norm
     distribution where J has full rank, and finite at θ = 0 where J_xq loses rank (K(0) = 0).
+    With B = r·B_UNIT, B (BᵀB)⁻¹ = B_UNIT / (2r).
     """
     b = bending_vector(q)
     grad = strain_energy_gradient(b, params)
-    return grad @ _b_matrix(params.r).T / (2.0 * params.r**2)
+    return (grad @ _BT_UNIT) / (2.0 * _col(params.r))
 
 
 def drive_force(q: np.ndarray, X_dot: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
@@ -257,14 +285,13 @@ def drive_force(q: np.ndarray, X_dot: np.ndarray, params: WristParams = WristPar
     q = np.asarray(q, dtype=float)
     X_dot = np.asarray(X_dot, dtype=float)
     theta = q[..., 1:2]
-    return params.C * X_dot + params.D * np.sign(X_dot) * np.exp(2.0 * params.mu * theta) + elastic_force(
-        q, params
-    )
+    friction = _col(params.D) * np.exp(2.0 * _col(params.mu) * theta)
+    return _col(params.C) * X_dot + friction * np.sign(X_dot) + elastic_force(q, params)
 
 
 def cylinder_force(p_upper: np.ndarray, p_lower: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
     """Eq. (1): F_i = A_iu P_iu − A_il P_il (N) with gauge pressures in MPa."""
-    return params.A_u * np.asarray(p_upper, dtype=float) - params.A_l * np.asarray(p_lower, dtype=float)
+    return _col(params.A_u) * np.asarray(p_upper, dtype=float) - _col(params.A_l) * np.asarray(p_lower, dtype=float)
 
 
 def equilibrium_pressures(
@@ -274,13 +301,14 @@ def equilibrium_pressures(
 
     Used to start a rollout at rest at a bent pose (valves closed, pressures holding the joint).
     The pair is clipped to [0, supply]; forces beyond what the supply can give are saturated.
+    ``force`` is [..., 4]; per-env params broadcast against its batch axes.
     """
     force = np.asarray(force, dtype=float)
-    pm = 0.5 * params.supply_pressure if mean is None else mean
+    supply, A_u, A_l = _col(params.supply_pressure), _col(params.A_u), _col(params.A_l)
+    pm = 0.5 * supply if mean is None else mean
     # A_u p_u - A_l p_l = F with p_u + p_l = 2 pm
-    p_u = (force + 2.0 * pm * params.A_l) / (params.A_u + params.A_l)
-    p_u = np.clip(p_u, 0.0, params.supply_pressure)
-    p_l = np.clip((params.A_u * p_u - force) / params.A_l, 0.0, params.supply_pressure)
+    p_u = np.clip((force + 2.0 * pm * A_l) / (A_u + A_l), 0.0, supply)
+    p_l = np.clip((A_u * p_u - force) / A_l, 0.0, supply)
     return p_u, p_l
 
 
@@ -324,6 +352,12 @@ class WristState:
         """Absolute lower-chamber pressures (MPa), [..., 4]."""
         return self.pressure[..., 4:]
 
+    def where(self, mask: np.ndarray, other: WristState) -> WristState:
+        """This state where ``mask`` (batch shape) is True, ``other`` elsewhere."""
+        m = np.asarray(mask, dtype=bool)[..., None]
+        return WristState(*(np.where(m, a, o) for a, o in zip(dataclasses.astuple(self), dataclasses.astuple(other),
+                                                              strict=True)))
+
 
 def iso_flow_factor(pr: np.ndarray, b: float, laminar: float) -> np.ndarray:
     """ψ(pr) of ISO 6358 for pr = p_down/p_up in [0, 1]: 1 when choked (pr ≤ b),
@@ -331,10 +365,11 @@ def iso_flow_factor(pr: np.ndarray, b: float, laminar: float) -> np.ndarray:
     end that keeps the slope finite, where the ISO curve's slope is infinite).
 
     The laminar line is steeper than the ISO curve where they meet, so below ``laminar`` it
-    lies above the curve and ψ is simply the smaller of the two.
+    lies above the curve and ψ is simply the smaller of the two. ``b`` and ``laminar`` may be
+    arrays broadcasting against ``pr``.
     """
     x = (np.minimum(np.maximum(pr, b), laminar) - b) / (1.0 - b)
-    psi_lam = math.sqrt(max(1.0 - ((laminar - b) / (1.0 - b)) ** 2, 0.0))
+    psi_lam = np.sqrt(np.maximum(1.0 - ((laminar - b) / (1.0 - b)) ** 2, 0.0))
     return np.maximum(np.minimum(np.sqrt(1.0 - x * x), psi_lam * (1.0 - pr) / (1.0 - laminar)), 0.0)
 
 
@@ -344,6 +379,11 @@ class WristSimulator:
     Pure functions on :class:`WristState`; batched over the state's leading axes. ``dt`` is the
     internal step (s), default 1 ms; :meth:`advance` runs ``n_substeps`` of them under one
     control step with the command held (zero-order hold).
+
+    ``params`` may be one :class:`WristParams` (every state element shares it) or the per-env
+    params of :func:`cj_envs.models._params.stack_params`, whose differing fields are arrays of
+    the state's batch shape ``(n,)``: each env then integrates with its own params, in the same
+    batched arithmetic (the constants below become per-env columns).
 
     The chamber update is explicit in the flow and never lets a chamber cross the pressure of
     the port it is connected to within one step (a step that would overshoot lands on the port
@@ -358,42 +398,73 @@ class WristSimulator:
         self.dt = dt = float(dt)
         # Everything constant is folded into small matrices here: a numpy call on arrays of
         # 2-8 numbers costs about a microsecond whatever it computes, so the step is written
-        # to make as few of them as it can.
-        B = _b_matrix(p.r)
-        self._B = B
-        self._Bt = B.T.copy()
+        # to make as few of them as it can. A per-env field makes its constants per-env
+        # columns (n, 1) (or stacks of matrices (n, k, m)); scalars stay floats.
+        # A scalar constant is kept as a 0-d array: numpy multiplies an array by a 0-d array
+        # faster than by a Python float (no scalar conversion per call).
+        def c(v: float | np.ndarray) -> np.ndarray:
+            return np.asarray(_col(v))
+
+        m = _mat
+        r = m(p.r)
+        self._B = B = _B_UNIT * r
+        self._Bt = np.swapaxes(B, -1, -2).copy()
         eye = np.eye(4)
+        # the two piston areas, floats or per-env arrays of one shape
+        A_u, A_l = np.broadcast_arrays(np.asarray(p.A_u, dtype=float), np.asarray(p.A_l, dtype=float))
         # chambers stacked [upper 1-4, lower 1-4]; upper volume grows with X, lower shrinks
-        self._area8 = np.array([p.A_u] * 4 + [p.A_l] * 4)
+        area8 = np.concatenate([np.repeat(A_u[..., None], 4, -1), np.repeat(A_l[..., None], 4, -1)], axis=-1)
         split = np.concatenate([eye, -eye], axis=1)  # X (4) → (X, −X) (8)
-        self._vol_from_b = self._Bt @ split * self._area8  # b (2) → A·(±X) (8)
-        self._v0 = p.dead_volume + self._area8 * p.stroke
+        self._vol_from_b = self._Bt @ split * area8[..., None, :]  # b (2) → A·(±X) (8)
+        self._v0 = c(p.dead_volume) + area8 * c(p.stroke)
         self._spool_to8 = split  # s (4) → (s, −s): > 0 where the chamber is fed from supply
-        w = np.concatenate([p.A_u * eye, -p.A_l * eye], axis=0)  # pressure (8) → force (4)
+        # pressure (8) → force (4)
+        w = np.concatenate([A_u[..., None, None] * eye, -A_l[..., None, None] * eye], axis=-2)
         self._force_w = w
-        self._force_offset = P_ATM * (p.A_u - p.A_l)  # eq. (1) uses gauge pressures
+        self._force_offset = c(P_ATM * (A_u - A_l))  # eq. (1) uses gauge pressures
         self._gen_from_p = w @ B  # pressure (8) → Bᵀ F (2); the offset drops: B's columns sum to 0
+        self._B_half = 0.5 * B  # ∂E/∂b carries ½ θ² · B_UNITᵀ r (E_wI_w / len²)
+        # one matrix for every env (plain matmul) or a stack of per-env matrices (geometry randomized)
+        self._dot = np.matmul if B.ndim == 2 and w.ndim == 2 and self._vol_from_b.ndim == 2 else _rowdot
+        self._L = c(p.L)
+        self._EwIw = c(p.EwIw)
         # mechanics per axis of the bending vector
-        r2 = 2.0 * p.r**2
-        mass = r2 * p.moving_mass * 1e-3  # N·mm·s² (kg → N·s²/mm is 1e-3)
-        denom = mass + dt * r2 * p.C  # viscous damping implicit
-        self._v_keep = mass / denom
-        self._v_gain = dt / denom
-        self._coulomb = dt * 2.0 * p.r * p.D / denom  # rate one step of Coulomb friction removes
-        self._two_mu = 2.0 * p.mu
-        self._E_base = p.EsIs / p.L
-        self._ones4 = np.ones(4)
-        self._ones2 = np.ones(2)
-        self._theta_max2 = p.theta_max**2
+        r2 = 2.0 * np.asarray(p.r) ** 2
+        mass = r2 * np.asarray(p.moving_mass) * 1e-3  # N·mm·s² (kg → N·s²/mm is 1e-3)
+        denom = mass + dt * r2 * np.asarray(p.C)  # viscous damping implicit
+        self._v_keep = c(mass / denom)
+        self._v_gain = c(dt / denom)
+        self._coulomb = c(dt * 2.0 * np.asarray(p.r) * np.asarray(p.D) / denom)  # rate one step of friction removes
+        self._two_mu = c(2.0 * np.asarray(p.mu))
+        self._E_base = c(np.asarray(p.EsIs) / np.asarray(p.L))
+        self._ones4 = np.ones((4, 1))
+        self._ones2 = np.ones((2, 1))
+        self._theta_max = c(p.theta_max)
+        self._theta_max2 = c(np.asarray(p.theta_max) ** 2)
         # valves and chambers
-        self._spool_alpha = 1.0 - math.exp(-dt / p.valve_tau)  # exact first-order lag
-        self._p_supply = p.supply_pressure + P_ATM
+        self._spool_alpha = c(1.0 - np.exp(-dt / np.asarray(p.valve_tau)))  # exact first-order lag
+        self._p_supply = c(np.asarray(p.supply_pressure) + P_ATM)
+        self._p_atm = c(P_ATM)
+        self._p_feed = c(p.supply_pressure)  # supply − atmosphere
+        self._p_floor = c(1e-3)  # MPa absolute: a chamber never empties below it
+        self._one = c(1.0)
+        self._dt = c(dt)
         # ṁ = cond·|s|·p_up·ψ (kg/s, p in MPa); one step of dP = n R T ṁ dt / V (R T: J/kg → ×1e3 N·mm)
-        cond = p.valve_C * 1e-3 / 1e5 * 1e6 * RHO_ANR * math.sqrt(293.15 / p.air_temperature)
-        self._flow_k = dt * p.polytropic_n * R_AIR * p.air_temperature * 1e3 * cond
-        self._ndt = p.polytropic_n * dt
-        self._psi_lam = math.sqrt(max(1.0 - ((p.laminar_ratio - p.valve_b) / (1.0 - p.valve_b)) ** 2, 0.0))
-        self._integral_cap = 1.0 / p.force_ki if p.force_ki > 0 else 0.0
+        temp = np.asarray(p.air_temperature)
+        cond = np.asarray(p.valve_C) * 1e-3 / 1e5 * 1e6 * RHO_ANR * np.sqrt(293.15 / temp)
+        self._flow_k = c(dt * np.asarray(p.polytropic_n) * R_AIR * temp * 1e3 * cond)
+        # compression term of the polytropic chambers: dP = −n P dV / V
+        self._vol_rate = self._vol_from_b * (np.asarray(p.polytropic_n) * dt)[..., None, None]
+        vb, lam = np.asarray(p.valve_b), np.asarray(p.laminar_ratio)
+        self._vb = c(vb)
+        self._lam = c(lam)
+        self._inv_1mvb = c(1.0 / (1.0 - vb))
+        psi_lam = np.sqrt(np.maximum(1.0 - ((lam - vb) / (1.0 - vb)) ** 2, 0.0))
+        self._lam_slope = c(psi_lam / (1.0 - lam))  # the laminar line ψ = slope·(1 − pr)
+        ki = np.asarray(p.force_ki, dtype=float)
+        self._integral_cap = c(np.where(ki > 0, 1.0 / np.where(ki > 0, ki, 1.0), 0.0))
+        self._kp, self._ki = c(p.force_kp), c(p.force_ki)
+        self._kff_dt = c(np.asarray(p.force_kff) / dt)
 
     # --- state construction -------------------------------------------------------------
     def rest_state(self, q: np.ndarray | None = None, batch_shape: tuple[int, ...] = ()) -> WristState:
@@ -405,7 +476,8 @@ class WristSimulator:
         q = np.broadcast_to(q, np.broadcast_shapes(q.shape, batch_shape + (2,)))
         b = bending_vector(q)
         theta = np.hypot(b[..., 0], b[..., 1])
-        if np.any(theta > p.theta_max + 1e-12):
+        over = theta > np.asarray(p.theta_max) + 1e-12
+        if np.any(over):
             raise ValueError(f"initial bending angle {np.max(theta):.4f} rad exceeds theta_max = {p.theta_max}")
         force = elastic_force(q, p)
         pu, pl = equilibrium_pressures(force, p)
@@ -422,11 +494,11 @@ class WristSimulator:
     # --- named quantities ---------------------------------------------------------------
     def wire_positions(self, state: WristState) -> np.ndarray:
         """X (mm), [..., 4]."""
-        return state.b @ self._Bt
+        return _rowdot(state.b, self._Bt)
 
     def wire_velocities(self, state: WristState) -> np.ndarray:
         """Ẋ (mm/s), [..., 4]."""
-        return state.b_dot @ self._Bt
+        return _rowdot(state.b_dot, self._Bt)
 
     def joint_position(self, state: WristState) -> np.ndarray:
         """q = (δ, θ) (rad), [..., 2]."""
@@ -438,7 +510,7 @@ class WristSimulator:
 
     def cylinder_forces(self, state: WristState) -> np.ndarray:
         """Pneumatic forces of eq. (1) (N), [..., 4], from the gauge pressures."""
-        return state.pressure @ self._force_w - self._force_offset
+        return _rowdot(state.pressure, self._force_w) - self._force_offset
 
     # --- dynamics -------------------------------------------------------------------------
     def substep(self, state: WristState, valve_command: np.ndarray) -> WristState:
@@ -447,51 +519,63 @@ class WristSimulator:
         The command must be finite and in range (:meth:`advance` sanitises it once per
         control step; :meth:`force_loop` clips its own output).
         """
-        p = self.params
-        spool = state.spool + self._spool_alpha * (valve_command - state.spool)
+        b, b_dot, pressure, spool, _ = self._step(state.b, state.b_dot, state.pressure, state.spool,
+                                                  self._theta2(state.b), np.asarray(valve_command, dtype=float))
+        return WristState(b, b_dot, pressure, spool, state.force_integral, state.force_ref_prev)
+
+    def _step(
+        self, b: np.ndarray, b_dot: np.ndarray, pc: np.ndarray, spool: np.ndarray, theta2: np.ndarray,
+        valve_command: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`substep` on the raw arrays (b, b_dot, pressure, spool, θ² = |b|², [..., 1]),
+        returning the new ones: the hot loop of :meth:`advance` runs on these, so no state object
+        is built per internal step and θ² of the new b is computed once for the stop and the
+        next step."""
+        dot = self._dot
+        spool = spool + self._spool_alpha * (valve_command - spool)
 
         # mechanics on the bending vector; the wire terms of E are 1/(L + X_i), since
         # L − r θ cos(π/2 (i−1) − δ) = L + X_i
-        b = state.b
-        lens = p.L + b @ self._Bt
-        inv = p.EwIw / lens
-        theta2 = (b * b) @ self._ones2
-        grad_E = (self._E_base + inv @ self._ones4)[..., None] * b - (0.5 * theta2)[..., None] * (
-            (inv / lens) @ self._B
-        )
-        v_free = self._v_keep * state.b_dot + self._v_gain * (state.pressure @ self._gen_from_p - grad_E)
+        lens = self._L + dot(b, self._Bt)
+        inv = self._EwIw / lens
+        grad_E = (self._E_base + inv @ self._ones4) * b - theta2 * dot(inv / lens, self._B_half)
+        v_free = self._v_keep * b_dot + self._v_gain * (dot(pc, self._gen_from_p) - grad_E)
         v_stop = self._coulomb * np.exp(self._two_mu * np.sqrt(theta2))
         # implicit Coulomb friction per axis: the axis sticks when one step of friction stops it
-        b_dot = np.sign(v_free) * np.maximum(np.abs(v_free) - v_stop[..., None], 0.0)
-        b = b + self.dt * b_dot
-        if ((b * b) @ self._ones2).max() > self._theta_max2:
+        # (v_free within ±v_stop), else friction takes v_stop off its speed
+        b_dot = v_free - np.minimum(np.maximum(v_free, -v_stop), v_stop)
+        b = b + self._dt * b_dot
+        theta2 = (b * b) @ self._ones2
+        if (theta2 > self._theta_max2).any():
             b, b_dot = self._limit(b, b_dot)
+            theta2 = (b * b) @ self._ones2
 
         # pneumatics, the 8 chambers at once
-        pc = state.pressure
-        V = self._v0 + b @ self._vol_from_b
+        inv_V = 1.0 / (self._v0 + dot(b, self._vol_from_b))
         spool8 = spool @ self._spool_to8
-        port = P_ATM + (self._p_supply - P_ATM) * (spool8 > 0.0)
+        port = self._p_atm + self._p_feed * (spool8 > 0.0)  # supply where the spool feeds the chamber
         hi = np.maximum(pc, port)
         pr = np.minimum(pc, port) / hi
-        x = (np.minimum(np.maximum(pr, p.valve_b), p.laminar_ratio) - p.valve_b) / (1.0 - p.valve_b)
-        psi = np.minimum(np.sqrt(1.0 - x * x), self._psi_lam * (1.0 - pr) / (1.0 - p.laminar_ratio))
-        gap = port - pc
+        x = (np.minimum(np.maximum(pr, self._vb), self._lam) - self._vb) * self._inv_1mvb
+        psi = np.minimum(np.sqrt(self._one - x * x), self._lam_slope * (self._one - pr))
         # a step never carries a chamber past the pressure of the port it is open to
-        dp_flow = np.sign(gap) * np.minimum(self._flow_k * np.abs(spool8) * hi * psi / V, np.abs(gap))
-        pressure = pc + dp_flow - self._ndt * pc * (b_dot @ self._vol_from_b) / V
-        pressure = np.maximum(pressure, 1e-3)
-        return WristState(b, b_dot, pressure, spool, state.force_integral, state.force_ref_prev)
+        reach = self._flow_k * np.abs(spool8) * hi * psi * inv_V
+        dp_flow = np.minimum(np.maximum(port - pc, -reach), reach)
+        pressure = pc + dp_flow - pc * dot(b_dot, self._vol_rate) * inv_V
+        return b, b_dot, np.maximum(pressure, self._p_floor), spool, theta2
+
+    def _theta2(self, b: np.ndarray) -> np.ndarray:
+        return (b * b) @ self._ones2
 
     def _limit(self, b: np.ndarray, b_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bending-angle hard stop; the outward rate is removed (inelastic stop).
 
         The stroke is not checked separately: ``WristParams`` guarantees r·theta_max ≤ stroke.
         """
-        theta = np.hypot(b[..., 0], b[..., 1])
-        over = (theta > self.params.theta_max)[..., None]
-        n = b / np.maximum(theta, 1e-300)[..., None]
-        b = np.where(over, n * self.params.theta_max, b)
+        theta = np.hypot(b[..., 0], b[..., 1])[..., None]
+        over = theta > self._theta_max
+        n = b / np.maximum(theta, 1e-300)
+        b = np.where(over, n * self._theta_max, b)
         radial = np.sum(b_dot * n, axis=-1, keepdims=True)
         b_dot = np.where(over & (radial > 0), b_dot - radial * n, b_dot)
         return b, b_dot
@@ -502,13 +586,17 @@ class WristSimulator:
         Returns the valve commands in [-1, 1] and the state with the updated integrator; the
         integral is clamped so that its share of the command stays within ±1 (anti-windup).
         """
-        p, dt = self.params, self.dt
-        err = force_ref - (state.pressure @ self._force_w - self._force_offset)
-        integral = np.minimum(np.maximum(state.force_integral + dt * err, -self._integral_cap),
-                              self._integral_cap)
-        raw = p.force_kp * err + p.force_ki * integral + (p.force_kff / dt) * (force_ref - state.force_ref_prev)
-        u = np.minimum(np.maximum(raw, -1.0), 1.0)
+        u, integral = self._force_command(state.pressure, state.force_integral, state.force_ref_prev, force_ref)
         return u, WristState(state.b, state.b_dot, state.pressure, state.spool, integral, force_ref)
+
+    def _force_command(
+        self, pressure: np.ndarray, integral: np.ndarray, ref_prev: np.ndarray, force_ref: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`force_loop` on the raw arrays: (valve command, new integral)."""
+        err = force_ref - (_rowdot(pressure, self._force_w) - self._force_offset)
+        integral = np.minimum(np.maximum(integral + self.dt * err, -self._integral_cap), self._integral_cap)
+        raw = self._kp * err + self._ki * integral + self._kff_dt * (force_ref - ref_prev)
+        return np.minimum(np.maximum(raw, -1.0), 1.0), integral
 
     def advance(
         self, state: WristState, command: np.ndarray, n_substeps: int, *, mode: str = "valve"
@@ -520,16 +608,23 @@ class WristSimulator:
         previous one over the control step, so its feed-forward sees a finite dF/dt.
         """
         command = np.nan_to_num(np.asarray(command, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
+        b, b_dot, pressure, spool = state.b, state.b_dot, state.pressure, state.spool
+        theta2 = self._theta2(b)
+        step = self._step
         if mode == "valve":
-            command = np.clip(command, -1.0, 1.0)
+            command = np.minimum(np.maximum(command, -1.0), 1.0)
             for _ in range(n_substeps):
-                state = self.substep(state, command)
-            return state
+                b, b_dot, pressure, spool, theta2 = step(b, b_dot, pressure, spool, theta2, command)
+            return WristState(b, b_dot, pressure, spool, state.force_integral, state.force_ref_prev)
         if mode == "force":
-            start = state.force_ref_prev
-            step = (command - start) / n_substeps
+            start = ref = state.force_ref_prev
+            integral = state.force_integral
+            ramp = (command - start) / n_substeps
+            force_command = self._force_command
             for k in range(1, n_substeps + 1):
-                u, state = self.force_loop(state, start + k * step)
-                state = self.substep(state, u)
-            return state
+                new_ref = start + k * ramp
+                u, integral = force_command(pressure, integral, ref, new_ref)
+                ref = new_ref
+                b, b_dot, pressure, spool, theta2 = step(b, b_dot, pressure, spool, theta2, u)
+            return WristState(b, b_dot, pressure, spool, integral, ref)
         raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
