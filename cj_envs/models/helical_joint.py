@@ -17,6 +17,11 @@ Closed form, batched over leading axes (inputs broadcast like numpy):
 * :func:`bending_radius` — eq. (12), r = (l_0 − y)/θ (mm; ``inf`` when θ = 0);
 * :func:`tip_pose` — 4×4 constant-curvature tip frame (:func:`arc_transform`, safe at θ → 0);
 * :func:`joint_configuration` — all of the above (and the stress, cable displacements) in one pass;
+* the simulator's step, batched over envs: :class:`JointCoefficients` (the params' derived
+  constants, evaluated once per params, arrays over a batch of stacked params) and
+  :func:`joint_statics` (tip position and axis, θ, compression, yield ratio and the pulled
+  cables' displacements, without building 4×4 frames); the series' :class:`SeriesCoefficients`
+  and :func:`series_statics`;
 * :func:`max_stress`, :func:`yield_ratio`, :func:`is_elastic`, :func:`max_elastic_force` —
   the elastic limit;
 * :func:`cable_displacements` (model: force → cable path shortening, with compression) and the
@@ -66,10 +71,11 @@ Units: mm, N, N·mm, rad, MPa (= N/mm²); energies in N·mm (= mJ).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -91,6 +97,12 @@ __all__ = [
     "tip_pose",
     "JointConfiguration",
     "joint_configuration",
+    "JointCoefficients",
+    "JointStatics",
+    "joint_statics",
+    "SeriesCoefficients",
+    "SeriesStatics",
+    "series_statics",
     "max_stress",
     "nominal_bending_stress",
     "yield_ratio",
@@ -360,10 +372,47 @@ def _rot_z(angle: np.ndarray) -> np.ndarray:
     return out
 
 
-def _translate_z(dz: float, shape: tuple[int, ...] = ()) -> np.ndarray:
-    out = np.broadcast_to(np.eye(4), shape + (4, 4)).copy()
-    out[..., 2, 3] = dz
-    return out
+def _arc_terms(theta: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, ...]:
+    """cos θ, sin θ and the arc end's radial r(1 − cos θ) and axial r sin θ offsets (r = length/θ).
+
+    Written with the half angle, (1 − cos θ)/θ = sin(θ/2)·s and sin θ/θ = cos(θ/2)·s with
+    s = sin(θ/2)/(θ/2), so θ → 0 is exact (a straight segment along z), never 0/0.
+    """
+    half = 0.5 * theta
+    sh, ch = np.sin(half), np.cos(half)
+    sinc = np.divide(sh, half, out=np.ones_like(half), where=half != 0.0)
+    return 1.0 - 2.0 * sh * sh, 2.0 * sh * ch, length * sh * sinc, length * ch * sinc
+
+
+def _arc_axes(theta: np.ndarray, cb: np.ndarray, sb: np.ndarray, length: np.ndarray,
+              *, lateral: bool = True) -> tuple[np.ndarray, ...]:
+    """End position p and frame axes of the arc bent by θ in the plane at β (given as cos β,
+    sin β), each (…, 3): (p, z) or, with ``lateral``, (p, z, x, y) — the columns of
+    R = Rz(β) Ry(θ) Rz(−β)."""
+    ct, st, radial, axial = _arc_terms(theta, length)
+    p = np.stack([radial * cb, radial * sb, axial], axis=-1)
+    z = np.stack([cb * st, sb * st, ct], axis=-1)
+    if not lateral:
+        return p, z
+    x = np.stack([cb * cb * ct + sb * sb, cb * sb * (ct - 1.0), -cb * st], axis=-1)
+    y = np.stack([cb * sb * (ct - 1.0), sb * sb * ct + cb * cb, -sb * st], axis=-1)
+    return p, z, x, y
+
+
+def _arc_frame(theta: np.ndarray, cb: np.ndarray, sb: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """4×4 end frame of the arc bent by θ in the plane at β (given as cos β, sin β)."""
+    p, z, x, y = _arc_axes(theta, cb, sb, length)
+    T = np.zeros(p.shape[:-1] + (4, 4))
+    T[..., :3, 0], T[..., :3, 1], T[..., :3, 2], T[..., :3, 3] = x, y, z, p
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def _plane_cos_sin(fx: np.ndarray, fy: np.ndarray, f_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos β, sin β of eq. (20) without the angle: (fx, fy)/F_xy, and β = 0 where F_xy = 0."""
+    loaded = f_xy > 0.0
+    return (np.divide(fx, f_xy, out=np.ones_like(f_xy), where=loaded),
+            np.divide(fy, f_xy, out=np.zeros_like(f_xy), where=loaded))
 
 
 def arc_transform(theta: np.ndarray | float, beta: np.ndarray | float,
@@ -371,32 +420,13 @@ def arc_transform(theta: np.ndarray | float, beta: np.ndarray | float,
     """4×4 end frame of a constant-curvature arc of ``length`` (mm) bent by θ (rad) in plane β.
 
     p = [r(1−cos θ)cos β, r(1−cos θ)sin β, r sin θ] with r = length/θ, and
-    R = Rz(β) Ry(θ) Rz(−β) (no twist). Written with (1 − cos θ)/θ = sin(θ/2)·sinc and
-    sin θ/θ = sinc, so θ → 0 is exact (a straight segment along z), never 0/0.
+    R = Rz(β) Ry(θ) Rz(−β) (no twist). Written with the half angle (see :func:`_arc_terms`),
+    so θ → 0 is exact (a straight segment along z), never 0/0.
     """
     theta, beta, length = np.broadcast_arrays(
         _as_finite("theta", theta), _as_finite("beta", beta), _as_finite("length", length)
     )
-    ct, st = np.cos(theta), np.sin(theta)
-    cb, sb = np.cos(beta), np.sin(beta)
-    # np.sinc(x) = sin(pi x)/(pi x)
-    radial = length * np.sin(0.5 * theta) * np.sinc(theta / (2.0 * np.pi))  # r (1 - cos θ)
-    axial = length * np.sinc(theta / np.pi)  # r sin θ
-    T = np.zeros(theta.shape + (4, 4))
-    T[..., 0, 0] = cb * cb * ct + sb * sb
-    T[..., 0, 1] = cb * sb * (ct - 1.0)
-    T[..., 0, 2] = cb * st
-    T[..., 1, 0] = cb * sb * (ct - 1.0)
-    T[..., 1, 1] = sb * sb * ct + cb * cb
-    T[..., 1, 2] = sb * st
-    T[..., 2, 0] = -cb * st
-    T[..., 2, 1] = -sb * st
-    T[..., 2, 2] = ct
-    T[..., 0, 3] = radial * cb
-    T[..., 1, 3] = radial * sb
-    T[..., 2, 3] = axial
-    T[..., 3, 3] = 1.0
-    return T
+    return _arc_frame(theta, np.cos(beta), np.sin(beta), length)
 
 
 def tip_pose(fx: np.ndarray | float, fy: np.ndarray | float,
@@ -408,6 +438,71 @@ def tip_pose(fx: np.ndarray | float, fy: np.ndarray | float,
     """
     theta = bending_angle(fx, fy, params)
     return arc_transform(theta, bending_plane(fx, fy), params.l_0 - axial_compression(fx, fy, params))
+
+
+@dataclass(frozen=True)
+class JointCoefficients:
+    """The constants of one joint's statics (eqs. 16-20), evaluated once from its params.
+
+    :meth:`of` takes a :class:`HelicalJointParams` or the stacked params of
+    :func:`cj_envs.models._params.stack_params` (fields that differ across a batch are arrays of
+    shape (n,)); each field here then has that shape, or stays a scalar. Evaluating the derived
+    properties once per params (not once per step) is what the simulator's step saves.
+    """
+
+    bending_compliance: np.ndarray | float  # rad/N, dθ/dF_xy of eq. (18)
+    axial_compliance: np.ndarray | float  # mm/N, dy/dF of eq. (19)
+    D: np.ndarray | float  # mm, mean coil diameter (the cables run at D/2)
+    l_0: np.ndarray | float  # mm, unloaded length of the flexible part
+    stress_per_newton: np.ndarray | float  # MPa/N, peak stress per newton of F_xy
+    yield_strength: np.ndarray | float  # MPa
+
+    @classmethod
+    def of(cls, params: HelicalJointParams | JointCoefficients) -> JointCoefficients:
+        """The coefficients of ``params`` (returned as is when they already are coefficients)."""
+        if isinstance(params, cls):
+            return params
+        return cls(
+            bending_compliance=params.bending_compliance, axial_compliance=params.axial_compliance,
+            D=params.D, l_0=params.l_0,
+            stress_per_newton=params.stress_concentration * _nominal_stress_per_newton(params),
+            yield_strength=params.yield_strength,
+        )
+
+
+class JointStatics(NamedTuple):
+    """What a simulator step needs of one joint under (fx, fy): see :func:`joint_statics`."""
+
+    theta: np.ndarray  # (…) rad, eq. (18)
+    compression: np.ndarray  # (…) mm, eq. (19)
+    yield_ratio: np.ndarray  # (…) -, peak stress / yield strength
+    tip_position: np.ndarray  # (…, 3) mm
+    tip_axis: np.ndarray  # (…, 3) unit vector, the tip frame's z axis
+    pulled: np.ndarray  # (…, 2) mm, signed path shortening of the cable each force's sign selects
+
+
+def joint_statics(fx: np.ndarray, fy: np.ndarray,
+                  params: HelicalJointParams | JointCoefficients) -> JointStatics:
+    """The joint's equilibrium under cable forces fx, fy (N), batched over leading axes.
+
+    The same statics as :func:`joint_configuration` without the 4×4 frame, the bending-plane
+    angle or the unloaded cables, and without input checks (the simulator's hot path: the
+    caller passes finite float arrays). ``params`` may be coefficients (:class:`JointCoefficients`,
+    batched for a batch of joints). ``pulled[..., k]``: the +x (+y) cable's shortening where
+    ``f_k ≥ 0`` and minus the −x (−y) cable's where ``f_k < 0`` — of
+    ΔL = y + (D/2)(κ_x cos ψ + κ_y sin ψ), κ = θ (cos β, sin β), at ψ = 0 or π, that is
+    ``copysign(y, f_k) + (D/2) dθ/dF_xy · f_k``.
+    """
+    c = JointCoefficients.of(params)
+    f_xy = np.hypot(fx, fy)
+    theta = c.bending_compliance * f_xy
+    y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
+    cb, sb = _plane_cos_sin(fx, fy, f_xy)
+    position, axis = _arc_axes(theta, cb, sb, c.l_0 - y, lateral=False)
+    lever = 0.5 * c.D * c.bending_compliance
+    pulled = np.stack([np.copysign(y, fx) + lever * fx, np.copysign(y, fy) + lever * fy], axis=-1)
+    return JointStatics(theta=theta, compression=y, yield_ratio=c.stress_per_newton * f_xy / c.yield_strength,
+                        tip_position=position, tip_axis=axis, pulled=pulled)
 
 
 @dataclass(frozen=True)
@@ -427,18 +522,30 @@ def joint_configuration(fx: np.ndarray | float, fy: np.ndarray | float,
                         params: HelicalJointParams = HelicalJointParams()) -> JointConfiguration:
     """:func:`bending_angle`, :func:`bending_plane`, :func:`axial_compression`,
     :func:`tip_pose`, :func:`cable_displacements`, :func:`max_stress` and :func:`yield_ratio` at
-    once (the inputs are checked once: what a simulator step calls)."""
+    once (the inputs are checked once). ``params`` may be batched (stacked) params."""
     fx, fy = _forces(fx, fy)
+    c = JointCoefficients.of(params)
     f_xy = np.hypot(fx, fy)
-    theta = params.bending_compliance * f_xy
-    beta = np.arctan2(fy, fx)
-    y = params.axial_compliance * (np.abs(fx) + np.abs(fy))
-    stress = params.stress_concentration * 0.5 * params.D * f_xy * (0.5 * params.b) / params.I
-    dL = y[..., None] + 0.5 * params.D * theta[..., None] * np.cos(beta[..., None] - CABLE_ANGLES)
+    theta = c.bending_compliance * f_xy
+    y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
+    cb, sb = _plane_cos_sin(fx, fy, f_xy)
+    stress = c.stress_per_newton * f_xy
     return JointConfiguration(
-        theta=theta, beta=beta, compression=y, tip=arc_transform(theta, beta, params.l_0 - y),
-        cable_displacements=dL, max_stress=stress, yield_ratio=stress / params.yield_strength,
+        theta=theta, beta=np.arctan2(fy, fx), compression=y, tip=_arc_frame(theta, cb, sb, c.l_0 - y),
+        cable_displacements=_hole_shortening(y, 0.5 * c.D * c.bending_compliance, fx, fy, CABLE_ANGLES),
+        max_stress=stress, yield_ratio=stress / c.yield_strength,
     )
+
+
+def _hole_shortening(y: np.ndarray, lever: np.ndarray | float, bx: np.ndarray, by: np.ndarray,
+                     hole_angles: np.ndarray) -> np.ndarray:
+    """Path shortening (…, k) of cables at ``hole_angles`` (k,) (rad) of a joint compressed by y
+    (mm) and bent by κ = θ (cos β, sin β) = dθ/dF_xy · (bx, by): ΔL = y + (D/2) κ·(cos ψ, sin ψ).
+
+    ``lever`` = (D/2)·dθ/dF_xy (mm/N); ``hole_angles`` may carry the batch axes too.
+    """
+    expand = np.expand_dims
+    return expand(y, -1) + expand(lever * bx, -1) * np.cos(hole_angles) + expand(lever * by, -1) * np.sin(hole_angles)
 
 
 # ------------------------------------------------------------------------------------------
@@ -446,11 +553,16 @@ def joint_configuration(fx: np.ndarray | float, fy: np.ndarray | float,
 # ------------------------------------------------------------------------------------------
 
 
+def _nominal_stress_per_newton(params: HelicalJointParams) -> float:
+    """σ_nom / F_xy = (D/2)(b/2)/I (MPa/N), eq. (16)."""
+    return 0.5 * params.D * (0.5 * params.b) / params.I
+
+
 def nominal_bending_stress(fx: np.ndarray | float, fy: np.ndarray | float,
                            params: HelicalJointParams = HelicalJointParams()) -> np.ndarray:
     """σ_nom = M (b/2)/I with M = D F_xy/2, eq. (16) (MPa): the coil wire's bending stress."""
     fx, fy = _forces(fx, fy)
-    return 0.5 * params.D * np.hypot(fx, fy) * (0.5 * params.b) / params.I
+    return _nominal_stress_per_newton(params) * np.hypot(fx, fy)
 
 
 def max_stress(fx: np.ndarray | float, fy: np.ndarray | float,
@@ -477,7 +589,7 @@ def is_elastic(fx: np.ndarray | float, fy: np.ndarray | float,
 
 def max_elastic_force(params: HelicalJointParams = HelicalJointParams()) -> float:
     """Largest equivalent bending force F_xy (N) that keeps the peak stress at the yield strength."""
-    return params.yield_strength / (params.stress_concentration * 0.5 * params.D * 0.5 * params.b / params.I)
+    return params.yield_strength / (params.stress_concentration * _nominal_stress_per_newton(params))
 
 
 def max_bending_angle(params: HelicalJointParams = HelicalJointParams(), *, gap_only: bool = False) -> float:
@@ -504,10 +616,9 @@ def cable_displacements(fx: np.ndarray | float, fy: np.ndarray | float,
     ΔL = y + (D/2) θ cos(β − ψ). Without compression the pulled cable's ΔL gives eq. (1).
     Negative values are cables whose path lengthens (they must be paid out or stay slack).
     """
-    theta = bending_angle(fx, fy, params)
-    beta = bending_plane(fx, fy)
+    fx, fy = _forces(fx, fy)
     y = axial_compression(fx, fy, params)
-    return y[..., None] + 0.5 * params.D * theta[..., None] * np.cos(beta[..., None] - CABLE_ANGLES)
+    return _hole_shortening(y, 0.5 * params.D * params.bending_compliance, fx, fy, CABLE_ANGLES)
 
 
 def bending_angle_from_cable(delta_L: np.ndarray | float,
@@ -635,13 +746,23 @@ class HelicalSeriesParams:
         return dataclasses.replace(self, distal=self.distal.with_material(name))
 
     def _effective(self, joint: HelicalJointParams) -> HelicalJointParams:
-        if self.modulus_factor == self.lambda_theta_factor == self.lambda_y_factor == 1.0:
-            return joint
-        return dataclasses.replace(
-            joint, E=joint.E * self.modulus_factor, G=joint.G * self.modulus_factor,
-            lambda_theta=joint.lambda_theta * self.lambda_theta_factor,
-            lambda_y=joint.lambda_y * self.lambda_y_factor,
+        factors = (self.modulus_factor, self.lambda_theta_factor, self.lambda_y_factor)
+        stacked = any(isinstance(v, np.ndarray) for v in factors) or any(
+            isinstance(getattr(joint, f.name), np.ndarray) for f in dataclasses.fields(joint)
         )
+        if not stacked and self.modulus_factor == self.lambda_theta_factor == self.lambda_y_factor == 1.0:
+            return joint
+        changes = {"E": joint.E * self.modulus_factor, "G": joint.G * self.modulus_factor,
+                   "lambda_theta": joint.lambda_theta * self.lambda_theta_factor,
+                   "lambda_y": joint.lambda_y * self.lambda_y_factor}
+        if not stacked:
+            return dataclasses.replace(joint, **changes)
+        # stacked params (stack_params): every element was validated when it was made and the
+        # factors are positive, so the product is built as stack_params builds (no __post_init__)
+        out = copy.copy(joint)
+        for name, value in changes.items():
+            object.__setattr__(out, name, value)
+        return out
 
     @property
     def effective_proximal(self) -> HelicalJointParams:
@@ -674,6 +795,64 @@ class SeriesConfiguration:
         return np.all(self.yield_ratio <= 1.0, axis=-1)
 
 
+@dataclass(frozen=True)
+class SeriesCoefficients:
+    """The constants of the series' statics, evaluated once from its params (see
+    :class:`JointCoefficients`; stacked params give arrays over the batch)."""
+
+    proximal: JointCoefficients  # the effective proximal joint (factors applied)
+    distal: JointCoefficients  # the effective distal joint
+    cable_offset: np.ndarray | float  # rad
+    cos_offset: np.ndarray | float  # -
+    sin_offset: np.ndarray | float  # -
+    spacer_length: np.ndarray | float  # mm
+
+    @classmethod
+    def of(cls, params: HelicalSeriesParams | SeriesCoefficients) -> SeriesCoefficients:
+        """The coefficients of ``params`` (returned as is when they already are coefficients)."""
+        if isinstance(params, cls):
+            return params
+        return cls(
+            proximal=JointCoefficients.of(params.effective_proximal),
+            distal=JointCoefficients.of(params.effective_distal),
+            cable_offset=params.cable_offset, cos_offset=np.cos(params.cable_offset),
+            sin_offset=np.sin(params.cable_offset), spacer_length=params.spacer_length,
+        )
+
+
+class _SeriesLoads(NamedTuple):
+    bx: np.ndarray  # N, the proximal joint's bending load (own + distal cables) in its frame
+    by: np.ndarray  # N
+    fx2: np.ndarray  # N, the distal joint's own cable forces
+    fy2: np.ndarray  # N
+    axial: np.ndarray  # (…, 2) N, axial loads, eq. (17)
+    bending: np.ndarray  # (…, 2) N, F_xy of each joint, eq. (16)
+    theta: np.ndarray  # (…, 2) rad, eq. (18)
+    compression: np.ndarray  # (…, 2) mm, eq. (19)
+
+
+def _series_loads(f: np.ndarray, c: SeriesCoefficients) -> _SeriesLoads:
+    """What each joint of the series carries under forces f (…, 4) (see :func:`series_configuration`)."""
+    fx2, fy2 = f[..., 2], f[..., 3]
+    bx = f[..., 0] + c.cos_offset * fx2 - c.sin_offset * fy2
+    by = f[..., 1] + c.sin_offset * fx2 + c.cos_offset * fy2
+    axial2 = np.abs(fx2) + np.abs(fy2)
+    axial1 = np.abs(f[..., 0]) + np.abs(f[..., 1]) + axial2
+    fxy1, fxy2 = np.hypot(bx, by), np.hypot(fx2, fy2)
+    return _SeriesLoads(
+        bx=bx, by=by, fx2=fx2, fy2=fy2, axial=np.stack([axial1, axial2], axis=-1),
+        bending=np.stack([fxy1, fxy2], axis=-1),
+        theta=np.stack([c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2], axis=-1),
+        compression=np.stack([c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2],
+                             axis=-1),
+    )
+
+
+def _series_yield_ratio(loads: _SeriesLoads, c: SeriesCoefficients) -> np.ndarray:
+    return np.stack([c.proximal.stress_per_newton * loads.bending[..., 0] / c.proximal.yield_strength,
+                     c.distal.stress_per_newton * loads.bending[..., 1] / c.distal.yield_strength], axis=-1)
+
+
 def _series_forces(forces: np.ndarray | list[float]) -> np.ndarray:
     f = _as_finite("forces", forces)
     if f.shape[-1:] != (4,):
@@ -693,31 +872,77 @@ def series_configuration(forces: np.ndarray | list[float],
     cable pulls along the axis at its hole), so the proximal joint sees the vector sum of its
     own cable forces and of the distal ones rotated into its frame for eqs. (16), (18), (20), and
     the sum of all tensions as its axial load (17), (19). The distal joint sees only its own.
+    ``params`` may be batched (stacked) params.
     """
     f = _series_forces(forces)
-    prox, dist = params.effective_proximal, params.effective_distal
-    c, s = math.cos(params.cable_offset), math.sin(params.cable_offset)
-    fx2, fy2 = f[..., 2], f[..., 3]
-    bx1 = f[..., 0] + c * fx2 - s * fy2
-    by1 = f[..., 1] + s * fx2 + c * fy2
-    axial1 = np.sum(np.abs(f), axis=-1)
-    axial2 = np.abs(fx2) + np.abs(fy2)
-    fxy1, fxy2 = np.hypot(bx1, by1), np.hypot(fx2, fy2)
-
-    theta = np.stack([prox.bending_compliance * fxy1, dist.bending_compliance * fxy2], axis=-1)
-    beta = np.stack([np.arctan2(by1, bx1), np.arctan2(fy2, fx2)], axis=-1)
-    compression = np.stack([prox.axial_compliance * axial1, dist.axial_compliance * axial2], axis=-1)
-    stress = np.stack([max_stress(bx1, by1, prox), max_stress(fx2, fy2, dist)], axis=-1)
-    ratio = stress / np.array([prox.yield_strength, dist.yield_strength])
-
-    T1 = arc_transform(theta[..., 0], beta[..., 0], prox.l_0 - compression[..., 0])
-    T2 = arc_transform(theta[..., 1], beta[..., 1], dist.l_0 - compression[..., 1])
-    mount = _translate_z(params.spacer_length) @ _rot_z(np.asarray(params.cable_offset))
-    tip = T1 @ mount @ T2 @ _rot_z(np.asarray(-params.cable_offset))
+    c = SeriesCoefficients.of(params)
+    loads = _series_loads(f, c)
+    th, y = loads.theta, loads.compression
+    cb1, sb1 = _plane_cos_sin(loads.bx, loads.by, loads.bending[..., 0])
+    cb2, sb2 = _plane_cos_sin(loads.fx2, loads.fy2, loads.bending[..., 1])
+    T1 = _arc_frame(th[..., 0], cb1, sb1, c.proximal.l_0 - y[..., 0])
+    T2 = _arc_frame(th[..., 1], cb2, sb2, c.distal.l_0 - y[..., 1])
+    offset, spacer = np.broadcast_arrays(np.asarray(c.cable_offset, dtype=float),
+                                         np.asarray(c.spacer_length, dtype=float))
+    mount = _rot_z(offset)  # the spacer along z, then the distal joint turned by the offset
+    mount[..., 2, 3] = spacer
+    tip = T1 @ mount @ T2 @ _rot_z(-offset)
+    ratio = _series_yield_ratio(loads, c)
+    yield_strength = np.stack([np.broadcast_to(c.proximal.yield_strength, ratio.shape[:-1]),
+                               np.broadcast_to(c.distal.yield_strength, ratio.shape[:-1])], axis=-1)
     return SeriesConfiguration(
-        theta=theta, beta=beta, compression=compression,
-        bending_force=np.stack([fxy1, fxy2], axis=-1), axial_force=np.stack([axial1, axial2], axis=-1),
-        max_stress=stress, yield_ratio=ratio, proximal_tip=T1, tip=tip,
+        theta=th, beta=np.stack([np.arctan2(loads.by, loads.bx), np.arctan2(loads.fy2, loads.fx2)], axis=-1),
+        compression=y, bending_force=loads.bending, axial_force=loads.axial,
+        max_stress=ratio * yield_strength, yield_ratio=ratio, proximal_tip=T1, tip=tip,
+    )
+
+
+class SeriesStatics(NamedTuple):
+    """What a simulator step needs of the series under its forces: see :func:`series_statics`."""
+
+    theta: np.ndarray  # (…, 2) rad
+    compression: np.ndarray  # (…, 2) mm
+    yield_ratio: np.ndarray  # (…, 2) -
+    proximal_end: np.ndarray  # (…, 3) mm, end of the proximal joint
+    tip_position: np.ndarray  # (…, 3) mm
+    tip_axis: np.ndarray  # (…, 3) unit vector, the tip frame's z axis
+    pulled: np.ndarray  # (…, 4) mm, signed path shortening of the cable each force's sign selects
+
+
+def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoefficients) -> SeriesStatics:
+    """The series' equilibrium under forces (…, 4) (N), batched: :func:`series_configuration`
+    without the 4×4 frames or the bending-plane angles, and without input checks (the
+    simulator's hot path: finite float arrays). ``pulled`` as in :func:`joint_statics`: the
+    shortening :func:`series_cable_displacements` gives for the cable each force's sign selects
+    (negated for the −x, −y cables)."""
+    c = SeriesCoefficients.of(params)
+    loads = _series_loads(forces, c)
+    th, y = loads.theta, loads.compression
+    cb1, sb1 = _plane_cos_sin(loads.bx, loads.by, loads.bending[..., 0])
+    cb2, sb2 = _plane_cos_sin(loads.fx2, loads.fy2, loads.bending[..., 1])
+    p1, z1, x1, y1 = _arc_axes(th[..., 0], cb1, sb1, c.proximal.l_0 - y[..., 0])
+    p2, z2 = _arc_axes(th[..., 1], cb2, sb2, c.distal.l_0 - y[..., 1], lateral=False)
+    co, so = c.cos_offset, c.sin_offset
+
+    def in_base(v: np.ndarray) -> np.ndarray:  # R1 Rz(offset) v: a distal-frame vector in the base frame
+        u0 = co * v[..., 0] - so * v[..., 1]
+        u1 = so * v[..., 0] + co * v[..., 1]
+        return x1 * u0[..., None] + y1 * u1[..., None] + z1 * v[..., 2:3]
+
+    lever1 = 0.5 * c.proximal.D * c.proximal.bending_compliance
+    lever2 = 0.5 * c.distal.D * c.distal.bending_compliance
+    bx, by, fx2, fy2 = loads.bx, loads.by, loads.fx2, loads.fy2
+    y_both = y[..., 0] + y[..., 1]
+    pulled = np.stack([
+        np.copysign(y[..., 0], forces[..., 0]) + lever1 * bx,
+        np.copysign(y[..., 0], forces[..., 1]) + lever1 * by,
+        np.copysign(y_both, fx2) + lever1 * (bx * co + by * so) + lever2 * fx2,
+        np.copysign(y_both, fy2) + lever1 * (by * co - bx * so) + lever2 * fy2,
+    ], axis=-1)
+    spacer = np.expand_dims(c.spacer_length, -1)
+    return SeriesStatics(
+        theta=th, compression=y, yield_ratio=_series_yield_ratio(loads, c), proximal_end=p1,
+        tip_position=p1 + z1 * spacer + in_base(p2), tip_axis=in_base(z2), pulled=pulled,
     )
 
 
@@ -735,17 +960,79 @@ def series_cable_displacements(forces: np.ndarray | list[float],
     joint (its hole at φ + ψ there) plus y₂ + (D₂/2) θ₂ cos(β₂ − ψ) in the distal one; the
     spacer is rigid.
     """
-    cfg = series_configuration(forces, params)
-    prox, dist = params.effective_proximal, params.effective_distal
-    th, be, y = cfg.theta[..., None, :], cfg.beta[..., None, :], cfg.compression[..., None, :]
-    own = y[..., 0] + 0.5 * prox.D * th[..., 0] * np.cos(be[..., 0] - CABLE_ANGLES)
-    through = y[..., 0] + 0.5 * prox.D * th[..., 0] * np.cos(be[..., 0] - params.cable_offset - CABLE_ANGLES)
-    in_distal = y[..., 1] + 0.5 * dist.D * th[..., 1] * np.cos(be[..., 1] - CABLE_ANGLES)
+    f = _series_forces(forces)
+    c = SeriesCoefficients.of(params)
+    loads = _series_loads(f, c)
+    y = loads.compression
+    lever1 = 0.5 * c.proximal.D * c.proximal.bending_compliance
+    lever2 = 0.5 * c.distal.D * c.distal.bending_compliance
+    own = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by, CABLE_ANGLES)
+    through = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by,
+                               np.expand_dims(c.cable_offset, -1) + CABLE_ANGLES)
+    in_distal = _hole_shortening(y[..., 1], lever2, loads.fx2, loads.fy2, CABLE_ANGLES)
     return np.concatenate([own, through + in_distal], axis=-1)
 
 
+#: the 16 sets of taut cables, most taut first (most commands keep every pulled cable taut)
+_TAUT_SETS = np.array(
+    [[(m >> k) & 1 for k in range(4)] for m in sorted(range(16), key=lambda m: -bin(m).count("1"))], dtype=bool
+)
+
+
+def _series_pull_matrix(s: np.ndarray, c: SeriesCoefficients, batch: tuple[int, ...]) -> np.ndarray:
+    """A (n, 4, 4) of ΔL = A x: the pulled cables' path shortenings per newton of tension.
+
+    A = a₁ 11ᵀ + h₁ WᵀW + [0, 0; 0, a₂ 11ᵀ + h₂ I] with a the axial and h = (D/2) dθ/dF_xy the
+    bending compliances, W (2 × 4) the pulled cables' force directions in the proximal frame:
+    (s₀, 0), (0, s₁), s₂ (cos φ, sin φ), s₃ (−sin φ, cos φ), so WᵀW is the identity plus the
+    cross terms between the proximal and the distal cables.
+    """
+    def rows(x):
+        return np.broadcast_to(np.asarray(x, dtype=float), batch).reshape(-1)
+
+    prox, dist = c.proximal, c.distal
+    a1, a2 = rows(prox.axial_compliance), rows(dist.axial_compliance)
+    h1 = rows(0.5 * prox.D * prox.bending_compliance)
+    h2 = rows(0.5 * dist.D * dist.bending_compliance)
+    co, so = rows(c.cos_offset), rows(c.sin_offset)
+    n = s.shape[0]
+    A = np.broadcast_to(a1[:, None, None], (n, 4, 4)).copy()
+    A[:, range(4), range(4)] += h1[:, None]
+    for i, j, cross in ((0, 2, s[:, 0] * s[:, 2] * co), (0, 3, -s[:, 0] * s[:, 3] * so),
+                        (1, 2, s[:, 1] * s[:, 2] * so), (1, 3, s[:, 1] * s[:, 3] * co)):
+        A[:, i, j] += h1 * cross
+        A[:, j, i] += h1 * cross
+    A[:, 2:, 2:] += a2[:, None, None]
+    A[:, [2, 3], [2, 3]] += h2[:, None]
+    return A
+
+
+def _solve_taut(A: np.ndarray, u: np.ndarray, taut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve A x = u on each row's taut cables, x = 0 on its slack ones: (x (n, 4), solved (n,)).
+
+    The slack rows and columns are replaced by the identity (with a zero right-hand side), so
+    every row solves one 4×4 system in a single batched call whatever its set. A singular row
+    (degenerate params) is reported unsolved without touching the others, and never as NaN.
+    """
+    both = taut[:, :, None] & taut[:, None, :]
+    M = np.where(both, A, np.eye(4))
+    rhs = np.where(taut, u, 0.0)
+    try:
+        x = np.linalg.solve(M, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # one singular row fails the batched call: solve row by row
+        x = np.empty_like(rhs)
+        for k in range(len(x)):
+            try:
+                x[k] = np.linalg.solve(M[k], rhs[k])
+            except np.linalg.LinAlgError:
+                x[k] = np.nan
+    solved = np.all(np.isfinite(x), axis=1)
+    return np.where(solved[:, None], x, 0.0), solved
+
+
 def series_forces_from_cable_pulls(
-    pulls: np.ndarray | list[float], params: HelicalSeriesParams = HelicalSeriesParams()
+    pulls: np.ndarray | list[float], params: HelicalSeriesParams = HelicalSeriesParams(), *,
+    taut: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Invert :func:`series_cable_displacements`: forces (…, 4) (N) for pulls (…, 4) (mm).
 
@@ -757,51 +1044,48 @@ def series_forces_from_cable_pulls(
     shortenings are linear in the tensions x = |f|, ΔL = A x, with A symmetric positive definite
     (A is the Hessian of the strain energy: Castigliano). A cable cannot push, so the tensions
     solve the linear complementarity problem x ≥ 0, A x − u ≥ 0, xᵀ(A x − u) = 0 (a slack cable's
-    path shortens by at least its pull). It is solved exactly by trying the 16 sets of taut
-    cables (unique for PD A). Returns (forces, ok); ``ok`` is False where no set satisfied the
-    conditions to 1e-9 (numerically degenerate A), and the forces there are zero.
+    path shortens by at least its pull). It is solved exactly by trying sets of taut cables
+    (the solution is unique for PD A), batched over leading axes: in each round every unsolved
+    element tries its own set, and leaves the batch once that set satisfies the conditions.
+    ``taut`` (…, 4) bool is a warm start, the set each element tries first (the simulator passes
+    the taut cables of its previous step, so a step usually takes one round); then come the 16
+    sets, most taut first. ``params`` may be batched (stacked) params or
+    :class:`SeriesCoefficients`. Returns (forces, ok); ``ok`` is False where no set satisfied
+    the conditions to 1e-9 (numerically degenerate A), and the forces there are zero: one
+    element's failure leaves the others' solutions as they are.
     """
     u_signed = _as_finite("pulls", pulls)
     if u_signed.shape[-1:] != (4,):
         raise ValueError(f"pulls must have 4 entries on its last axis (px1, py1, px2, py2), got {u_signed.shape}")
-    prox, dist = params.effective_proximal, params.effective_distal
-    batch = u_signed.shape[:-1]
+    c = SeriesCoefficients.of(params)
+    per_joint = [np.shape(getattr(j, name)) for j in (c.proximal, c.distal)
+                 for name in ("axial_compliance", "bending_compliance", "D")]
+    batch = np.broadcast_shapes(u_signed.shape[:-1], np.shape(c.cos_offset), *per_joint)
+    u_signed = np.broadcast_to(u_signed, batch + (4,))
     u = np.abs(u_signed).reshape(-1, 4)
     s = np.where(np.signbit(u_signed), -1.0, 1.0).reshape(-1, 4)
-    c, sn = math.cos(params.cable_offset), math.sin(params.cable_offset)
+    A = _series_pull_matrix(s, c, batch)
     n = u.shape[0]
-    # force directions of the four pulled cables in the proximal frame (W) and the distal frame (V)
-    W = np.zeros((n, 2, 4))
-    W[:, 0, 0] = s[:, 0]
-    W[:, 1, 1] = s[:, 1]
-    W[:, :, 2] = s[:, 2:3] * np.array([c, sn])
-    W[:, :, 3] = s[:, 3:4] * np.array([-sn, c])
-    V = np.zeros((n, 2, 2))
-    V[:, 0, 0] = s[:, 2]
-    V[:, 1, 1] = s[:, 3]
-    A = prox.axial_compliance + 0.5 * prox.D * prox.bending_compliance * np.einsum("nki,nkj->nij", W, W)
-    A[:, 2:, 2:] += dist.axial_compliance + 0.5 * dist.D * dist.bending_compliance * np.einsum(
-        "nki,nkj->nij", V, V
-    )
+    first = np.ones((n, 4), dtype=bool) if taut is None else np.broadcast_to(
+        np.asarray(taut, dtype=bool), batch + (4,)).reshape(-1, 4)
     x = np.zeros((n, 4))
     ok = np.zeros(n, dtype=bool)
     scale = np.maximum(np.max(u, axis=1), 1e-12)
-    # most commands keep every pulled cable taut: try the larger sets first, stop when all are solved
-    for mask in sorted(range(16), key=lambda m: -bin(m).count("1")):
-        if ok.all():
+    todo = np.arange(n)
+    for attempt in range(1 + len(_TAUT_SETS)):
+        if todo.size == 0:
             break
-        active = np.array([(mask >> k) & 1 for k in range(4)], dtype=bool)
-        trial = np.zeros((n, 4))
-        if active.any():
-            sub = A[:, active][:, :, active]
-            trial[:, active] = np.linalg.solve(sub, u[:, active][..., None])[..., 0]
-        w = np.einsum("nij,nj->ni", A, trial) - u
-        feasible = np.all(trial[:, active] >= -1e-9 * scale[:, None] / A[:, 0, 0, None], axis=1) & np.all(
-            w[:, ~active] >= -1e-9 * scale[:, None], axis=1
-        )
-        take = feasible & ~ok
-        x[take] = np.maximum(trial[take], 0.0)
-        ok |= take
+        sets = first[todo] if attempt == 0 else np.broadcast_to(_TAUT_SETS[attempt - 1], (todo.size, 4))
+        A_t, u_t, scale_t = A[todo], u[todo], scale[todo]
+        trial, solved = _solve_taut(A_t, u_t, sets)
+        w = np.einsum("nij,nj->ni", A_t, trial) - u_t
+        feasible = solved & np.all(
+            ~sets | (trial >= -1e-9 * scale_t[:, None] / A_t[:, 0, 0, None]), axis=1
+        ) & np.all(sets | (w >= -1e-9 * scale_t[:, None]), axis=1)
+        done = todo[feasible]
+        x[done] = np.maximum(trial[feasible], 0.0)
+        ok[done] = True
+        todo = todo[~feasible]
     return (s * x).reshape(batch + (4,)), ok.reshape(batch)
 
 
