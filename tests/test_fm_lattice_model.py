@@ -280,12 +280,15 @@ def test_tendon_derivatives_match_finite_differences():
         np.testing.assert_allclose(g, fd * on, atol=1e-7)
         np.testing.assert_allclose(H, fdH * np.outer(on, on), atol=1e-6)
         np.testing.assert_allclose(H, H.T, atol=1e-10)
-        # the solvers' specialised evaluator gives the same numbers
-        fast = fl._SingleTendon(fl._tendon_setup(axes, P, None))
-        L2, g2, H2 = fast.eval(np.where(on, q, 0.0), 2)
-        assert L2 == pytest.approx(float(fl.tendon_length(axes, q, P)), abs=1e-12)
-        np.testing.assert_allclose(g2, g, atol=1e-12)
-        np.testing.assert_allclose(H2, H, atol=1e-11)
+        # the closed form (one span per crease) is the path through the PoE eyelets, whose
+        # finite differences give the same derivatives
+        def poe_length(qq, axes=axes):
+            e = fl.eyelet_positions(axes, qq, P)
+            return float(np.linalg.norm(np.diff(e, axis=0), axis=-1).sum())
+
+        assert poe_length(q) == pytest.approx(float(fl.tendon_length(axes, q, P)), abs=1e-11)
+        fd_poe = np.array([poe_length(q + h * e) - poe_length(q - h * e) for e in I3]) / (2 * h)
+        np.testing.assert_allclose(g, fd_poe * on, atol=1e-7)
 
 
 def test_each_crease_is_crossed_by_one_tendon_span():

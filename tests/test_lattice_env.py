@@ -158,18 +158,20 @@ def test_non_convergence_keeps_the_previous_state(monkeypatch):
         env.step(a)
     be = env.unwrapped.backend
     before = be.vertex_positions()
-    real = fl.solve_displacement
+    real = fl._displacement_core  # the batched statics the transition calls
 
     def broken(*args, **kwargs):
-        st = real(*args, **kwargs)
-        return fl.TendonStatics(**{**st.__dict__, "angles": st.angles + 0.3, "converged": False})
+        out = real(*args, **kwargs)
+        out.angles = out.angles + 0.3
+        out.converged[:] = False
+        return out
 
-    monkeypatch.setattr(fl, "solve_displacement", broken)
+    monkeypatch.setattr(fl, "_displacement_core", broken)
     a[6] = 0.0  # pull 4 mm
     obs, r, *_, info = env.step(a)
     assert info["solver_failed"] and np.all(np.isfinite(obs)) and np.isfinite(r)
     np.testing.assert_array_equal(be.vertex_positions(), before)
-    monkeypatch.setattr(fl, "solve_displacement", real)
+    monkeypatch.setattr(fl, "_displacement_core", real)
     *_, info = env.step(a)
     assert not info["solver_failed"] and np.abs(be.vertex_positions() - before).max() > 1.0
 

@@ -1,22 +1,26 @@
 """Backends of the Field's-metal lattice (system ``"lattice"``).
 
 :class:`LatticeBackend` is the protocol the lattice envs talk to; :class:`AnalyticLatticeBackend`
-implements it with the quasi-static transition :func:`cj_envs.models.fm_lattice.step`
+implements it with the quasi-static transition of :mod:`cj_envs.models.fm_lattice`
 (heater zones → phase → compliant axes → successive-melting update → tendon statics).
+:class:`AnalyticLatticeBatch` steps N lattices at once with the batched transition
+:func:`~cj_envs.models.fm_lattice.step_batch` (the vector env's physics); the single backend is
+its batch of one, so both run the same code.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
 
 from cj_envs.backends import Backend
 from cj_envs.models import fm_lattice as fl
-from cj_envs.models.fm_lattice import LatticeParams, LatticeReference, LatticeState
+from cj_envs.models.fm_lattice import LatticeBatchState, LatticeParams, LatticeReference, LatticeState
 
-__all__ = ["LatticeBackend", "AnalyticLatticeBackend"]
+__all__ = ["LatticeBackend", "AnalyticLatticeBackend", "AnalyticLatticeBatch"]
 
 
 class LatticeBackend(Backend, Protocol):
@@ -71,109 +75,271 @@ class LatticeBackend(Backend, Protocol):
         """The last step's statics converged (if not, the state was kept)."""
 
 
+def _check_mode(dt: float, mode: str) -> None:
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt = {dt!r} must be > 0 (s)")
+    if mode not in ("displacement", "tension"):
+        raise ValueError(f"mode must be 'displacement' or 'tension', got {mode!r}")
+
+
+_FIELDS = tuple(f.name for f in dataclasses.fields(LatticeParams))
+
+
+class AnalyticLatticeBatch:
+    """N lattices of :mod:`cj_envs.models.fm_lattice`, one :func:`~fl.step_batch` per ``dt``.
+
+    Each lattice has its own params row (:meth:`set_env_params`: a field that differs between
+    lattices is held as an array of shape (N,), one equal everywhere stays a scalar), its own
+    reference (successive melting) and its own statics; a lattice whose statics does not
+    converge keeps its previous state and reports ``converged()[i] == False`` (the others go
+    on). The queries return arrays with a leading N, read only (new arrays every step).
+    """
+
+    system = "lattice"
+    name = "analytic"
+
+    def __init__(self, params: LatticeParams, num: int = 1, *, dt: float = 1.0, mode: str = "displacement") -> None:
+        _check_mode(dt, mode)
+        if not isinstance(params, LatticeParams):
+            raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
+        if int(num) != num or num < 1:
+            raise ValueError(f"num must be an integer >= 1, got {num!r}")
+        self.num = int(num)
+        self.dt = float(dt)
+        self.mode = mode
+        self.set_params(params)
+        self._state = fl.initial_batch_state(self._params, self.num)
+        self._A = np.zeros((self.num, fl.N_SEGMENTS), dtype=np.int64)
+        self._theta = np.zeros((self.num, fl.N_SEGMENTS))
+        self._shape = fl._shape_core(self._A, self._theta, fl._Consts.of(self._params), eyelets=False)
+        self._eyelets: np.ndarray | None = None
+        self._displacement = np.zeros(self.num)
+        self._saturated = np.zeros(self.num, dtype=bool)
+        self._converged = np.ones(self.num, dtype=bool)
+
+    # --- params -------------------------------------------------------------------------
+    @property
+    def params(self) -> LatticeParams:
+        """The params of all lattices: plain, or stacked (differing fields of shape (N,))."""
+        return self._params
+
+    def set_params(self, params: LatticeParams) -> None:
+        """One params for every lattice."""
+        if not isinstance(params, LatticeParams):
+            raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
+        self._params = params
+        self._fields = {name: getattr(params, name) for name in _FIELDS}
+
+    def set_env_params(self, idx: Sequence[int] | np.ndarray, params_seq: Sequence[LatticeParams]) -> None:
+        """The params of lattices ``idx`` (each validated when it was made)."""
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        if len(params_seq) != idx.size:
+            raise ValueError(f"{idx.size} lattices need {idx.size} params, got {len(params_seq)}")
+        changed = False
+        for name in _FIELDS:
+            values = [getattr(p, name) for p in params_seq]
+            cur = self._fields[name]
+            if isinstance(cur, np.ndarray):
+                cur[idx] = values
+                changed = True
+            elif any(v != cur for v in values):
+                arr = np.full(self.num, float(cur))
+                arr[idx] = values
+                self._fields[name] = arr
+                changed = True
+        if changed:
+            stacked = object.__new__(LatticeParams)  # as models._params.stack_params builds it
+            for name, value in self._fields.items():
+                object.__setattr__(stacked, name, value)
+            self._params = stacked
+
+    # --- physics ------------------------------------------------------------------------
+    def reset(self, idx: Sequence[int] | np.ndarray | None = None, *,
+              reference: LatticeReference | fl.ReferenceBatch | None = None) -> None:
+        """Lattices ``idx`` (default: all) solid at their ambient temperature, tendon unloaded,
+        the given reference (one for all of them, or a :class:`~fl.ReferenceBatch` of len(idx))."""
+        idx = np.arange(self.num) if idx is None else np.asarray(idx, dtype=np.int64).reshape(-1)
+        ra, rb = fl._ref_arrays(reference, (idx.size,))
+        s = self._state
+        fresh = fl.initial_batch_state(self._params, self.num)
+        rows = {}
+        for name in ("temperature", "melted", "axes", "angles", "ref_axes", "ref_bends", "tension", "time"):
+            arr = getattr(s, name).copy()
+            arr[idx] = getattr(fresh, name)[idx]
+            rows[name] = arr
+        rows["ref_axes"][idx], rows["ref_bends"][idx] = ra, rb
+        self._state = LatticeBatchState(**rows, statics=s.statics)
+        c = fl._Consts.of(self._params)
+        L = fl._length(rows["ref_bends"][idx], fl._OMEGA_X[rows["ref_axes"][idx]], c.take(idx))
+        self._displacement = self._displacement.copy()
+        self._displacement[idx] = (fl.N_EYELETS - 1) * fl._rows(fl._flat(c.a), idx) - L
+        self._saturated = self._saturated.copy()
+        self._saturated[idx] = False
+        self._converged = self._converged.copy()
+        self._converged[idx] = True
+        self._theta = self._theta.copy()
+        self._theta[idx] = np.nan  # their params may have changed: recompute their shapes
+        self._update_shape()
+
+    def step(self, heaters: np.ndarray, tendon: np.ndarray) -> None:
+        """Advance ``dt``: heater power fractions (N, 6) in [0, 1] and the tendon command (N,)
+        (mm pulled in displacement mode, N in tension mode)."""
+        old = self._state
+        new = fl.step_batch(old, heaters, tendon, self.dt, self._params, mode=self.mode)
+        st = new.statics
+        ok = st.converged
+        if ok.all():
+            self._state = new
+            self._displacement, self._saturated = st.tendon_displacement, st.saturated
+        else:  # keep the previous state of those lattices (shape, temperatures, reference); the clock runs
+            keep = ~ok
+            rows = {}
+            for name in ("temperature", "melted", "axes", "angles", "ref_axes", "ref_bends", "tension"):
+                a, b = getattr(new, name), getattr(old, name)
+                rows[name] = np.where(keep.reshape(-1, *([1] * (a.ndim - 1))), b, a)
+            self._state = LatticeBatchState(**rows, statics=st, time=new.time)
+            self._displacement = np.where(keep, self._displacement, st.tendon_displacement)
+            self._saturated = np.where(keep, self._saturated, st.saturated)
+        self._converged = np.asarray(ok, dtype=bool)
+        self._update_shape()
+
+    def _update_shape(self) -> None:
+        s = self._state
+        A, theta = fl._combine(s.axes, s.angles, s.ref_axes, s.ref_bends)
+        changed = np.any(A != self._A, axis=1) | np.any(theta != self._theta, axis=1)
+        if not changed.any():
+            return
+        c = fl._Consts.of(self._params)
+        if changed.all():
+            self._shape = fl._shape_core(A, theta, c, eyelets=False)
+        else:  # only the lattices that moved
+            idx = np.flatnonzero(changed)
+            part = fl._shape_core(A[idx], theta[idx], c.take(idx), eyelets=False)
+            verts, frames = self._shape.vertices.copy(), self._shape.frames.copy()
+            verts[idx], frames[idx] = part.vertices, part.frames
+            self._shape = fl.LatticeShape(verts, frames, None)
+        self._A, self._theta = A, theta
+        self._eyelets = None
+
+    # --- named quantities (N leading) -------------------------------------------------------
+    @property
+    def state(self) -> LatticeBatchState:
+        """The raw batched model state (read only)."""
+        return self._state
+
+    def vertex_positions(self) -> np.ndarray:
+        return self._shape.vertices
+
+    def tip_frame(self) -> np.ndarray:
+        return self._shape.frames[:, fl.N_SEGMENTS]
+
+    def eyelet_positions(self) -> np.ndarray:
+        if self._eyelets is None:
+            self._eyelets = fl._shape_core(self._A, self._theta, fl._Consts.of(self._params)).eyelets
+        return self._eyelets
+
+    def temperatures(self) -> np.ndarray:
+        return self._state.temperature
+
+    def melted(self) -> np.ndarray:
+        return self._state.melted
+
+    def compliant_axes(self) -> np.ndarray:
+        return self._state.axes
+
+    def bend_axes(self) -> np.ndarray:
+        return self._A
+
+    def segment_bends(self) -> np.ndarray:
+        return self._theta
+
+    def tendon_tension(self) -> np.ndarray:
+        return self._state.tension
+
+    def tendon_displacement(self) -> np.ndarray:
+        return self._displacement
+
+    def tendon_saturated(self) -> np.ndarray:
+        return self._saturated
+
+    def converged(self) -> np.ndarray:
+        return self._converged
+
+
 class AnalyticLatticeBackend:
     """The quasi-static model of :mod:`cj_envs.models.fm_lattice`, one ``step`` per ``dt``.
 
     ``mode`` is the tendon control of the model (``"displacement"``, the paper's case, or
     ``"tension"``: the command's last entry is then a tension in N). A step whose statics
     does not converge keeps the previous state and reports ``converged() == False``.
+    The batch of one of :class:`AnalyticLatticeBatch`.
     """
 
     system = "lattice"
     name = "analytic"
 
     def __init__(self, params: LatticeParams, *, dt: float = 1.0, mode: str = "displacement") -> None:
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt = {dt!r} must be > 0 (s)")
-        if mode not in ("displacement", "tension"):
-            raise ValueError(f"mode must be 'displacement' or 'tension', got {mode!r}")
-        if not isinstance(params, LatticeParams):
-            raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
-        self.dt = float(dt)
+        self.batch = AnalyticLatticeBatch(params, 1, dt=dt, mode=mode)
+        self.dt = self.batch.dt
         self.mode = mode
-        self._params = params
-        self._converged = True
-        self._state: LatticeState = fl.initial_state(params)
-        self._update_shape()
 
     # --- Backend ------------------------------------------------------------------------
     @property
     def params(self) -> LatticeParams:
-        return self._params
+        return self.batch.params
 
     def set_params(self, params: LatticeParams) -> None:
-        if not isinstance(params, LatticeParams):
-            raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
-        self._params = params
+        self.batch.set_params(params)
 
     def reset(self, *, reference: LatticeReference | None = None) -> None:
-        self._state = fl.initial_state(self._params, reference)
-        self._converged = True
-        self._update_shape()
+        self.batch.reset(reference=reference)
 
     def step(self, command: np.ndarray) -> None:
-        c = np.asarray(command, dtype=float).reshape(fl.N_HEATERS + 1)
-        new = fl.step(self._state, c[: fl.N_HEATERS], float(c[-1]), self.dt, self._params, mode=self.mode)
-        self._converged = bool(new.statics is None or new.statics.converged)
-        if self._converged:
-            self._state = new
-        else:  # keep the previous state (shape, temperatures, reference); only the clock runs
-            self._state = dataclasses.replace(self._state, time=new.time)
-        self._update_shape()
-
-    def _update_shape(self) -> None:
-        s = self._state
-        self._shape = fl.lattice_shape(s.axes, s.angles, self._params, s.reference)
+        c = np.asarray(command, dtype=float).reshape(1, fl.N_HEATERS + 1)
+        self.batch.step(c[:, : fl.N_HEATERS], c[:, fl.N_HEATERS])
 
     # --- named quantities ---------------------------------------------------------------
     @property
     def state(self) -> LatticeState:
-        """The raw model state (read only; the env never edits it)."""
-        return self._state
+        """The raw model state (a copy; the env never edits it)."""
+        return self.batch.state.row(0)
 
     def vertex_positions(self) -> np.ndarray:
-        return self._shape.vertices.copy()
+        return self.batch.vertex_positions()[0].copy()
 
     def tip_frame(self) -> np.ndarray:
-        return self._shape.tip.copy()
+        return self.batch.tip_frame()[0].copy()
 
     def eyelet_positions(self) -> np.ndarray:
-        return self._shape.eyelets.copy()
+        return self.batch.eyelet_positions()[0].copy()
 
     def temperatures(self) -> np.ndarray:
-        return np.array(self._state.temperature, dtype=float)
+        return self.batch.temperatures()[0].copy()
 
     def melted(self) -> np.ndarray:
-        return np.array(self._state.melted, dtype=bool)
+        return self.batch.melted()[0].copy()
 
     def compliant_axes(self) -> np.ndarray:
-        return np.array(self._state.axes, dtype=np.int64)
+        return self.batch.compliant_axes()[0].copy()
 
     def bend_axes(self) -> np.ndarray:
-        s = self._state
-        return np.where(s.axes > 0, s.axes, np.array(s.reference.axes)).astype(np.int64)
+        return self.batch.bend_axes()[0].copy()
 
     def segment_bends(self) -> np.ndarray:
-        s = self._state
-        return np.array(s.reference.bends) + np.where(s.axes > 0, s.angles, 0.0)
+        return self.batch.segment_bends()[0].copy()
 
     def reference(self) -> LatticeReference:
-        return self._state.reference
+        s = self.batch.state
+        return LatticeReference(tuple(int(a) for a in s.ref_axes[0]), tuple(float(b) for b in s.ref_bends[0]))
 
     def tendon_tension(self) -> float:
-        return float(self._state.tension)
+        return float(self.batch.tendon_tension()[0])
 
     def tendon_displacement(self) -> float:
-        st = self._state.statics
-        if st is not None:
-            return float(st.tendon_displacement)
-        s = self._state
-        length = float(fl.tendon_length(s.axes, s.angles, self._params, s.reference))
-        return fl.tendon_length_flat(self._params) - length
+        return float(self.batch.tendon_displacement()[0])
 
     def tendon_saturated(self) -> bool:
-        st = self._state.statics
-        return bool(st is not None and st.saturated)
+        return bool(self.batch.tendon_saturated()[0])
 
     def converged(self) -> bool:
-        return self._converged
+        return bool(self.batch.converged()[0])

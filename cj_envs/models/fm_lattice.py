@@ -74,8 +74,9 @@ Units: mm, N, N·mm, rad, s; temperatures in °C.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -289,10 +290,6 @@ def adjoint(g: np.ndarray, xi: np.ndarray) -> np.ndarray:
     return np.concatenate([Rv + np.cross(p, Rw), Rw], axis=-1)
 
 
-def _apply(g: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    return np.einsum("...ij,...nj->...ni", g[..., :3, :3], pts) + g[..., None, :3, 3]
-
-
 # ----------------------------------------------------------------------------------------------
 # reference configuration (successive melting)
 
@@ -304,7 +301,7 @@ class LatticeReference:
     ``axes[i]`` is the axis (1, 2, 3) about which segment i was solidified bent, 0 for a flat
     segment; ``bends[i]`` its total committed angle about that axis (rad, relative to the flat
     sheet). The default is the flat lattice. Geometry (vertices, frames, transformed twists):
-    :func:`reference_geometry`.
+    :func:`reference_geometry`; a batch of references as arrays: :class:`ReferenceBatch`.
     """
 
     axes: tuple[int, int, int] = (0, 0, 0)
@@ -328,6 +325,42 @@ class LatticeReference:
     @property
     def is_flat(self) -> bool:
         return all(a == AXIS_SOLID for a in self.axes)
+
+
+@dataclass(frozen=True)
+class ReferenceBatch:
+    """A batch of references as arrays (one :class:`LatticeReference` per element): ``axes``
+    (..., 3) int (0 for a flat segment) and ``bends`` (..., 3) rad. Every function that takes a
+    ``reference`` takes one of these too (successive melting changes each env's reference at its
+    own time, so a vector env carries one per env)."""
+
+    axes: np.ndarray
+    bends: np.ndarray
+
+    def __post_init__(self) -> None:
+        ax = _check_axes(self.axes, "ReferenceBatch.axes")
+        b = np.asarray(self.bends, dtype=float)
+        if b.shape != ax.shape:
+            raise ValueError(f"ReferenceBatch.bends must have the shape of its axes {ax.shape}; got {b.shape}")
+        if not np.all(np.isfinite(b)):
+            raise ValueError("ReferenceBatch.bends must be finite (rad)")
+        if np.any((ax == AXIS_SOLID) & (b != 0.0)):
+            raise ValueError("ReferenceBatch.bends must be 0 where its axes are 0 (a flat segment)")
+        object.__setattr__(self, "axes", ax)
+        object.__setattr__(self, "bends", b)
+
+    @classmethod
+    def of(cls, references) -> ReferenceBatch:
+        """The batch of a sequence of :class:`LatticeReference` (None: flat)."""
+        refs = [r or LatticeReference() for r in references]
+        return cls(np.array([r.axes for r in refs], dtype=np.int64).reshape(-1, N_SEGMENTS),
+                   np.array([r.bends for r in refs], dtype=float).reshape(-1, N_SEGMENTS))
+
+    def __getitem__(self, i) -> LatticeReference:
+        return LatticeReference(tuple(int(a) for a in self.axes[i]), tuple(float(b) for b in self.bends[i]))
+
+    def __len__(self) -> int:
+        return len(self.axes)
 
 
 def _check_axis_value(a, name: str) -> int:
@@ -374,36 +407,231 @@ def _check_angles(angles, name: str = "angles") -> np.ndarray:
     return arr
 
 
-def _chain(twists: np.ndarray, axes: np.ndarray, angles: np.ndarray):
-    """Per-segment exponentials E_i (..., 3, 4, 4) of the selected twists (identity where solid)."""
-    sel = np.clip(axes - 1, 0, N_AXES - 1)
-    xi = twists[np.arange(N_SEGMENTS), sel]  # (..., 3, 6)
-    th = np.where(axes > 0, angles, 0.0)
-    return twist_exp(xi, th), xi, sel
+def _ref_arrays(reference, lead: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(axes, bends) of a reference (None, a LatticeReference or a ReferenceBatch), (*lead, 3)."""
+    if reference is None:
+        return np.zeros((*lead, N_SEGMENTS), dtype=np.int64), np.zeros((*lead, N_SEGMENTS))
+    if isinstance(reference, LatticeReference):
+        ax, b = np.array(reference.axes, dtype=np.int64), np.array(reference.bends)
+    elif isinstance(reference, ReferenceBatch):
+        ax, b = reference.axes, reference.bends
+    else:
+        raise TypeError("reference must be None, a LatticeReference or a ReferenceBatch; "
+                        f"got {type(reference).__name__}")
+    try:
+        return np.broadcast_to(ax, (*lead, N_SEGMENTS)), np.broadcast_to(b, (*lead, N_SEGMENTS))
+    except ValueError:
+        raise ValueError(f"reference batch of shape {ax.shape} does not match the axes' batch {lead}") from None
 
 
-def _move(E: np.ndarray, mask: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Points moved by ``E_1^{d_1} E_2^{d_2} E_3^{d_3}`` (rightmost first); mask (..., 3, n)."""
-    out = np.broadcast_to(pts, (*E.shape[:-3], *pts.shape[-2:]))
-    for i in reversed(range(N_SEGMENTS)):
-        out = np.where(mask[..., i, :, None], _apply(E[..., i, :, :], out), out)
-    return out
+def _check_locks(ax: np.ndarray, ref_axes: np.ndarray, ref_bends: np.ndarray) -> None:
+    bad = (ref_axes != AXIS_SOLID) & (ax != AXIS_SOLID) & (ax != ref_axes)
+    if np.any(bad):
+        where = tuple(int(i[0]) for i in np.nonzero(bad))
+        i = where[-1]
+        raise ValueError(
+            f"segment {i} was solidified bent {float(ref_bends[where]):.4g} rad about axis {int(ref_axes[where])}; "
+            f"bending it about axis {int(ax[where])} is kinematically locked"
+        )
 
 
-def _prefix(E: np.ndarray) -> np.ndarray:
-    """(..., 4, 4, 4): I, E_1, E_1E_2, E_1E_2E_3."""
-    G = np.empty((*E.shape[:-3], N_SEGMENTS + 1, 4, 4))
-    G[..., 0, :, :] = np.eye(4)
-    for i in range(N_SEGMENTS):
-        G[..., i + 1, :, :] = G[..., i, :, :] @ E[..., i, :, :]
-    return G
+def _combine(ax: np.ndarray, th: np.ndarray, ref_axes: np.ndarray, ref_bends: np.ndarray):
+    """The flat-sheet axes and total angles of ``(axes, angles)`` measured from a reference.
+
+    A bend from a solidified reference about a segment's committed axis adds to its committed
+    bend; a solid segment keeps its committed bend (locks checked by the caller): every shape
+    is the flat product of exponentials of these.
+    """
+    on = ax > 0
+    return np.where(on, ax, ref_axes), ref_bends + np.where(on, th, 0.0)
 
 
-def _frames0(params: LatticeParams) -> np.ndarray:
-    g = np.broadcast_to(np.eye(4), (N_SEGMENTS + 1, 4, 4)).copy()
-    g[:N_SEGMENTS, :3, 3] = segment_centres(params)
-    g[N_SEGMENTS, :3, 3] = (params.grid_pitch, (N_ROWS - 1) * params.grid_pitch, 0.0)
-    return g
+# ----------------------------------------------------------------------------------------------
+# batched core: constant tables (unit pitch; lengths scale with grid_pitch)
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    W = np.zeros((*w.shape[:-1], 3, 3))
+    W[..., 0, 1], W[..., 0, 2], W[..., 1, 2] = -w[..., 2], w[..., 1], -w[..., 0]
+    W[..., 1, 0], W[..., 2, 0], W[..., 2, 1] = w[..., 2], -w[..., 1], w[..., 0]
+    return W
+
+
+_OMEGA = np.vstack([np.zeros(3), axis_directions()])  # (4, 3): row 0, a solid segment, turns nothing
+#: x component of each axis: the tendon span over a crease has the moment arm h·ω_x at the flat sheet
+_OMEGA_X = _OMEGA[:, 0].copy()
+_W = _skew(_OMEGA)
+_W2 = _W @ _W
+_SEG = np.arange(N_SEGMENTS)
+_UNIT_CENTRES = np.stack([np.ones(N_SEGMENTS), 2.0 * _SEG + 1.0, np.zeros(N_SEGMENTS)], axis=-1)
+_U1 = np.einsum("aij,sj->asi", _W, _UNIT_CENTRES)  # (4 axes, 3 segments, 3): ω × ĉ_s
+_U2 = np.einsum("aij,sj->asi", _W2, _UNIT_CENTRES)  # ω × (ω × ĉ_s)
+_UNIT_FRAMES = np.vstack([_UNIT_CENTRES, [[1.0, N_ROWS - 1.0, 0.0]]])  # origins of g_SU, g_SV, g_SW, g_ST
+_EYE3 = np.eye(3)
+_RIGID_SPANS = N_EYELETS - 1 - N_SEGMENTS  # tendon spans inside one rigid piece (length = pitch)
+
+
+def _level_table() -> np.ndarray:
+    """(64, 21): vertex v of axis selection ``16 a_1 + 4 a_2 + a_3`` moves with the first
+    ``level`` joints (the distal sets are nested along the chain; checked here)."""
+    m = distal_mask(LatticeParams())  # scale free: the line tolerance is relative to the pitch
+    table = np.zeros((4**N_SEGMENTS, N_VERTICES), dtype=np.int64)
+    for code, sel in enumerate(itertools.product(range(N_AXES + 1), repeat=N_SEGMENTS)):
+        for i, a in enumerate(sel):
+            if a:
+                table[code] = np.where(m[i, a - 1], i + 1, table[code])
+        for i, a in enumerate(sel):
+            if a and np.any(m[i, a - 1] != (table[code] > i)):
+                raise AssertionError(f"distal sets of selection {sel} are not nested along the chain")
+    table.setflags(write=False)
+    return table
+
+
+_LEVELS = _level_table()
+_EYELET_LEVELS = np.ascontiguousarray(_LEVELS[:, np.arange(N_EYELETS) * N_COLS + 1])  # row centres
+
+
+def _col(x):
+    """A params field against per-env arrays (B, k): a scalar as is, a stacked field (B,) as (B, 1)."""
+    return x[:, None] if isinstance(x, np.ndarray) and x.ndim == 1 else x
+
+
+def _rows(x, idx):
+    """Rows ``idx`` of a per-env array or column; a scalar as is."""
+    return x[idx] if isinstance(x, np.ndarray) and x.ndim else x
+
+
+def _flat(x):
+    """A column (B, 1) as a row (B,); a scalar as is."""
+    return x[:, 0] if isinstance(x, np.ndarray) and x.ndim == 2 else x
+
+
+class _Consts:
+    """The params fields the core uses, as scalars or (B, 1) columns (stacked params)."""
+
+    __slots__ = ("a", "h", "k", "fmax", "memory")
+
+    def __init__(self, a, h, k, fmax, memory) -> None:
+        self.a, self.h, self.k, self.fmax, self.memory = a, h, k, fmax, memory
+
+    @classmethod
+    def of(cls, params: LatticeParams) -> _Consts:
+        return cls(_col(params.grid_pitch), _col(params.tendon_height), _col(params.joint_stiffness),
+                   _col(params.tendon_force_max), _col(params.silicone_memory))
+
+    def take(self, idx) -> _Consts:
+        return _Consts(_rows(self.a, idx), _rows(self.h, idx), _rows(self.k, idx), _rows(self.fmax, idx),
+                       _rows(self.memory, idx))
+
+
+# ----------------------------------------------------------------------------------------------
+# batched core: kinematics
+
+
+def _poses(A: np.ndarray, th: np.ndarray, a) -> tuple[np.ndarray, np.ndarray]:
+    """Rotations (B, 4, 3, 3) and translations (B, 4, 3) of I, E_1, E_1E_2, E_1E_2E_3 for
+    flat-sheet axes ``A`` (B, 3) at total angles ``th`` (B, 3) (Rodrigues, rotation about the
+    axis through the segment centre: p = (I − R) q_i)."""
+    B = A.shape[0]
+    s = np.sin(th)
+    c1 = 1.0 - np.cos(th)
+    R = _EYE3 + s[:, :, None, None] * _W[A] + c1[:, :, None, None] * _W2[A]
+    p = (s[:, :, None] * _U1[A, _SEG] + c1[:, :, None] * _U2[A, _SEG]) * -(a[..., None] if np.ndim(a) else a)
+    Rl = np.empty((B, N_SEGMENTS + 1, 3, 3))
+    pl = np.empty((B, N_SEGMENTS + 1, 3))
+    Rl[:, 0] = _EYE3
+    pl[:, 0] = 0.0
+    Rl[:, 1] = R[:, 0]
+    pl[:, 1] = p[:, 0]
+    for i in (1, 2):
+        np.matmul(Rl[:, i], R[:, i], out=Rl[:, i + 1])
+        pl[:, i + 1] = np.einsum("bij,bj->bi", Rl[:, i], p[:, i]) + pl[:, i]
+    return Rl, pl
+
+
+def _place(Rl: np.ndarray, pl: np.ndarray, levels: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Points ``pts`` ((n, 3) or (B, n, 3)) moved by the prefix of their level (B, n)."""
+    b = np.arange(Rl.shape[0])[:, None]
+    return (Rl[b, levels] @ pts[..., None])[..., 0] + pl[b, levels]
+
+
+def _shape_core(A: np.ndarray, th: np.ndarray, c: _Consts, *, eyelets: bool = True) -> LatticeShape:
+    """Vertices (B, 21, 3), frames (B, 4, 4, 4) and eyelets (B, 7, 3) of flat-sheet axes and
+    total angles (B, 3) (see :func:`_combine`)."""
+    Rl, pl = _poses(A, th, c.a)
+    code = A[:, 0] * 16 + A[:, 1] * 4 + A[:, 2]
+    a = c.a[:, :, None] if np.ndim(c.a) else c.a
+    verts = _place(Rl, pl, _LEVELS[code], _UNIT_GRID * a)
+    frames = np.zeros((A.shape[0], N_SEGMENTS + 1, 4, 4))
+    frames[..., :3, :3] = Rl
+    frames[..., :3, 3] = (Rl @ (_UNIT_FRAMES * a)[..., None])[..., 0] + pl
+    frames[..., 3, 3] = 1.0
+    eyes = None
+    if eyelets:
+        pts = np.zeros((A.shape[0], N_EYELETS, 3))
+        pts[...] = _UNIT_EYELETS * a
+        pts[..., 2] = c.h
+        eyes = _place(Rl, pl, _EYELET_LEVELS[code], pts)
+    return LatticeShape(verts, frames, eyes)
+
+
+_UNIT_GRID = grid_vertices(LatticeParams(grid_pitch=1.0))
+_UNIT_EYELETS = np.stack([np.ones(N_EYELETS), np.arange(N_EYELETS, dtype=float), np.zeros(N_EYELETS)], axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# batched core: tendon
+
+
+def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int):
+    """Length ℓ (mm) of the tendon span over each crease and its derivatives in the crease's
+    total angle θ: ℓ'(θ) mm/rad and ℓ''(θ) mm/rad².
+
+    The eyelet of a segment's centre row lies 3 mm (h) above the centre, on every axis line, and
+    the next row's eyelet rides on the distal half; rotating it by θ about ω (in the sheet) gives
+    ``ℓ² = a² + 2h²(1 − cos θ) − 2 h a ω_x sin θ`` (a: grid pitch). ℓ > 0 for every θ.
+    """
+    s = np.sin(th)
+    c = np.cos(th)
+    hh = h * h
+    ha = (h * a) * omx
+    ln = np.sqrt(a * a + 2.0 * hh * (1.0 - c) - 2.0 * ha * s)
+    if order == 0:
+        return ln, None, None
+    d1 = (hh * s - ha * c) / ln
+    if order == 1:
+        return ln, d1, None
+    return ln, d1, (hh * c + ha * s - d1 * d1) / ln
+
+
+def _length(th: np.ndarray, omx: np.ndarray, c: _Consts) -> np.ndarray:
+    """(B,) tendon length from the total crease angles (B, 3)."""
+    return _crease(th, omx, c.a, c.h, 0)[0].sum(axis=-1) + _RIGID_SPANS * _flat(c.a)
+
+
+# ----------------------------------------------------------------------------------------------
+# forward kinematics (public, validated)
+
+
+def _kinematics(axes, angles, params: LatticeParams, reference):
+    ax = _check_axes(axes)
+    th = _check_angles(angles)
+    ax, th = np.broadcast_arrays(ax, th)
+    lead = ax.shape[:-1]
+    ra, rb = _ref_arrays(reference, lead)
+    _check_locks(ax, ra, rb)
+    A, T = _combine(ax, th, ra, rb)
+    return lead, ax, A.reshape(-1, N_SEGMENTS), T.reshape(-1, N_SEGMENTS)
+
+
+def _shape(axes, angles, params: LatticeParams, reference, eyelets: bool = True) -> LatticeShape:
+    lead, _, A, T = _kinematics(axes, angles, params, reference)
+    s = _shape_core(A, T, _Consts.of(params), eyelets=eyelets)
+    return LatticeShape(
+        s.vertices.reshape(*lead, N_VERTICES, 3),
+        s.frames.reshape(*lead, N_SEGMENTS + 1, 4, 4),
+        None if s.eyelets is None else s.eyelets.reshape(*lead, N_EYELETS, 3),
+    )
 
 
 def reference_geometry(reference: LatticeReference | None, params: LatticeParams) -> ReferenceGeometry:
@@ -418,25 +646,14 @@ def reference_geometry(reference: LatticeReference | None, params: LatticeParams
 
 @functools.lru_cache(maxsize=256)
 def _reference_geometry(ref: LatticeReference, params: LatticeParams) -> ReferenceGeometry:
-    geo = _reference_geometry_uncached(ref, params)
+    A, th = np.array([ref.axes], dtype=np.int64), np.array([ref.bends])
+    s = _shape_core(A, th, _Consts.of(params))
+    Rl, pl = _poses(A, th, params.grid_pitch)
+    G = np.zeros((N_SEGMENTS, 4, 4))
+    G[:, :3, :3], G[:, :3, 3], G[:, 3, 3] = Rl[0, :N_SEGMENTS], pl[0, :N_SEGMENTS], 1.0
+    geo = ReferenceGeometry(s.vertices[0], s.eyelets[0], s.frames[0], adjoint(G[:, None], flat_twists(params)))
     _readonly(geo.vertices, geo.eyelets, geo.frames, geo.twists)
     return geo
-
-
-def _reference_geometry_uncached(ref: LatticeReference, params: LatticeParams) -> ReferenceGeometry:
-    v0, y0 = grid_vertices(params), eyelet_material_points(params)
-    f0, tw0 = _frames0(params), flat_twists(params)
-    if ref.is_flat:
-        return ReferenceGeometry(v0, y0, f0, tw0)
-    axes = np.array(ref.axes)
-    E, _, sel = _chain(tw0, axes, np.array(ref.bends))
-    on = axes > 0
-    vmask = distal_mask(params)[np.arange(N_SEGMENTS), sel] & on[:, None]
-    ymask = _eyelet_mask(params)[np.arange(N_SEGMENTS), sel] & on[:, None]
-    G = _prefix(E)
-    frames = np.concatenate([G[:N_SEGMENTS] @ f0[:N_SEGMENTS], (G[N_SEGMENTS] @ f0[N_SEGMENTS])[None]])
-    twists = adjoint(G[:N_SEGMENTS, None], tw0)
-    return ReferenceGeometry(_move(E, vmask, v0), _move(E, ymask, y0), frames, twists)
 
 
 def solidify(reference: LatticeReference | None, axes, angles) -> LatticeReference:
@@ -445,51 +662,31 @@ def solidify(reference: LatticeReference | None, axes, angles) -> LatticeReferen
     Successive melting (§3.2): each solidified bend is added to its segment's committed bend;
     a bend returning to flat (|b| < 1e-9 rad) frees the segment again. Raises ``ValueError`` for
     a bend about an axis other than the segment's committed one (kinematically locked).
+    (:func:`step_batch` applies the same rule to a batch, :func:`_solidify_core`.)
     """
     ref = reference or LatticeReference()
     ax = _check_axes(axes)
     th = _check_angles(angles)
     if ax.ndim != 1:
         raise ValueError("solidify takes one selection (3,), not a batch")
-    _check_locks(ax, ref)
-    new_axes, new_bends = list(ref.axes), list(ref.bends)
-    for i in range(N_SEGMENTS):
-        if ax[i] == AXIS_SOLID:
-            continue
-        b = new_bends[i] + float(th[i])
-        new_axes[i], new_bends[i] = (int(ax[i]), b) if abs(b) >= _BEND_TOL else (AXIS_SOLID, 0.0)
-    return LatticeReference(tuple(new_axes), tuple(new_bends))
+    ra, rb = np.array(ref.axes, dtype=np.int64), np.array(ref.bends)
+    _check_locks(ax, ra, rb)
+    new_axes, new_bends = _solidify_core(ra, rb, ax, th)
+    return LatticeReference(tuple(int(a) for a in new_axes), tuple(float(b) for b in new_bends))
 
 
-def _check_locks(ax: np.ndarray, ref: LatticeReference) -> None:
-    for i in range(N_SEGMENTS):
-        if ref.axes[i] == AXIS_SOLID:
-            continue
-        bad = (ax[..., i] != AXIS_SOLID) & (ax[..., i] != ref.axes[i])
-        if np.any(bad):
-            raise ValueError(
-                f"segment {i} was solidified bent {ref.bends[i]:.4g} rad about axis {ref.axes[i]}; "
-                f"bending it about axis {int(np.asarray(ax[..., i])[bad].flat[0])} is kinematically locked"
-            )
-
-
-# ----------------------------------------------------------------------------------------------
-# forward kinematics
-
-
-def _kinematics(axes, angles, params: LatticeParams, reference: LatticeReference | None):
-    ref = reference or LatticeReference()
-    ax = _check_axes(axes)
-    th = _check_angles(angles)
-    ax, th = np.broadcast_arrays(ax, th)
-    _check_locks(ax, ref)
-    geom = reference_geometry(ref, params)
-    E, xi, sel = _chain(geom.twists, ax, th)
-    return ref, geom, ax, E, xi, sel
+def _solidify_core(ref_axes, ref_bends, axes, angles):
+    """Committed axes and bends after the segments with ``axes > 0`` solidify at ``angles``."""
+    commit = axes > 0
+    total = ref_bends + np.where(commit, angles, 0.0)
+    keep = np.abs(total) >= _BEND_TOL
+    new_axes = np.where(commit, np.where(keep, axes, AXIS_SOLID), ref_axes)
+    new_bends = np.where(commit, np.where(keep, total, 0.0), ref_bends)
+    return new_axes, new_bends
 
 
 def vertices(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 21, 3) lattice vertices in mm (§2.3, Fig. 1).
 
@@ -497,27 +694,26 @@ def vertices(
     3 = ω_i,3; ``angles`` (..., 3) rad about the selected axes, measured from ``reference``
     (default: the flat lattice). A vertex moves with the exponentials of the joints whose axis
     line it lies distal to: ``p = e^{ξ̂'_1 q_1 d_1} e^{ξ̂'_2 q_2 d_2} e^{ξ̂'_3 q_3 d_3} p(0)``.
+    Computed as the flat sheet's product of exponentials of the committed bends plus the
+    angles (the same product, since ξ' = Ad ξ). Stacked params (fields of shape (B,)) need a
+    batch of B.
     """
-    _, geom, ax, E, _, sel = _kinematics(axes, angles, params, reference)
-    mask = distal_mask(params)[np.arange(N_SEGMENTS), sel] & (ax > 0)[..., None]
-    return _move(E, mask, geom.vertices)
+    return _shape(axes, angles, params, reference, eyelets=False).vertices
 
 
 def segment_frames(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 4, 4, 4): g_SU, g_SV, g_SW (segment centres) and g_ST (tip), each 4×4 in mm.
 
     Intermediate frame i uses only the exponentials of the joints before it (§2.3):
     g_Si(q) = e^{ξ̂'_1 q_1} ⋯ e^{ξ̂'_{i−1} q_{i−1}} g_Si(0); the tool frame uses all three.
     """
-    _, geom, _, E, _, _ = _kinematics(axes, angles, params, reference)
-    G = _prefix(E)
-    return G @ geom.frames
+    return _shape(axes, angles, params, reference, eyelets=False).frames
 
 
 def tip_pose(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 4, 4) g_ST(q) = e^{ξ̂'_1 q_1} e^{ξ̂'_2 q_2} e^{ξ̂'_3 q_3} g_ST(0) (§2.2), mm.
 
@@ -527,12 +723,10 @@ def tip_pose(
 
 
 def eyelet_positions(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 7, 3) tendon eyelets (rows 0–5) and tip anchor (row 6), mm."""
-    _, geom, ax, E, _, sel = _kinematics(axes, angles, params, reference)
-    mask = _eyelet_mask(params)[np.arange(N_SEGMENTS), sel] & (ax > 0)[..., None]
-    return _move(E, mask, geom.eyelets)
+    return _shape(axes, angles, params, reference).eyelets
 
 
 @dataclass(frozen=True)
@@ -542,7 +736,7 @@ class LatticeShape:
 
     vertices: np.ndarray
     frames: np.ndarray
-    eyelets: np.ndarray
+    eyelets: np.ndarray | None
 
     @property
     def tip(self) -> np.ndarray:
@@ -551,146 +745,40 @@ class LatticeShape:
 
 
 def lattice_shape(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> LatticeShape:
     """:func:`vertices`, :func:`segment_frames` and :func:`eyelet_positions` from one pass."""
-    _, geom, ax, E, _, sel = _kinematics(axes, angles, params, reference)
-    on = (ax > 0)[..., None]
-    idx = np.arange(N_SEGMENTS)
-    verts = _move(E, distal_mask(params)[idx, sel] & on, geom.vertices)
-    eyes = _move(E, _eyelet_mask(params)[idx, sel] & on, geom.eyelets)
-    return LatticeShape(verts, _prefix(E) @ geom.frames, eyes)
+    return _shape(axes, angles, params, reference)
 
 
 # ----------------------------------------------------------------------------------------------
-# tendon
-
-
-def _tendon_setup(axes, params, reference):
-    """What stays fixed while the angles change: selected twists, eyelet masks, g_S(0) eyelets."""
-    ref = reference or LatticeReference()
-    ax = _check_axes(axes)
-    _check_locks(ax, ref)
-    geom = reference_geometry(ref, params)
-    sel = np.clip(ax - 1, 0, N_AXES - 1)
-    xi = geom.twists[np.arange(N_SEGMENTS), sel]
-    mask = _eyelet_mask(params)[np.arange(N_SEGMENTS), sel]  # (..., 3, 7), solid segments included
-    return ax, xi, mask, geom.eyelets
+# tendon (public, validated)
 
 
 def _tendon_derivatives(axes, angles, params, reference, order: int):
-    """L (...), dL/dq (..., 3) and, for order 2, d²L/dq² (..., 3, 3); solid segments get 0."""
-    setup = _tendon_setup(axes, params, reference)
-    return _tendon_eval(setup, _check_angles(angles), order)
-
-
-def _tendon_eval(setup, angles, order: int):
-    ax, xi, mask, e0 = setup
+    lead, ax, A, T = _kinematics(axes, angles, params, reference)
+    c = _Consts.of(params)
+    ln, d1, d2 = _crease(T, _OMEGA_X[A], c.a, c.h, order)
+    total = (ln.sum(axis=-1) + _RIGID_SPANS * _flat(c.a)).reshape(lead)
     on = ax > 0
-    mask = mask & on[..., None]
-    E = twist_exp(xi, np.where(on, angles, 0.0))
-    e = _move(E, mask, e0)  # (..., 7, 3)
-    d = e[..., 1:, :] - e[..., :-1, :]
-    length = np.linalg.norm(d, axis=-1)  # (..., 6)
-    u = d / length[..., None]
-    total = length.sum(axis=-1)
-    if order == 0:
-        return total, None, None
-    # spatial twists at q: Ad_{E_1⋯E_{i−1}} ξ'_i; point velocity ω × e + v where distal
-    G = _prefix(E)
-    xs = adjoint(G[..., :N_SEGMENTS, :, :], xi)
-    ws, vs = xs[..., 3:], xs[..., :3]
-    m = mask.astype(float)
-    vel = m[..., :, :, None] * (np.cross(ws[..., :, None, :], e[..., None, :, :]) + vs[..., :, None, :])
-    dd = vel[..., :, 1:, :] - vel[..., :, :-1, :]  # (..., 3 joints, 6 spans, 3)
-    grad = np.einsum("...kc,...ikc->...i", u, dd) * on
-    if order == 1:
-        return total, grad, None
-    # second derivative of a point: ω_a × (ω_b × e + v_b) for a ≤ b (distal to b)
-    acc = np.empty((*e.shape[:-2], N_SEGMENTS, N_SEGMENTS, N_EYELETS, 3))
-    for a in range(N_SEGMENTS):
-        for b in range(N_SEGMENTS):
-            lo, hi = min(a, b), max(a, b)
-            acc[..., a, b, :, :] = np.cross(ws[..., lo, None, :], vel[..., hi, :, :])
-    dacc = acc[..., 1:, :] - acc[..., :-1, :]
-    proj = np.eye(3) - u[..., :, :, None] * u[..., :, None, :]  # (..., 6, 3, 3)
-    term1 = np.einsum("...akc,...kcd,...bkd,...k->...ab", dd, proj, dd, 1.0 / length)
-    term2 = np.einsum("...kc,...abkc->...ab", u, dacc)
-    hess = (term1 + term2) * on[..., :, None] * on[..., None, :]
+    grad = None if d1 is None else np.where(on, d1.reshape(ax.shape), 0.0)
+    hess = None
+    if d2 is not None:
+        hess = np.zeros((*lead, N_SEGMENTS, N_SEGMENTS))
+        hess[..., _SEG, _SEG] = np.where(on, d2.reshape(ax.shape), 0.0)
     return total, grad, hess
 
 
-class _SingleTendon:
-    """Fast L, ∂L/∂q, ∂²L/∂q² of one lattice (no batch) for the statics solvers.
-
-    The same formulas as :func:`_tendon_eval`, specialised to one configuration: the eyelet
-    masks are nested, so eyelet k moves with the first ``level[k]`` joints.
-    """
-
-    def __init__(self, setup) -> None:
-        ax, xi, mask, e0 = setup
-        self.on = ax > 0
-        self.v, self.w = xi[:, :3], xi[:, 3:]
-        w = self.w
-        W = np.zeros((N_SEGMENTS, 3, 3))
-        W[:, 0, 1], W[:, 0, 2], W[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-        W[:, 1, 0], W[:, 2, 0], W[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-        self.W, self.W2 = W, W @ W
-        self.c = np.cross(w, self.v)
-        self.wv = np.sum(w * self.v, axis=-1)
-        # solid joints are identities, so their material membership can stand in the chain
-        self.level = mask.sum(axis=0)
-        if np.any(mask != (np.arange(N_SEGMENTS)[:, None] < self.level[None, :])):
-            raise AssertionError("eyelet membership is not nested along the chain")
-        self.maskf = (mask & self.on[:, None]).astype(float)
-        self.e0 = e0
-        self.lo = np.minimum.outer(np.arange(N_SEGMENTS), np.arange(N_SEGMENTS))
-        self.hi = np.maximum.outer(np.arange(N_SEGMENTS), np.arange(N_SEGMENTS))
-        self.onon = np.outer(self.on, self.on).astype(float)
-        self.eye = np.eye(3)
-
-    def eval(self, q: np.ndarray, order: int):
-        Rs = np.empty((N_SEGMENTS + 1, 3, 3))
-        ps = np.empty((N_SEGMENTS + 1, 3))
-        Rs[0], ps[0] = self.eye, 0.0
-        for i in range(N_SEGMENTS):
-            if self.on[i]:
-                th = float(q[i])
-                R = self.eye + math.sin(th) * self.W[i] + (1.0 - math.cos(th)) * self.W2[i]
-                p = self.c[i] - R @ self.c[i] + (self.wv[i] * th) * self.w[i]
-                Rs[i + 1] = Rs[i] @ R
-                ps[i + 1] = Rs[i] @ p + ps[i]
-            else:
-                Rs[i + 1], ps[i + 1] = Rs[i], ps[i]
-        e = (Rs[self.level] @ self.e0[:, :, None])[:, :, 0] + ps[self.level]
-        d = e[1:] - e[:-1]
-        length = np.sqrt(np.sum(d * d, axis=-1))
-        total = float(length.sum())
-        if order == 0:
-            return total, None, None
-        u = d / length[:, None]
-        R3 = Rs[:N_SEGMENTS]
-        Ws = R3 @ self.W @ R3.transpose(0, 2, 1)  # skew matrices of the spatial ω_i
-        vs = (R3 @ self.v[:, :, None])[:, :, 0] - (Ws @ ps[:N_SEGMENTS, :, None])[:, :, 0]
-        vel = self.maskf[:, :, None] * (e[None] @ Ws.transpose(0, 2, 1) + vs[:, None, :])  # (3, 7, 3)
-        dd = vel[:, 1:] - vel[:, :-1]  # (3 joints, 6 spans, 3)
-        ud = np.sum(u[None] * dd, axis=-1)  # (3, 6)
-        grad = ud.sum(axis=1) * self.on
-        if order == 1:
-            return total, grad, None
-        acc = vel[self.hi] @ Ws[self.lo].transpose(0, 1, 3, 2)  # ω_lo × (ω_hi × e + v_hi): (3, 3, 7, 3)
-        term2 = np.sum((acc[:, :, 1:] - acc[:, :, :-1]) * u, axis=(-1, -2))
-        s = 1.0 / np.sqrt(length)
-        A = (dd * s[None, :, None]).reshape(N_SEGMENTS, -1)
-        B = ud * s[None, :]
-        hess = (A @ A.T - B @ B.T + term2) * self.onon
-        return total, grad, hess
-
-
 def tendon_length(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
-    """(...) tendon path length from the base eyelet to the tip anchor, mm."""
+    """(...) tendon path length from the base eyelet to the tip anchor, mm.
+
+    The routing puts one eyelet on each side of every crease (the centre row's eyelet lies on
+    all three axis lines of its segment), so L = 3a + Σ_i ℓ(θ_i): three rigid spans of one
+    pitch and one span per crease, a closed form in the crease's total angle (:func:`_crease`;
+    the tests check it against the distances of :func:`eyelet_positions`).
+    """
     return _tendon_derivatives(axes, angles, params, reference, 0)[0]
 
 
@@ -703,48 +791,57 @@ def tendon_length_flat(params: LatticeParams) -> float:
 
 
 def tendon_jacobian(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 3) ∂L/∂q in mm/rad (0 for solid segments); the tendon Jacobian of k q = Jᵀ f is −∂L/∂q."""
     return _tendon_derivatives(axes, angles, params, reference, 1)[1]
 
 
 def tendon_hessian(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
-    """(..., 3, 3) ∂²L/∂q² in mm/rad² (analytic, from second derivatives of the PoE)."""
+    """(..., 3, 3) ∂²L/∂q² in mm/rad² (diagonal: each crease is crossed by its own span)."""
     return _tendon_derivatives(axes, angles, params, reference, 2)[2]
 
 
+def _rest_core(ax, ref_axes, ref_bends, memory):
+    return np.where((ax > 0) & (ax == ref_axes), -memory * ref_bends, 0.0)
+
+
 def rest_angles(
-    axes, params: LatticeParams, reference: LatticeReference | None = None
+    axes, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(..., 3) spring rest angles relative to the reference, rad: −memory·bend where re-melted."""
-    ref = reference or LatticeReference()
     ax = _check_axes(axes)
-    bends = np.array(ref.bends)
-    return np.where((ax > 0) & (ax == np.array(ref.axes)), -params.silicone_memory * bends, 0.0)
+    ra, rb = _ref_arrays(reference, ax.shape[:-1])
+    return _rest_core(ax, ra, rb, _col(params.silicone_memory))
 
 
 def spring_energy(
-    axes, angles, params: LatticeParams, reference: LatticeReference | None = None
+    axes, angles, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None
 ) -> np.ndarray:
     """(...) elastic energy ½ k Σ (q_i − q_rest,i)² of the melted axes, N·mm."""
     ax = _check_axes(axes)
     th = _check_angles(angles)
     dq = np.where(ax > 0, th - rest_angles(ax, params, reference), 0.0)
-    return 0.5 * params.joint_stiffness * np.sum(dq * dq, axis=-1)
+    return 0.5 * _flat(_col(params.joint_stiffness)) * np.sum(dq * dq, axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# tendon statics
 
 
 @dataclass(frozen=True)
 class TendonStatics:
-    """Result of a tendon statics solve (one lattice).
+    """Result of a tendon statics solve, one lattice or a batch.
 
-    ``angles`` (3,) rad relative to the reference (0 for solid segments); ``tension`` N;
+    ``angles`` (..., 3) rad relative to the reference (0 for solid segments); ``tension`` N;
     ``tendon_length`` mm; ``tendon_displacement`` = L_flat − L, mm (what the tendon really
     travelled); ``slack``: the tendon carries no load; ``saturated``: the commanded displacement
     would need more than ``tendon_force_max``; ``converged`` with ``residual`` (max |∂U/∂q|,
     N·mm) and ``length_residual`` (mm, displacement mode); ``iterations`` (inner Newton steps).
+    For one lattice the scalar fields are Python floats, bools and ints; for a batch, arrays
+    of the batch's shape.
     """
 
     angles: np.ndarray
@@ -759,132 +856,411 @@ class TendonStatics:
     iterations: int
 
 
-def _prepare_statics(axes, params, reference, q0):
-    ref = reference or LatticeReference()
-    ax = _check_axes(axes)
-    if ax.ndim != 1:
-        raise ValueError("the statics solvers take one selection (3,), not a batch")
-    setup = _tendon_setup(ax, params, ref)
-    rest = rest_angles(ax, params, ref)
-    q = rest.copy() if q0 is None else np.where(ax > 0, _check_angles(q0, "q0"), 0.0)
-    return ax, _SingleTendon(setup), rest, q
+class _Problem:
+    """One statics problem per row (B rows, all (B, 3) or (B,)): flat-sheet axes' ω_x, melted
+    mask, committed bends, rest angles, warm start, and the params columns."""
+
+    __slots__ = ("omx", "on", "bends", "rest", "q", "c")
+
+    def __init__(self, omx, on, bends, rest, q, c: _Consts) -> None:
+        self.omx, self.on, self.bends, self.rest, self.q, self.c = omx, on, bends, rest, q, c
+
+    def take(self, idx, q=None) -> _Problem:
+        return _Problem(self.omx[idx], self.on[idx], self.bends[idx], self.rest[idx],
+                        self.q[idx] if q is None else q, self.c.take(idx))
 
 
-def _newton_tension(tendon: _SingleTendon, k: float, f: float, rest, q, tol: float, max_iter: int):
-    """Minimise U = ½k|q − rest|² + f L(q) over the melted axes.
+def _problem(ax, ref_axes, ref_bends, q0, c: _Consts) -> _Problem:
+    """Rows (B, 3) of already checked axes (locked segments solid), references and warm starts."""
+    on = ax > 0
+    rest = _rest_core(ax, ref_axes, ref_bends, c.memory)
+    q = rest.copy() if q0 is None else np.where(on, q0, 0.0)
+    return _Problem(_OMEGA_X[np.where(on, ax, ref_axes)], on, ref_bends, rest, q, c)
 
-    Returns q, |∇U|∞ (N·mm), iterations, the Hessian of U and ∂L/∂q on the melted axes, L (mm).
+
+class _Results:
+    """Per-row results of the statics, filled as rows finish."""
+
+    def __init__(self, pb: _Problem, L0: np.ndarray) -> None:
+        B = len(L0)
+        self.angles = pb.rest.copy()
+        self.tension = np.zeros(B)
+        self.length = L0.copy()
+        self.slack = np.zeros(B, dtype=bool)
+        self.saturated = np.zeros(B, dtype=bool)
+        self.converged = np.ones(B, dtype=bool)
+        self.residual = np.zeros(B)
+        self.length_residual = np.zeros(B)
+        self.iterations = np.zeros(B, dtype=np.int64)
+
+    def put(self, rows, *, angles, tension, length, residual, length_residual, iterations, converged,
+            saturated=False) -> None:
+        self.angles[rows] = angles
+        self.tension[rows] = tension
+        self.length[rows] = length
+        self.residual[rows] = residual
+        self.length_residual[rows] = length_residual
+        self.iterations[rows] = iterations
+        self.converged[rows] = converged
+        self.saturated[rows] = saturated
+
+    def statics(self, L_flat, lead: tuple[int, ...]) -> TendonStatics:
+        disp = L_flat - self.length
+        if lead == ():
+            return TendonStatics(
+                angles=self.angles[0], tension=float(self.tension[0]), tendon_length=float(self.length[0]),
+                tendon_displacement=float(np.broadcast_to(disp, (1,))[0]), slack=bool(self.slack[0]),
+                saturated=bool(self.saturated[0]), converged=bool(self.converged[0]),
+                residual=float(self.residual[0]), length_residual=float(self.length_residual[0]),
+                iterations=int(self.iterations[0]),
+            )
+        return TendonStatics(
+            angles=self.angles.reshape(*lead, N_SEGMENTS), tension=self.tension.reshape(lead),
+            tendon_length=self.length.reshape(lead),
+            tendon_displacement=np.broadcast_to(disp, self.length.shape).reshape(lead),
+            slack=self.slack.reshape(lead), saturated=self.saturated.reshape(lead),
+            converged=self.converged.reshape(lead), residual=self.residual.reshape(lead),
+            length_residual=self.length_residual.reshape(lead), iterations=self.iterations.reshape(lead),
+        )
+
+
+def _per_joint(x, J: np.ndarray, B: int):
+    """A row quantity (scalar, (B,) or (B, 1)) at the flat joint indices J of (B, 3)."""
+    if not (isinstance(x, np.ndarray) and x.ndim):
+        return x
+    return np.broadcast_to(x.reshape(B, -1), (B, N_SEGMENTS)).reshape(-1)[J]
+
+
+def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int):
+    """Per joint (1-D arrays over the melted joints, or scalars): minimise
+    φ(q) = ½ k (q − rest)² + f ℓ(b + q), damped Newton with an Armijo line search.
+
+    The tendon's length is a sum of one term per crease, so in tension mode every joint is its
+    own 1-D problem: each one iterates until |φ'| ≤ ``tol`` (N·mm) with its own mask and warm
+    start. The curvature is floored at 0.1 k (a descent step where φ is concave), steps are
+    capped at 0.5 rad (the tendon geometry is strongly nonlinear). Returns q, |φ'|, iterations,
+    ℓ' and ℓ'' at q; a joint whose line search stalls keeps its last finite iterate.
     """
-    idx = np.flatnonzero(tendon.on)
-    L, g, h = tendon.eval(q, 2)
-    if idx.size == 0:
-        return q, 0.0, 0, np.zeros((0, 0)), np.zeros(0), float(L)
-
-    def parts(qq, gg, hh):
-        grad = (k * (qq - rest) + f * gg)[idx]
-        return grad, k * np.eye(idx.size) + f * hh[np.ix_(idx, idx)], float(np.max(np.abs(grad)))
-
-    grad, H, res = parts(q, g, h)
-    it = 0
-    while res > tol and it < max_iter:
-        it += 1
-        lam_min = np.linalg.eigvalsh(H)[0]
-        Hs = H + (0.1 * k - lam_min) * np.eye(idx.size) if lam_min < 0.1 * k else H
-        dq = -np.linalg.solve(Hs, grad)
-        step_max = float(np.max(np.abs(dq)))
-        if step_max > 0.5:  # rad; keep Newton steps local (the tendon geometry is strongly nonlinear)
-            dq *= 0.5 / step_max
-        u0 = 0.5 * k * float(np.sum((q - rest)[idx] ** 2)) + f * float(L)
-        t = 1.0
-        while True:
-            qn = q.copy()
-            qn[idx] += t * dq
-            Ln, gn, hn = tendon.eval(qn, 2)
-            un = 0.5 * k * float(np.sum((qn - rest)[idx] ** 2)) + f * float(Ln)
-            gradn, Hn, resn = parts(qn, gn, hn)
-            if un <= u0 + 1e-4 * t * float(grad @ dq):
-                break
+    q = q.copy()
+    ln, d1, d2 = _crease(b + q, omx, a, h, 2)
+    g = k * (q - rest) + f * d1
+    n = q.shape[0]
+    iters = np.zeros(n, dtype=np.int64)
+    act = np.flatnonzero(np.abs(g) > tol)
+    for _ in range(max_iter):
+        if act.size == 0:
+            break
+        fa, ka, ra, ba, oa, aa, ha = (_rows(x, act) for x in (f, k, rest, b, omx, a, h))
+        qa, ga, la = q[act], g[act], ln[act]
+        Hs = np.maximum(ka + fa * d2[act], 0.1 * ka)
+        dq = np.clip(-ga / Hs, -0.5, 0.5)
+        u0 = 0.5 * ka * (qa - ra) ** 2 + fa * la
+        slope = 1e-4 * ga * dq
+        t = np.ones(act.size)
+        pend = np.arange(act.size)
+        moved = np.zeros(act.size, dtype=bool)
+        while pend.size:
+            fp, kp, rp = _rows(fa, pend), _rows(ka, pend), _rows(ra, pend)
+            qn = qa[pend] + t[pend] * dq[pend]
+            lnn, d1n, d2n = _crease(_rows(ba, pend) + qn, _rows(oa, pend), _rows(aa, pend), _rows(ha, pend), 2)
+            un = 0.5 * kp * (qn - rp) ** 2 + fp * lnn
+            gn = kp * (qn - rp) + fp * d1n
+            u0p = u0[pend]
             # next to the minimum the energy decrease drowns in round-off: a step that shrinks
             # the gradient is then accepted instead
-            if abs(un - u0) <= 1e-12 * max(1.0, abs(u0)) and resn < res:
-                break
-            t *= 0.5
-            if t < 1e-10:
-                return q, res, it, H, g[idx], float(L)  # stalled: reported through res > tol
-        q, L, g, grad, H, res = qn, Ln, gn, gradn, Hn, resn
-    return q, res, it, H, g[idx], float(L)
+            ok = (un <= u0p + t[pend] * slope[pend]) | (
+                (np.abs(un - u0p) <= 1e-12 * np.maximum(1.0, np.abs(u0p))) & (np.abs(gn) < np.abs(ga[pend])))
+            if ok.any():
+                rows = act[pend[ok]]
+                q[rows], ln[rows], d1[rows], d2[rows], g[rows] = qn[ok], lnn[ok], d1n[ok], d2n[ok], gn[ok]
+                moved[pend[ok]] = True
+            pend = pend[~ok]
+            t[pend] *= 0.5
+            pend = pend[t[pend] >= 1e-10]  # stalled: reported through |φ'| > tol
+        iters[act[moved]] += 1
+        act = act[moved]
+        act = act[np.abs(g[act]) > tol]
+    return q, np.abs(g), iters, d1, d2
 
 
-def _newton_kkt(tendon: _SingleTendon, k: float, f: float, rest, q, L_free: float, tol: float,
-                length_tol: float, max_iter: int, f_stop: float):
-    """Newton on the KKT system of min ½k|q − rest|² s.t. L(q) = L_free (the fast path).
+def _tension_rows(pb: _Problem, f, tol: float, max_iter: int):
+    """Equilibrium ``k (q − q_rest) = −f ∂L/∂q`` of every row at tension f ((B,) or scalar).
 
-    Unknowns: the melted angles and the multiplier f (the tension). Returns (q, f, |∂U/∂q|∞,
-    |L − L_free|, iterations, L); an iterate with f above ``f_stop`` is returned at once (the
-    caller checks the stall); None when it does not converge to a minimum with f > 0 (the
-    caller then falls back on the safeguarded search over f).
+    Returns angles (B, 3), |∇U|∞ (B,), iterations (B,), ℓ' and ℓ'' (B, 3) at the solution
+    (0 on solid joints) and the tendon length (B,).
     """
-    idx = np.flatnonzero(tendon.on)
-    n = idx.size
-    q = q.copy()
-    A = np.zeros((n + 1, n + 1))
+    B = pb.on.shape[0]
+    c = pb.c
+    q = pb.q.copy()
+    res = np.zeros(B)
+    iters = np.zeros(B, dtype=np.int64)
+    d1 = np.zeros((B, N_SEGMENTS))
+    d2 = np.zeros((B, N_SEGMENTS))
+    J = np.flatnonzero(pb.on.reshape(-1))
+    if J.size:
+        rows = J // N_SEGMENTS
+        qj, gj, itj, d1j, d2j = _newton_joints(
+            _per_joint(f, J, B), _per_joint(c.k, J, B), pb.rest.reshape(-1)[J], pb.bends.reshape(-1)[J],
+            pb.omx.reshape(-1)[J], _per_joint(c.a, J, B), _per_joint(c.h, J, B), q.reshape(-1)[J], tol, max_iter,
+        )
+        q.reshape(-1)[J] = qj
+        d1.reshape(-1)[J] = d1j
+        d2.reshape(-1)[J] = d2j
+        np.maximum.at(res, rows, gj)
+        np.maximum.at(iters, rows, itj)
+    return q, res, iters, d1, d2, _length(pb.bends + q, pb.omx, c)
+
+
+def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter: int, f_stop):
+    """Newton on the KKT system of min ½k|q − rest|² s.t. L(q) = L_free, per row (the fast path).
+
+    Unknowns: the melted angles and the multiplier f (the tension). The Hessian of the
+    Lagrangian is diagonal (one span per crease), so the step is the Schur complement in f:
+    ``df = (r₂ − Σ g r₁/H) / Σ g²/H``, ``dq = −(r₁ + g df)/H``. Returns None when no row
+    succeeds, else (status, q, f, |∂U/∂q|∞, |L − L_free|, iterations, L) per row with status
+    1 (a tendon-loaded minimum, f > 0), 2 (f ran above ``f_stop``: the caller checks the
+    stall) or 0 (no convergence: the caller falls back on the safeguarded search over f).
+    """
+    B = pb.on.shape[0]
+    c = pb.c
+    status = np.zeros(B, dtype=np.int8)
+    q_out, f_out = pb.q.copy(), np.array(f, dtype=float, copy=True).reshape(B)
+    res_out, lres_out, L_out = np.zeros(B), np.zeros(B), np.zeros(B)
+    it_out = np.zeros(B, dtype=np.int64)
+    q, fv = q_out.copy(), f_out.copy()
+    act = np.arange(B)
+    Lc = _RIGID_SPANS * _flat(c.a)
     for it in range(max_iter + 1):
-        L, g, h = tendon.eval(q, 2)
-        gi = g[idx]
-        Hq = k * np.eye(n) + f * h[np.ix_(idx, idx)]
-        r1 = k * (q - rest)[idx] + f * gi
-        r2 = L - L_free
-        res = float(np.max(np.abs(r1)))
-        if res <= tol and abs(r2) <= length_tol:
-            if f <= 0.0 or np.linalg.eigvalsh(Hq)[0] <= 0.0:
-                return None  # a stationary point that is not the tendon-loaded minimum
-            return q, f, res, abs(r2), it, L
+        if act.size == 0:
+            break
+        on, qa, fa = pb.on[act], q[act], fv[act]
+        ka, aa, ha = _rows(c.k, act), _rows(c.a, act), _rows(c.h, act)
+        ln, d1, d2 = _crease(pb.bends[act] + qa, pb.omx[act], aa, ha, 2)
+        L = ln.sum(axis=1) + _rows(Lc, act)
+        g = np.where(on, d1, 0.0)
+        r1 = np.where(on, ka * (qa - pb.rest[act]) + fa[:, None] * d1, 0.0)
+        r2 = L - L_free[act]
+        res = np.abs(r1).max(axis=1)
+        H = ka + fa[:, None] * d2
+        conv = (res <= tol) & (np.abs(r2) <= length_tol)
+        if conv.any():
+            good = conv & (fa > 0.0) & (np.where(on, H, np.inf).min(axis=1) > 0.0)
+            rows = act[good]
+            status[rows] = 1
+            q_out[rows], f_out[rows], res_out[rows] = qa[good], fa[good], res[good]
+            lres_out[rows], it_out[rows], L_out[rows] = np.abs(r2[good]), it, L[good]
         if it == max_iter:
-            return None
-        A[:n, :n], A[:n, n], A[n, :n], A[n, n] = Hq, gi, gi, 0.0
-        try:
-            sol = np.linalg.solve(A, -np.concatenate([r1, [r2]]))
-        except np.linalg.LinAlgError:
-            return None
-        dq, df = sol[:n], sol[n]
-        step = float(np.max(np.abs(dq)))
-        scale = min(1.0, 0.3 / step) if step > 0 else 1.0  # rad; keep the steps local
-        q[idx] += scale * dq
-        f = f + scale * df
-        if not math.isfinite(f):  # (a negative f on the way is fine: only the end point must have f > 0)
-            return None
-        if f > f_stop:
-            L = tendon.eval(q, 0)[0]
-            return q, f, math.inf, abs(L - L_free), it + 1, L
-    return None
+            break
+        keep = ~conv
+        act, on, qa, fa, g, r1, r2, H = act[keep], on[keep], qa[keep], fa[keep], g[keep], r1[keep], r2[keep], H[keep]
+        Hs = np.where(on, H, 1.0)
+        gh = g / Hs
+        df = (r2 - np.sum(r1 * gh, axis=1)) / np.sum(g * gh, axis=1)
+        dq = -(r1 + g * df[:, None]) / Hs
+        step = np.abs(dq).max(axis=1)
+        scale = np.minimum(1.0, 0.3 / np.where(step > 0.0, step, 1.0))  # rad; keep the steps local
+        qn = qa + scale[:, None] * dq
+        fn = fa + scale * df
+        # (a negative f on the way is fine: only the end point must have f > 0)
+        finite = np.isfinite(fn) & np.all(np.isfinite(qn), axis=1)
+        above = finite & (fn > _rows(f_stop, act))
+        if above.any():
+            rows = act[above]
+            sub = pb.take(rows, q=qn[above])
+            L = _length(sub.bends + sub.q, sub.omx, sub.c)
+            status[rows] = 2
+            q_out[rows], f_out[rows], res_out[rows] = qn[above], fn[above], np.inf
+            lres_out[rows], it_out[rows], L_out[rows] = np.abs(L - L_free[rows]), it + 1, L
+        cont = finite & ~above
+        act = act[cont]
+        q[act], fv[act] = qn[cont], fn[cont]
+    if not status.any():
+        return None
+    return status, q_out, f_out, res_out, lres_out, it_out, L_out
+
+
+def _tension_core(pb: _Problem, f, tol: float, max_iter: int) -> _Results:
+    q, res, it, _, _, L = _tension_rows(pb, f, tol, max_iter)
+    out = _Results(pb, L)
+    out.put(slice(None), angles=q, tension=f, length=L, residual=res, length_residual=0.0, iterations=it,
+            converged=res <= tol)
+    out.slack[:] = np.broadcast_to(f, out.slack.shape) == 0.0
+    return out
+
+
+def _displacement_core(pb: _Problem, d: np.ndarray, tension0: np.ndarray, tol: float, length_tol: float,
+                       max_iter: int) -> _Results:
+    """:func:`solve_displacement` on rows (B,): commands d (B,) mm, warm-start tensions (B,)
+    (NaN: none). Every branch of the single solve runs on the rows that take it."""
+    c = pb.c
+    L_free = np.broadcast_to((N_EYELETS - 1) * _flat(c.a) - d, d.shape).copy()
+    fmax = np.broadcast_to(_flat(c.fmax), d.shape)
+    L_rest = _length(pb.bends + pb.rest, pb.omx, c)
+    out = _Results(pb, L_rest)
+    out.slack = L_rest <= L_free + length_tol
+    any_on = pb.on.any(axis=1)
+    stall0 = ~out.slack & ~any_on  # all solid and the tendon is taut: the actuator stalls at once
+    out.tension[stall0] = fmax[stall0]
+    out.saturated[stall0] = True
+    out.length_residual[stall0] = (L_rest - L_free)[stall0]
+    taut = np.flatnonzero(~out.slack & any_on)
+    if taut.size == 0:
+        return out
+    sub = pb.take(taut)
+    Lf, fm, t0 = L_free[taut], fmax[taut], tension0[taut]
+    done = np.zeros(taut.size, dtype=bool)
+
+    def stall_check(local, q, prev_iters):
+        """Rows ``local`` at the stall force from ``q``: finish those still short of the command."""
+        qs, res, it, _, _, L = _tension_rows(sub.take(local, q=q), fm[local], tol, 100)
+        short = L > Lf[local] + length_tol
+        rows = local[short]
+        out.put(taut[rows], angles=qs[short], tension=fm[rows], length=L[short], residual=res[short],
+                length_residual=L[short] - Lf[rows], iterations=np.asarray(prev_iters)[short] + it[short]
+                if np.ndim(prev_iters) else it[short], converged=res[short] <= tol, saturated=True)
+        done[rows] = True
+        return local[~short]
+
+    before = np.flatnonzero(np.isfinite(t0) & (t0 >= fm))  # stalled before: still short?
+    if before.size:
+        stall_check(before, sub.q[before], 0)
+    warm = np.isfinite(t0) & (t0 > 0.0) & (t0 < fm)
+    # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
+    l0, g0, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 1)
+    g0 = np.where(sub.on, g0, 0.0)
+    L0 = l0.sum(axis=1) + _RIGID_SPANS * _flat(sub.c.a)
+    gk = np.sum(g0 * g0, axis=1) / _flat(sub.c.k)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_lin = np.where(gk > 0.0, (L0 + np.sum(g0 * (sub.rest - sub.q), axis=1) - Lf) / np.where(gk > 0, gk, 1.0), fm)
+    f = np.where(warm, t0, np.minimum(np.maximum(f_lin, 1e-3), fm))
+    pend = np.flatnonzero(~done)
+    fallback = np.zeros(taut.size, dtype=bool)
+    if pend.size:
+        kkt = _newton_kkt(sub.take(pend), f[pend], Lf[pend], tol, length_tol, min(max_iter, 15), 1.5 * fm[pend])
+        if kkt is None:
+            fallback[pend] = True
+        else:
+            status, qk, fk, rk, lk, itk, Lk = kkt
+            good = (status > 0) & (fk <= fm[pend])
+            rows = pend[good]
+            out.put(taut[rows], angles=qk[good], tension=fk[good], length=Lk[good], residual=rk[good],
+                    length_residual=lk[good], iterations=itk[good], converged=True)
+            done[rows] = True
+            high = (status > 0) & ~good  # more than the stall force is needed (or Newton ran off above it)
+            if high.any():
+                local = pend[high]
+                left = stall_check(local, qk[high], itk[high])
+                f[left] = fk[high][np.isin(local, left)]
+                fallback[left] = True
+            fallback[pend[status == 0]] = True
+    fb = np.flatnonzero(fallback)
+    if fb.size:
+        _search_tension(sub.take(fb), f[fb], Lf[fb], fm[fb], tol, length_tol, max_iter, out, taut[fb])
+    return out
+
+
+def _search_tension(pb: _Problem, f, L_free, fmax, tol, length_tol, max_iter, out: _Results, out_rows) -> None:
+    """The fallback of the displacement solve, per row: a bracket on f with L(q*(lo)) > L_free >
+    L(q*(hi)), Newton steps on f (dL/df = −gᵀH⁻¹g from the inner solve) safeguarded by
+    bisection, each inner solve warm-started from the taut side (which keeps the branch)."""
+    n = f.shape[0]
+    f = f.copy()
+    lo, hi = np.zeros(n), np.full(n, np.inf)
+    q = pb.q.copy()
+    iters = np.zeros(n, dtype=np.int64)
+    act = np.arange(n)
+    for _ in range(max_iter):
+        if act.size == 0:
+            break
+        sub = pb.take(act, q=q[act])
+        qf, res, it, d1, d2, L = _tension_rows(sub, f[act], tol, 100)
+        iters[act] += it
+        err = L - L_free[act]
+        hit = np.abs(err) <= length_tol
+        if hit.any():
+            r = act[hit]
+            out.put(out_rows[r], angles=qf[hit], tension=f[r], length=L[hit], residual=res[hit],
+                    length_residual=np.abs(err[hit]), iterations=iters[r], converged=res[hit] <= tol)
+        taut = ~hit & (err > 0)
+        lo[act[taut]] = f[act[taut]]
+        q[act[taut]] = qf[taut]  # the next solve starts from the taut side
+        sat = taut & (f[act] >= fmax[act])
+        if sat.any():
+            r = act[sat]
+            out.put(out_rows[r], angles=qf[sat], tension=fmax[r], length=L[sat], residual=res[sat],
+                    length_residual=err[sat], iterations=iters[r], converged=res[sat] <= tol, saturated=True)
+        short = ~hit & (err <= 0)
+        hi[act[short]] = f[act[short]]
+        cont = ~hit & ~sat
+        a = act[cont]
+        on = sub.on[cont]
+        k = _rows(sub.c.k, cont)
+        fa = f[a]
+        Hd = np.where(on, k + fa[:, None] * d2[cont], 1.0)
+        slope = -np.sum(np.where(on, d1[cont] ** 2 / Hd, 0.0), axis=1)  # dL/df, mm/N
+        fn = np.where(slope < 0, fa - err[cont] / np.where(slope < 0, slope, -1.0), np.nan)
+        upper = np.minimum(hi[a], fmax[a])
+        bad = ~(np.isfinite(fn) & (lo[a] < fn) & (fn < upper))
+        fn = np.where(bad, np.where(np.isfinite(hi[a]), 0.5 * (lo[a] + upper),
+                                    np.minimum(np.maximum(2.0 * fa, 1e-3), fmax[a])), fn)
+        fn = np.where(np.isinf(hi[a]) & (fn >= fmax[a]), fmax[a], fn)
+        moving = fn != fa
+        f[a[moving]] = fn[moving]
+        stuck = a[~moving]
+        act = a[moving]
+        if stuck.size:
+            _finish_search(pb, stuck, f, q, L_free, tol, iters, out, out_rows)
+    if act.size:
+        _finish_search(pb, act, f, q, L_free, tol, iters, out, out_rows)
+
+
+def _finish_search(pb, rows, f, q, L_free, tol, iters, out: _Results, out_rows) -> None:
+    qf, res, it, _, _, L = _tension_rows(pb.take(rows, q=q[rows]), f[rows], tol, 100)
+    out.put(out_rows[rows], angles=qf, tension=f[rows], length=L, residual=res,
+            length_residual=np.abs(L - L_free[rows]), iterations=iters[rows] + it, converged=False)
+
+
+def _prepare(axes, params, reference, q0, *values):
+    """Checked rows for the public solvers: (lead, problem, values as (B,) rows)."""
+    ax = _check_axes(axes)
+    vals = [np.asarray(v, dtype=float) for v in values]
+    lead = np.broadcast_shapes(ax.shape[:-1], *(v.shape for v in vals))
+    ax = np.broadcast_to(ax, (*lead, N_SEGMENTS))
+    ra, rb = _ref_arrays(reference, lead)
+    _check_locks(ax, ra, rb)
+    q = None if q0 is None else np.broadcast_to(_check_angles(q0, "q0"), (*lead, N_SEGMENTS)).reshape(-1, N_SEGMENTS)
+    pb = _problem(ax.reshape(-1, N_SEGMENTS), ra.reshape(-1, N_SEGMENTS), rb.reshape(-1, N_SEGMENTS), q,
+                  _Consts.of(params))
+    return lead, pb, [np.broadcast_to(v, lead).reshape(-1) for v in vals]
 
 
 def solve_tension(
-    axes, tension: float, params: LatticeParams, reference: LatticeReference | None = None,
+    axes, tension, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None,
     q0=None, *, tol: float = 1e-9, max_iter: int = 100,
 ) -> TendonStatics:
     """Joint angles under a given tendon tension (N): ``k (q − q_rest) = Jᵀ f``, J = −∂L/∂q.
 
     Solved on the melted axes only (a solid segment never moves) as the minimum of the total
-    potential ``½ k |q − q_rest|² + f·L(q)`` by damped Newton with the analytic Hessian,
-    warm-started at ``q0`` (default: the rest angles). ``converged`` is False, with the last
-    finite iterate, when the gradient norm stays above ``tol`` (N·mm) after ``max_iter`` steps.
+    potential ``½ k |q − q_rest|² + f·L(q)``: L is a sum of one term per crease, so each melted
+    joint is a 1-D damped Newton of its own (:func:`_newton_joints`), warm-started at ``q0``
+    (default: the rest angles). ``converged`` is False, with the last finite iterate, when the
+    gradient norm stays above ``tol`` (N·mm) after ``max_iter`` steps.
+
+    Batched: ``axes`` (..., 3), ``tension`` (...), ``q0`` (..., 3) and ``reference`` (a
+    :class:`ReferenceBatch`) broadcast; each element converges on its own.
     """
-    f = float(tension)
-    if not math.isfinite(f) or f < 0.0:
+    f = np.asarray(tension, dtype=float)
+    if not np.all(np.isfinite(f)) or np.any(f < 0.0):
         raise ValueError(f"tension = {tension!r} must be finite and >= 0 (N); a tendon cannot push")
-    ax, tendon, rest, q = _prepare_statics(axes, params, reference, q0)
-    q, res, it, _, _, L = _newton_tension(tendon, params.joint_stiffness, f, rest, q, tol, max_iter)
-    return TendonStatics(
-        angles=q, tension=f, tendon_length=L, tendon_displacement=tendon_length_flat(params) - L,
-        slack=f == 0.0, saturated=False, converged=res <= tol, residual=res, length_residual=0.0,
-        iterations=it,
-    )
+    lead, pb, (fr,) = _prepare(axes, params, reference, q0, f)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        out = _tension_core(pb, fr, tol, max_iter)
+    return out.statics((N_EYELETS - 1) * _flat(pb.c.a), lead)
 
 
 def solve_displacement(
-    axes, displacement: float, params: LatticeParams, reference: LatticeReference | None = None,
-    q0=None, tension0: float | None = None, *, tol: float = 1e-9, length_tol: float = 1e-8,
+    axes, displacement, params: LatticeParams, reference: LatticeReference | ReferenceBatch | None = None,
+    q0=None, tension0=None, *, tol: float = 1e-9, length_tol: float = 1e-8,
     max_iter: int = 60,
 ) -> TendonStatics:
     """Joint angles for a commanded tendon displacement d (mm pulled from the flat length).
@@ -892,92 +1268,39 @@ def solve_displacement(
     The paper's case: minimise the spring energy ½ k |q − q_rest|² of the melted axes subject to
     ``L(q) ≤ L_flat − d`` (an inequality: the tendon can only pull). If the rest shape already
     satisfies it the tendon is slack (tension 0). Otherwise the constraint is active and its
-    multiplier is the tension f: L(q*(f)) = L_flat − d is solved for f by Newton steps
+    multiplier is the tension f. The fast path is Newton on the KKT system in (q, f)
+    (:func:`_newton_kkt`); its fallback solves L(q*(f)) = L_flat − d for f by Newton steps
     (dL/df = −gᵀ H⁻¹ g from the inner solve) safeguarded by bisection, each inner solve
     warm-started from the last. Above ``tendon_force_max`` the actuator stalls: the result is
-    the equilibrium at the stall force, ``saturated`` True. ``tension0`` warm-starts f. The fast
-    path is Newton on the KKT system in (q, f); the search over f is its fallback.
+    the equilibrium at the stall force, ``saturated`` True. ``tension0`` warm-starts f.
     ``converged`` needs both |∂U/∂q| ≤ ``tol`` (N·mm) and |L − L_free| ≤ ``length_tol`` (mm)
     (or a stall / slack tendon).
+
+    Batched: ``axes`` (..., 3), ``displacement`` (...), ``q0`` (..., 3), ``tension0`` (...,
+    NaN for no warm start) and ``reference`` (a :class:`ReferenceBatch`) broadcast; every row
+    takes its own branch (slack, stall, fast path, fallback) with its own convergence mask,
+    and a row that fails does not disturb the others.
     """
-    d = float(displacement)
-    if not math.isfinite(d):
+    d = np.asarray(displacement, dtype=float)
+    if not np.all(np.isfinite(d)):
         raise ValueError(f"displacement = {displacement!r} must be finite (mm)")
-    ax, tendon, rest, q = _prepare_statics(axes, params, reference, q0)
-    k = params.joint_stiffness
-    L_flat = tendon_length_flat(params)
-    L_free = L_flat - d
-    fmax = params.tendon_force_max
-
-    def result(qq, f, L, *, slack=False, saturated=False, res=0.0, lres=0.0, iters=0, converged=True):
-        return TendonStatics(
-            angles=qq, tension=float(f), tendon_length=float(L), tendon_displacement=L_flat - float(L),
-            slack=slack, saturated=saturated, converged=converged, residual=res, length_residual=lres,
-            iterations=iters,
-        )
-
-    L_rest = tendon.eval(rest, 0)[0]
-    if L_rest <= L_free + length_tol:
-        return result(rest, 0.0, L_rest, slack=True)
-    if not np.any(ax > 0):  # all solid and the tendon is taut: the actuator stalls at once
-        return result(rest, fmax, L_rest, saturated=True, lres=L_rest - L_free)
-
-    stalled_before = tension0 is not None and math.isfinite(tension0) and tension0 >= fmax
-    if stalled_before:  # warm start at the stall force: still stalled if the tendon is still short
-        qs, res, it, _, _, L = _newton_tension(tendon, k, fmax, rest, q, tol, 100)
-        if L > L_free + length_tol:
-            return result(qs, fmax, L, saturated=True, res=res, lres=L - L_free, iters=it, converged=res <= tol)
-    if tension0 is not None and math.isfinite(tension0) and 0.0 < tension0 < fmax:
-        f = float(tension0)
-    else:  # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
-        L0, g0, _ = tendon.eval(q, 1)
-        gk = float(g0 @ g0) / k
-        f = (float(L0) + float(g0 @ (rest - q)) - L_free) / gk if gk > 0 else fmax
-        f = min(max(f, 1e-3), fmax)
-    kkt = _newton_kkt(tendon, k, f, rest, q, L_free, tol, length_tol, min(max_iter, 15), 1.5 * fmax)
-    if kkt is not None:
-        qf, f, res, lres, it, L = kkt
-        if f <= fmax:
-            return result(qf, f, L, res=res, lres=lres, iters=it)
-        # more than the stall force is needed (or Newton ran off above it): check at f_max
-        qs, res, it2, _, _, L = _newton_tension(tendon, k, fmax, rest, qf, tol, 100)
-        if L > L_free + length_tol:  # the actuator stalls at f_max short of the command
-            return result(qs, fmax, L, saturated=True, res=res, lres=L - L_free, iters=it + it2,
-                          converged=res <= tol)
-    lo, hi = 0.0, math.inf  # fallback, a bracket on f: L(q*(lo)) > L_free > L(q*(hi))
-    q_lo = q
-    iters = 0
-    for _ in range(max_iter):
-        qf, res, it, H, g, L = _newton_tension(tendon, k, f, rest, q, tol, 100)
-        iters += it
-        err = L - L_free
-        if abs(err) <= length_tol:
-            return result(qf, f, L, res=res, lres=abs(err), iters=iters, converged=res <= tol)
-        if err > 0:
-            lo, q_lo = f, qf
-            if f >= fmax:
-                return result(
-                    qf, fmax, L, saturated=True, res=res, lres=err, iters=iters, converged=res <= tol
-                )
-        else:
-            hi = f
-        q = q_lo  # warm start from the taut side, which keeps the equilibrium branch
-        slope = -float(g @ np.linalg.solve(H, g)) if g.size else 0.0  # dL/df, mm/N
-        fn = f - err / slope if slope < 0 else math.nan
-        upper = min(hi, fmax)
-        if not (math.isfinite(fn) and lo < fn < upper):
-            fn = 0.5 * (lo + upper) if math.isfinite(hi) else min(max(2.0 * f, 1e-3), fmax)
-        if hi == math.inf and fn >= fmax:
-            fn = fmax
-        if fn == f:
-            break
-        f = fn
-    qf, res, it, _, _, L = _newton_tension(tendon, k, f, rest, q, tol, 100)
-    return result(qf, f, L, res=res, lres=abs(L - L_free), iters=iters + it, converged=False)
+    t0 = np.nan if tension0 is None else tension0
+    lead, pb, (dr, t0r) = _prepare(axes, params, reference, q0, d, t0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        out = _displacement_core(pb, dr, t0r, tol, length_tol, max_iter)
+    return out.statics((N_EYELETS - 1) * _flat(pb.c.a), lead)
 
 
 # ----------------------------------------------------------------------------------------------
 # heater zones
+
+
+def _heater_core(T, melted, u, dt: float, params: LatticeParams):
+    Ta, Tf = _col(params.T_ambient), _col(params.T_full)
+    target = Ta + u * (Tf - Ta)
+    tau = np.where(target > T, _col(params.tau_heat), _col(params.tau_cool))
+    T_new = target + (T - target) * np.exp(-dt / tau)
+    return T_new, (T_new >= _col(params.T_melt)) | (melted & (T_new > _col(params.T_solidify)))
 
 
 def heater_step(temperature, melted, power, dt: float, params: LatticeParams):
@@ -988,7 +1311,8 @@ def heater_step(temperature, melted, power, dt: float, params: LatticeParams):
     step: ``T' = T_target + (T − T_target) e^{−dt/τ}`` (T never crosses T_target within a step,
     so one τ applies to the whole step and the result does not depend on dt's subdivision).
     Phase with hysteresis: melted once T ≥ T_melt, solid once T ≤ T_solidify, unchanged between.
-    ``power`` ∈ [0, 1] (fraction of full heater power); ``dt`` s.
+    ``power`` ∈ [0, 1] (fraction of full heater power); ``dt`` s. Stacked params (fields of
+    shape (B,)) go with temperatures of shape (B, 6).
     """
     T = np.asarray(temperature, dtype=float)
     u = np.asarray(power, dtype=float)
@@ -998,12 +1322,7 @@ def heater_step(temperature, melted, power, dt: float, params: LatticeParams):
         raise ValueError(f"power must lie in [0, 1] (fraction of full heater power); got {power!r}")
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt = {dt!r} must be > 0 (s)")
-    target = params.T_ambient + u * (params.T_full - params.T_ambient)
-    tau = np.where(target > T, params.tau_heat, params.tau_cool)
-    T_new = target + (T - target) * np.exp(-dt / tau)
-    m = np.asarray(melted, dtype=bool)
-    m_new = np.where(T_new >= params.T_melt, True, np.where(T_new <= params.T_solidify, False, m))
-    return T_new, m_new
+    return _heater_core(T, np.asarray(melted, dtype=bool), u, dt, params)
 
 
 def heater_axes(melted) -> np.ndarray:
@@ -1014,15 +1333,17 @@ def heater_axes(melted) -> np.ndarray:
     m = np.asarray(melted, dtype=bool)
     if m.shape[-1:] != (N_HEATERS,):
         raise ValueError(f"melted must have a last axis of length 6 (one per heater zone); got {m.shape}")
-    a, b = m[..., 0::2], m[..., 1::2]
-    return np.where(a & b, 3, np.where(a, 1, np.where(b, 2, 0))).astype(np.int64)
+    return _heater_axes_core(m)
 
 
-def effective_axes(melted, reference: LatticeReference | None = None) -> np.ndarray:
+def _heater_axes_core(m: np.ndarray) -> np.ndarray:
+    return m[..., 0::2] + 2 * m[..., 1::2].astype(np.int64)
+
+
+def effective_axes(melted, reference: LatticeReference | ReferenceBatch | None = None) -> np.ndarray:
     """:func:`heater_axes` with kinematically locked segments (see :func:`solidify`) made solid."""
     ax = heater_axes(melted)
-    ref = reference or LatticeReference()
-    locked = np.array(ref.axes)
+    locked, _ = _ref_arrays(reference, ax.shape[:-1])
     return np.where((locked > 0) & (ax != locked), AXIS_SOLID, ax)
 
 
@@ -1049,6 +1370,62 @@ class LatticeState:
     time: float = 0.0
 
 
+@dataclass(frozen=True)
+class LatticeBatchState:
+    """:class:`LatticeState` of B lattices as arrays with a leading axis B.
+
+    ``temperature``, ``melted`` (B, 6); ``axes``, ``angles`` (B, 3); the references as
+    ``ref_axes`` (B, 3) int and ``ref_bends`` (B, 3) rad (each lattice's successive melting
+    commits at its own time); ``tension`` (B,) N; ``statics`` the last batched
+    :class:`TendonStatics` (None before the first step); ``time`` (B,) s.
+    """
+
+    temperature: np.ndarray
+    melted: np.ndarray
+    axes: np.ndarray
+    angles: np.ndarray
+    ref_axes: np.ndarray
+    ref_bends: np.ndarray
+    tension: np.ndarray
+    statics: TendonStatics | None = None
+    time: np.ndarray | None = None
+
+    @property
+    def reference(self) -> ReferenceBatch:
+        return ReferenceBatch(self.ref_axes, self.ref_bends)
+
+    @classmethod
+    def of(cls, state: LatticeState) -> LatticeBatchState:
+        """The batch of one state."""
+        ref = state.reference
+        st = state.statics
+        if st is not None:
+            st = TendonStatics(**{k: np.asarray(v)[None] for k, v in st.__dict__.items()})
+        return cls(np.asarray(state.temperature, dtype=float)[None], np.asarray(state.melted, dtype=bool)[None],
+                   np.asarray(state.axes, dtype=np.int64)[None], np.asarray(state.angles, dtype=float)[None],
+                   np.array([ref.axes], dtype=np.int64), np.array([ref.bends]), np.array([float(state.tension)]),
+                   st, np.array([float(state.time)]))
+
+    def row(self, i: int) -> LatticeState:
+        """Lattice i as a :class:`LatticeState`."""
+        st = self.statics
+        if st is not None:
+            v = {k: np.asarray(x)[i] for k, x in st.__dict__.items()}
+            st = TendonStatics(
+                angles=v["angles"].copy(), tension=float(v["tension"]), tendon_length=float(v["tendon_length"]),
+                tendon_displacement=float(v["tendon_displacement"]), slack=bool(v["slack"]),
+                saturated=bool(v["saturated"]), converged=bool(v["converged"]), residual=float(v["residual"]),
+                length_residual=float(v["length_residual"]), iterations=int(v["iterations"]),
+            )
+        return LatticeState(
+            temperature=self.temperature[i].copy(), melted=self.melted[i].copy(), axes=self.axes[i].copy(),
+            angles=self.angles[i].copy(),
+            reference=LatticeReference(tuple(int(a) for a in self.ref_axes[i]),
+                                       tuple(float(b) for b in self.ref_bends[i])),
+            tension=float(self.tension[i]), statics=st, time=float(self.time[i]),
+        )
+
+
 def initial_state(params: LatticeParams, reference: LatticeReference | None = None) -> LatticeState:
     """All zones solid at ambient, no tendon load, the given (default flat) reference."""
     return LatticeState(
@@ -1057,6 +1434,18 @@ def initial_state(params: LatticeParams, reference: LatticeReference | None = No
         axes=np.zeros(N_SEGMENTS, dtype=np.int64),
         angles=np.zeros(N_SEGMENTS),
         reference=reference or LatticeReference(),
+    )
+
+
+def initial_batch_state(params: LatticeParams, n: int,
+                        reference: LatticeReference | ReferenceBatch | None = None) -> LatticeBatchState:
+    """:func:`initial_state` of n lattices (stacked params: fields of shape (n,))."""
+    ra, rb = _ref_arrays(reference, (n,))
+    return LatticeBatchState(
+        temperature=np.broadcast_to(_col(np.asarray(params.T_ambient, dtype=float)), (n, N_HEATERS)).copy(),
+        melted=np.zeros((n, N_HEATERS), dtype=bool), axes=np.zeros((n, N_SEGMENTS), dtype=np.int64),
+        angles=np.zeros((n, N_SEGMENTS)), ref_axes=np.array(ra, dtype=np.int64), ref_bends=np.array(rb, dtype=float),
+        tension=np.zeros(n), statics=None, time=np.zeros(n),
     )
 
 
@@ -1073,27 +1462,51 @@ def step(
     4. tendon statics on them, warm-started from the previous angles and tension:
        ``mode="displacement"``: ``tendon`` is the commanded displacement (mm, ≥ 0 pulls);
        ``mode="tension"``: ``tendon`` is the tension (N, ≥ 0).
+
+    The batch of one of :func:`step_batch`.
     """
-    if mode not in ("displacement", "tension"):
-        raise ValueError(f"mode = {mode!r} must be 'displacement' or 'tension'")
     u = np.asarray(heater_power, dtype=float)
     if u.shape != (N_HEATERS,):
         raise ValueError(f"heater_power must have shape (6,); got {u.shape}")
-    T, melted = heater_step(state.temperature, state.melted, u, dt, params)
-    ref = state.reference
-    angles = np.array(state.angles, dtype=float)
-    raw = heater_axes(melted)
+    new = step_batch(LatticeBatchState.of(state), u[None], np.array([float(tendon)]), dt, params, mode)
+    return new.row(0)
+
+
+def step_batch(
+    state: LatticeBatchState, heater_power, tendon, dt: float, params: LatticeParams,
+    mode: str = "displacement",
+) -> LatticeBatchState:
+    """:func:`step` of B lattices at once: ``heater_power`` (B, 6), ``tendon`` (B,); params
+    plain or stacked (fields of shape (B,)). Each lattice commits its own bends, warm-starts
+    its own statics and converges (or not, ``statics.converged``) on its own."""
+    if mode not in ("displacement", "tension"):
+        raise ValueError(f"mode = {mode!r} must be 'displacement' or 'tension'")
+    B = state.axes.shape[0]
+    u = np.asarray(heater_power, dtype=float)
+    cmd = np.asarray(tendon, dtype=float).reshape(-1)
+    if u.shape != (B, N_HEATERS) or cmd.shape != (B,):
+        raise ValueError(f"heater_power must have shape ({B}, 6) and tendon ({B},); got {u.shape}, {cmd.shape}")
+    if not np.all((u >= 0.0) & (u <= 1.0)):
+        raise ValueError(f"power must lie in [0, 1] (fraction of full heater power); got {heater_power!r}")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt = {dt!r} must be > 0 (s)")
+    if not np.all(np.isfinite(cmd)) or (mode == "tension" and np.any(cmd < 0.0)):
+        raise ValueError(f"tendon = {tendon!r} must be finite (and >= 0 N in tension mode)")
+    T, melted = _heater_core(state.temperature, state.melted, u, dt, params)
+    raw = _heater_axes_core(melted)
+    ra, rb, angles = state.ref_axes, state.ref_bends, state.angles
     commit = (state.axes > 0) & (raw != state.axes)
-    if np.any(commit):
-        ref = solidify(ref, np.where(commit, state.axes, 0), angles)
+    if commit.any():
+        ra, rb = _solidify_core(ra, rb, np.where(commit, state.axes, AXIS_SOLID), angles)
         angles = np.where(commit, 0.0, angles)
-    axes = effective_axes(melted, ref)
-    angles = np.where(axes > 0, angles, 0.0)
-    if mode == "displacement":
-        st = solve_displacement(axes, tendon, params, ref, q0=angles, tension0=state.tension or None)
-    else:
-        st = solve_tension(axes, tendon, params, ref, q0=angles)
-    return replace(
-        state, temperature=T, melted=melted, axes=axes, angles=st.angles, reference=ref,
-        tension=st.tension, statics=st, time=state.time + dt,
-    )
+    axes = np.where((ra > 0) & (raw != ra), AXIS_SOLID, raw)
+    c = _Consts.of(params)
+    pb = _problem(axes, ra, rb, angles, c)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if mode == "displacement":
+            t0 = np.where(state.tension > 0.0, state.tension, np.nan)
+            out = _displacement_core(pb, cmd, t0, 1e-9, 1e-8, 60)
+        else:
+            out = _tension_core(pb, cmd, 1e-9, 100)
+    st = out.statics((N_EYELETS - 1) * _flat(c.a), (B,))
+    return LatticeBatchState(T, melted, axes, st.angles, ra, rb, st.tension, st, state.time + dt)
