@@ -141,8 +141,9 @@ def test_series_distal_cables_bend_the_proximal_joint():
 def test_series_solver_failure_keeps_the_state(monkeypatch):
     env = gym.make(TWO, action_mode="displacement")
     obs0, _ = env.reset(seed=0)
-    backend = env.unwrapped.backend
-    monkeypatch.setattr(backend, "_forces_of", lambda pulls: (np.full(4, np.nan), False))
+    # the tension solve fails (and returns garbage): the backend keeps its state and says so
+    monkeypatch.setattr(hj, "series_forces_from_cable_pulls",
+                        lambda pulls, params, taut=None: (np.full(pulls.shape, np.nan), np.zeros(len(pulls), bool)))
     obs, r, term, trunc, info = env.step(np.ones(4, dtype=np.float32))
     assert info["solver_failed"] and np.all(np.isfinite(obs)) and np.isfinite(r)
     np.testing.assert_array_equal(obs[:18], obs0[:18])  # the tip did not move

@@ -8,6 +8,13 @@ the servo motors move the commanded quantity — cable tensions (``mode="force"`
 command at a bounded rate (``force_rate`` N/s, ``pull_rate`` mm/s; assumptions: the paper gives
 no motor speed). The protocol below is what the envs ask; they never reach into the model.
 
+The physics lives in a *batch* (:class:`AnalyticHelicalBatch`, :class:`AnalyticHelicalSeriesBatch`):
+``num_envs`` drives in arrays with a leading env axis, stepped by the model's batched statics
+(:func:`~cj_envs.models.helical_joint.joint_statics`,
+:func:`~cj_envs.models.helical_joint.series_statics`) with per-env params. A backend is the
+batch of one (``backend.batch``) and answers the named queries from its row; the native vector
+envs step ``backend.batched(num_envs)``, so a single env and a vector env run the same code.
+
 Sign convention of both modes (as the model's): per pair of opposite cables one value, its sign
 picks the cable (+x or −x, +y or −y), its magnitude is that cable's tension (N) or pull (mm); the
 other cable of the pair is slack.
@@ -15,17 +22,32 @@ other cable of the pair is slack.
 
 from __future__ import annotations
 
-from typing import Protocol
+import dataclasses
+from collections.abc import Sequence
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
 from cj_envs.backends import Backend
 from cj_envs.models import helical_joint as hj
-from cj_envs.models.helical_joint import HelicalJointParams, HelicalSeriesParams
+from cj_envs.models._params import stack_params
+from cj_envs.models.helical_joint import (
+    HelicalJointParams,
+    HelicalSeriesParams,
+    JointCoefficients,
+    SeriesCoefficients,
+)
 
-__all__ = ["HelicalBackend", "AnalyticHelicalBackend", "AnalyticHelicalSeriesBackend"]
+__all__ = [
+    "HelicalBackend",
+    "AnalyticHelicalBackend",
+    "AnalyticHelicalSeriesBackend",
+    "AnalyticHelicalBatch",
+    "AnalyticHelicalSeriesBatch",
+]
 
 _MODES = ("force", "displacement")
+_ROW0 = np.array([0])
 
 
 class HelicalBackend(Backend, Protocol):
@@ -33,6 +55,11 @@ class HelicalBackend(Backend, Protocol):
 
     control_dt: float
     n_cables: int  # 2 for one joint, 4 for the series (one value per cable pair)
+    #: the state as arrays with a leading env axis of length 1 (see :class:`AnalyticHelicalBatch`)
+    batch: Any
+
+    def batched(self, num_envs: int) -> Any:
+        """``num_envs`` copies of this physics (params, drive rates) in one batch, for vector envs."""
 
     def reset(self, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
         """At equilibrium under ``forces`` (N) or, for a displacement-driven joint, ``pulls`` (mm)."""
@@ -45,6 +72,12 @@ class HelicalBackend(Backend, Protocol):
 
     def cable_pulls(self) -> np.ndarray:
         """Signed path shortening of the pulled cable of each pair (mm), (n_cables,)."""
+
+    def tip_position(self) -> np.ndarray:
+        """Tip position in the base frame (mm), (3,)."""
+
+    def tip_axis(self) -> np.ndarray:
+        """Tip axis (the tip frame's z) in the base frame, (3,)."""
 
     def tip_frame(self) -> np.ndarray:
         """Tip frame in the base frame (4, 4), position in mm."""
@@ -72,32 +105,240 @@ def _check_rate(name: str, value: float) -> float:
     return value
 
 
+def _full_rows(coefficients: Any, n: int) -> Any:
+    """The coefficients with every field a writable (n,) array (nested coefficients too)."""
+    def full(v: Any) -> Any:
+        return _full_rows(v, n) if dataclasses.is_dataclass(v) else np.broadcast_to(np.asarray(v, float), (n,)).copy()
+
+    return type(coefficients)(**{f.name: full(getattr(coefficients, f.name)) for f in dataclasses.fields(coefficients)})
+
+
+def _write_rows(dst: Any, idx: np.ndarray, src: Any) -> None:
+    for f in dataclasses.fields(dst):
+        target, value = getattr(dst, f.name), getattr(src, f.name)
+        if dataclasses.is_dataclass(target):
+            _write_rows(target, idx, value)
+        else:
+            target[idx] = value
+
+
+def _take_rows(coefficients: Any, idx: np.ndarray) -> Any:
+    def take(v: Any) -> Any:
+        return _take_rows(v, idx) if dataclasses.is_dataclass(v) else v[idx]
+
+    return type(coefficients)(**{f.name: take(getattr(coefficients, f.name)) for f in dataclasses.fields(coefficients)})
+
+
+class _CableDriveBatch:
+    """``num_envs`` slew-rate-limited cable drives and the equilibria they hold.
+
+    State (arrays with a leading env axis, replaced at every step and written row-wise at resets):
+    ``forces`` (n, n_cables) N and ``pulls`` (n, n_cables) mm of the pulled cables, ``failed``
+    (n,) (the last pull → tension solve failed and the state was kept), and from the model's
+    statics ``tip_position`` (n, 3) mm, ``tip_axis`` (n, 3), ``theta`` (n, n_joints) rad,
+    ``yield_ratio`` (n, n_joints) and ``proximal_end`` (n, 3) mm (the series' first joint; the
+    tip for one joint). ``coefficients`` hold each env's params (see :meth:`set_params`).
+    """
+
+    n_cables: ClassVar[int] = 0
+    n_joints: ClassVar[int] = 0
+    _params_class: ClassVar[type] = object
+    _coefficients_class: ClassVar[type] = object
+
+    def __init__(self, params: Any, num_envs: int, *, control_dt: float, force_rate: float,
+                 pull_rate: float) -> None:
+        if not isinstance(params, self._params_class):
+            raise TypeError(f"expected {self._params_class.__name__}, got {type(params).__name__}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.control_dt = _check_rate("control_dt", control_dt)
+        self.force_rate = _check_rate("force_rate", force_rate)
+        self.pull_rate = _check_rate("pull_rate", pull_rate)
+        self.coefficients = _full_rows(self._coefficients_class.of(params), self.num_envs)
+        n, k = self.num_envs, self.n_cables
+        self.forces = np.zeros((n, k))
+        self.failed = np.zeros(n, dtype=bool)
+        self._set_statics(self._statics(self.forces, self.coefficients))
+        self.pulls = self._pulled
+
+    # --- params and state -------------------------------------------------------------------
+    def set_params(self, params: Sequence[Any], idx: np.ndarray) -> None:
+        """Give env ``idx[j]`` the params ``params[j]``: its tensions and pulls are kept, the
+        joint's equilibrium under them is re-evaluated."""
+        params = list(params)
+        idx = np.asarray(idx, dtype=np.intp)
+        if len(params) != len(idx):
+            raise ValueError(f"set_params: {len(params)} params for {len(idx)} envs")
+        for p in params:
+            if not isinstance(p, self._params_class):
+                raise TypeError(f"expected {self._params_class.__name__}, got {type(p).__name__}")
+        _write_rows(self.coefficients, idx, self._coefficients_class.of(stack_params(params)))
+        self._write_statics(idx, self._statics(self.forces[idx], _take_rows(self.coefficients, idx)))
+
+    def reset(self, idx: np.ndarray, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
+        """Put envs ``idx`` at equilibrium under ``forces`` (len(idx), n_cables) N or ``pulls`` mm."""
+        if (forces is None) == (pulls is None):
+            raise ValueError("reset needs exactly one of forces= (N) or pulls= (mm)")
+        idx = np.asarray(idx, dtype=np.intp)
+        coefficients = _take_rows(self.coefficients, idx)
+        if forces is not None:
+            forces = self._rows("forces", forces, len(idx))
+            statics = self._statics(forces, coefficients)
+            pulls = statics.pulled
+        else:
+            pulls = self._rows("pulls", pulls, len(idx))
+            forces, ok = self._forces_of(pulls, coefficients, None)
+            if not np.all(ok):
+                bad = idx[~ok].tolist()
+                raise RuntimeError(f"no equilibrium found for the initial pulls of envs {bad}: {pulls[~ok]} mm")
+            statics = self._statics(forces, coefficients)
+        self._write_statics(idx, statics)
+        self.forces[idx], self.pulls[idx], self.failed[idx] = forces, pulls, False
+
+    def step(self, command: np.ndarray, *, mode: str = "force") -> None:
+        """One control step of every env: ``command`` (num_envs, n_cables), tensions (N) or pulls (mm)."""
+        if mode == "force":
+            limit = self.force_rate * self.control_dt
+            self.forces = self.forces + np.clip(command - self.forces, -limit, limit)
+            self.failed = np.zeros(self.num_envs, dtype=bool)
+            self._set_statics(self._statics(self.forces, self.coefficients))
+            self.pulls = self._pulled
+        elif mode == "displacement":
+            limit = self.pull_rate * self.control_dt
+            pulls = self.pulls + np.clip(command - self.pulls, -limit, limit)
+            forces, ok = self._forces_of(pulls, self.coefficients, self.forces != 0.0)
+            self.failed = ~ok
+            keep = self.failed[:, None]  # a failed solve keeps the previous equilibrium (and says so)
+            self.pulls = np.where(keep, self.pulls, pulls)
+            self.forces = np.where(keep, self.forces, forces)
+            self._set_statics(self._statics(self.forces, self.coefficients))
+        else:
+            raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+
+    def pose_of_forces(self, forces: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tip position (len(idx), 3) mm and axis of envs ``idx`` under ``forces`` (their params)."""
+        idx = np.asarray(idx, dtype=np.intp)
+        view = self._view(self._statics(self._rows("forces", forces, len(idx)), _take_rows(self.coefficients, idx)))
+        return view.tip_position, view.tip_axis
+
+    # --- helpers ----------------------------------------------------------------------------
+    def _rows(self, name: str, value: Any, n: int) -> np.ndarray:
+        v = np.asarray(value, dtype=float)
+        if v.shape != (n, self.n_cables) or not np.all(np.isfinite(v)):
+            raise ValueError(f"{name} must be {n} rows of {self.n_cables} finite values, got shape {v.shape}")
+        return v
+
+    def _write_statics(self, idx: np.ndarray, statics: Any) -> None:
+        view = self._view(statics)
+        for name in ("tip_position", "tip_axis", "theta", "yield_ratio", "proximal_end"):
+            getattr(self, name)[idx] = getattr(view, name)
+        self._pulled[idx] = view.pulled
+
+    def _set_statics(self, statics: Any) -> None:
+        view = self._view(statics)
+        self.tip_position, self.tip_axis = view.tip_position, view.tip_axis
+        self.theta, self.yield_ratio = view.theta, view.yield_ratio
+        self.proximal_end, self._pulled = view.proximal_end, view.pulled
+
+    # subclasses: _statics, _view, _forces_of
+
+
+class _StaticsView:
+    """The statics of a batch under the batch's names (one joint: per-joint axes of length 1)."""
+
+    __slots__ = ("tip_position", "tip_axis", "theta", "yield_ratio", "proximal_end", "pulled")
+
+    def __init__(self, tip_position, tip_axis, theta, yield_ratio, proximal_end, pulled) -> None:
+        self.tip_position, self.tip_axis, self.theta = tip_position, tip_axis, theta
+        self.yield_ratio, self.proximal_end, self.pulled = yield_ratio, proximal_end, pulled
+
+
+class AnalyticHelicalBatch(_CableDriveBatch):
+    """``num_envs`` single helical joints (closed form: the pull → tension solve never fails)."""
+
+    n_cables = 2
+    n_joints = 1
+    _params_class = HelicalJointParams
+    _coefficients_class = JointCoefficients
+
+    @staticmethod
+    def _statics(forces: np.ndarray, coefficients: JointCoefficients) -> hj.JointStatics:
+        return hj.joint_statics(forces[:, 0], forces[:, 1], coefficients)
+
+    @staticmethod
+    def _view(s: hj.JointStatics) -> _StaticsView:
+        return _StaticsView(s.tip_position, s.tip_axis, s.theta[:, None], s.yield_ratio[:, None],
+                            s.tip_position, s.pulled)
+
+    @staticmethod
+    def _forces_of(pulls: np.ndarray, coefficients: JointCoefficients, taut: Any) -> tuple[np.ndarray, np.ndarray]:
+        fx, fy = hj.forces_from_cable_pulls(pulls[:, 0], pulls[:, 1], coefficients)
+        return np.stack([fx, fy], axis=-1), np.ones(len(pulls), dtype=bool)
+
+
+class AnalyticHelicalSeriesBatch(_CableDriveBatch):
+    """``num_envs`` two-joint series of Fig. 16; pulls → tensions by the model's exact LCP solve,
+    warm-started per env from the taut cables of its previous step."""
+
+    n_cables = 4
+    n_joints = 2
+    _params_class = HelicalSeriesParams
+    _coefficients_class = SeriesCoefficients
+
+    @staticmethod
+    def _statics(forces: np.ndarray, coefficients: SeriesCoefficients) -> hj.SeriesStatics:
+        return hj.series_statics(forces, coefficients)
+
+    @staticmethod
+    def _view(s: hj.SeriesStatics) -> _StaticsView:
+        return _StaticsView(s.tip_position, s.tip_axis, s.theta, s.yield_ratio, s.proximal_end, s.pulled)
+
+    @staticmethod
+    def _forces_of(pulls: np.ndarray, coefficients: SeriesCoefficients, taut: Any) -> tuple[np.ndarray, np.ndarray]:
+        return hj.series_forces_from_cable_pulls(pulls, coefficients, taut=taut)
+
+
 class _SlewedCableDrive:
-    """Shared state handling: a slew-rate-limited command state and the equilibrium it gives."""
+    """A backend: the batch of one, answering the protocol's named queries from its row."""
 
     system = ""
     name = "analytic"
     n_cables = 0
     _params_class: type = object
+    _batch_class: type[_CableDriveBatch] = _CableDriveBatch
 
     def __init__(self, params, *, control_dt: float, force_rate: float, pull_rate: float | None) -> None:
         self._check_params(params)
         self._params = params
-        self.control_dt = _check_rate("control_dt", control_dt)
-        self.force_rate = _check_rate("force_rate", force_rate)
+        force_rate = _check_rate("force_rate", force_rate)
         # default pull rate: the pull one cable needs per newton on the nominal joint, times force_rate
-        self.pull_rate = _check_rate("pull_rate", pull_rate) if pull_rate is not None else (
-            self.force_rate * self._pull_per_newton(params)
+        pull_rate = _check_rate("pull_rate", pull_rate) if pull_rate is not None else (
+            force_rate * self._pull_per_newton(params)
         )
-        self._forces = np.zeros(self.n_cables)
-        self._pulls = np.zeros(self.n_cables)
-        self._failed = False
-        self._update()
+        self.batch = self._batch_class(params, 1, control_dt=control_dt, force_rate=force_rate,
+                                       pull_rate=pull_rate)
 
     # --- Backend ------------------------------------------------------------------------
     @property
     def params(self):
         return self._params
+
+    @property
+    def control_dt(self) -> float:
+        return self.batch.control_dt
+
+    @property
+    def force_rate(self) -> float:
+        return self.batch.force_rate
+
+    @property
+    def pull_rate(self) -> float:
+        return self.batch.pull_rate
+
+    def batched(self, num_envs: int) -> _CableDriveBatch:
+        return self._batch_class(self._params, num_envs, control_dt=self.control_dt, force_rate=self.force_rate,
+                                 pull_rate=self.pull_rate)
 
     def _check_params(self, params) -> None:
         if not isinstance(params, self._params_class):
@@ -106,85 +347,54 @@ class _SlewedCableDrive:
     def set_params(self, params) -> None:
         self._check_params(params)
         self._params = params
-        self._update()
+        self.batch.set_params([params], _ROW0)
 
     def reset(self, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
         if (forces is None) == (pulls is None):
             raise ValueError("reset needs exactly one of forces= (N) or pulls= (mm)")
-        self._failed = False
         if forces is not None:
-            self._forces = self._vector("forces", forces)
-            self._pulls = self._pulls_of(self._forces)
+            self.batch.reset(_ROW0, forces=self._vector("forces", forces)[None])
         else:
-            pulls = self._vector("pulls", pulls)
-            forces, ok = self._forces_of(pulls)
-            if not ok:
-                raise RuntimeError(f"no equilibrium found for the initial pulls {pulls} mm")
-            self._pulls, self._forces = pulls, forces
-        self._update()
+            self.batch.reset(_ROW0, pulls=self._vector("pulls", pulls)[None])
 
     def step(self, command: np.ndarray, *, mode: str = "force") -> None:
         if mode not in _MODES:
             raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
-        command = self._vector("command", command)
-        self._failed = False
-        if mode == "force":
-            limit = self.force_rate * self.control_dt
-            self._forces = self._forces + np.clip(command - self._forces, -limit, limit)
-            self._pulls = self._pulls_of(self._forces)
-        else:
-            limit = self.pull_rate * self.control_dt
-            pulls = self._pulls + np.clip(command - self._pulls, -limit, limit)
-            forces, ok = self._forces_of(pulls)
-            if not ok:  # keep the previous equilibrium and say so
-                self._failed = True
-                return
-            self._pulls, self._forces = pulls, forces
-        self._update()
+        self.batch.step(self._vector("command", command)[None], mode=mode)
 
     # --- named quantities ---------------------------------------------------------------
     def cable_forces(self) -> np.ndarray:
-        return self._forces.copy()
+        return self.batch.forces[0].copy()
 
     def cable_pulls(self) -> np.ndarray:
-        return self._pulls.copy()
+        return self.batch.pulls[0].copy()
+
+    def tip_position(self) -> np.ndarray:
+        return self.batch.tip_position[0].copy()
+
+    def tip_axis(self) -> np.ndarray:
+        return self.batch.tip_axis[0].copy()
 
     def tip_frame(self) -> np.ndarray:
-        return self._frames[-1].copy()
-
-    def joint_frames(self) -> np.ndarray:
-        return self._frames.copy()
+        return self.joint_frames()[-1]
 
     def bending_angles(self) -> np.ndarray:
-        return self._theta.copy()
-
-    def bending_planes(self) -> np.ndarray:
-        return self._beta.copy()
+        return self.batch.theta[0].copy()
 
     def yield_ratios(self) -> np.ndarray:
-        return self._yield.copy()
+        return self.batch.yield_ratio[0].copy()
 
     def solver_failed(self) -> bool:
-        return self._failed
+        return bool(self.batch.failed[0])
 
     # --- helpers --------------------------------------------------------------------------
     def _vector(self, name: str, value: np.ndarray) -> np.ndarray:
         v = np.asarray(value, dtype=float).reshape(-1)
-        if v.shape != (self.n_cables,) or not np.all(np.isfinite(v)):
+        if v.shape != (self.n_cables,) or not np.isfinite(v).all():
             raise ValueError(f"{name} must be {self.n_cables} finite values, got {value!r}")
         return v
 
-    def _pulled(self, displacements: np.ndarray, forces: np.ndarray) -> np.ndarray:
-        """Signed shortening of the cable each force's sign selects (pairs: k and k + 2)."""
-        n = self.n_cables
-        out = np.empty(n)
-        for j in range(n):
-            group, axis = divmod(j, 2)
-            plus, minus = 4 * group + axis, 4 * group + axis + 2
-            out[j] = displacements[plus] if not np.signbit(forces[j]) else -displacements[minus]
-        return out
-
-    # subclasses: _pull_per_newton, _pulls_of, _forces_of, _update
+    # subclasses: _pull_per_newton, joint_frames, bending_planes
 
 
 class AnalyticHelicalBackend(_SlewedCableDrive):
@@ -193,6 +403,7 @@ class AnalyticHelicalBackend(_SlewedCableDrive):
     system = "helical"
     n_cables = 2
     _params_class = HelicalJointParams
+    _batch_class = AnalyticHelicalBatch
 
     def __init__(self, params: HelicalJointParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
                  pull_rate: float | None = None) -> None:
@@ -202,19 +413,15 @@ class AnalyticHelicalBackend(_SlewedCableDrive):
     def _pull_per_newton(p: HelicalJointParams) -> float:
         return p.axial_compliance + 0.5 * p.D * p.bending_compliance
 
-    def _pulls_of(self, forces: np.ndarray) -> np.ndarray:
-        return self._pulled(hj.joint_configuration(forces[0], forces[1], self._params).cable_displacements, forces)
+    def _configuration(self) -> hj.JointConfiguration:
+        f = self.batch.forces[0]
+        return hj.joint_configuration(f[0], f[1], self._params)
 
-    def _forces_of(self, pulls: np.ndarray) -> tuple[np.ndarray, bool]:
-        fx, fy = hj.forces_from_cable_pulls(pulls[0], pulls[1], self._params)
-        return np.array([float(fx), float(fy)]), True
+    def joint_frames(self) -> np.ndarray:
+        return self._configuration().tip[None]
 
-    def _update(self) -> None:
-        cfg = hj.joint_configuration(self._forces[0], self._forces[1], self._params)
-        self._frames = cfg.tip[None]
-        self._theta = np.array([float(cfg.theta)])
-        self._beta = np.array([float(cfg.beta)])
-        self._yield = np.array([float(cfg.yield_ratio)])
+    def bending_planes(self) -> np.ndarray:
+        return np.array([float(self._configuration().beta)])
 
 
 class AnalyticHelicalSeriesBackend(_SlewedCableDrive):
@@ -223,6 +430,7 @@ class AnalyticHelicalSeriesBackend(_SlewedCableDrive):
     system = "helical_series"
     n_cables = 4
     _params_class = HelicalSeriesParams
+    _batch_class = AnalyticHelicalSeriesBatch
 
     def __init__(self, params: HelicalSeriesParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
                  pull_rate: float | None = None) -> None:
@@ -233,16 +441,12 @@ class AnalyticHelicalSeriesBackend(_SlewedCableDrive):
         # a distal cable pulled alone: it shortens over both joints
         return float(hj.series_cable_displacements(np.array([0.0, 0.0, 1.0, 0.0]), p)[4])
 
-    def _pulls_of(self, forces: np.ndarray) -> np.ndarray:
-        return self._pulled(hj.series_cable_displacements(forces, self._params), forces)
+    def _configuration(self) -> hj.SeriesConfiguration:
+        return hj.series_configuration(self.batch.forces[0], self._params)
 
-    def _forces_of(self, pulls: np.ndarray) -> tuple[np.ndarray, bool]:
-        forces, ok = hj.series_forces_from_cable_pulls(pulls, self._params)
-        return forces, bool(ok)
+    def joint_frames(self) -> np.ndarray:
+        cfg = self._configuration()
+        return np.stack([cfg.proximal_tip, cfg.tip])
 
-    def _update(self) -> None:
-        cfg = hj.series_configuration(self._forces, self._params)
-        self._frames = np.stack([cfg.proximal_tip, cfg.tip])
-        self._theta = cfg.theta.copy()
-        self._beta = cfg.beta.copy()
-        self._yield = cfg.yield_ratio.copy()
+    def bending_planes(self) -> np.ndarray:
+        return self._configuration().beta.copy()

@@ -114,18 +114,20 @@ import numpy as np
 from gymnasium import spaces
 
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models import helical_joint as hj
 from cj_envs.models.helical_joint import MATERIALS, HelicalJointParams, HelicalSeriesParams
 
-__all__ = ["HelicalReachEnv", "HelicalReach2Env"]
+__all__ = ["HelicalReachEnv", "HelicalReach2Env", "HelicalReachVectorEnv", "HelicalReach2VectorEnv"]
 
 _ACTION_MODES = ("force", "displacement")
+_ROW0 = np.array([0])  # the single env: row 0 of its backend's batch of one
 
 
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
-    c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
-    return math.degrees(math.acos(min(1.0, max(-1.0, c))))
+def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
+    """Row ``j`` of a batched info dict as the single env reports it (Python floats and bools, arrays)."""
+    return {k: (v[j].copy() if v.ndim > 1 else v[j].item()) for k, v in info.items()}
 
 
 class _HelicalReachBase(CJEnv):
@@ -208,10 +210,12 @@ class _HelicalReachBase(CJEnv):
         low_arr = np.asarray(low, dtype=np.float32)
         self.observation_space = spaces.Box(low_arr, -low_arr, dtype=np.float32)
 
-        self._target_position = np.array([0.0, 0.0, self._total_length()])
-        self._target_axis = np.array([0.0, 0.0, 1.0])
+        self._action_scale = self.max_force if action_mode == "force" else self.max_pull
+        # the episode's target and last action, as rows of a batch of one (the vector env's layout)
+        self._target_position = np.array([[0.0, 0.0, self._total_length()]])
+        self._target_axis = np.array([[0.0, 0.0, 1.0]])
         self._target_forces = np.zeros(n)
-        self._prev_action = np.zeros(n)
+        self._prev_action = np.zeros((1, n))
         self._trace: list[np.ndarray] = []
 
     # --- hooks of the two envs ------------------------------------------------------------
@@ -221,53 +225,69 @@ class _HelicalReachBase(CJEnv):
     def _pull_per_newton(self) -> float:
         raise NotImplementedError
 
-    def _sample_target_forces(self) -> np.ndarray:
+    def _sample_target_forces(self, rng: np.random.Generator, params: Any) -> np.ndarray:
+        """Target cable forces (n_cables,) N drawn from ``rng`` for an episode with ``params``."""
         raise NotImplementedError
 
-    def _pose_of_forces(self, forces: np.ndarray) -> np.ndarray:
-        raise NotImplementedError
-
-    # --- helpers --------------------------------------------------------------------------
-    def _disc(self, radius: float) -> np.ndarray:
-        r = radius * math.sqrt(self.np_random.uniform())
-        a = self.np_random.uniform(-math.pi, math.pi)
+    # --- task: batched over a leading env axis, shared with the vector envs ------------------
+    @staticmethod
+    def _disc(rng: np.random.Generator, radius: float) -> np.ndarray:
+        r = radius * math.sqrt(rng.uniform())
+        a = rng.uniform(-math.pi, math.pi)
         return np.array([r * math.cos(a), r * math.sin(a)])
 
-    def _errors(self) -> dict[str, Any]:
-        be = self.backend
-        T = be.tip_frame()
-        err_mm = float(np.linalg.norm(self._target_position - T[:3, 3]))
-        err_deg = _angle_deg(T[:3, 2], self._target_axis)
+    def _measure(self, state: Any, target_position: np.ndarray, target_axis: np.ndarray,
+                 prev_action: np.ndarray, rows: Any = slice(None)) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Observations (B, dim) float32 and the info measurements (arrays over B) of the envs
+        ``rows`` of a batched backend state (``backend.batch``), with their targets (B, 3) and
+        last actions (B, n_cables)."""
+        tip, axis = state.tip_position[rows], state.tip_axis[rows]
+        forces, ratio = state.forces[rows], state.yield_ratio[rows]
+        d_pos, d_axis = target_position - tip, target_axis - axis
+        err_mm = np.sqrt(np.sum(d_pos * d_pos, axis=-1))
+        # the angle between unit vectors from their chord: 2 asin(|a − b|/2), accurate near 0
+        err_deg = np.degrees(2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(np.sum(d_axis * d_axis, axis=-1)), 1.0)))
         if self.target == "position":
             success, e = err_mm < self.success_threshold_mm, err_mm
         elif self.target == "direction":
             success, e = err_deg < self.success_threshold_deg, err_deg
         else:
-            success = err_mm < self.success_threshold_mm and err_deg < self.success_threshold_deg
+            success = (err_mm < self.success_threshold_mm) & (err_deg < self.success_threshold_deg)
             e = err_mm + err_deg
-        ratio = be.yield_ratios()
-        return {
+        info = {
             "tip_error_mm": err_mm,
             "axis_error_deg": err_deg,
             "task_error": e,
-            "is_success": bool(success),
-            "yield_ratio": float(np.max(ratio)),
-            "yielded": bool(np.any(ratio > 1.0)),
-            "cable_forces_n": be.cable_forces(),
-            "bending_angles_deg": np.degrees(be.bending_angles()),
-            "solver_failed": bool(be.solver_failed()),
+            "is_success": success,
+            "yield_ratio": np.max(ratio, axis=-1),
+            "yielded": np.any(ratio > 1.0, axis=-1),
+            "cable_forces_n": forces,
+            "bending_angles_deg": np.degrees(state.theta[rows]),
+            "solver_failed": state.failed[rows],
+        }
+        parts = [tip, axis, target_position, target_axis, d_pos, d_axis, prev_action,
+                 forces / self.max_force, state.pulls[rows] / self.max_pull]
+        if self.n_cables == 4:
+            parts.append(state.proximal_end[rows])
+        obs = np.concatenate(parts, axis=-1).astype(np.float32)
+        space = self.observation_space
+        return np.clip(obs, space.low, space.high, out=obs), info
+
+    def _reward_terms(self, task_error: np.ndarray, action: np.ndarray, yielded: np.ndarray) -> dict[str, np.ndarray]:
+        """The reward's terms (arrays over B) for the judged errors, clipped actions (B, n) and yields."""
+        return {
+            "reward_distance": -self.distance_weight * task_error,
+            "reward_ctrl": -self.ctrl_weight * np.mean(action * action, axis=-1),
+            "reward_yield": np.where(yielded, -self.yield_penalty, 0.0),
         }
 
+    def _errors(self) -> dict[str, Any]:
+        _, info = self._measure(self.backend.batch, self._target_position, self._target_axis, self._prev_action)
+        return _info_row(info, 0)
+
     def _obs(self) -> np.ndarray:
-        be = self.backend
-        T = be.tip_frame()
-        parts = [T[:3, 3], T[:3, 2], self._target_position, self._target_axis,
-                 self._target_position - T[:3, 3], self._target_axis - T[:3, 2],
-                 self._prev_action, be.cable_forces() / self.max_force, be.cable_pulls() / self.max_pull]
-        if self.n_cables == 4:
-            parts.append(be.joint_frames()[0][:3, 3])
-        obs = np.concatenate(parts)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        obs, _ = self._measure(self.backend.batch, self._target_position, self._target_axis, self._prev_action)
+        return obs[0]
 
     # --- gym API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -278,44 +298,49 @@ class _HelicalReachBase(CJEnv):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: ['target_forces']")
         if target_forces is None:
-            self._target_forces = self._sample_target_forces()
+            self._target_forces = self._sample_target_forces(self.np_random, self.params)
         else:
-            tf = np.asarray(target_forces, dtype=float).reshape(-1)
-            if tf.shape != (self.n_cables,) or not np.all(np.isfinite(tf)):
-                raise ValueError(f"target_forces must be {self.n_cables} finite values (N), got {target_forces!r}")
-            self._target_forces = tf
-        T = self._pose_of_forces(self._target_forces)
-        self._target_position, self._target_axis = T[:3, 3].copy(), T[:3, 2].copy()
+            self._target_forces = self._checked_target_forces(target_forces, 1)[0]
+        batch = self.backend.batch
+        self._target_position, self._target_axis = batch.pose_of_forces(self._target_forces[None], _ROW0)
         noise = self.np_random.uniform(-self.init_noise, self.init_noise, self.n_cables)
         if self.action_mode == "force":
             self.backend.reset(forces=noise * self.max_force)
         else:
             self.backend.reset(pulls=noise * self.max_pull)
-        self._prev_action = np.zeros(self.n_cables)
+        self._prev_action = np.zeros((1, self.n_cables))
         self._trace = []
-        info = self._errors()
+        obs, info = self._measure(batch, self._target_position, self._target_axis, self._prev_action)
+        info = _info_row(info, 0)
         info["randomized"] = randomized
         info["target_forces_n"] = self._target_forces.copy()
-        return self._obs(), info
+        return obs[0], info
+
+    def _checked_target_forces(self, value: Any, n: int) -> np.ndarray:
+        """``options["target_forces"]`` as (n, n_cables) N: one row for all, or one per env."""
+        tf = np.asarray(value, dtype=float)
+        k = self.n_cables
+        if tf.size == k:
+            tf = np.broadcast_to(tf.reshape(k), (n, k))
+        if tf.shape != (n, k) or not np.all(np.isfinite(tf)):
+            raise ValueError(f"target_forces must be {k} finite values (N), got {value!r}")
+        return tf.copy()
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(self.n_cables)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a}")
+        a = np.asarray(action, dtype=float).reshape(1, self.n_cables)
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {action}")
         a = np.clip(a, -1.0, 1.0)
-        scale = self.max_force if self.action_mode == "force" else self.max_pull
-        self.backend.step(a * scale, mode=self.action_mode)
-        info = self._errors()
-        terms = {
-            "reward_distance": -self.distance_weight * info["task_error"],
-            "reward_ctrl": -self.ctrl_weight * float(np.mean(a * a)),
-            "reward_yield": -self.yield_penalty if info["yielded"] else 0.0,
-        }
-        info.update(terms)
+        batch = self.backend.batch
+        self.backend.step(a[0] * self._action_scale, mode=self.action_mode)
         self._prev_action = a
+        obs, info = self._measure(batch, self._target_position, self._target_axis, a)
+        terms = self._reward_terms(info["task_error"], a, info["yielded"])
+        info.update(terms)
+        reward = terms["reward_distance"] + terms["reward_ctrl"] + terms["reward_yield"]
         if self.render_mode is not None:
-            self._trace.append(self.backend.tip_frame()[:3, 3])
-        return self._obs(), float(sum(terms.values())), bool(info["yielded"]), False, info
+            self._trace.append(self.backend.tip_position())
+        return obs[0], float(reward[0]), bool(info["yielded"][0]), False, _info_row(info, 0)
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -348,12 +373,11 @@ class _HelicalReachBase(CJEnv):
             healthy = ("tab:blue", "tab:cyan")[k % 2]  # proximal, distal
             color = "tab:red" if ratio > 1.0 else ("tab:orange" if ratio > 0.8 else healthy)
             ax.plot(*pts.T, color=color, lw=6, solid_capstyle="butt")
-        T = self.backend.tip_frame()
-        tip, axis = T[:3, 3], T[:3, 2]
+        tip, axis = self.backend.tip_position(), self.backend.tip_axis()
         ax.plot(*np.stack([tip, tip + 8.0 * axis]).T, color="dimgray", lw=3)  # the distal functional part
-        tgt = self._target_position
+        tgt, tgt_axis = self._target_position[0], self._target_axis[0]
         ax.scatter(*tgt, color="tab:green", s=60, depthshade=False)
-        ax.plot(*np.stack([tgt, tgt + 8.0 * self._target_axis]).T, "--", color="tab:green", lw=2)
+        ax.plot(*np.stack([tgt, tgt + 8.0 * tgt_axis]).T, "--", color="tab:green", lw=2)
         if len(self._trace) > 1:
             ax.plot(*np.array(self._trace).T, color="tab:blue", lw=1, alpha=0.4)
         ax.plot([0, 0], [0, 0], [-10, 0], color="k", lw=8)  # the assembly part
@@ -442,12 +466,9 @@ class HelicalReachEnv(_HelicalReachBase):
         p = self.nominal_params
         return p.axial_compliance + 0.5 * p.D * p.bending_compliance
 
-    def _sample_target_forces(self) -> np.ndarray:
-        radius = self.target_force_fraction * min(self.max_force, hj.max_elastic_force(self.params))
-        return self._disc(radius)
-
-    def _pose_of_forces(self, forces: np.ndarray) -> np.ndarray:
-        return hj.tip_pose(forces[0], forces[1], self.params)
+    def _sample_target_forces(self, rng: np.random.Generator, params: HelicalJointParams) -> np.ndarray:
+        radius = self.target_force_fraction * min(self.max_force, hj.max_elastic_force(params))
+        return self._disc(rng, radius)
 
     def _joint_points(self) -> list[tuple[np.ndarray, float]]:
         be = self.backend
@@ -532,25 +553,22 @@ class HelicalReach2Env(_HelicalReachBase):
     def _pull_per_newton(self) -> float:
         return float(hj.series_cable_displacements(np.array([0.0, 0.0, 1.0, 0.0]), self.nominal_params)[4])
 
-    def _sample_target_forces(self) -> np.ndarray:
+    def _sample_target_forces(self, rng: np.random.Generator, params: HelicalSeriesParams) -> np.ndarray:
         """Distal forces in a disc; the proximal joint's bending force (its own cables plus the
         distal ones turned into its frame) in a disc, its own cable tensions within max_force."""
-        p = self.params
+        p = params
         prox, dist = p.effective_proximal, p.effective_distal
         frac = self.target_force_fraction
         r2 = frac * min(self.max_force, hj.max_elastic_force(dist))
         r1 = frac * hj.max_elastic_force(prox)
         c, s = math.cos(p.cable_offset), math.sin(p.cable_offset)
         for _ in range(50):
-            f2 = self._disc(r2)
-            b1 = self._disc(r1)
+            f2 = self._disc(rng, r2)
+            b1 = self._disc(rng, r1)
             f1 = b1 - np.array([c * f2[0] - s * f2[1], s * f2[0] + c * f2[1]])
             if np.all(np.abs(f1) <= frac * self.max_force):
                 return np.concatenate([f1, f2])
         return np.concatenate([np.clip(f1, -frac * self.max_force, frac * self.max_force), f2])
-
-    def _pose_of_forces(self, forces: np.ndarray) -> np.ndarray:
-        return hj.series_tip_pose(forces, self.params)
 
     def _joint_points(self) -> list[tuple[np.ndarray, float]]:
         cfg = hj.series_configuration(self.backend.cable_forces(), self.params)
@@ -567,3 +585,93 @@ class HelicalReach2Env(_HelicalReachBase):
 
     def _title(self) -> str:
         return f"{self.params.proximal.material} + {self.params.distal.material}"
+
+
+# ------------------------------------------------------------------------------------------
+# native vector envs: the same task code over the backend's batched physics
+# ------------------------------------------------------------------------------------------
+
+
+class _HelicalReachVectorBase(CJVectorEnv):
+    """``num_envs`` copies of a helical reach env stepped as one batch (see
+    :mod:`cj_envs.envs.vector`). Observation, reward and info come from the single env's own
+    batched methods (``_measure``, ``_reward_terms``) called on the template env; the physics is
+    its backend's :meth:`~cj_envs.backends.helical.HelicalBackend.batched` form with per-env
+    params. A reset draws, per env and from its generator, the randomized params, then the target
+    forces, then the initial tensions or pulls, as the single env's ``reset`` does; its target
+    poses and equilibria are solved as one batch over the envs being reset.
+    """
+
+    template: _HelicalReachBase
+
+    def _setup(self) -> None:
+        t = self.template
+        batched = getattr(t.backend, "batched", None)
+        if batched is None:
+            raise ValueError(f"backend {t.backend_name!r} has no batched form; use vectorization_mode='sync'")
+        n, k = self.num_envs, t.n_cables
+        self.batch = batched(n)
+        self.target_position = np.zeros((n, 3))  # mm
+        self.target_axis = np.zeros((n, 3))
+        self.target_forces = np.zeros((n, k))  # N
+        self.prev_action = np.zeros((n, k))
+
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        t = self.template
+        options = dict(options)
+        given = options.pop("target_forces", None)
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; known: ['target_forces']")
+        given = None if given is None else t._checked_target_forces(given, len(idx))
+        params, draws = [], []
+        targets = np.empty((len(idx), t.n_cables))
+        noise = np.empty((len(idx), t.n_cables))
+        for j, i in enumerate(idx):
+            p, draw = self.draw_params(int(i))
+            params.append(p)
+            draws.append(draw)
+            rng = self.rngs[i]
+            targets[j] = t._sample_target_forces(rng, p) if given is None else given[j]
+            noise[j] = rng.uniform(-t.init_noise, t.init_noise, t.n_cables)
+        if self.randomizer.active:
+            self.batch.set_params(params, idx)
+        self.target_forces[idx] = targets
+        self.target_position[idx], self.target_axis[idx] = self.batch.pose_of_forces(targets, idx)
+        if t.action_mode == "force":
+            self.batch.reset(idx, forces=noise * t.max_force)
+        else:
+            self.batch.reset(idx, pulls=noise * t.max_pull)
+        self.prev_action[idx] = 0.0
+        obs, info = t._measure(self.batch, self.target_position[idx], self.target_axis[idx], self.prev_action[idx],
+                               rows=idx)
+        infos = []
+        for j in range(len(idx)):
+            row = _info_row(info, j)
+            row["randomized"] = draws[j]
+            row["target_forces_n"] = targets[j].copy()
+            infos.append(row)
+        return obs, infos
+
+    def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        # every env steps (no generator is drawn from): the rows of the inactive ones are discarded
+        t = self.template
+        a = np.clip(actions, -1.0, 1.0)
+        self.batch.step(a * t._action_scale, mode=t.action_mode)
+        self.prev_action = a
+        obs, info = t._measure(self.batch, self.target_position, self.target_axis, a)
+        terms = t._reward_terms(info["task_error"], a, info["yielded"])
+        info.update(terms)
+        reward = terms["reward_distance"] + terms["reward_ctrl"] + terms["reward_yield"]
+        return obs, reward, info["yielded"], info
+
+
+class HelicalReachVectorEnv(_HelicalReachVectorBase):
+    """Native vector env of ``cj_envs/HelicalReach-v0`` (``gym.make_vec``'s default for it)."""
+
+    single_env_class = HelicalReachEnv
+
+
+class HelicalReach2VectorEnv(_HelicalReachVectorBase):
+    """Native vector env of ``cj_envs/HelicalReach2-v0`` (``gym.make_vec``'s default for it)."""
+
+    single_env_class = HelicalReach2Env
