@@ -120,12 +120,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from cj_envs.backends.hybrid_arm import Actuation
+from cj_envs.backends.hybrid_arm import Actuation, AnalyticHybridArmBackend
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
-from cj_envs.models.hybrid_arm import HybridArmParams
+from cj_envs.models._params import stack_params
+from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics_batch, transmitted_tension
 
-__all__ = ["HybridArmReachEnv", "HybridArmReachGoalEnv"]
+__all__ = ["HybridArmReachEnv", "HybridArmReachGoalEnv", "HybridArmReachVectorEnv", "HybridArmReachGoalVectorEnv"]
 
 _DEG = math.pi / 180.0
 _MAX_TARGET_TRIES = 20
@@ -135,6 +137,13 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3), degrees (atan2 form: accurate near 0 and 180°)."""
     cross = np.linalg.norm(np.cross(a, b), axis=-1)
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+
+
+def _row(batch: Any, i: int) -> Any:
+    """Entry ``i`` of a batch: an array's row, or a dict's rows (1-D entries as Python scalars)."""
+    if isinstance(batch, Mapping):
+        return {k: (v[i].item() if v.ndim == 1 else v[i].copy()) for k, v in batch.items()}
+    return batch[i]
 
 
 class HybridArmReachEnv(CJEnv):
@@ -265,26 +274,76 @@ class HybridArmReachEnv(CJEnv):
         high = np.concatenate([b[k][1] for k in self._FLAT]).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
 
-    def _blocks(self) -> dict[str, np.ndarray]:
-        be = self.backend
-        tip = be.tip_position()
-        return {
+    # --- observation, reward and info of a batch (leading axis N; the single env is N = 1) ----
+    def _observe(self, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
+                 command: np.ndarray) -> Any:
+        """Observations (N, D) float32 of N arms: ``arm`` holds ``tip`` (N, 3), ``approach`` (N, 3)
+        and ``markers`` (N, k, 3), mm; targets (N, 3) and set points (N, m + 3)."""
+        tip = arm["tip"]
+        error = target - tip
+        blocks = {
             "tip": tip,
-            "target": self._target,
-            "error": self._target - tip,
+            "target": target,
+            "error": error,
             # soft-saturated error: linear (slope 1/threshold) where precision matters, the unit
             # direction far away -- a normalized mm error alone leaves millimetres at ~0.05
-            "error_scaled": (self._target - tip) / (np.linalg.norm(self._target - tip) + self.success_threshold_mm),
-            "approach": be.approach_direction(),
-            "target_approach": self._target_approach,
-            "command": self._command,
-            "markers": be.disk_positions()[list(self.marker_disks)].ravel(),
+            "error_scaled": error / (np.linalg.norm(error, axis=-1, keepdims=True) + self.success_threshold_mm),
+            "approach": arm["approach"],
+            "target_approach": target_approach,
+            "command": command,
+            "markers": arm["markers"].reshape(len(tip), -1),
+        }
+        flat = np.concatenate([blocks[k] for k in self._FLAT], axis=-1)
+        space = self.observation_space
+        return np.clip(flat, space.low, space.high).astype(np.float32)
+
+    def _goal_vectors(self, arm: Mapping[str, np.ndarray], target: np.ndarray,
+                      target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(achieved, desired) goal vectors (N, 3), or (N, 6) with ``approach_direction``."""
+        if self.approach_direction:
+            return (np.concatenate([arm["tip"], arm["approach"]], axis=-1),
+                    np.concatenate([target, target_approach], axis=-1))
+        return arm["tip"], target
+
+    def _judge(self, obs: Any, arm: Mapping[str, np.ndarray], target: np.ndarray,
+               target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(distance mm, approach angle deg, 0 unless ``approach_direction``), (N,) each: what the
+        reward and the success are judged on."""
+        return self.goal_errors(*self._goal_vectors(arm, target, target_approach))
+
+    def _task_info(self, obs: Any, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
+                   converged: np.ndarray, residual: np.ndarray) -> dict[str, np.ndarray]:
+        """The info terms (arrays with a leading N) of N arms after a reset or a step."""
+        d, angle = self._judge(obs, arm, target, target_approach)
+        return {
+            "tip_error_mm": d,
+            "goal_angle_deg": angle,
+            "approach_error_deg": _angle_deg(arm["approach"], target_approach),
+            "is_success": self.is_success(d, angle),
+            "solver_failed": ~np.asarray(converged, dtype=bool),
+            "solver_residual": np.asarray(residual, dtype=float),
+            "tip_mm": arm["tip"],
+            "target_mm": target.copy(),
         }
 
+    def _arm(self) -> dict[str, np.ndarray]:
+        """The backend's arm as a batch of one."""
+        be = self.backend
+        return {"tip": be.tip_position()[None], "approach": be.approach_direction()[None],
+                "markers": be.disk_positions()[None, list(self.marker_disks)]}
+
+    def _observe_single(self) -> tuple[Any, dict[str, Any]]:
+        """Observation and info of the single env (the batch code at N = 1)."""
+        arm = self._arm()
+        target, target_approach = self._target[None], self._target_approach[None]
+        obs = self._observe(arm, target, target_approach, self._command[None])
+        be = self.backend
+        info = self._task_info(obs, arm, target, target_approach, np.array([be.converged()]),
+                               np.array([be.residual()]))
+        return _row(obs, 0), _row(info, 0)
+
     def _obs(self) -> Any:
-        blocks = self._blocks()
-        return np.clip(np.concatenate([blocks[k] for k in self._FLAT]), self.observation_space.low,
-                       self.observation_space.high).astype(np.float32)
+        return self._observe_single()[0]
 
     def _split(self, flat: Any, keys: Sequence[str]) -> dict[str, np.ndarray]:
         """The named blocks ``keys`` of a concatenated observation vector."""
@@ -351,42 +410,39 @@ class HybridArmReachEnv(CJEnv):
             * np.asarray(angle, dtype=float),
         }
 
-    def _achieved(self) -> np.ndarray:
-        tip = self.backend.tip_position()
-        return np.concatenate([tip, self.backend.approach_direction()]) if self.approach_direction else tip
-
-    def _desired(self) -> np.ndarray:
-        return np.concatenate([self._target, self._target_approach]) if self.approach_direction else self._target
-
-    def _errors(self) -> tuple[float, float]:
-        """(distance mm, approach angle deg, 0 unless ``approach_direction``) the reward and the
-        success are judged on."""
-        d, angle = self.goal_errors(self._achieved(), self._desired())
-        return float(d), float(angle)
-
     def _info(self) -> dict[str, Any]:
-        d, angle = self._errors()
-        be = self.backend
-        return {
-            "tip_error_mm": d,
-            "goal_angle_deg": angle,
-            "approach_error_deg": float(_angle_deg(be.approach_direction(), self._target_approach)),
-            "is_success": bool(self.is_success(d, angle)),
-            "solver_failed": not be.converged(),
-            "solver_residual": be.residual(),
-            "tip_mm": be.tip_position(),
-            "target_mm": self._target.copy(),
-        }
+        return self._observe_single()[1]
 
-    # --- gym API ----------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        randomized = self._begin_episode()
+    def _reset_options(self, options: Mapping[str, Any] | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(target (3,) mm or None, unit target approach (3,) or None) of ``reset(options=...)``."""
         options = dict(options or {})
         target = options.pop("target", None)
         target_approach = options.pop("target_approach", None)
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: ['target', 'target_approach']")
+        if target is not None:
+            given = target
+            target = np.asarray(target, dtype=float).reshape(3).copy()
+            if not np.all(np.isfinite(target)):
+                raise ValueError(f"options['target'] must be finite (mm), got {given!r}")
+        if target_approach is not None:
+            v = np.asarray(target_approach, dtype=float).reshape(3)
+            if not (np.all(np.isfinite(v)) and np.linalg.norm(v) > 0):
+                raise ValueError(
+                    f"options['target_approach'] must be a finite non-zero vector, got {target_approach!r}"
+                )
+            target_approach = v / np.linalg.norm(v)
+        return target, target_approach
+
+    def _home_command(self) -> np.ndarray:
+        p = self.nominal_params
+        return np.concatenate([np.full(p.n_shafts, p.pretension), [0.0, 0.0, 0.0]])
+
+    # --- gym API ----------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        randomized = self._begin_episode()
+        target, target_approach = self._reset_options(options)
         if target is None:
             for _ in range(_MAX_TARGET_TRIES):
                 command = self._sample_command()
@@ -400,26 +456,17 @@ class HybridArmReachEnv(CJEnv):
             self.target_command = command
         else:
             self.target_command = None
-            self._target = np.asarray(target, dtype=float).reshape(3).copy()
-            if not np.all(np.isfinite(self._target)):
-                raise ValueError(f"options['target'] must be finite (mm), got {target!r}")
+            self._target = target
         if target_approach is not None:
-            v = np.asarray(target_approach, dtype=float).reshape(3)
-            if not (np.all(np.isfinite(v)) and np.linalg.norm(v) > 0):
-                raise ValueError(
-                    f"options['target_approach'] must be a finite non-zero vector, got {target_approach!r}"
-                )
-            self._target_approach = v / np.linalg.norm(v)
-        start = self._sample_command() if self.random_start else np.concatenate(
-            [np.full(self.nominal_params.n_shafts, self.nominal_params.pretension), [0.0, 0.0, 0.0]]
-        )
+            self._target_approach = target_approach
+        start = self._sample_command() if self.random_start else self._home_command()
         self._command = start
         self.backend.reset(actuation=self._actuation(start))
         self._trace = [self.backend.tip_position()]
-        info = self._info()
+        obs, info = self._observe_single()
         info["randomized"] = randomized
         self._last_info = info
-        return self._obs(), info
+        return obs, info
 
     def step(self, action: np.ndarray):
         a = np.asarray(action, dtype=float).reshape(self.action_space.shape)
@@ -429,13 +476,13 @@ class HybridArmReachEnv(CJEnv):
         self.backend.step(self._actuation(command))
         if self.backend.converged():
             self._command = command  # on failure the arm keeps its previous set point and shape
-        info = self._info()
+        obs, info = self._observe_single()
         terms = {k: float(v) for k, v in self.reward_terms(info["tip_error_mm"], info["goal_angle_deg"]).items()}
         info.update(terms)
         self._last_info = info
         if self.render_mode is not None:
             self._trace.append(self.backend.tip_position())
-        return self._obs(), float(sum(terms.values())), False, False, info
+        return obs, float(sum(terms.values())), False, False, info
 
     # --- evaluation -----------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -522,24 +569,26 @@ class HybridArmReachGoalEnv(HybridArmReachEnv):
             "desired_goal": spaces.Box(g_lo.copy(), g_hi.copy(), dtype=np.float32),
         })
 
-    def _obs(self) -> dict[str, np.ndarray]:
-        blocks = self._blocks()
+    def _observe(self, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
+                 command: np.ndarray) -> dict[str, np.ndarray]:
         space = self.observation_space
-        own = np.concatenate([blocks[k] for k in self._OWN])
+        blocks = {"tip": arm["tip"], "approach": arm["approach"], "command": command,
+                  "markers": arm["markers"].reshape(len(command), -1)}
+        own = np.concatenate([blocks[k] for k in self._OWN], axis=-1)
+        achieved, desired = self._goal_vectors(arm, target, target_approach)
         return {
             "observation": np.clip(own, space["observation"].low, space["observation"].high).astype(np.float32),
-            "achieved_goal": np.clip(self._achieved(), space["achieved_goal"].low,
+            "achieved_goal": np.clip(achieved, space["achieved_goal"].low,
                                      space["achieved_goal"].high).astype(np.float32),
-            "desired_goal": np.clip(self._desired(), space["desired_goal"].low,
+            "desired_goal": np.clip(desired, space["desired_goal"].low,
                                     space["desired_goal"].high).astype(np.float32),
         }
 
-    def _errors(self) -> tuple[float, float]:
+    def _judge(self, obs: Any, arm: Mapping[str, np.ndarray], target: np.ndarray,
+               target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # judged on the goal vectors as observed (float32), so that compute_reward on the
         # observation gives exactly the step reward
-        obs = self._obs()
-        d, angle = self.goal_errors(obs["achieved_goal"], obs["desired_goal"])
-        return float(d), float(angle)
+        return self.goal_errors(obs["achieved_goal"], obs["desired_goal"])
 
     def observation_blocks(self, obs: Any) -> dict[str, np.ndarray]:
         out = self._split(obs["observation"], self._OWN)
@@ -555,3 +604,168 @@ class HybridArmReachGoalEnv(HybridArmReachEnv):
         d, angle = self.goal_errors(achieved_goal, desired_goal)
         total = sum(self.reward_terms(d, angle).values())
         return total.astype(np.float32) if isinstance(total, np.ndarray) and total.ndim else float(total)
+
+
+# =============================================================================================
+# native vector envs
+# =============================================================================================
+
+
+class HybridArmReachVectorEnv(CJVectorEnv):
+    """``num_envs`` copies of :class:`HybridArmReachEnv` stepped as one batch.
+
+    Every step is one call of :func:`~cj_envs.models.hybrid_arm.solve_statics_batch` for all
+    envs (each warm-started from its own previous shape and inverse Jacobian, as the single env's
+    backend does), and the observation, reward and info come from the single env's batch code
+    (:meth:`HybridArmReachEnv._observe`, ``_task_info``, ``reward_terms``), so the two cannot
+    drift apart. A reset draws env i's params, target set point(s) and start from ``rngs[i]`` in
+    the single env's order and solves the targets and the starts of all resetting envs as
+    batches. Randomized params are kept as per-env arrays of the fields the spec can change
+    (:meth:`HybridArmParams.with_batched_fields`). Envs whose step the base class discards
+    (next-step autoreset) are solved with the others and overwritten by their reset.
+    """
+
+    single_env_class = HybridArmReachEnv
+
+    def _setup(self) -> None:
+        t = self.template
+        be = t.backend
+        if not isinstance(be, AnalyticHybridArmBackend):
+            raise ValueError(f"{type(self).__name__} batches the analytic backend only, got {type(be).__name__}")
+        self._solver = {"gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter}
+        p = t.nominal_params
+        N, n, m = self.num_envs, p.n_units, p.n_shafts
+        self._markers = list(t.marker_disks)
+        groups = type(p).RANDOMIZATION_GROUPS
+        fields: list[str] = []
+        for name in self.randomizer.spec:
+            fields += [f for f in groups.get(name, (name,)) if f not in fields]
+        #: per-env values of the params fields the randomization draws (the rest stay nominal)
+        self._fields = {f: np.full(N, float(getattr(p, f))) for f in fields}
+        self._params: list[HybridArmParams] = [p] * N
+        self._batched_params = p
+        self._command = np.tile(t.command_low, (N, 1))
+        self._target = np.zeros((N, 3))
+        self._target_approach = np.tile([0.0, 0.0, 1.0], (N, 1))
+        #: the set point each env's target was sampled from (NaN for a given target)
+        self.target_commands = np.full((N, m + 3), np.nan)
+        self._curvatures = np.zeros((N, n, 2))
+        self._inverse_jacobian = np.full((N, 2 * n, 2 * n), np.nan)
+        self._arm = {"tip": np.zeros((N, 3)), "approach": np.zeros((N, 3)),
+                     "markers": np.zeros((N, len(self._markers), 3))}
+        self._converged = np.ones(N, dtype=bool)
+        self._residual = np.zeros(N)
+
+    # --- physics ------------------------------------------------------------------------
+    def _solve(self, commands: np.ndarray, params: HybridArmParams, guess: Any = None, inverse_jacobian: Any = None):
+        """Equilibria of set points (B, m + 3) under (batched) params; cold when no guess."""
+        m = self.template.nominal_params.n_shafts
+        wrist = np.zeros((len(commands), 3))
+        wrist[:, :2] = commands[:, m:m + 2]
+        return solve_statics_batch(
+            transmitted_tension(commands[:, :m], params), params, tip_load=self._solver["tip_load"],
+            gravity=self._solver["gravity"], insertion=commands[:, m + 2], wrist=wrist, guess=guess,
+            inverse_jacobian=inverse_jacobian, tol=self._solver["tol"], max_iter=self._solver["max_iter"],
+        )
+
+    def _store(self, rows: np.ndarray, sol: Any, keep: np.ndarray) -> None:
+        """Write the solved shapes ``sol`` of envs ``rows`` where ``keep``; the solver's verdict
+        (converged, residual) of every row."""
+        self._converged[rows] = sol.converged
+        self._residual[rows] = sol.residual
+        r = rows[keep]
+        self._curvatures[r] = sol.curvatures[keep]
+        self._inverse_jacobian[r] = sol.inverse_jacobian[keep]
+        self._arm["tip"][r] = sol.tip_position[keep]
+        self._arm["approach"][r] = sol.approach_direction[keep]
+        self._arm["markers"][r] = sol.disk_positions[keep][:, self._markers]
+
+    def _subset_params(self, idx: np.ndarray) -> HybridArmParams:
+        if not self._fields:
+            return self.template.nominal_params
+        return stack_params([self._params[i] for i in idx])
+
+    # --- hooks --------------------------------------------------------------------------
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[Any, list[dict[str, Any]]]:
+        t = self.template
+        target, target_approach = t._reset_options(options)
+        draws = []
+        for i in idx:
+            self._params[i], draw = self.draw_params(int(i))
+            draws.append(draw)
+            for f, values in self._fields.items():
+                values[i] = getattr(self._params[i], f)
+        if self._fields:
+            self._batched_params = t.nominal_params.with_batched_fields(**self._fields)
+        params = self._subset_params(idx)
+        if target is None:
+            commands = np.stack([self.rngs[i].uniform(t.command_low, t.command_high) for i in idx])
+            pending = np.arange(len(idx))
+            for _ in range(_MAX_TARGET_TRIES):
+                some = params if pending.size == len(idx) else self._subset_params(idx[pending])
+                goal = self._solve(commands[pending], some)
+                rows = idx[pending]
+                ok = goal.converged
+                self._target[rows[ok]] = goal.tip_position[ok]
+                self._target_approach[rows[ok]] = goal.approach_direction[ok]
+                self.target_commands[rows[ok]] = commands[pending[ok]]
+                pending = pending[~ok]
+                if not pending.size:
+                    break
+                for j in pending:  # a new draw, from that env's generator, as the single env does
+                    commands[j] = self.rngs[idx[j]].uniform(t.command_low, t.command_high)
+            else:
+                raise RuntimeError(f"no target solve converged in {_MAX_TARGET_TRIES} tries")
+        else:
+            self._target[idx] = target
+            self.target_commands[idx] = np.nan
+        if target_approach is not None:
+            self._target_approach[idx] = target_approach
+        if t.random_start:
+            start = np.stack([self.rngs[i].uniform(t.command_low, t.command_high) for i in idx])
+        else:
+            start = np.tile(t._home_command(), (len(idx), 1))
+        self._command[idx] = start
+        sol = self._solve(start, params)
+        self._store(idx, sol, np.ones(len(idx), dtype=bool))
+        obs, info = self._observe(idx)
+        infos = []
+        for j, draw in enumerate(draws):
+            row = _row(info, j)
+            row["randomized"] = draw
+            infos.append(row)
+        return obs, infos
+
+    def _observe(self, rows: np.ndarray | slice) -> tuple[Any, dict[str, np.ndarray]]:
+        t = self.template
+        arm = {k: v[rows] for k, v in self._arm.items()}
+        target, target_approach = self._target[rows], self._target_approach[rows]
+        obs = t._observe(arm, target, target_approach, self._command[rows])
+        info = t._task_info(obs, arm, target, target_approach, self._converged[rows], self._residual[rows])
+        return obs, info
+
+    def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, dict]:
+        t = self.template
+        command = t.command_of_action(actions, self._command)
+        sol = self._solve(command, self._batched_params, guess=self._curvatures,
+                          inverse_jacobian=self._inverse_jacobian)
+        ok = sol.converged
+        self._store(np.arange(self.num_envs), sol, ok)
+        self._command[ok] = command[ok]  # on failure an arm keeps its previous set point and shape
+        obs, info = self._observe(slice(None))
+        terms = t.reward_terms(info["tip_error_mm"], info["goal_angle_deg"])
+        reward = np.zeros(self.num_envs)
+        for k, v in terms.items():
+            info[k] = np.asarray(v, dtype=float)
+            reward = reward + info[k]
+        return obs, reward, np.zeros(self.num_envs, dtype=bool), info
+
+
+class HybridArmReachGoalVectorEnv(HybridArmReachVectorEnv):
+    """``num_envs`` copies of :class:`HybridArmReachGoalEnv` (Dict observations) as one batch."""
+
+    single_env_class = HybridArmReachGoalEnv
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> Any:
+        """The goal env's vectorized reward (for HER on the vector env)."""
+        return self.template.compute_reward(achieved_goal, desired_goal, info)

@@ -78,14 +78,16 @@ from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy import linalg, optimize
+from scipy import optimize
 
-from cj_envs.models._params import param, validate_params
+from cj_envs.models._params import param, param_info, validate_params
 
 __all__ = [
     "HybridArmParams",
     "HybridArmState",
+    "HybridArmStateBatch",
     "solve_statics",
+    "solve_statics_batch",
     "equilibrium_residual",
     "potential_energy",
     "forward_kinematics",
@@ -218,6 +220,28 @@ class HybridArmParams:
         values.update(overrides)
         return cls(**values)
 
+    def with_batched_fields(self, **fields: Any) -> HybridArmParams:
+        """These params with the given scalar fields replaced by arrays of shape (N,): the batched
+        params of N problems that differ in those fields only (the form of
+        :func:`cj_envs.models._params.stack_params`, built from arrays the caller keeps up to
+        date, e.g. a vector env writing the rows of the envs it resets). Values are checked
+        against the fields' declared ranges."""
+        infos = param_info(self)
+        obj = object.__new__(type(self))
+        for f in dataclasses.fields(self):
+            object.__setattr__(obj, f.name, getattr(self, f.name))
+        for name, value in fields.items():
+            if name not in infos or not isinstance(getattr(self, name), (int, float)):
+                raise ValueError(f"{type(self).__name__}.{name} is not a scalar field")
+            v = np.asarray(value, dtype=float)
+            info = infos[name]
+            bad = ~np.isfinite(v) | (v < info.low) | (v > info.high) | ((v <= 0) if info.positive else False)
+            if v.ndim != 1 or np.any(bad):
+                raise ValueError(f"{type(self).__name__}.{name}: need a 1-D array of admissible values "
+                                 f"({info.unit}, [{info.low}, {info.high}]), got {value!r}")
+            object.__setattr__(obj, name, v)
+        return obj
+
     # --- derived quantities (cached per instance; the dataclass is immutable) -------------------
     @property
     def n_units(self) -> int:
@@ -258,35 +282,48 @@ class HybridArmParams:
         units = np.arange(1, self.n_units + 1)
         return _frozen(units[None, :] <= self.shaft_end_disks[:, None])
 
+    # The derived quantities below also evaluate on the batched params of
+    # ``cj_envs.models._params.stack_params`` (scalar fields → arrays of shape (N,)): they are
+    # numpy expressions that put the batch axis first, ``(N, n)`` for ``unit_EI`` and so on.
     @functools.cached_property
     def backbone_EI(self) -> float:
-        """E_b I_b, N·mm²."""
+        """E_b I_b, N·mm² (an (N,) array for batched params)."""
         return self.backbone_E * math.pi * self.backbone_diameter**4 / 64.0
 
     @functools.cached_property
     def shaft_EI(self) -> float:
-        """Effective E_s I_s of one flexible shaft, N·mm²."""
+        """Effective E_s I_s of one flexible shaft, N·mm² (an (N,) array for batched params)."""
         return self.shaft_stiffness_factor * self.shaft_E * math.pi * self.shaft_diameter**4 / 64.0
 
     @functools.cached_property
     def unit_EI(self) -> np.ndarray:
-        """Bending stiffness of each unit, backbone + the shafts that pass it, N·mm², shape (n,)."""
-        return _frozen(self.backbone_EI + self.shaft_EI * self.shaft_in_unit.sum(axis=0))
+        """Bending stiffness of each unit, backbone + the shafts that pass it, N·mm², shape (n,)
+        ((N, n) for batched params)."""
+        shafts = self.shaft_in_unit.sum(axis=0)
+        return _frozen(np.asarray(self.backbone_EI)[..., None] + np.asarray(self.shaft_EI)[..., None] * shafts)
+
+    @functools.cached_property
+    def shaft_directions(self) -> np.ndarray:
+        """(cos, sin) of each shaft's angular position, shape (m, 2)."""
+        a = np.deg2rad(np.asarray(self.shaft_angles, dtype=float))
+        return _frozen(np.stack([np.cos(a), np.sin(a)], axis=-1))
 
     @functools.cached_property
     def hole_offsets(self) -> np.ndarray:
-        """Shaft hole positions in a disk's own frame, mm, shape (m, 3)."""
-        a = np.deg2rad(np.asarray(self.shaft_angles, dtype=float))
-        return _frozen(self.wiring_radius * np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1))
+        """Shaft hole positions in a disk's own frame, mm, shape (m, 3) ((N, m, 3) batched)."""
+        cs = self.shaft_directions
+        unit = np.concatenate([cs, np.zeros((len(cs), 1))], axis=-1)
+        return _frozen(np.asarray(self.wiring_radius, dtype=float)[..., None, None] * unit)
 
     @functools.cached_property
     def disk_point_masses(self) -> np.ndarray:
-        """Lumped mass at each disk centre (disk + half of each adjacent backbone unit), g, (n+1,)."""
+        """Lumped mass at each disk centre (disk + half of each adjacent backbone unit), g, (n+1,)
+        ((N, n+1) batched). The base plate's (index 0) is fixed, so it never matters."""
         unit_mass = self.backbone_density * math.pi * self.backbone_diameter**2 / 4.0 * self.disk_spacing
-        masses = np.full(self.n_units + 1, self.disk_mass + unit_mass)
-        masses[0] = self.disk_mass + unit_mass / 2.0  # the base plate: fixed, so it never matters
-        masses[-1] = self.disk_mass + unit_mass / 2.0
-        return _frozen(masses)
+        share = np.ones(self.n_units + 1)
+        share[0] = share[-1] = 0.5  # the end disks carry half a unit each
+        disk = np.asarray(self.disk_mass, dtype=float)[..., None]
+        return _frozen(disk + np.asarray(unit_mass, dtype=float)[..., None] * share)
 
     def check_wrist(self, pitch: float, roll: float, grip: float) -> None:
         """Raise ValueError when a wrist coordinate is outside its limit."""
@@ -460,7 +497,7 @@ def wrist_kinematics(
         ],
         axis=-2,
     )
-    centroid = T1[..., :3, 3] + 0.5 * params.wrist_length * T1[..., :3, 2]
+    centroid = T1[..., :3, 3] + 0.5 * np.asarray(params.wrist_length)[..., None] * T1[..., :3, 2]
     return {
         "pitch_frame": T1,
         "roll_frame": T2,
@@ -543,7 +580,8 @@ def transmitted_tension(motor_tension: Any, params: HybridArmParams) -> np.ndarr
     """Tension at the arm's base (N) for a tension pulled at the motor (N): the shaped guide tube
     loses it by the capstan factor ``exp(−μ_tube · wrap)`` (assumption; the paper converts
     motor-side to base-side tensions with measured, tension-dependent ratios, e.g. 10 → 6.96 N)."""
-    return np.asarray(motor_tension, dtype=float) * math.exp(-params.guide_tube_mu * params.guide_tube_wrap)
+    factor = np.exp(-np.asarray(params.guide_tube_mu * params.guide_tube_wrap, dtype=float))
+    return np.asarray(motor_tension, dtype=float) * (factor[..., None] if factor.ndim else factor)
 
 
 # =============================================================================================
@@ -577,9 +615,40 @@ def _as_tensions(tensions: Any, params: HybridArmParams) -> np.ndarray:
     return t
 
 
-class _Statics:
-    """The loads of one problem (params, tensions, tip load, gravity, wrist), precomputed once so
-    that the residual of (*) is cheap to evaluate many times; batched over leading axes of φ."""
+def _per_problem(value: Any, size: int) -> np.ndarray:
+    """A params field (a scalar, or an (N,) array of batched params) as an array of shape (size,)."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (size,))
+
+
+def _check_structure(params: HybridArmParams) -> None:
+    """Batched params may differ in their scalar fields only: the disk and shaft layout fixes
+    the size of the problem."""
+    for name in ("disks_per_segment", "shaft_labels", "shaft_angles", "shaft_end_segments"):
+        if not isinstance(getattr(params, name), tuple):
+            raise ValueError(f"batched HybridArmParams must share {name} (it fixes the size of the problem)")
+
+
+class _PCCStatics:
+    """The equilibrium equations (*) of a batch of B problems under piecewise constant curvature.
+
+    Everything that does not depend on the shape (params, tensions, the wrist pose and the
+    constant world-frame loads) is evaluated once here; :meth:`residual` then costs one
+    kinematic chain and a few (B, n, ·) array operations. Every per-problem array has the
+    leading batch axis B, so :meth:`take` selects sub-batches (the envs still iterating).
+
+    Two facts keep the residual cheap (module docstring for the equations):
+
+    * a frictionless shaft passes through the cut between disks j−1 and j as one force ``−T d_j``
+      on its chord (the kink forces at the disks distal to the cut telescope), so the shafts'
+      generalized force on unit j depends on φ_j alone: ``−T ∂L_j/∂φ_j``, the gradient of the
+      chord length -- no chain, and no loop over shafts (the chord lengths come from the Gram
+      matrix of three vectors per unit, the sums over shafts from two small matrix products);
+    * the weights and the tip load are constant in the world frame, so their resultant distal
+      to each disk is a cumulative sum fixed at construction; only their moments need the chain.
+
+    Another kinematics (a Cosserat rod) would be another class with the same ``residual``,
+    ``take`` and ``frames`` methods.
+    """
 
     def __init__(
         self,
@@ -587,76 +656,168 @@ class _Statics:
         tensions: np.ndarray,
         tip_load: np.ndarray | None,
         gravity: bool,
-        wrist: Sequence[float],
+        wrist: np.ndarray,
     ) -> None:
+        B = tensions.shape[0]
+        n = params.n_units
+        self.size = B
         self.params = params
-        self.ell = params.disk_spacing
-        self.stiffness = params.unit_EI[:, None] / self.ell  # N·mm per rad of φ
-        self.tensions = tensions  # (..., m)
-        self.in_unit = params.shaft_in_unit.T[:, :, None].astype(float)  # (n, m, 1)
-        self.holes_local = params.hole_offsets[:, :, None]  # (m, 3, 1)
-        wrist_local = wrist_kinematics(np.eye(4), params, *wrist)  # rigid on the distal disk
-        self.tip_local = wrist_local["tip_frame"][..., :3, 3]
-        self.centroid_local = wrist_local["wrist_centroid"]
-        g = 1e-3 * params.gravity_accel if gravity else 0.0  # N per g
-        self.disk_weight = g * params.disk_point_masses[1:]  # (n,) N, along −y
-        self.wrist_weight = g * params.wrist_mass
-        if g and params.payload_mass:  # the payload's weight is one more (constant) tip force
-            payload = np.zeros(6)
-            payload[1] = -g * params.payload_mass
-            tip_load = payload if tip_load is None else tip_load + payload
-        self.tip_load = tip_load
+        self.ell = _per_problem(params.disk_spacing, B)[:, None]  # (B, 1) mm
+        self.radius = _per_problem(params.wiring_radius, B)[:, None, None]  # (B, 1, 1) mm
+        self.stiffness = np.broadcast_to(params.unit_EI, (B, n))[..., None] / self.ell[..., None]  # N·mm/rad
+        # tension of each shaft in each unit it passes, (B, n, m) N
+        self.unit_tensions = tensions[:, None, :] * params.shaft_in_unit.T
+        c, s = params.shaft_directions.T
+        self._gram_coef = np.stack([np.ones_like(c), c * c, s * s, 2 * c, 2 * s, 2 * c * s])  # (6, m)
+        self._sum_coef = np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)  # (m, 6)
+        local = wrist_kinematics(np.eye(4), params, wrist[:, 0], wrist[:, 1], wrist[:, 2])
+        self.wrist_local = local  # frames of the wrist on the distal disk's frame, (B, 4, 4)
+        self.tip_local = local["tip_frame"][:, :3, 3]  # (B, 3)
+        self.centroid_local = local["wrist_centroid"]  # (B, 3)
+        g = 1e-3 * _per_problem(params.gravity_accel, B) * float(bool(gravity))  # N per g
+        disk_weight = g[:, None] * np.broadcast_to(params.disk_point_masses, (B, n + 1))[:, 1:]  # (B, n) N
+        wrist_weight = g * _per_problem(params.wrist_mass, B)
+        load = np.zeros((B, 6)) if tip_load is None else np.array(np.broadcast_to(tip_load, (B, 6)))
+        load[:, 1] -= g * _per_problem(params.payload_mass, B)  # the payload: one more tip force
+        self.disk_weight, self.wrist_weight = disk_weight, wrist_weight
+        self.tip_force, self.tip_couple = load[:, :3], load[:, 3:]
+        self.loaded = bool(disk_weight.any() or wrist_weight.any() or load.any())
+        # resultant world force on the part distal to disk j−1 (unit j), constant: (B, n, 3)
+        distal_weight = np.cumsum(disk_weight[:, ::-1], axis=1)[:, ::-1] + wrist_weight[:, None]
+        self.distal_force = np.broadcast_to(self.tip_force[:, None, :], (B, n, 3)).copy()
+        self.distal_force[..., 1] -= distal_weight
 
-    def geometry(self, phi: np.ndarray, twists: bool = False) -> tuple[np.ndarray, ...]:
-        R, p, *tw = _chain(phi, self.params, 0.0, twists)
-        holes = p[..., :, None, :] + (R[..., :, None, :, :] @ self.holes_local)[..., 0]  # (..., n+1, m, 3)
-        chords = holes[..., 1:, :, :] - holes[..., :-1, :, :]  # unit j: disk j-1 → j
-        lengths = np.sqrt(np.sum(chords * chords, axis=-1))
-        return (R, p, holes, chords, lengths, *tw)
+    def take(self, rows: np.ndarray) -> _PCCStatics:
+        """The sub-batch ``rows`` (an int array into the batch)."""
+        if rows.size == self.size and np.array_equal(rows, np.arange(self.size)):
+            return self
+        sub = object.__new__(_PCCStatics)
+        for key, value in self.__dict__.items():
+            if key == "wrist_local":
+                value = {k: v[rows] for k, v in value.items()}
+            elif isinstance(value, np.ndarray) and value.ndim and key[0] != "_":
+                value = value[rows]
+            sub.__dict__[key] = value
+        sub.size = rows.size
+        return sub
 
     def residual(self, phi: np.ndarray) -> np.ndarray:
-        """(..., n, 2) N·mm for rotation vectors φ (..., n, 2) rad."""
-        R, p, holes, chords, lengths, omega, v = self.geometry(phi, twists=True)
-        d = chords / lengths[..., None] * self.in_unit  # zero where a shaft does not run
-        d_next = np.zeros_like(d)
-        d_next[..., :-1, :, :] = d[..., 1:, :, :]
-        shaft_force = self.tensions[..., None, :, None] * (d_next - d)  # on disks 1..n
-        force = shaft_force.sum(axis=-2)  # (..., n, 3)
-        moment = _cross(holes[..., 1:, :, :], shaft_force).sum(axis=-2)  # about the world origin
-        if self.disk_weight.any():
-            w = self.disk_weight
-            force[..., 1] -= w
-            moment[..., 0] += w * p[..., 1:, 2]  # p × (0, −w, 0)
-            moment[..., 2] -= w * p[..., 1:, 0]
-        Rn, pn = R[..., -1, :, :], p[..., -1, :]
-        if self.wrist_weight:
-            c = pn + Rn @ self.centroid_local
-            force[..., -1, 1] -= self.wrist_weight
-            moment[..., -1, 0] += self.wrist_weight * c[..., 2]
-            moment[..., -1, 2] -= self.wrist_weight * c[..., 0]
-        if self.tip_load is not None:
-            tip = pn + Rn @ self.tip_local
-            force[..., -1, :] += self.tip_load[..., :3]
-            moment[..., -1, :] += _cross(tip, self.tip_load[..., :3]) + self.tip_load[..., 3:]
-        F = np.flip(np.cumsum(np.flip(force, -2), axis=-2), -2)  # resultant on disks j..n
-        M = np.flip(np.cumsum(np.flip(moment, -2), axis=-2), -2) - _cross(p[..., :-1, :], F)  # about disk j-1
-        Rt = np.swapaxes(R[..., :-1, :, :], -1, -2)
-        F_loc = Rt @ F[..., None]
-        M_loc = Rt @ M[..., None]
-        Q = (omega @ M_loc + v @ F_loc)[..., 0]
+        """(B, n, 2) N·mm for unit rotation vectors φ (B, n, 2) rad."""
+        R_unit, p_unit, omega, v = _arc(phi, self.ell, twists=True)
+        # shafts: chord c_s = p + cos_s X + sin_s Y of each unit, in its base disk's frame, with
+        # X, Y the moves of the distal disk's hole axes: (R − I) r e_x, (R − I) r e_y
+        X = R_unit[..., :, 0] * self.radius
+        X[..., 0] -= self.radius[..., 0]
+        Y = R_unit[..., :, 1] * self.radius
+        Y[..., 1] -= self.radius[..., 0]
+        vecs = np.stack([p_unit, X, Y], axis=-2)  # (B, n, 3, 3): rows p, X, Y
+        gram = vecs @ np.swapaxes(vecs, -1, -2)  # (B, n, 3, 3)
+        g6 = np.stack([gram[..., 0, 0], gram[..., 1, 1], gram[..., 2, 2], gram[..., 0, 1], gram[..., 0, 2],
+                       gram[..., 1, 2]], axis=-1)
+        chord = np.sqrt(g6 @ self._gram_coef)  # (B, n, m) mm
+        k = (self.unit_tensions / chord) @ self._sum_coef  # (B, n, 6): Σ T/L · (1, c, s, c², cs, s²)
+        # Σ T d (force of the shafts on the distal part, negated) and Σ T o × d (its moment)
+        force = k[..., 0:1] * p_unit + k[..., 1:2] * X + k[..., 2:3] * Y
+        a = k[..., 1:2] * p_unit + k[..., 3:4] * X + k[..., 4:5] * Y
+        b = k[..., 2:3] * p_unit + k[..., 4:5] * X + k[..., 5:6] * Y
+        r = self.radius[..., 0]
+        moment = np.stack([r * b[..., 2], -r * a[..., 2], r * (a[..., 1] - b[..., 0])], axis=-1)
+        force = -force
+        moment = -moment
+        if self.loaded:
+            F_loc, M_loc = self._external(R_unit, p_unit)
+            force = force + F_loc
+            moment = moment + M_loc
+        Q = np.sum(omega * moment[..., None, :] + v * force[..., None, :], axis=-1)
         return self.stiffness * phi - Q
 
+    def _external(self, R_unit: np.ndarray, p_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Resultant force and moment of the weights and the tip load distal to each unit, in the
+        unit's base disk frame, (B, n, 3) each."""
+        R, p = _chain_from_units(R_unit, p_unit)
+        w = self.disk_weight
+        moment = np.zeros_like(p[:, 1:])  # p_i × (0, −w_i, 0) about the world origin
+        moment[..., 0] = w * p[:, 1:, 2]
+        moment[..., 2] = -w * p[:, 1:, 0]
+        moment = np.cumsum(moment[:, ::-1], axis=1)[:, ::-1]
+        Rn, pn = R[:, -1], p[:, -1]
+        c = pn + (Rn @ self.centroid_local[..., None])[..., 0]
+        tip = pn + (Rn @ self.tip_local[..., None])[..., 0]
+        const = _cross(tip, self.tip_force) + self.tip_couple
+        const[:, 0] += self.wrist_weight * c[:, 2]
+        const[:, 2] -= self.wrist_weight * c[:, 0]
+        F = self.distal_force
+        M = moment + const[:, None, :] - _cross(p[:, :-1], F)  # about disk j−1's centre
+        Rt = np.swapaxes(R[:, :-1], -1, -2)
+        return (Rt @ F[..., None])[..., 0], (Rt @ M[..., None])[..., 0]
+
+    def frames(self, phi: np.ndarray, insertion: np.ndarray) -> dict[str, np.ndarray]:
+        """Disk rotations and centres and the wrist's world frames of shapes φ (B, n, 2)."""
+        R_unit, p_unit = _arc(phi, self.ell)
+        R, p = _chain_from_units(R_unit, p_unit)
+        p[..., 2] += insertion[:, None]
+        D = _to_frames(R[:, -1], p[:, -1])
+        local = self.wrist_local
+        jaws = (R[:, -1, None] @ local["jaw_points"][..., None])[..., 0] + p[:, -1, None]
+        return {
+            "disk_rotations": R,
+            "disk_positions": p,
+            "tip_frame": D @ local["tip_frame"],
+            "pitch_frame": D @ local["pitch_frame"],
+            "roll_frame": D @ local["roll_frame"],
+            "jaw_points": jaws,
+        }
+
     def energy(self, phi: np.ndarray) -> np.ndarray:
-        R, p, _, _, lengths = self.geometry(phi)
+        """Total potential energy (B,) N·mm, from the shafts' hole-to-hole lengths (an independent
+        computation: the check of :meth:`residual`)."""
+        p_ = self.params
+        R_unit, p_unit = _arc(phi, self.ell)
+        R, p = _chain_from_units(R_unit, p_unit)
+        holes_local = np.broadcast_to(p_.hole_offsets, (self.size, p_.n_shafts, 3))
+        holes = p[:, :, None, :] + np.einsum("bnij,bmj->bnmi", R, holes_local)  # (B, n+1, m, 3)
+        lengths = np.linalg.norm(holes[:, 1:] - holes[:, :-1], axis=-1)  # (B, n, m)
         elastic = 0.5 * np.sum(self.stiffness * phi * phi, axis=(-2, -1))
-        shaft = np.sum(self.tensions * np.sum(lengths * self.in_unit[..., 0], axis=-2), axis=-1)
-        grav = np.sum(self.disk_weight * p[..., 1:, 1], axis=-1)
-        Rn, pn = R[..., -1, :, :], p[..., -1, :]
-        grav = grav + self.wrist_weight * (pn + Rn @ self.centroid_local)[..., 1]
-        work = 0.0
-        if self.tip_load is not None:
-            work = np.sum(self.tip_load[..., :3] * (pn + Rn @ self.tip_local), axis=-1)
+        shaft = np.sum(self.unit_tensions * lengths, axis=(-2, -1))
+        grav = np.sum(self.disk_weight * p[:, 1:, 1], axis=-1)
+        Rn, pn = R[:, -1], p[:, -1]
+        grav = grav + self.wrist_weight * (pn + (Rn @ self.centroid_local[..., None])[..., 0])[:, 1]
+        work = np.sum(self.tip_force * (pn + (Rn @ self.tip_local[..., None])[..., 0]), axis=-1)
         return elastic + shaft + grav - work
+
+
+def _chain_from_units(R_unit: np.ndarray, p_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Disk rotations (B, n+1, 3, 3) and centres (B, n+1, 3) from the unit transforms (B, n, ...)."""
+    B, n = R_unit.shape[:2]
+    R = np.empty((B, n + 1, 3, 3))
+    p = np.empty((B, n + 1, 3))
+    R[:, 0] = np.eye(3)
+    p[:, 0] = 0.0
+    for j in range(n):
+        p[:, j + 1] = p[:, j] + (R[:, j] @ p_unit[:, j, :, None])[..., 0]
+        R[:, j + 1] = R[:, j] @ R_unit[:, j]
+    return R, p
+
+
+def _flat_problem(
+    curvatures: Any, tensions: Any, params: HybridArmParams, tip_load: Any, gravity: bool, wrist: Sequence[float]
+) -> tuple[_PCCStatics, np.ndarray, tuple[int, ...]]:
+    """The problem of :func:`equilibrium_residual` and :func:`potential_energy`, flattened to one
+    batch axis: (problem, φ (B, n, 2), the leading shape to restore)."""
+    _check_structure(params)
+    u = _check_curvatures(curvatures, params)
+    t = _as_tensions(tensions, params)
+    load = _as_tip_load(tip_load)
+    shapes = [u.shape[:-2], t.shape[:-1]] + ([] if load is None else [load.shape[:-1]])
+    lead = np.broadcast_shapes(*shapes, np.shape(params.disk_spacing))
+    B = int(np.prod(lead, dtype=int))
+    t = np.broadcast_to(t, lead + t.shape[-1:]).reshape(B, -1)
+    if load is not None:
+        load = np.broadcast_to(load, lead + (6,)).reshape(B, 6)
+    w = np.broadcast_to(np.asarray(wrist, dtype=float), (B, 3))
+    ell = np.asarray(params.disk_spacing, dtype=float)[..., None, None]
+    phi = np.broadcast_to(u * ell, lead + u.shape[-2:]).reshape(B, *u.shape[-2:])
+    return _PCCStatics(params, t, load, bool(gravity), w), phi, lead
 
 
 def equilibrium_residual(
@@ -676,9 +837,8 @@ def equilibrium_residual(
     ``curvatures`` (..., n, 2) in rad/mm, ``tensions`` (..., m) in N and ``tip_load``; a scalar
     ``wrist`` pose. Insertion does not enter (translating the base changes no load).
     """
-    u = _check_curvatures(curvatures, params)
-    problem = _Statics(params, _as_tensions(tensions, params), _as_tip_load(tip_load), gravity, wrist)
-    return problem.residual(u * params.disk_spacing)
+    problem, phi, lead = _flat_problem(curvatures, tensions, params, tip_load, gravity, wrist)
+    return problem.residual(phi).reshape(lead + phi.shape[-2:])
 
 
 def potential_energy(
@@ -697,9 +857,8 @@ def potential_energy(
     equilibria of (*) are the stationary points of this function; it serves as the check of
     :func:`equilibrium_residual` (a tip couple, if any, is left out: it has no potential).
     """
-    u = _check_curvatures(curvatures, params)
-    problem = _Statics(params, _as_tensions(tensions, params), _as_tip_load(tip_load), gravity, wrist)
-    return problem.energy(u * params.disk_spacing)
+    problem, phi, lead = _flat_problem(curvatures, tensions, params, tip_load, gravity, wrist)
+    return problem.energy(phi).reshape(lead)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -718,8 +877,8 @@ class HybridArmState:
     tensions: np.ndarray  # (m,) N, the base tensions the shape was solved for
     insertion: float  # mm
     wrist: tuple[float, float, float]  # (pitch, roll, grip) rad
-    jacobian: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
-    # ∂r/∂φ (2n, 2n) last used by the solver: a warm start reuses it before computing a new one
+    inverse_jacobian: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    # (∂r/∂φ)⁻¹ (2n, 2n) as the solver last estimated it: a warm start reuses it
 
     @property
     def disk_positions(self) -> np.ndarray:
@@ -742,23 +901,63 @@ class HybridArmState:
         return np.arctan2(-self.curvatures[:, 0], self.curvatures[:, 1])
 
 
-def _check_pose(
-    tensions: Any, params: HybridArmParams, tip_load: Any, insertion: Any, wrist: Sequence[float]
-) -> tuple[np.ndarray, np.ndarray | None, float, tuple[float, float, float]]:
-    t = _as_tensions(tensions, params)
-    if t.ndim != 1:
-        raise ValueError(f"solve_statics solves one shape: tensions must be 1-D, got shape {t.shape}")
-    load = _as_tip_load(tip_load)
-    if load is not None and load.ndim != 1:
-        raise ValueError(f"tip_load must be 1-D for solve_statics, got shape {load.shape}")
-    ins = float(insertion)
-    if not math.isfinite(ins) or ins < 0.0 or ins > params.insertion_max:
-        raise ValueError(f"insertion = {insertion!r} mm is outside [0, {params.insertion_max}]")
-    if len(wrist) != 3:
-        raise ValueError(f"wrist must be (pitch, roll, grip) in rad, got {wrist!r}")
-    pitch, roll, grip = (float(x) for x in wrist)
-    params.check_wrist(pitch, roll, grip)
-    return t, load, ins, (pitch, roll, grip)
+@dataclasses.dataclass(frozen=True)
+class HybridArmStateBatch:
+    """Equilibrium shapes of a batch of N problems, from :func:`solve_statics_batch`; the fields
+    of :class:`HybridArmState` with a leading axis N (disk frames as rotations and centres)."""
+
+    curvatures: np.ndarray  # (N, n, 2) rad/mm
+    disk_rotations: np.ndarray  # (N, n+1, 3, 3)
+    disk_positions: np.ndarray  # (N, n+1, 3) mm
+    tip_frame: np.ndarray  # (N, 4, 4)
+    jaw_points: np.ndarray  # (N, 2, 3) mm
+    pitch_frame: np.ndarray  # (N, 4, 4)
+    roll_frame: np.ndarray  # (N, 4, 4)
+    converged: np.ndarray  # (N,) bool
+    residual: np.ndarray  # (N,) max |r| of (*), N·mm
+    iterations: np.ndarray  # (N,) int
+    tensions: np.ndarray  # (N, m) N at the base
+    insertion: np.ndarray  # (N,) mm
+    wrist: np.ndarray  # (N, 3) rad
+    inverse_jacobian: np.ndarray = dataclasses.field(repr=False, compare=False)
+    # (N, 2n, 2n); a problem whose solver never estimated one has a row of NaN
+
+    def __len__(self) -> int:
+        return len(self.converged)
+
+    @property
+    def disk_frames(self) -> np.ndarray:
+        """(N, n+1, 4, 4)."""
+        return _to_frames(self.disk_rotations, self.disk_positions)
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """(N, 3) mm."""
+        return self.tip_frame[:, :3, 3]
+
+    @property
+    def approach_direction(self) -> np.ndarray:
+        """(N, 3) unit vectors: the tip frame's z."""
+        return self.tip_frame[:, :3, 2]
+
+    def state(self, i: int) -> HybridArmState:
+        """Problem ``i`` as a :class:`HybridArmState`."""
+        H = self.inverse_jacobian[i]
+        return HybridArmState(
+            curvatures=self.curvatures[i],
+            disk_frames=_to_frames(self.disk_rotations[i], self.disk_positions[i]),
+            tip_frame=self.tip_frame[i],
+            jaw_points=self.jaw_points[i],
+            pitch_frame=self.pitch_frame[i],
+            roll_frame=self.roll_frame[i],
+            converged=bool(self.converged[i]),
+            residual=float(self.residual[i]),
+            iterations=int(self.iterations[i]),
+            tensions=self.tensions[i],
+            insertion=float(self.insertion[i]),
+            wrist=tuple(float(x) for x in self.wrist[i]),
+            inverse_jacobian=H if np.isfinite(H[0, 0]) else None,
+        )
 
 
 def solve_statics(
@@ -784,129 +983,265 @@ def solve_statics(
     gravity: include the weight of disks, backbone and wrist (along −y).
     insertion: mm, translation of the base along z, in [0, insertion_max].
     wrist: (pitch, roll, grip) in rad, within the params' limits.
-    guess: a previous :class:`HybridArmState` (its curvatures and Jacobian are reused) or
-        curvatures (n, 2) rad/mm to start from; default: straight.
+    guess: a previous :class:`HybridArmState` (its curvatures and inverse Jacobian are reused)
+        or curvatures (n, 2) rad/mm to start from; default: straight.
     tol: convergence threshold on max |residual of (*)|, N·mm.
     max_iter: Newton iterations before the fallback (MINPACK hybrid method) is tried.
 
     Returns a :class:`HybridArmState`. When the root finders fail (``converged`` False), the
     state holds the finite iterate with the smallest residual and that residual -- never NaN.
+    This is :func:`solve_statics_batch` for a batch of one.
     """
     params = HybridArmParams() if params is None else params
-    t, load, ins, wrist_pose = _check_pose(tensions, params, tip_load, insertion, wrist)
-    if not tol > 0:
-        raise ValueError(f"tol = {tol!r} must be > 0 (N·mm)")
+    t = _as_tensions(tensions, params)
+    if t.ndim != 1:
+        raise ValueError(f"solve_statics solves one shape: tensions must be 1-D, got shape {t.shape}")
+    load = _as_tip_load(tip_load)
+    if load is not None and load.ndim != 1:
+        raise ValueError(f"tip_load must be 1-D for solve_statics, got shape {load.shape}")
+    if len(wrist) != 3:
+        raise ValueError(f"wrist must be (pitch, roll, grip) in rad, got {wrist!r}")
     n = params.n_units
-    jac0 = None
-    if guess is None:
-        u0 = np.zeros((n, 2))
-    else:
-        u0 = np.array(guess.curvatures if isinstance(guess, HybridArmState) else guess, dtype=float)
+    u0 = H0 = None
+    if guess is not None:
+        u0 = np.asarray(guess.curvatures if isinstance(guess, HybridArmState) else guess, dtype=float)
         if u0.shape != (n, 2):
             raise ValueError(f"guess curvatures must have shape ({n}, 2), got {u0.shape}")
+        u0 = u0[None]
+        if isinstance(guess, HybridArmState) and guess.inverse_jacobian is not None:
+            H0 = guess.inverse_jacobian[None]
+    batch = solve_statics_batch(
+        t[None], params, tip_load=load, gravity=gravity, insertion=np.asarray([insertion], dtype=float),
+        wrist=np.asarray(wrist, dtype=float)[None], guess=u0, inverse_jacobian=H0, tol=tol, max_iter=max_iter,
+    )
+    return batch.state(0)
+
+
+def solve_statics_batch(
+    tensions: Any,
+    params: HybridArmParams | None = None,
+    *,
+    tip_load: Any = None,
+    gravity: bool = True,
+    insertion: Any = 0.0,
+    wrist: Any = (0.0, 0.0, 0.0),
+    guess: HybridArmStateBatch | np.ndarray | None = None,
+    inverse_jacobian: np.ndarray | None = None,
+    tol: float = DEFAULT_TOL,
+    max_iter: int = 50,
+) -> HybridArmStateBatch:
+    """Equilibrium shapes of N problems at once (vectorized Newton, one convergence mask per
+    problem); :func:`solve_statics` is this function for N = 1, so both give the same shapes.
+
+    Parameters (as :func:`solve_statics`, with a leading axis N)
+    ----------
+    tensions: (N, m) N at the arm's base.
+    params: :class:`HybridArmParams`, or the batched params of
+        :func:`cj_envs.models._params.stack_params` (scalar fields of shape (N,)).
+    tip_load: (3,) / (6,) for every problem, or (N, 3) / (N, 6).
+    insertion: mm, scalar or (N,).  wrist: (3,) or (N, 3) rad.
+    guess: curvatures (N, n, 2) rad/mm, or a previous :class:`HybridArmStateBatch` (its
+        curvatures and inverse Jacobians); default: straight.
+    inverse_jacobian: (N, 2n, 2n) estimates to start from (rows of NaN: none; default: none,
+        or the guess's). Each problem iterates exactly as it would alone: the batch changes
+        nothing but the speed.
+
+    Each problem that the Newton iteration leaves unconverged gets the fallback (MINPACK's
+    hybrid method) on its own; ``converged`` says which ones failed, and their state is the
+    finite iterate with the smallest residual -- never NaN.
+    """
+    params = HybridArmParams() if params is None else params
+    _check_structure(params)
+    t = _as_tensions(tensions, params)
+    if t.ndim != 2:
+        raise ValueError(f"solve_statics_batch takes tensions of shape (N, {params.n_shafts}), got {t.shape}")
+    N, n = t.shape[0], params.n_units
+    load = _as_tip_load(tip_load)
+    if load is not None and load.shape not in ((6,), (N, 6)):
+        raise ValueError(f"tip_load must be (3,)/(6,) or ({N}, 3)/({N}, 6), got {np.shape(tip_load)}")
+    ins = np.broadcast_to(np.asarray(insertion, dtype=float), (N,))
+    ins_max = _per_problem(params.insertion_max, N)
+    if not np.all(np.isfinite(ins)) or np.any(ins < 0.0) or np.any(ins > ins_max):
+        bad = np.flatnonzero(~(np.isfinite(ins) & (ins >= 0.0) & (ins <= ins_max)))
+        raise ValueError(f"insertion = {ins[bad].tolist()} mm is outside [0, insertion_max] (problems {bad.tolist()})")
+    w = np.asarray(wrist, dtype=float)
+    if w.shape not in ((3,), (N, 3)):
+        raise ValueError(f"wrist must be (pitch, roll, grip) in rad, (3,) or ({N}, 3), got {w!r}")
+    w = np.broadcast_to(w, (N, 3))
+    params.check_wrist(w[:, 0], w[:, 1], w[:, 2])
+    if not tol > 0:
+        raise ValueError(f"tol = {tol!r} must be > 0 (N·mm)")
+    k = 2 * n
+    if isinstance(guess, HybridArmStateBatch):
+        if inverse_jacobian is None:
+            inverse_jacobian = guess.inverse_jacobian
+        guess = guess.curvatures
+    if guess is None:
+        phi0 = np.zeros((N, k))
+    else:
+        u0 = np.asarray(guess, dtype=float)
+        if u0.shape != (N, n, 2):
+            raise ValueError(f"guess curvatures must have shape ({N}, {n}, 2), got {u0.shape}")
         if not np.all(np.isfinite(u0)):
             raise ValueError("guess curvatures are not finite")
-        if isinstance(guess, HybridArmState) and guess.jacobian is not None and guess.jacobian.shape == (2 * n,) * 2:
-            jac0 = guess.jacobian
-    ell = params.disk_spacing
-    problem = _Statics(params, t, load, bool(gravity), wrist_pose)
-
-    def residual(x: np.ndarray) -> np.ndarray:
-        r = problem.residual(x.reshape(x.shape[:-1] + (n, 2)))
-        return r.reshape(r.shape[:-2] + (2 * n,))
-
-    phi, res, iters, jac = _newton(residual, (u0 * ell).ravel(), tol, max_iter, jac0)
-    ok = res <= tol
-    if not ok:  # a second, more robust method before giving up
-        sol = optimize.root(
-            residual,
-            phi,
-            method="hybr",
-            jac=lambda x: _fd_jacobian(residual, x, residual(x)),
-            options={"xtol": 1e-14, "maxfev": 200},
-        )
-        r = residual(sol.x)
-        if np.all(np.isfinite(r)) and np.max(np.abs(r)) < res:
-            phi, res = sol.x, float(np.max(np.abs(r)))
-        iters += int(sol.nfev)
-        ok = res <= tol
-    curv = phi.reshape(n, 2) / ell
-    fk = forward_kinematics(curv, params, insertion=ins, wrist=wrist_pose)
-    return HybridArmState(
-        curvatures=curv,
-        disk_frames=fk["disk_frames"],
-        tip_frame=fk["tip_frame"],
-        jaw_points=fk["jaw_points"],
-        pitch_frame=fk["pitch_frame"],
-        roll_frame=fk["roll_frame"],
-        converged=bool(ok),
-        residual=float(res),
-        iterations=int(iters),
+        phi0 = (u0 * _per_problem(params.disk_spacing, N)[:, None, None]).reshape(N, k)
+    if inverse_jacobian is None:
+        H0 = np.full((N, k, k), np.nan)
+    else:
+        H0 = np.array(inverse_jacobian, dtype=float)
+        if H0.shape != (N, k, k):
+            raise ValueError(f"inverse_jacobian must have shape ({N}, {k}, {k}), got {H0.shape}")
+    problem = _PCCStatics(params, t, load, bool(gravity), w)
+    phi, res, iters, H = _newton_batch(problem, phi0, tol, max_iter, H0)
+    for i in np.flatnonzero(~(res <= tol)):  # a second, more robust method before giving up
+        phi[i], res[i], nfev = _fallback(problem.take(np.array([i])), phi[i], res[i])
+        iters[i] += nfev
+    frames = problem.frames(phi.reshape(N, n, 2), ins)
+    return HybridArmStateBatch(
+        curvatures=phi.reshape(N, n, 2) / problem.ell[..., None],
+        converged=res <= tol,
+        residual=res,
+        iterations=iters,
         tensions=t.copy(),
-        insertion=ins,
-        wrist=wrist_pose,
-        jacobian=jac,
+        insertion=ins.copy(),
+        wrist=w.copy(),
+        inverse_jacobian=H,
+        **frames,
     )
 
 
-def _fd_jacobian(fun: Any, x: np.ndarray, fx: np.ndarray) -> np.ndarray:
-    """Forward-difference Jacobian, all columns in one batched call of ``fun``."""
-    X = x[None, :] + _FD_STEP * np.eye(x.size)
-    return (fun(X) - fx[None, :]).T / _FD_STEP
+def _flat_residual(problem: _PCCStatics, x: np.ndarray) -> np.ndarray:
+    B = x.shape[0]
+    return problem.residual(x.reshape(B, -1, 2)).reshape(B, -1)
 
 
-def _newton(
-    fun: Any, x: np.ndarray, tol: float, max_iter: int, jac: np.ndarray | None
-) -> tuple[np.ndarray, float, int, np.ndarray | None]:
-    """Quasi-Newton iteration on r(x) = 0, returning the best iterate, its max |r|, the number
-    of iterations and the last Jacobian estimate.
-
-    Starts from ``jac`` when given (the previous solve's), else from a finite-difference
-    Jacobian. A step with an estimated Jacobian is kept only when it halves |r|, and the
-    estimate then gets Broyden's rank-one update; otherwise a fresh finite-difference Jacobian is
-    computed and its Newton step is damped by a backtracking line search on |r|.
-    """
-    r = fun(x)
-    if not np.all(np.isfinite(r)):
-        return x, math.inf, 0, jac
-    res = float(np.max(np.abs(r)))
-    for it in range(max_iter):
-        if res <= tol:
-            return x, res, it, jac
-        norm0 = float(np.linalg.norm(r))
-        if jac is not None:  # a step with the estimated Jacobian
-            dx = _clip_step(_solve(jac, -r))
-            rn = fun(x + dx)
-            if np.all(np.isfinite(rn)) and np.linalg.norm(rn) < 0.5 * norm0:
-                jac = jac + np.outer(rn - r - jac @ dx, dx) / (dx @ dx)
-                x, r, res = x + dx, rn, float(np.max(np.abs(rn)))
-                continue
-        jac = _fd_jacobian(fun, x, r)
-        dx = _clip_step(_solve(jac, -r))
-        step = 1.0
-        while step >= 1.0 / 1024:
-            rn = fun(x + step * dx)
-            if np.all(np.isfinite(rn)) and np.linalg.norm(rn) < (1.0 - 1e-4 * step) * norm0:
-                break
-            step /= 2.0
-        else:
-            return x, res, it + 1, jac
-        s = step * dx
-        jac = jac + np.outer(rn - r - jac @ s, s) / (s @ s)
-        x, r, res = x + s, rn, float(np.max(np.abs(rn)))
-    return x, res, max_iter, jac
+def _fd_jacobian(problem: _PCCStatics, x: np.ndarray, fx: np.ndarray) -> np.ndarray:
+    """Forward-difference Jacobians (B, k, k) of B problems, every column of every problem in one
+    batched residual call."""
+    B, k = x.shape
+    X = (x[:, None, :] + _FD_STEP * np.eye(k)).reshape(B * k, k)  # row (b, c): problem b, column c moved
+    rows = np.repeat(np.arange(problem.size), k)
+    F = _flat_residual(problem.take(rows), X).reshape(B, k, k)
+    return np.swapaxes(F - fx[:, None, :], -1, -2) / _FD_STEP
 
 
-def _solve(jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+def _inverse(J: np.ndarray) -> np.ndarray:
+    """Inverses of (B, k, k) Jacobians; a singular one gets its pseudo-inverse (the least-squares step)."""
     try:
-        return linalg.solve(jac, rhs, check_finite=False)
-    except (linalg.LinAlgError, ValueError):
-        return np.linalg.lstsq(jac, rhs, rcond=None)[0]
+        return np.linalg.inv(J)
+    except np.linalg.LinAlgError:
+        out = np.empty_like(J)
+        for i, Ji in enumerate(J):
+            try:
+                out[i] = np.linalg.inv(Ji)
+            except np.linalg.LinAlgError:
+                out[i] = np.linalg.pinv(Ji)
+        return out
 
 
-def _clip_step(dx: np.ndarray) -> np.ndarray:
-    """Scale a Newton step so that no unit's rotation vector changes by more than _MAX_STEP."""
-    if not np.all(np.isfinite(dx)):
-        return np.zeros_like(dx)
-    big = float(np.max(np.abs(dx)))
-    return dx * (_MAX_STEP / big) if big > _MAX_STEP else dx
+def _newton_step(H: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """−H r, scaled per problem so that no unit's rotation vector changes by more than _MAX_STEP."""
+    dx = -(H @ r[..., None])[..., 0]
+    big = np.max(np.abs(dx), axis=-1)
+    scale = np.where(np.isfinite(big), _MAX_STEP / np.maximum(big, _MAX_STEP), 0.0)
+    return np.where(np.isfinite(big)[:, None], dx * scale[:, None], 0.0)
+
+
+def _broyden_update(H: np.ndarray, rows: np.ndarray, s: np.ndarray, y: np.ndarray) -> None:
+    """Broyden's ("good") update of the Jacobian J ← J + (y − J s) sᵀ / sᵀs, applied to the
+    inverse estimates ``H[rows]`` with the Sherman-Morrison formula, in place. A near-singular
+    update (sᵀ H y ≈ 0) is skipped: that problem keeps its estimate."""
+    if not rows.size:
+        return
+    Hr = H[rows]
+    Hy = (Hr @ y[..., None])[..., 0]
+    sH = (s[:, None, :] @ Hr)[:, 0]
+    denom = np.sum(s * Hy, axis=-1)
+    ok = np.abs(denom) > 1e-12 * np.linalg.norm(s, axis=-1) * np.linalg.norm(Hy, axis=-1)
+    coef = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)
+    H[rows] = Hr + ((s - Hy) * coef[:, None])[:, :, None] * sH[:, None, :]
+
+
+def _newton_batch(
+    problem: _PCCStatics, x: np.ndarray, tol: float, max_iter: int, H: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Quasi-Newton iteration on r(x) = 0 for every problem of the batch, each with its own
+    convergence mask: returns the best iterates (B, k), their max |r| (B,), the iterations
+    (B,) and the inverse Jacobian estimates (B, k, k).
+
+    Per problem: a step with the estimated inverse Jacobian (the previous solve's, when given)
+    is kept only when it halves |r|, and the estimate then gets Broyden's update; otherwise a
+    fresh finite-difference Jacobian is inverted and its Newton step is damped by a backtracking
+    line search on |r| (a problem whose line search fails stops there).
+    """
+    B = x.shape[0]
+    x, H = x.copy(), H.copy()
+    has_h = np.isfinite(H).all(axis=(-2, -1))
+    r = _flat_residual(problem, x)
+    finite = np.isfinite(r).all(axis=-1)
+    res = np.where(finite, np.max(np.abs(np.where(finite[:, None], r, 0.0)), axis=-1), np.inf)
+    iters = np.zeros(B, dtype=int)
+    alive = finite.copy()
+    for _ in range(max_iter):
+        alive &= res > tol
+        if not alive.any():
+            break
+        iters[alive] += 1
+        norm0 = np.linalg.norm(r, axis=-1)
+        refresh = alive & ~has_h
+        rows = np.flatnonzero(alive & has_h)
+        if rows.size:  # a step with the estimated inverse Jacobian
+            dx = _newton_step(H[rows], r[rows])
+            rn = _flat_residual(problem.take(rows), x[rows] + dx)
+            ok = np.isfinite(rn).all(axis=-1)
+            ok[ok] = np.linalg.norm(rn[ok], axis=-1) < 0.5 * norm0[rows[ok]]
+            acc = rows[ok]
+            _broyden_update(H, acc, dx[ok], rn[ok] - r[acc])
+            x[acc] += dx[ok]
+            r[acc] = rn[ok]
+            res[acc] = np.max(np.abs(rn[ok]), axis=-1)
+            refresh[rows[~ok]] = True
+        rows = np.flatnonzero(refresh)
+        if rows.size:  # a fresh Jacobian and a line search
+            H[rows] = _inverse(_fd_jacobian(problem.take(rows), x[rows], r[rows]))
+            has_h[rows] = True
+            dx = _newton_step(H[rows], r[rows])
+            step = np.ones(rows.size)
+            found = np.zeros(rows.size, dtype=bool)
+            rn = np.empty_like(dx)
+            pending = np.arange(rows.size)
+            while pending.size and step[pending[0]] >= 1.0 / 1024:
+                sub = rows[pending]
+                trial = _flat_residual(problem.take(sub), x[sub] + step[pending, None] * dx[pending])
+                good = np.isfinite(trial).all(axis=-1)
+                good[good] = np.linalg.norm(trial[good], axis=-1) < (1.0 - 1e-4 * step[pending[good]]) * norm0[
+                    sub[good]]
+                found[pending[good]] = True
+                rn[pending[good]] = trial[good]
+                pending = pending[~good]
+                step[pending] /= 2.0
+            alive[rows[~found]] = False  # no descent along the Newton direction: give up here
+            acc = rows[found]
+            s = step[found, None] * dx[found]
+            _broyden_update(H, acc, s, rn[found] - r[acc])
+            x[acc] += s
+            r[acc] = rn[found]
+            res[acc] = np.max(np.abs(rn[found]), axis=-1)
+    return x, res, iters, H
+
+
+def _fallback(problem: _PCCStatics, x: np.ndarray, res: float) -> tuple[np.ndarray, float, int]:
+    """MINPACK's hybrid method on one problem (a batch of one) from ``x``; returns the better of
+    its answer and ``x``, that one's max |r| and the residual calls it made."""
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        return _flat_residual(problem, z[None])[0]
+
+    def jac(z: np.ndarray) -> np.ndarray:
+        return _fd_jacobian(problem, z[None], fun(z)[None])[0]
+
+    sol = optimize.root(fun, x, method="hybr", jac=jac, options={"xtol": 1e-14, "maxfev": 200})
+    r = fun(sol.x)
+    if np.all(np.isfinite(r)) and np.max(np.abs(r)) < res:
+        return sol.x, float(np.max(np.abs(r))), int(sol.nfev)
+    return x, float(res), int(sol.nfev)
