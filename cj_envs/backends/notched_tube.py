@@ -5,19 +5,25 @@
 :mod:`cj_envs.models.notched_tube` (large-deflection beams, wire friction with memory). Each
 step is one equilibrium under the commanded wire pulls, warm-started from — and remembering
 the friction state of — the previous one, so the tip is hysteretic in the pulls.
+
+:class:`AnalyticNotchedTubeBatch` is the same physics for N tubes at once (the native vector
+env's backend): one batched :func:`~cj_envs.models.notched_tube.solve_statics` per step, each
+tube with its own params, convergence and failure. The single backend is that batch with
+N = 1, so both run the same code.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
 from cj_envs.backends import Backend
 from cj_envs.models.notched_tube import NotchedTubeParams, NotchedTubeState, solve_statics
 
-__all__ = ["NotchedTubeBackend", "AnalyticNotchedTubeBackend"]
+__all__ = ["NotchedTubeBackend", "AnalyticNotchedTubeBackend", "AnalyticNotchedTubeBatch", "select_state"]
 
 
 class NotchedTubeBackend(Backend, Protocol):
@@ -59,25 +65,113 @@ class NotchedTubeBackend(Backend, Protocol):
         """Fixed-point residual of the last solve (dimensionless)."""
 
 
+_ROW_FIELDS = tuple(f.name for f in dataclasses.fields(NotchedTubeState) if f.name not in ("iterations", "branch"))
+
+
+def select_state(take_new: np.ndarray, new: NotchedTubeState, old: NotchedTubeState) -> NotchedTubeState:
+    """Per element of a batch (leading shape of ``take_new``), ``new`` where ``take_new`` else
+    ``old`` — how a failed solve keeps its element's previous equilibrium."""
+    take_new = np.asarray(take_new, dtype=bool)
+    if take_new.all():
+        return new
+    if not take_new.any():
+        return old
+    fields: dict[str, Any] = {}
+    for name in _ROW_FIELDS:
+        a, b = getattr(new, name), getattr(old, name)
+        mask = take_new.reshape(take_new.shape + (1,) * (a.ndim - take_new.ndim))
+        fields[name] = np.where(mask, a, b)
+    return NotchedTubeState(**fields, iterations=new.iterations, branch=new.branch)
+
+
+def _write_rows(state: NotchedTubeState, idx: np.ndarray, rows: NotchedTubeState) -> None:
+    for name in _ROW_FIELDS:
+        getattr(state, name)[idx] = getattr(rows, name)
+
+
+class AnalyticNotchedTubeBatch:
+    """``n`` tubes of the model of :mod:`cj_envs.models.notched_tube`, stepped together.
+
+    ``params`` is one params object for the whole batch: the nominal params (scalars, shared)
+    or a :func:`~cj_envs.models._params.stack_params` batch with per-tube fields of shape
+    ``(n,)``. Every query returns arrays with a leading axis of ``n``. A tube whose solve does
+    not converge keeps its previous equilibrium (and pulls); :attr:`converged` says which.
+    """
+
+    system = "notched_tube"
+    name = "analytic"
+
+    def __init__(self, params: NotchedTubeParams, n: int, *, tol: float = 1e-9, max_iter: int = 100) -> None:
+        if not (tol > 0 and max_iter >= 1):
+            raise ValueError(f"need tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"n must be a positive integer, got {n!r}")
+        self.tol = float(tol)
+        self.max_iter = int(max_iter)
+        self.n = int(n)
+        self.params = params
+        self.n_wires = params.n_wires
+        self.state = self._solve(np.zeros((self.n, self.n_wires)), params, None)
+        #: per tube: whether its last solve converged, and that solve's residual
+        self.converged = np.ones(self.n, dtype=bool)
+        self.residual = np.zeros(self.n)
+
+    def _solve(self, pulls, params, previous) -> NotchedTubeState:
+        return solve_statics(pulls, params, previous, tol=self.tol, max_iter=self.max_iter)
+
+    def _pulls(self, command, rows: int) -> np.ndarray:
+        pulls = np.asarray(command, dtype=float)
+        if pulls.shape != (rows, self.n_wires):
+            raise ValueError(f"wire pulls must have shape ({rows}, {self.n_wires}) N, got {pulls.shape}")
+        return pulls
+
+    def step(self, command: np.ndarray) -> None:
+        """Apply the pulls ``command`` (n, W) N to every tube, from its current state."""
+        new = self._solve(self._pulls(command, self.n), self.params, self.state)
+        self.converged = np.asarray(new.converged, dtype=bool).copy()
+        self.residual = np.asarray(new.residual, dtype=float).copy()
+        self.state = select_state(self.converged, new, self.state)
+
+    def reset(self, idx: np.ndarray, params: NotchedTubeParams, pull_history: Sequence[np.ndarray] = ()) -> None:
+        """Tubes ``idx`` unloaded at rest under ``params`` (for those tubes: scalars or fields of
+        shape ``(len(idx),)``), then the pulls of ``pull_history`` (each (len(idx), W) N) applied
+        in order, each step keeping its tube's state where it does not converge. The batch's
+        ``params`` are the caller's to update."""
+        idx = np.asarray(idx, dtype=np.int64)
+        k = idx.size
+        sub = self._solve(np.zeros((k, self.n_wires)), params, None)
+        converged, residual = np.ones(k, dtype=bool), np.zeros(k)
+        for pulls in pull_history:
+            new = self._solve(self._pulls(pulls, k), params, sub)
+            converged = np.asarray(new.converged, dtype=bool)
+            residual = np.asarray(new.residual, dtype=float)
+            sub = select_state(converged, new, sub)
+        _write_rows(self.state, idx, sub)
+        self.converged[idx] = converged
+        self.residual[idx] = residual
+
+    def tip_from_rest(self, command: np.ndarray, params: NotchedTubeParams) -> np.ndarray:
+        """Tips (k, 3) mm of tubes pulled by ``command`` (k, W) N from rest (deforming branch),
+        under ``params`` for those k tubes; the batch's state is untouched."""
+        pulls = np.asarray(command, dtype=float)
+        return self._solve(self._pulls(pulls, pulls.shape[0]), params, None).tip_position.copy()
+
+
 class AnalyticNotchedTubeBackend:
     """The model of :mod:`cj_envs.models.notched_tube`, one equilibrium per step.
 
     ``tol`` and ``max_iter`` go to :func:`~cj_envs.models.notched_tube.solve_statics`. A solve
     that does not converge leaves the previous equilibrium in place (and the pulls with it);
-    :meth:`converged` reports it.
+    :meth:`converged` reports it. It is :class:`AnalyticNotchedTubeBatch` with one tube.
     """
 
     system = "notched_tube"
     name = "analytic"
 
     def __init__(self, params: NotchedTubeParams, *, tol: float = 1e-9, max_iter: int = 100) -> None:
-        if not (tol > 0 and max_iter >= 1):
-            raise ValueError(f"need tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
-        self.tol = float(tol)
-        self.max_iter = int(max_iter)
+        self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter)
+        self.tol, self.max_iter = self._batch.tol, self._batch.max_iter
         self._params = params
-        self._state: NotchedTubeState = self._solve(np.zeros(params.n_wires), None)
-        self._converged = True
         self._residual = 0.0
 
     # --- Backend ------------------------------------------------------------------------
@@ -91,55 +185,48 @@ class AnalyticNotchedTubeBackend:
         if params.n_wires != self._params.n_wires or params.n_beams != self._params.n_beams:
             raise ValueError("set_params must keep n_wires and n_beams (the env's spaces depend on them)")
         self._params = params
+        self._batch.params = params
 
     def reset(self, *, pull_history: Sequence[np.ndarray] = ()) -> None:
-        self._state = self._solve(np.zeros(self._params.n_wires), None)
-        self._converged = True
-        self._residual = 0.0
-        for pulls in pull_history:
-            self.step(pulls)
+        W = self._params.n_wires
+        history = [np.asarray(p, dtype=float).reshape(1, W) for p in pull_history]
+        self._batch.reset(np.zeros(1, dtype=np.int64), self._params, history)
+        self._residual = float(self._batch.residual[0]) if history else 0.0
 
     def step(self, command: np.ndarray) -> None:
-        pulls = np.asarray(command, dtype=float).reshape(self._params.n_wires)
-        new = self._solve(pulls, self._state)
-        self._converged = bool(new.converged)
-        self._residual = float(new.residual)
-        if self._converged:
-            self._state = new
-
-    def _solve(self, pulls: np.ndarray, previous: NotchedTubeState | None) -> NotchedTubeState:
-        return solve_statics(pulls, self._params, previous, tol=self.tol, max_iter=self.max_iter)
+        self._batch.step(np.asarray(command, dtype=float).reshape(1, self._params.n_wires))
+        self._residual = float(self._batch.residual[0])
 
     # --- named quantities ---------------------------------------------------------------
     @property
     def state(self) -> NotchedTubeState:
-        """The raw equilibrium (read only)."""
-        return self._state
+        """The raw equilibrium (read only), leading axis of one."""
+        return self._batch.state
 
     def tip_position(self) -> np.ndarray:
-        return self._state.tip_position.copy()
+        return self._batch.state.tip_position[0].copy()
 
     def tip_from_rest(self, command: np.ndarray) -> np.ndarray:
-        pulls = np.asarray(command, dtype=float).reshape(self._params.n_wires)
-        return self._solve(pulls, None).tip_position.copy()
+        pulls = np.asarray(command, dtype=float).reshape(1, self._params.n_wires)
+        return self._batch.tip_from_rest(pulls, self._params)[0]
 
     def tip_pose(self) -> np.ndarray:
-        return self._state.tip_pose.copy()
+        return self._batch.state.tip_pose[0].copy()
 
     def backbone(self) -> np.ndarray:
-        return self._state.backbone.copy()
+        return self._batch.state.backbone[0].copy()
 
     def wire_pulls(self) -> np.ndarray:
-        return self._state.wire_pull.copy()
+        return self._batch.state.wire_pull[0].copy()
 
     def segment_tensions(self) -> np.ndarray:
-        return self._state.segment_tension.copy()
+        return self._batch.state.segment_tension[0].copy()
 
     def bending_angles(self) -> np.ndarray:
-        return self._state.bending_angles.copy()
+        return self._batch.state.bending_angles[0].copy()
 
     def converged(self) -> bool:
-        return self._converged
+        return bool(self._batch.converged[0])
 
     def solver_residual(self) -> float:
         return self._residual

@@ -102,11 +102,14 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from cj_envs.backends.notched_tube import AnalyticNotchedTubeBatch
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
+from cj_envs.models._params import stack_params
 from cj_envs.models.notched_tube import STANDARD_GRAVITY, NotchedTubeParams
 
-__all__ = ["NotchedTubeReachEnv", "axis_wires"]
+__all__ = ["NotchedTubeReachEnv", "NotchedTubeReachVectorEnv", "axis_wires"]
 
 _RESET_OPTIONS = ("history", "targets")
 
@@ -125,8 +128,34 @@ def axis_wires(params: NotchedTubeParams) -> np.ndarray:
     return np.array(out)
 
 
+def _tip_error(tip, target):
+    """Distance (mm) between tip and target positions (..., 3): one expression for the single
+    env and the vector env, so both round alike."""
+    d = tip - target
+    return np.sqrt(np.sum(d * d, axis=-1))
+
+
+def _reset_options(options: Mapping[str, Any] | None) -> tuple[str, list[np.ndarray]]:
+    """(history, queued targets) of the reset options, checked (module docstring)."""
+    options = dict(options or {})
+    unknown = set(options) - set(_RESET_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown reset options {sorted(unknown)}; known: {list(_RESET_OPTIONS)}")
+    history = options.get("history", "random")
+    if history not in ("random", "rest"):
+        raise ValueError(f"reset option history must be 'random' or 'rest', got {history!r}")
+    queued = [np.asarray(t, dtype=float).reshape(3) for t in options.get("targets", ())]
+    if any(not np.all(np.isfinite(t)) for t in queued):
+        raise ValueError("reset option targets must be finite (x, y, z) positions in mm")
+    return history, queued
+
+
 class NotchedTubeReachEnv(CJEnv):
-    """Reach a sequence of tip targets with the hysteretic notched tube (module docstring)."""
+    """Reach a sequence of tip targets with the hysteretic notched tube (module docstring).
+
+    The task's arithmetic (pulls of a command, observation, reward terms, step info) is in
+    methods that take a leading batch axis, shared with :class:`NotchedTubeReachVectorEnv`.
+    """
 
     system = "notched_tube"
     params_class = NotchedTubeParams
@@ -182,6 +211,7 @@ class NotchedTubeReachEnv(CJEnv):
             raise ValueError(f"steps_per_target must be a positive integer, got {steps_per_target!r}")
         super().__init__(params=params, backend=backend, backend_kwargs=backend_kwargs,
                          randomization=randomization, render_mode=render_mode)
+        self.backend_kwargs = dict(backend_kwargs or {})
         self._wires = axis_wires(self.nominal_params)
         self.action_mode = action_mode
         self.max_delta = float(max_delta)
@@ -203,6 +233,10 @@ class NotchedTubeReachEnv(CJEnv):
         low = np.concatenate([tip_lo, tip_lo, np.full(3, -2 * reach), -np.ones(2), [0.0]])
         high = np.concatenate([tip_hi, tip_hi, np.full(3, 2 * reach), np.ones(2), [1.0]])
         self.observation_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+        self._obs_low, self._obs_high = low, high
+        # (+x, −x, +y, −y) wire of each axis and sign: pulls = pretension + max_pull · relu(±u)
+        self._pull_map = np.zeros((4, p.n_wires))
+        self._pull_map[np.arange(4), self._wires] = self.max_pull
 
         self._command = np.zeros(2)
         self._target = np.array([0.0, 0.0, p.tube_length])
@@ -212,18 +246,56 @@ class NotchedTubeReachEnv(CJEnv):
         self._tip_seen = self._target.copy()
         self._trail: list[np.ndarray] = []
 
-    # --- helpers --------------------------------------------------------------------------
+    # --- the task's arithmetic, batched over a leading axis ---------------------------------
     def wire_pulls(self, command: np.ndarray) -> np.ndarray:
-        """Wire tensions (N) for a signed command u ∈ [−1, 1]² (see the action space)."""
-        u = np.asarray(command, dtype=float).reshape(2)
-        pulls = np.full(self.nominal_params.n_wires, self.pretension)
-        px, nx, py, ny = self._wires
-        pulls[px] += max(u[0], 0.0) * self.max_pull
-        pulls[nx] += max(-u[0], 0.0) * self.max_pull
-        pulls[py] += max(u[1], 0.0) * self.max_pull
-        pulls[ny] += max(-u[1], 0.0) * self.max_pull
-        return pulls
+        """Wire tensions (N) for signed commands u ∈ [−1, 1]² (see the action space): (..., 2)
+        → (..., W)."""
+        u = np.asarray(command, dtype=float)
+        if u.shape[-1:] != (2,):
+            u = u.reshape(2)
+        split = np.concatenate([np.maximum(u, 0.0), np.maximum(-u, 0.0)], axis=-1)[..., [0, 2, 1, 3]]
+        return self.pretension + split @ self._pull_map
 
+    def _next_command(self, action: np.ndarray, previous: np.ndarray) -> np.ndarray:
+        """The command of a checked action (..., 2): the action itself, or the moved command."""
+        a = np.clip(action, -1.0, 1.0)
+        if self.action_mode == "absolute":
+            return a
+        return np.clip(previous + self.max_delta * a, -1.0, 1.0)
+
+    def _observation(self, tip_seen, target, command, step) -> np.ndarray:
+        """Observation rows (..., 12) float32 from the observed tip, target, command and the
+        step count of the episode (the table of the module docstring)."""
+        step = np.asarray(step)
+        hold = (step % self.steps_per_target) / self.steps_per_target
+        obs = np.concatenate([tip_seen, target, target - tip_seen, command, hold[..., None]], axis=-1)
+        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+
+    def _reward_terms(self, error, command, previous) -> dict[str, np.ndarray]:
+        """The reward terms of a step (each (...,)); the reward is their sum."""
+        success = error < self.success_threshold_mm
+        return {
+            "reward_dist": -self.dist_weight * error,
+            "reward_ctrl": -self.ctrl_weight * np.mean((command - previous) ** 2, axis=-1),
+            "reward_success": self.success_bonus * success.astype(float),
+        }
+
+    def _step_info(self, error, target_index, tip, target, pulls, command, failed, residual) -> dict[str, Any]:
+        """The step info (module docstring) of arrays with the leading axes of ``error``."""
+        return {
+            "tip_error_mm": error,
+            "is_success": error < self.success_threshold_mm,
+            "hold_end": np.zeros(np.shape(error), dtype=bool),
+            "target_index": target_index,
+            "tip_position_mm": tip,
+            "target_mm": target,
+            "wire_pull_N": pulls,
+            "command": command,
+            "solver_failed": failed,
+            "solver_residual": residual,
+        }
+
+    # --- helpers --------------------------------------------------------------------------
     def _draw_target(self) -> np.ndarray:
         if self._queued:
             return self._queued.pop(0)
@@ -237,27 +309,13 @@ class NotchedTubeReachEnv(CJEnv):
         return tip
 
     def _obs(self) -> np.ndarray:
-        tip = self._tip_seen
-        hold = (self._step % self.steps_per_target) / self.steps_per_target
-        obs = np.concatenate([tip, self._target, self._target - tip, self._command, [hold]])
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        return self._observation(self._tip_seen, self._target, self._command, self._step)
 
     # --- gym API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         randomized = self._begin_episode()
-        options = dict(options or {})
-        unknown = set(options) - set(_RESET_OPTIONS)
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; known: {list(_RESET_OPTIONS)}")
-        history = options.get("history", "random")
-        if history not in ("random", "rest"):
-            raise ValueError(f"reset option history must be 'random' or 'rest', got {history!r}")
-        targets = options.get("targets", ())
-        queued = [np.asarray(t, dtype=float).reshape(3) for t in targets]
-        if any(not np.all(np.isfinite(t)) for t in queued):
-            raise ValueError("reset option targets must be finite (x, y, z) positions in mm")
-        self._queued = queued
+        history, self._queued = _reset_options(options)
         if history == "random":
             peak = self.np_random.uniform(-0.9, 0.9, 2)
             start = peak * self.np_random.uniform(0.0, 1.0, 2)
@@ -276,6 +334,7 @@ class NotchedTubeReachEnv(CJEnv):
         return self._obs(), info
 
     def _info(self, error: float, solver_failed: bool) -> dict[str, Any]:
+        """The reset info (and that of the step that reads it back): scalars of one env."""
         return {
             "tip_error_mm": error,
             "is_success": bool(error < self.success_threshold_mm) if self._step else False,
@@ -293,30 +352,30 @@ class NotchedTubeReachEnv(CJEnv):
         a = np.asarray(action, dtype=float).reshape(2)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a}")
-        a = np.clip(a, -1.0, 1.0)
-        previous = self._command.copy()
-        u = a if self.action_mode == "absolute" else np.clip(previous + self.max_delta * a, -1.0, 1.0)
+        previous = self._command
+        u = self._next_command(a, previous)
         self.backend.step(self.wire_pulls(u))
         failed = not self.backend.converged()
         if not failed:
-            self._command = u.copy()
+            self._command = u
         self._step += 1
-        error = float(np.linalg.norm(self.backend.tip_position() - self._target))
-        info = self._info(error, failed)
-        terms = {
-            "reward_dist": -self.dist_weight * error,
-            "reward_ctrl": -self.ctrl_weight * float(np.mean((self._command - previous) ** 2)),
-            "reward_success": self.success_bonus * float(info["is_success"]),
-        }
-        info.update(terms)
+        tip = self.backend.tip_position()
+        error = float(_tip_error(tip, self._target))
+        terms = self._reward_terms(np.float64(error), self._command, previous)
+        info = self._step_info(error, self._target_index, tip, self._target.copy(), self.backend.wire_pulls(),
+                               self._command.copy(), failed, self.backend.solver_residual())
+        info["is_success"] = bool(info["is_success"])
+        info["hold_end"] = False
+        for key, value in terms.items():
+            info[key] = float(value)
         if self._step % self.steps_per_target == 0:  # the hold ends: judge it, draw the next target
             info["hold_end"] = True
             self._target_index += 1
             self._target = self._draw_target()
         self._tip_seen = self._observe_tip()
         if self.render_mode is not None:
-            self._trail.append(self.backend.tip_position())
-        return self._obs(), float(sum(terms.values())), False, False, info
+            self._trail.append(tip.copy())
+        return self._obs(), info["reward_dist"] + info["reward_ctrl"] + info["reward_success"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -359,8 +418,138 @@ class NotchedTubeReachEnv(CJEnv):
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
         pulls = self.backend.wire_pulls()
-        err = float(np.linalg.norm(self.backend.tip_position() - self._target))
+        err = float(_tip_error(self.backend.tip_position(), self._target))
         ax.set_title(f"step {self._step}, target {self._target_index}: error {err:5.2f} mm\n"
                      f"wire pulls (N): {np.array2string(pulls, precision=1, suppress_small=True)}", fontsize=10)
         ax.legend(loc="upper left", fontsize=8)
         return canvas.to_rgb()
+
+
+class NotchedTubeReachVectorEnv(CJVectorEnv):
+    """``num_envs`` copies of :class:`NotchedTubeReachEnv` in one batched solve per step.
+
+    ``gym.make_vec("cj_envs/NotchedTubeReach-v0", num_envs=N)`` (or ``…Delta-v0``). The tubes
+    are an :class:`~cj_envs.backends.notched_tube.AnalyticNotchedTubeBatch`: every beam of every
+    env in one :func:`~cj_envs.models.notched_tube.solve_statics`, each env with its own
+    randomized params (stacked), convergence and failure. Observation, reward terms and step
+    info come from the template env's batched methods, so they are the single env's. Resets
+    draw from each env's generator in the single env's order (params, history, target, tip
+    noise), then solve the resetting envs' histories and first targets as one batch; in a step
+    only the envs whose hold ends (new target) or that observe tip noise draw, and only active
+    ones. The analytic backend only (``vectorization_mode="sync"`` for others).
+    """
+
+    single_env_class = NotchedTubeReachEnv
+
+    def _setup(self) -> None:
+        env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
+        if env.backend_name != "analytic":
+            raise ValueError(f"the native vector env of the tube steps the analytic backend only, not "
+                             f"{env.backend_name!r}; use vectorization_mode='sync'")
+        n = self.num_envs
+        p = env.nominal_params
+        self._params: list[NotchedTubeParams] = [p] * n
+        self.backend = AnalyticNotchedTubeBatch(p, n, **env.backend_kwargs)
+        self._command = np.zeros((n, 2))
+        self._target = np.tile([0.0, 0.0, p.tube_length], (n, 1))
+        self._tip_seen = self._target.copy()
+        self._step = np.zeros(n, dtype=np.int64)
+        self._target_index = np.zeros(n, dtype=np.int64)
+        self._queued: list[list[np.ndarray]] = [[] for _ in range(n)]
+
+    def _params_of(self, rows) -> NotchedTubeParams:
+        """One params object for the envs ``rows`` (stacked where randomization makes them differ)."""
+        if not self.randomizer.active:
+            return self.template.nominal_params
+        return stack_params([self._params[i] for i in rows])
+
+    def _draw_targets(self, rows: np.ndarray) -> None:
+        """The next target of each env in ``rows``: its queue first, else a reachable one drawn
+        from its generator (the tip of a random command from rest, solved as one batch)."""
+        env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
+        drawn, commands = [], []
+        for i in rows:
+            if self._queued[i]:
+                self._target[i] = self._queued[i].pop(0)
+            else:
+                drawn.append(i)
+                commands.append(self.rngs[i].uniform(-env.target_range, env.target_range, 2))
+        if drawn:
+            self._target[drawn] = self.backend.tip_from_rest(env.wire_pulls(np.array(commands)),
+                                                             self._params_of(drawn))
+
+    def _observe_tips(self, rows: np.ndarray, tip: np.ndarray) -> None:
+        env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
+        self._tip_seen[rows] = tip[rows]
+        if env.tip_noise_mm > 0:
+            for i in rows:
+                self._tip_seen[i] += self.rngs[i].normal(0.0, env.tip_noise_mm, 3)
+
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]):
+        env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
+        history, queued = _reset_options(options)
+        k = idx.size
+        draws, peaks, starts = [], np.zeros((k, 2)), np.zeros((k, 2))
+        for j, i in enumerate(idx):
+            self._params[i], draw = self.draw_params(int(i))
+            draws.append(draw)
+            if history == "random":
+                rng = self.rngs[i]
+                peaks[j] = rng.uniform(-0.9, 0.9, 2)
+                starts[j] = peaks[j] * rng.uniform(0.0, 1.0, 2)
+            self._queued[i] = [t.copy() for t in queued]
+        sub = self._params_of(idx)
+        pulls = [env.wire_pulls(peaks), env.wire_pulls(starts)] if history == "random" else []
+        self.backend.reset(idx, sub, pulls)
+        if self.randomizer.active:
+            self.backend.params = self._params_of(range(self.num_envs))
+        self._command[idx] = starts
+        self._step[idx] = 0
+        self._target_index[idx] = 0
+        self._draw_targets(idx)
+        state = self.backend.state
+        self._observe_tips(idx, state.tip_position)
+        rows = env._observation(self._tip_seen[idx], self._target[idx], self._command[idx], self._step[idx])
+        infos = []
+        for j, i in enumerate(idx):
+            infos.append({
+                "tip_error_mm": 0.0,
+                "is_success": False,
+                "hold_end": False,
+                "target_index": 0,
+                "tip_position_mm": state.tip_position[i].copy(),
+                "target_mm": self._target[i].copy(),
+                "wire_pull_N": state.wire_pull[i].copy(),
+                "command": self._command[i].copy(),
+                "solver_failed": False,
+                "solver_residual": float(self.backend.residual[i]) if history == "random" else 0.0,
+                "randomized": draws[j],
+            })
+        return rows, infos
+
+    def _step_envs(self, actions: np.ndarray, active: np.ndarray):
+        env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
+        previous = self._command
+        u = env._next_command(actions, previous)
+        self.backend.step(env.wire_pulls(u))
+        failed = ~self.backend.converged
+        command = np.where(failed[:, None], previous, u)
+        self._step += 1
+        state = self.backend.state
+        tip = state.tip_position.copy()
+        error = _tip_error(tip, self._target)
+        terms = env._reward_terms(error, command, previous)
+        info = env._step_info(error, self._target_index.copy(), tip, self._target.copy(), state.wire_pull.copy(),
+                              command.copy(), failed, self.backend.residual.copy())
+        hold_end = active & (self._step % env.steps_per_target == 0)
+        info["hold_end"] = hold_end
+        info.update(terms)
+        reward = terms["reward_dist"] + terms["reward_ctrl"] + terms["reward_success"]
+        self._command = command
+        ends = np.flatnonzero(hold_end)
+        if ends.size:
+            self._target_index[ends] += 1
+            self._draw_targets(ends)
+        self._observe_tips(np.flatnonzero(active), tip)
+        obs = env._observation(self._tip_seen, self._target, self._command, self._step)
+        return obs, reward, np.zeros(self.num_envs, dtype=bool), info

@@ -249,7 +249,7 @@ def _ell_f(phi, m1):
     c2 = c * c
     out = s * special.elliprf(c2, c2 + m1 * s * s, 1.0)
     nz = j != 0
-    if np.any(nz):
+    if nz.any():
         K = special.elliprf(0.0, m1, 1.0)
         out = out + np.where(nz, 2.0 * j * np.where(nz, K, 0.0), 0.0)
     return out
@@ -262,7 +262,7 @@ def _ell_d(phi, m1):
     c2 = c * c
     out = s**3 / 3.0 * special.elliprd(c2, c2 + m1 * s * s, 1.0)
     nz = j != 0
-    if np.any(nz):
+    if nz.any():
         Dc = special.elliprd(0.0, m1, 1.0) / 3.0
         out = out + np.where(nz, 2.0 * j * np.where(nz, Dc, 0.0), 0.0)
     return out
@@ -276,11 +276,29 @@ def _ell_am(u, m1):
     """
     phi = special.ellipj(u, 1.0 - m1)[3]
     near = m1 < 1e-3
-    if np.any(near):
+    if near.any():
         ph, mm = phi[near], m1[near]
         delta = np.sqrt(np.cos(ph) ** 2 + mm * np.sin(ph) ** 2)
         phi[near] = ph + (u[near] - _ell_f(ph, mm)) * delta
     return phi
+
+
+def _by_case(case, when_true, when_false, *args):
+    """``when_true(*args)`` where ``case`` holds and ``when_false(*args)`` elsewhere, element-wise
+    over flat arrays; without gathering when one case covers every element (the usual case
+    in the tube: every beam on the same family of Fig. 4, every arc short)."""
+    if case.all():
+        return when_true(*args)
+    if not case.any():
+        return when_false(*args)
+    a = when_true(*(x[case] for x in args))
+    b = when_false(*(x[~case] for x in args))
+    out = []
+    for ua, ub in zip(a, b, strict=True):
+        o = np.empty(case.shape, dtype=np.result_type(ua, ub))
+        o[case], o[~case] = ua, ub
+        out.append(o)
+    return tuple(out)
 
 
 def _ell_advance(v0, s0, c0, d0, u, m1):
@@ -292,34 +310,31 @@ def _ell_advance(v0, s0, c0, d0, u, m1):
     barely bends (a difference of two complete integrals would lose it all); long arcs take the
     amplitude of F(v0) + u directly.
     """
-    m = 1.0 - m1
-    dv = np.empty_like(u)
-    s1, c1, d1, dD = (np.empty_like(u) for _ in range(4))
-    short = np.abs(u) <= 1.0
-    if np.any(short):
-        i = short
-        sg = _ell_am(u[i], m1[i])
-        ss, cs = np.sin(sg), np.cos(sg)
-        ds = np.sqrt(cs * cs + m1[i] * ss * ss)
-        sa, ca, da, mm = s0[i], c0[i], d0[i], m[i]
-        den = 1.0 - mm * sa * sa * ss * ss
-        s1[i] = (sa * cs * ds + ca * ss * da) / den
-        c1[i] = (ca * cs - sa * ss * da * ds) / den
-        d1[i] = (da * ds - mm * sa * ss * ca * cs) / den
-        one_minus_ds = mm * ss * ss / (1.0 + ds)  # 1 − Δ(σ) without cancellation
-        sin_dv = (-sa * ca * cs * one_minus_ds + ss * da * (ca * ca + sa * sa * ds)) / den
-        cos_dv = (cs * (ca * ca + sa * sa * ds) + sa * ca * ss * da * one_minus_ds) / den
-        dv[i] = np.arctan2(sin_dv, cos_dv)  # |v1 − v0| ≤ |u| ≤ 1 since F(φ) ≥ φ
-        dD[i] = _ell_d(sg, m1[i]) + sa * ss * s1[i]
-    long_ = ~short
-    if np.any(long_):
-        i = long_
-        v1 = _ell_am(_ell_f(v0[i], m1[i]) + u[i], m1[i])
-        dv[i] = v1 - v0[i]
-        s1[i], c1[i] = np.sin(v1), np.cos(v1)
-        d1[i] = np.sqrt(c1[i] ** 2 + m1[i] * s1[i] ** 2)
-        dD[i] = _ell_d(v1, m1[i]) - _ell_d(v0[i], m1[i])
+    return _by_case(np.abs(u) <= 1.0, _advance_short, _advance_long, v0, s0, c0, d0, u, m1)
+
+
+def _advance_short(v0, sa, ca, da, u, m1):
+    mm = 1.0 - m1
+    sg = _ell_am(u, m1)
+    ss, cs = np.sin(sg), np.cos(sg)
+    ds = np.sqrt(cs * cs + m1 * ss * ss)
+    den = 1.0 - mm * sa * sa * ss * ss
+    s1 = (sa * cs * ds + ca * ss * da) / den
+    c1 = (ca * cs - sa * ss * da * ds) / den
+    d1 = (da * ds - mm * sa * ss * ca * cs) / den
+    one_minus_ds = mm * ss * ss / (1.0 + ds)  # 1 − Δ(σ) without cancellation
+    sin_dv = (-sa * ca * cs * one_minus_ds + ss * da * (ca * ca + sa * sa * ds)) / den
+    cos_dv = (cs * (ca * ca + sa * sa * ds) + sa * ca * ss * da * one_minus_ds) / den
+    dv = np.arctan2(sin_dv, cos_dv)  # |v1 − v0| ≤ |u| ≤ 1 since F(φ) ≥ φ
+    dD = _ell_d(sg, m1) + sa * ss * s1
     return dv, s1, c1, d1, dD
+
+
+def _advance_long(v0, _s0, _c0, _d0, u, m1):
+    v1 = _ell_am(_ell_f(v0, m1) + u, m1)
+    s1, c1 = np.sin(v1), np.cos(v1)
+    d1 = np.sqrt(c1**2 + m1 * s1**2)
+    return v1 - v0, s1, c1, d1, _ell_d(v1, m1) - _ell_d(v0, m1)
 
 
 def _force_frame(fx, fy):
@@ -341,62 +356,58 @@ def _ceis_tip(kappa_s, L, k, s0, c0):
     force), tip angle (rad), tip curvature (1/mm) and the number of interior inflection points.
     All inputs are flat arrays of one shape; ``k`` = √(|f|/EI) ≥ 0.
     """
-    xi = np.empty_like(kappa_s)
-    zeta = np.empty_like(kappa_s)
-    theta = np.empty_like(kappa_s)
-    kap_l = np.empty_like(kappa_s)
-    n_infl = np.zeros(kappa_s.shape, dtype=np.int64)
-    ka2 = kappa_s * kappa_s
-    k2x4 = 4.0 * k * k
-    inflectional = k2x4 * c0 * c0 - ka2 > 0.0  # p² < 1
+    inflectional = 4.0 * k * k * c0 * c0 - kappa_s * kappa_s > 0.0  # p² < 1
+    return _by_case(inflectional, _tip_inflectional, _tip_rotating, kappa_s, L, k, s0, c0)
 
-    i = inflectional
-    if np.any(i):
-        ks, kk, s0i, c0i, Li = kappa_s[i], k[i], s0[i], c0[i], L[i]
-        two_kp = np.sqrt(ka2[i] + k2x4[i] * s0i * s0i)  # 2kp
-        p = two_kp / (2.0 * kk)
-        m1 = (k2x4[i] * c0i * c0i - ka2[i]) / k2x4[i]
-        g0 = np.arctan2(2.0 * kk * s0i, ks)
-        dg, sg1, cg1, d1, dD = _ell_advance(g0, s0i / p, ks / two_kp, c0i, kk * Li, m1)
-        g1 = g0 + dg
-        xi[i] = -Li + 2.0 * p * p * dD / kk
-        zeta[i] = -(4.0 * p / kk) * np.sin(g0 + 0.5 * dg) * np.sin(0.5 * dg)
-        theta[i] = 2.0 * (np.arctan2(p * sg1, d1) - np.arctan2(s0i, c0i))
-        kap_l[i] = two_kp * cg1
-        # zeros of cos γ strictly inside (γ0, γ1): curvature 2kp cos γ changes sign there
-        eps = 1e-9
-        n_infl[i] = np.maximum(
-            0, np.floor((g1 - eps - 0.5 * np.pi) / np.pi) - np.floor((g0 + eps - 0.5 * np.pi) / np.pi)
-        ).astype(np.int64)
 
-    r = ~inflectional
-    if np.any(r):
-        ks, kk, s0r, c0r, Lr = kappa_s[r], k[r], s0[r], c0[r], L[r]
-        sigma = np.sign(ks)
-        kp = 0.5 * np.sqrt(ka2[r] + k2x4[r] * s0r * s0r)
-        moving = (sigma != 0) & (kp > 0)
-        # θ'(0) = 0 on the separatrix (pure tension, or no load): the beam stays straight
-        cos_u0 = c0r * c0r - s0r * s0r
-        sin_u0 = 2.0 * s0r * c0r
-        xr = -Lr * cos_u0
-        zr = -Lr * sin_u0
-        tr = np.zeros_like(ks)
-        klr = np.zeros_like(ks)
-        if np.any(moving):
-            mv = moving
-            den = ka2[r][mv] + k2x4[r][mv] * s0r[mv] ** 2
-            q1 = np.maximum((ka2[r][mv] - k2x4[r][mv] * c0r[mv] ** 2) / den, 0.0)
-            sg, kpm, Lm = sigma[mv], kp[mv], Lr[mv]
-            v0 = np.arctan2(s0r[mv], c0r[mv])
-            dl0 = np.sqrt(c0r[mv] ** 2 + q1 * s0r[mv] ** 2)
-            dv, sv1, cv1, dl1, dD = _ell_advance(v0, s0r[mv], c0r[mv], dl0, sg * kpm * Lm, q1)
-            sin_sum = sv1 * c0r[mv] + cv1 * s0r[mv]  # sin(v1 + v0)
-            xr[mv] = -Lm + 2.0 * sg * dD / kpm
-            zr[mv] = -(2.0 * sg / kpm) * np.sin(dv) * sin_sum / (dl1 + dl0)
-            tr[mv] = 2.0 * dv
-            klr[mv] = 2.0 * sg * kpm * dl1
-        xi[r], zeta[r], theta[r], kap_l[r] = xr, zr, tr, klr
+def _tip_inflectional(ks, L, kk, s0, c0):
+    """The oscillating orbit (p < 1): zero-curvature points may lie on the beam (Fig. 4)."""
+    ka2, k2x4 = ks * ks, 4.0 * kk * kk
+    two_kp = np.sqrt(ka2 + k2x4 * s0 * s0)  # 2kp
+    p = two_kp / (2.0 * kk)
+    m1 = (k2x4 * c0 * c0 - ka2) / k2x4
+    g0 = np.arctan2(2.0 * kk * s0, ks)
+    dg, sg1, cg1, d1, dD = _ell_advance(g0, s0 / p, ks / two_kp, c0, kk * L, m1)
+    g1 = g0 + dg
+    xi = -L + 2.0 * p * p * dD / kk
+    zeta = -(4.0 * p / kk) * np.sin(g0 + 0.5 * dg) * np.sin(0.5 * dg)
+    theta = 2.0 * (np.arctan2(p * sg1, d1) - np.arctan2(s0, c0))
+    kap_l = two_kp * cg1
+    # zeros of cos γ strictly inside (γ0, γ1): curvature 2kp cos γ changes sign there
+    eps = 1e-9
+    n_infl = np.maximum(
+        0, np.floor((g1 - eps - 0.5 * np.pi) / np.pi) - np.floor((g0 + eps - 0.5 * np.pi) / np.pi)
+    ).astype(np.int64)
     return xi, zeta, theta, kap_l, n_infl
+
+
+def _tip_rotating(ks, Lr, kk, s0r, c0r):
+    """The rotating orbit (p ≥ 1): no inflection point."""
+    ka2, k2x4 = ks * ks, 4.0 * kk * kk
+    sigma = np.sign(ks)
+    kp = 0.5 * np.sqrt(ka2 + k2x4 * s0r * s0r)
+    moving = (sigma != 0) & (kp > 0)
+    # θ'(0) = 0 on the separatrix (pure tension, or no load): the beam stays straight
+    cos_u0 = c0r * c0r - s0r * s0r
+    sin_u0 = 2.0 * s0r * c0r
+    xr = -Lr * cos_u0
+    zr = -Lr * sin_u0
+    tr = np.zeros_like(ks)
+    klr = np.zeros_like(ks)
+    if moving.any():
+        mv = moving
+        den = ka2[mv] + k2x4[mv] * s0r[mv] ** 2
+        q1 = np.maximum((ka2[mv] - k2x4[mv] * c0r[mv] ** 2) / den, 0.0)
+        sg, kpm, Lm = sigma[mv], kp[mv], Lr[mv]
+        v0 = np.arctan2(s0r[mv], c0r[mv])
+        dl0 = np.sqrt(c0r[mv] ** 2 + q1 * s0r[mv] ** 2)
+        dv, sv1, cv1, dl1, dD = _ell_advance(v0, s0r[mv], c0r[mv], dl0, sg * kpm * Lm, q1)
+        sin_sum = sv1 * c0r[mv] + cv1 * s0r[mv]  # sin(v1 + v0)
+        xr[mv] = -Lm + 2.0 * sg * dD / kpm
+        zr[mv] = -(2.0 * sg / kpm) * np.sin(dv) * sin_sum / (dl1 + dl0)
+        tr[mv] = 2.0 * dv
+        klr[mv] = 2.0 * sg * kpm * dl1
+    return xr, zr, tr, klr, np.zeros(ks.shape, dtype=np.int64)
 
 
 def _elastica_tip(kappa_s, L, EI, fx, fy, *, rtol=1e-12, samples=0):
@@ -963,6 +974,11 @@ def solve_statics(
             "mu": mu, "h_t": h_t, "tscale": np.maximum(P.max(axis=-1), 1e-3)}
     geom = _segments(defl, h_t)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if previous is not None:
+            # the new pulls through the cones of the previous shape: the tensions the beams
+            # first feel (the previous equilibrium's loads would leave them where they are)
+            ratio = _ring_ratios(geom[0], geom[1], geom[3], geom[4], mu[:, None, None])
+            work["T"] = _tension_profile(P, memory, ratio, crosses, branch)
         for it in range(1, max_iter + 1):
             w = work
             Ba = w["idx"].size
@@ -1009,8 +1025,8 @@ def solve_statics(
             change_T = (np.abs(new_T - w["T"]).max(axis=(1, 2))) / w["tscale"]
             change_d = (np.abs(new_defl - w["defl"]).max(axis=(1, 2))) / w["L"]
             residual = np.maximum(np.maximum(change_T, change_d), beam_res)
-            w["T"], w["defl"], w["kap"] = new_T, new_defl, k_new
             done = residual <= tol
+            w["T"], w["defl"], w["kap"] = new_T, new_defl, k_new
             if it == max_iter:
                 done[:] = True
             if done.any():
