@@ -279,3 +279,16 @@ def test_rest_state_rejects_bends_past_the_stop():
 def test_bending_vector_is_signed_theta():
     np.testing.assert_allclose(bending_vector(np.array([0.0, -0.5])), bending_vector(np.array([math.pi, 0.5])),
                                atol=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["valve", "force"])
+def test_advance_leaves_its_input_state_untouched(mode):
+    # the internal steps update work arrays in place; the state given must not change
+    s0 = SIM.rest_state(np.array([[0.2, 0.6], [1.0, 0.3]]))
+    before = {k: v.copy() for k, v in dataclasses.asdict(s0).items()}
+    s1 = SIM.advance(s0, np.array([[0.5, -0.5, 0.2, 0.0], [3.0, -2.0, 1.0, 0.0]]), 20, mode=mode)
+    for k, v in dataclasses.asdict(s0).items():
+        np.testing.assert_array_equal(v, before[k], err_msg=k)
+    assert not np.allclose(s1.pressure, s0.pressure)
+    s2 = SIM.advance(s0, np.array([[0.5, -0.5, 0.2, 0.0], [3.0, -2.0, 1.0, 0.0]]), 20, mode=mode)
+    np.testing.assert_array_equal(s1.pressure, s2.pressure)  # deterministic, from the same start

@@ -11,13 +11,12 @@ vector env ``n`` of them (``(n, 4)``…) with per-env params (``set_params`` of 
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Protocol
 
 import numpy as np
 
 from cj_envs.backends import Backend
-from cj_envs.models.pneumatic_wrist import WristParams, WristSimulator, WristState
+from cj_envs.models.pneumatic_wrist import WristParams, WristSimulator, WristState, param_rows
 
 __all__ = ["WristBackend", "AnalyticWristBackend"]
 
@@ -98,7 +97,7 @@ class AnalyticWristBackend:
         if len(batch) != 1 or q.shape != (rows.size, 2):
             raise ValueError(f"reset(rows=...) needs a state of shape (n,) and q of shape ({rows.size}, 2); "
                              f"got a state of shape {batch} and q of shape {q.shape}")
-        sub = WristSimulator(_param_rows(self.params, rows), dt=self.sim_dt).rest_state(q)
+        sub = WristSimulator(param_rows(self.params, rows), dt=self.sim_dt).rest_state(q)
         # the state's arrays belong to this backend (advance returns fresh ones): write in place
         for name in ("b", "b_dot", "pressure", "spool", "force_integral", "force_ref_prev"):
             getattr(self._state, name)[rows] = getattr(sub, name)
@@ -134,12 +133,3 @@ class AnalyticWristBackend:
         return self._state.spool.copy()
 
 
-
-def _param_rows(params: WristParams, rows: np.ndarray) -> WristParams:
-    """The per-env params of ``rows`` out of stacked params (fields of shape (n,) are indexed,
-    scalars shared by every env stay scalars)."""
-    obj = object.__new__(type(params))
-    for f in dataclasses.fields(params):
-        v = getattr(params, f.name)
-        object.__setattr__(obj, f.name, v[rows] if isinstance(v, np.ndarray) and v.ndim else v)
-    return obj

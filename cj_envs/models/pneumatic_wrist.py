@@ -81,6 +81,7 @@ __all__ = [
     "wire_jacobian",
     "equilibrium_pressures",
     "iso_flow_factor",
+    "param_rows",
     "P_ATM",
 ]
 
@@ -177,11 +178,14 @@ def _mat(v: float | np.ndarray) -> float | np.ndarray:
     return np.asarray(v, dtype=float)[..., None, None]
 
 
-def _rowdot(x: np.ndarray, m: np.ndarray) -> np.ndarray:
+def _rowdot(x: np.ndarray, m: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``x @ m`` over the last axis of x, for one matrix m (2-D) or a stack of them (one per env)."""
     if m.ndim == 2:
-        return x @ m
-    return (x[..., None, :] @ m)[..., 0, :]
+        return np.matmul(x, m, out=out)
+    if out is None:
+        return (x[..., None, :] @ m)[..., 0, :]
+    np.matmul(x[..., None, :], m, out=out[..., None, :])
+    return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -519,50 +523,110 @@ class WristSimulator:
         The command must be finite and in range (:meth:`advance` sanitises it once per
         control step; :meth:`force_loop` clips its own output).
         """
-        b, b_dot, pressure, spool, _ = self._step(state.b, state.b_dot, state.pressure, state.spool,
-                                                  self._theta2(state.b), np.asarray(valve_command, dtype=float))
-        return WristState(b, b_dot, pressure, spool, state.force_integral, state.force_ref_prev)
+        w = _Work(state)
+        self._step(w, np.broadcast_to(np.asarray(valve_command, dtype=float), w.spool.shape))
+        return w.state(state.force_integral, state.force_ref_prev)
 
-    def _step(
-        self, b: np.ndarray, b_dot: np.ndarray, pc: np.ndarray, spool: np.ndarray, theta2: np.ndarray,
-        valve_command: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`substep` on the raw arrays (b, b_dot, pressure, spool, θ² = |b|², [..., 1]),
-        returning the new ones: the hot loop of :meth:`advance` runs on these, so no state object
-        is built per internal step and θ² of the new b is computed once for the stop and the
-        next step."""
+    def _step(self, w: _Work, valve_command: np.ndarray) -> None:
+        """:meth:`substep` on the work arrays ``w``, in place.
+
+        Every line updates preallocated arrays (``out=``, ``+=``): over a large batch a fresh
+        temporary per operation costs more than the arithmetic (new memory pages each time),
+        and the hot loop of :meth:`advance` runs this 20 times per control step. The comment
+        above each group is the formula it evaluates.
+        """
         dot = self._dot
-        spool = spool + self._spool_alpha * (valve_command - spool)
+        b, b_dot, pc, spool, theta2 = w.b, w.b_dot, w.pressure, w.spool, w.theta2
+        t2, t4, lens, col, col2 = w.t2, w.t4, w.t4b, w.col, w.col2
+        # spool lag: s ← s + α (u − s)
+        np.subtract(valve_command, spool, out=t4)
+        t4 *= self._spool_alpha
+        spool += t4
 
-        # mechanics on the bending vector; the wire terms of E are 1/(L + X_i), since
-        # L − r θ cos(π/2 (i−1) − δ) = L + X_i
-        lens = self._L + dot(b, self._Bt)
-        inv = self._EwIw / lens
-        grad_E = (self._E_base + inv @ self._ones4) * b - theta2 * dot(inv / lens, self._B_half)
-        v_free = self._v_keep * b_dot + self._v_gain * (dot(pc, self._gen_from_p) - grad_E)
-        v_stop = self._coulomb * np.exp(self._two_mu * np.sqrt(theta2))
-        # implicit Coulomb friction per axis: the axis sticks when one step of friction stops it
-        # (v_free within ±v_stop), else friction takes v_stop off its speed
-        b_dot = v_free - np.minimum(np.maximum(v_free, -v_stop), v_stop)
-        b = b + self._dt * b_dot
-        theta2 = (b * b) @ self._ones2
+        # --- mechanics on the bending vector. The wire terms of E are 1/len_i with
+        # len_i = L − r θ cos(π/2 (i−1) − δ) = L + X_i; inv_i = E_wI_w / len_i.
+        dot(b, self._Bt, out=lens)
+        lens += self._L
+        inv = np.divide(self._EwIw, lens, out=t4)
+        # ∂E/∂b = (E_s I_s / L + Σ inv) b − ½ θ² r B_UNITᵀ (inv / len)
+        grad_E = w.t2b
+        np.matmul(inv, self._ones4, out=col)
+        col += self._E_base
+        np.multiply(col, b, out=grad_E)
+        inv /= lens
+        dot(inv, self._B_half, out=t2)
+        t2 *= theta2
+        grad_E -= t2
+        # free rate v = v_keep ḃ + v_gain (Bᵀ F_pneu − ∂E/∂b) (viscous term implicit), into ḃ
+        dot(pc, self._gen_from_p, out=t2)
+        t2 -= grad_E
+        t2 *= self._v_gain
+        b_dot *= self._v_keep
+        b_dot += t2
+        # implicit Coulomb friction per axis, v_stop = coulomb · e^{2 μ θ}: the axis sticks when
+        # one step of friction stops it (v within ±v_stop), else friction takes v_stop off it:
+        # ḃ = v − clip(v, −v_stop, v_stop)
+        np.sqrt(theta2, out=col)
+        col *= self._two_mu
+        np.exp(col, out=col)
+        col *= self._coulomb
+        np.negative(col, out=col2)
+        np.maximum(b_dot, col2, out=t2)
+        np.minimum(t2, col, out=t2)
+        b_dot -= t2
+        # b ← b + dt ḃ; θ² of the new b, for the stop and the next step
+        np.multiply(b_dot, self._dt, out=t2)
+        b += t2
+        np.multiply(b, b, out=t2)
+        np.matmul(t2, self._ones2, out=theta2)
         if (theta2 > self._theta_max2).any():
-            b, b_dot = self._limit(b, b_dot)
-            theta2 = (b * b) @ self._ones2
+            b[...], b_dot[...] = self._limit(b, b_dot)
+            np.multiply(b, b, out=t2)
+            np.matmul(t2, self._ones2, out=theta2)
 
-        # pneumatics, the 8 chambers at once
-        inv_V = 1.0 / (self._v0 + dot(b, self._vol_from_b))
-        spool8 = spool @ self._spool_to8
-        port = self._p_atm + self._p_feed * (spool8 > 0.0)  # supply where the spool feeds the chamber
-        hi = np.maximum(pc, port)
-        pr = np.minimum(pc, port) / hi
-        x = (np.minimum(np.maximum(pr, self._vb), self._lam) - self._vb) * self._inv_1mvb
-        psi = np.minimum(np.sqrt(self._one - x * x), self._lam_slope * (self._one - pr))
-        # a step never carries a chamber past the pressure of the port it is open to
-        reach = self._flow_k * np.abs(spool8) * hi * psi * inv_V
-        dp_flow = np.minimum(np.maximum(port - pc, -reach), reach)
-        pressure = pc + dp_flow - pc * dot(b_dot, self._vol_rate) * inv_V
-        return b, b_dot, np.maximum(pressure, self._p_floor), spool, theta2
+        # --- pneumatics, the 8 chambers at once
+        inv_V, s8, port, hi, pr, psi = w.c8
+        dot(b, self._vol_from_b, out=inv_V)
+        inv_V += self._v0
+        np.divide(self._one, inv_V, out=inv_V)
+        # the port a chamber is open to: supply where its spool side feeds it, else atmosphere
+        np.matmul(spool, self._spool_to8, out=s8)
+        np.greater(s8, 0.0, out=port)
+        port *= self._p_feed
+        port += self._p_atm
+        # ISO 6358 with the laminar end: pr = p_low / p_high, x = (clip(pr, b, lam) − b)/(1 − b),
+        # ψ = min(√(1 − x²), slope · (1 − pr))
+        np.maximum(pc, port, out=hi)
+        np.minimum(pc, port, out=pr)
+        pr /= hi
+        np.maximum(pr, self._vb, out=psi)
+        np.minimum(psi, self._lam, out=psi)
+        psi -= self._vb
+        psi *= self._inv_1mvb
+        np.multiply(psi, psi, out=psi)
+        np.subtract(self._one, psi, out=psi)
+        np.sqrt(psi, out=psi)
+        np.subtract(self._one, pr, out=pr)
+        pr *= self._lam_slope
+        np.minimum(psi, pr, out=psi)
+        # the step of pressure the flow can make, flow_k |s| p_high ψ / V; a step never carries
+        # a chamber past the pressure of the port it is open to: dp = clip(port − p, ±reach)
+        reach = np.abs(s8, out=s8)
+        reach *= self._flow_k
+        reach *= hi
+        reach *= psi
+        reach *= inv_V
+        dp = np.subtract(port, pc, out=port)
+        np.negative(reach, out=hi)
+        np.maximum(dp, hi, out=dp)
+        np.minimum(dp, reach, out=dp)
+        # polytropic compression −n p (dV/dt) dt / V, then p ← max(p + dp − that, floor)
+        compression = dot(b_dot, self._vol_rate, out=hi)
+        compression *= pc
+        compression *= inv_V
+        pc += dp
+        pc -= compression
+        np.maximum(pc, self._p_floor, out=pc)
 
     def _theta2(self, b: np.ndarray) -> np.ndarray:
         return (b * b) @ self._ones2
@@ -586,17 +650,34 @@ class WristSimulator:
         Returns the valve commands in [-1, 1] and the state with the updated integrator; the
         integral is clamped so that its share of the command stays within ±1 (anti-windup).
         """
-        u, integral = self._force_command(state.pressure, state.force_integral, state.force_ref_prev, force_ref)
-        return u, WristState(state.b, state.b_dot, state.pressure, state.spool, integral, force_ref)
+        w = _Work(state)
+        force_ref = np.broadcast_to(np.asarray(force_ref, dtype=float), w.spool.shape)
+        u = self._force_command(w, state.force_ref_prev, force_ref)
+        return u.copy(), w.state(w.integral, force_ref)
 
-    def _force_command(
-        self, pressure: np.ndarray, integral: np.ndarray, ref_prev: np.ndarray, force_ref: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`force_loop` on the raw arrays: (valve command, new integral)."""
-        err = force_ref - (_rowdot(pressure, self._force_w) - self._force_offset)
-        integral = np.minimum(np.maximum(integral + self.dt * err, -self._integral_cap), self._integral_cap)
-        raw = self._kp * err + self._ki * integral + self._kff_dt * (force_ref - ref_prev)
-        return np.minimum(np.maximum(raw, -1.0), 1.0), integral
+    def _force_command(self, w: _Work, ref_prev: np.ndarray, force_ref: np.ndarray) -> np.ndarray:
+        """:meth:`force_loop` on the work arrays: updates ``w.integral`` and returns the valve
+        command (``w.u``, overwritten by the next call)."""
+        err, u = w.err, w.u
+        # err = F_ref − F, F of eq. (1) from the gauge pressures
+        self._dot(w.pressure, self._force_w, out=err)
+        err -= self._force_offset
+        np.subtract(force_ref, err, out=err)
+        # integral ← clip(integral + dt err, ±cap)
+        np.multiply(err, self._dt, out=u)
+        w.integral += u
+        np.maximum(w.integral, -self._integral_cap, out=w.integral)
+        np.minimum(w.integral, self._integral_cap, out=w.integral)
+        # u = clip(kp err + ki integral + (kff / dt)(F_ref − F_ref_prev), ±1)
+        err *= self._kp
+        np.subtract(force_ref, ref_prev, out=u)
+        u *= self._kff_dt
+        err += u
+        np.multiply(w.integral, self._ki, out=u)
+        u += err
+        np.maximum(u, -1.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        return u
 
     def advance(
         self, state: WristState, command: np.ndarray, n_substeps: int, *, mode: str = "valve"
@@ -606,25 +687,66 @@ class WristSimulator:
         ``mode="valve"``: command = spool commands in [-1, 1]. ``mode="force"``: command = force
         references (N) tracked by :meth:`force_loop`; the reference ramps linearly from the
         previous one over the control step, so its feed-forward sees a finite dF/dt.
+        The given state is not modified.
         """
+        if mode not in ("valve", "force"):
+            raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
         command = np.nan_to_num(np.asarray(command, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        b, b_dot, pressure, spool = state.b, state.b_dot, state.pressure, state.spool
-        theta2 = self._theta2(b)
+        w = _Work(state)
+        command = np.broadcast_to(command, w.spool.shape)
         step = self._step
         if mode == "valve":
             command = np.minimum(np.maximum(command, -1.0), 1.0)
             for _ in range(n_substeps):
-                b, b_dot, pressure, spool, theta2 = step(b, b_dot, pressure, spool, theta2, command)
-            return WristState(b, b_dot, pressure, spool, state.force_integral, state.force_ref_prev)
-        if mode == "force":
-            start = ref = state.force_ref_prev
-            integral = state.force_integral
-            ramp = (command - start) / n_substeps
-            force_command = self._force_command
-            for k in range(1, n_substeps + 1):
-                new_ref = start + k * ramp
-                u, integral = force_command(pressure, integral, ref, new_ref)
-                ref = new_ref
-                b, b_dot, pressure, spool, theta2 = step(b, b_dot, pressure, spool, theta2, u)
-            return WristState(b, b_dot, pressure, spool, integral, ref)
-        raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
+                step(w, command)
+            return w.state(state.force_integral, state.force_ref_prev)
+        start = state.force_ref_prev
+        ramp = (command - start) / n_substeps
+        ref, new_ref = start, np.empty_like(w.spool)
+        for k in range(1, n_substeps + 1):
+            # the reference ramps from the last one: F_ref,k = start + k · ramp
+            np.multiply(ramp, k, out=new_ref)
+            new_ref += start
+            step(w, self._force_command(w, ref, new_ref))
+            ref, new_ref = new_ref, (np.empty_like(new_ref) if ref is start else ref)
+        return w.state(w.integral, ref)
+
+
+class _Work:
+    """The state arrays of one :meth:`WristSimulator.advance` call (copies, updated in place)
+    and the scratch arrays of its internal steps, allocated once per call."""
+
+    __slots__ = ("b", "b_dot", "pressure", "spool", "integral", "theta2", "t2", "t2b", "t4", "t4b", "col",
+                 "col2", "c8", "err", "u")
+
+    def __init__(self, state: WristState) -> None:
+        shape = state.b.shape[:-1]
+        self.b = np.array(state.b, dtype=float)
+        self.b_dot = np.array(np.broadcast_to(state.b_dot, self.b.shape), dtype=float)
+        self.pressure = np.array(np.broadcast_to(state.pressure, shape + (8,)), dtype=float)
+        self.spool = np.array(np.broadcast_to(state.spool, shape + (4,)), dtype=float)
+        self.integral = np.array(np.broadcast_to(state.force_integral, shape + (4,)), dtype=float)
+        self.theta2 = (self.b * self.b) @ np.ones((2, 1))
+        self.t2, self.t2b = np.empty(shape + (2,)), np.empty(shape + (2,))
+        self.t4, self.t4b, self.err, self.u = (np.empty(shape + (4,)) for _ in range(4))
+        self.col, self.col2 = np.empty(shape + (1,)), np.empty(shape + (1,))
+        self.c8 = tuple(np.empty(shape + (8,)) for _ in range(6))
+
+    def state(self, force_integral: np.ndarray, force_ref_prev: np.ndarray) -> WristState:
+        return WristState(self.b, self.b_dot, self.pressure, self.spool, force_integral, force_ref_prev)
+
+
+def _is_per_env(params: WristParams) -> bool:
+    return any(np.ndim(getattr(params, f.name)) for f in dataclasses.fields(params))
+
+
+def param_rows(params: WristParams, rows: np.ndarray | slice) -> WristParams:
+    """The params of the envs ``rows`` out of per-env (stacked) params: fields of shape (n,)
+    are indexed, scalars shared by every env stay scalars. Plain params are returned as they are."""
+    if not _is_per_env(params):
+        return params
+    obj = object.__new__(type(params))
+    for f in dataclasses.fields(params):
+        v = getattr(params, f.name)
+        object.__setattr__(obj, f.name, v[rows] if np.ndim(v) else v)
+    return obj

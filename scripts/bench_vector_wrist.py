@@ -1,0 +1,134 @@
+"""Speed of the pneumatic wrist envs: the single env against Pendulum-v1, the native vector env
+(WristSutureVectorEnv) against CartPole-v1's vector env, measured side by side in one process.
+
+The machine may be shared and noisy: every number is the median of ``--repeats`` runs, and the
+ratios to the yardsticks measured in the same run are what to compare across machines.
+
+Usage::
+
+    python scripts/bench_vector_wrist.py                       # both IDs, N = 1, 64, 1024, 4096
+    python scripts/bench_vector_wrist.py --ids cj_envs/WristSuture-v0 --n 1 64 --seconds 1
+
+``measure(env_id, n_envs_list, seconds)`` returns the numbers as a dict (the table is printed
+from it), for the general ``cj-envs bench``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+
+import cj_envs  # noqa: F401  (registers the IDs)
+
+IDS = ("cj_envs/WristSuture-v0", "cj_envs/WristSutureForce-v0")
+N_ENVS = (1, 64, 1024, 4096)
+_POOL = 16  # pre-drawn random actions, cycled (the sampler is not what is measured)
+
+
+def _single_rate(env_id: str, seconds: float, **kwargs: Any) -> float:
+    """Steps/s of ``gym.make(env_id)`` (its wrappers included) under random actions."""
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(_POOL)]
+    for a in actions[:4]:  # warm-up
+        env.step(a)
+    n, t0 = 0, time.perf_counter()
+    while True:
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        n += len(actions)
+        dt = time.perf_counter() - t0
+        if dt >= seconds:
+            env.close()
+            return n / dt
+
+
+def _vector_rate(env_id: str, num_envs: int, seconds: float, **kwargs: Any) -> float:
+    """Env-steps/s (num_envs × steps/s) of ``gym.make_vec(..., "vector_entry_point")``."""
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(_POOL)]
+    env.step(actions[0])
+    n, t0 = 0, time.perf_counter()
+    while True:
+        for a in actions:
+            env.step(a)
+            n += 1
+            dt = time.perf_counter() - t0
+            if dt >= seconds and n >= 3:
+                env.close()
+                return n * num_envs / dt
+
+
+def measure(env_id: str, n_envs_list: Sequence[int] = N_ENVS, seconds: float = 2.0, *, repeats: int = 3,
+            **env_kwargs: Any) -> dict[str, Any]:
+    """Medians over ``repeats`` of: the single env's steps/s and Pendulum-v1's, and per N the
+    vector env's env-steps/s and CartPole-v1's vector env's; with the ratios."""
+    single, pendulum = [], []
+    for _ in range(repeats):
+        pendulum.append(_single_rate("Pendulum-v1", seconds / 2))
+        single.append(_single_rate(env_id, seconds, **env_kwargs))
+    out: dict[str, Any] = {
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "repeats": repeats,
+        "single": {"steps_per_s": statistics.median(single), "pendulum_steps_per_s": statistics.median(pendulum)},
+        "vector": {},
+    }
+    out["single"]["ratio_to_pendulum"] = out["single"]["steps_per_s"] / out["single"]["pendulum_steps_per_s"]
+    for n in n_envs_list:
+        ours, cart = [], []
+        for _ in range(repeats):
+            cart.append(_vector_rate("CartPole-v1", n, seconds / 2))
+            ours.append(_vector_rate(env_id, n, seconds, **env_kwargs))
+        row = {"env_steps_per_s": statistics.median(ours), "cartpole_env_steps_per_s": statistics.median(cart)}
+        row["ratio_to_cartpole"] = row["env_steps_per_s"] / row["cartpole_env_steps_per_s"]
+        out["vector"][int(n)] = row
+    return out
+
+
+def table(results: Sequence[dict[str, Any]]) -> str:
+    lines = ["| env | N | env-steps/s | yardstick | yardstick env-steps/s | ratio |",
+             "|-----|---|-------------|-----------|-----------------------|-------|"]
+    for r in results:
+        name = r["env_id"] + (f" {r['env_kwargs']}" if r["env_kwargs"] else "")
+        s = r["single"]
+        lines.append(f"| {name} | single (gym.make) | {s['steps_per_s']:,.0f} | Pendulum-v1 | "
+                     f"{s['pendulum_steps_per_s']:,.0f} | {s['ratio_to_pendulum']:.4f} |")
+        for n, v in r["vector"].items():
+            lines.append(f"| {name} | {n} | {v['env_steps_per_s']:,.0f} | CartPole-v1 vector | "
+                         f"{v['cartpole_env_steps_per_s']:,.0f} | {v['ratio_to_cartpole']:.4f} |")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--ids", nargs="+", default=list(IDS))
+    ap.add_argument("--n", nargs="+", type=int, default=list(N_ENVS), help="numbers of envs of the vector env")
+    ap.add_argument("--seconds", type=float, default=2.0, help="measuring time per run (s)")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--randomization", default=None, help="a preset (moderate, wide) for the wrist envs")
+    ap.add_argument("--json", default=None, help="also write the numbers here")
+    args = ap.parse_args(argv)
+    if args.repeats < 1 or args.seconds <= 0 or any(n < 1 for n in args.n):
+        ap.error("--repeats and --n must be >= 1 and --seconds > 0")
+    kw = {"randomization": args.randomization} if args.randomization else {}
+    results = [measure(i, args.n, args.seconds, repeats=args.repeats, **kw) for i in args.ids]
+    print(table(results))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
+
+
+if __name__ == "__main__":
+    main()
