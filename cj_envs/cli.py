@@ -67,13 +67,29 @@ def cmd_list(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from cj_envs.training import train
 
-    env_kwargs = _randomization_kwargs(args, args.env_kwargs or {})
-    run = train(
-        args.algo, args.env, seed=args.seed, n_timesteps=args.n_timesteps, conf_file=args.conf_file,
-        env_kwargs=env_kwargs, log_dir=args.log_dir, verbose=args.verbose, progress_bar=args.progress,
-        vec_env=args.vec_env, tensorboard=args.tensorboard, num_threads=args.num_threads,
-    )
-    print(f"trained {args.algo} on {args.env} ({run.config['n_timesteps']} steps): {run.run_dir}")
+    runtime = {"verbose": args.verbose, "progress_bar": args.progress, "tensorboard": args.tensorboard,
+               "num_threads": args.num_threads, "save_freq": args.save_freq}
+    if args.resume is not None:
+        # the run's config.yml says what it trains; only options of this process may be given
+        given = [flag for flag, value in (
+            ("--env", args.env), ("--seed", args.seed), ("--n-timesteps", args.n_timesteps),
+            ("--conf-file", args.conf_file), ("--env-kwargs", args.env_kwargs),
+            ("--randomization", args.randomization), ("--vec-env", args.vec_env),
+        ) if value is not None]
+        if given:
+            raise ValueError(f"--resume continues the run as its config.yml says; do not pass {', '.join(given)}")
+        run = train(args.algo, resume=args.resume, **runtime)
+    else:
+        if args.algo is None:
+            raise ValueError("--algo is required (or --resume RUN)")
+        env_kwargs = _randomization_kwargs(args, args.env_kwargs or {})
+        run = train(
+            args.algo, args.env or DEFAULT_ENV, seed=args.seed or 0, n_timesteps=args.n_timesteps,
+            conf_file=args.conf_file, env_kwargs=env_kwargs, log_dir=args.log_dir, vec_env=args.vec_env or "auto",
+            **runtime,
+        )
+    print(f"trained {run.config['algo']} on {run.config['env_id']} ({run.config['n_timesteps']} steps): "
+          f"{run.run_dir}")
     if args.evaluate:
         return _evaluate_run(run.run_dir, args)
     return 0
@@ -125,6 +141,9 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     from cj_envs.leaderboard import Leaderboard
 
     lb = Leaderboard(args.db)
+    for path in args.add_row or ():
+        row_id = lb.add_kept_row(path)
+        print(f"stored {path} as row {row_id} of {lb.path}")
     print(lb.markdown(args.env))
     return 0
 
@@ -171,18 +190,23 @@ def build_parser() -> argparse.ArgumentParser:
         sp.add_argument("--db", default=None, help="leaderboard SQLite file (default results/leaderboard.sqlite)")
         sp.add_argument("--notes", default="", help="free text stored with the row")
 
-    t = sub.add_parser("train", help="train an SB3 agent from configs/<algo>.yml")
-    t.add_argument("--algo", required=True)
-    t.add_argument("--env", default=DEFAULT_ENV)
-    t.add_argument("--seed", type=int, default=0)
+    t = sub.add_parser("train", help="train an SB3 agent from configs/<algo>.yml (or continue one: --resume)")
+    t.add_argument("--algo", default=None, help="required unless --resume")
+    t.add_argument("--env", default=None, help=f"env ID (default {DEFAULT_ENV})")
+    t.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     t.add_argument("--n-timesteps", type=int, default=None)
     t.add_argument("--conf-file", default=None)
     t.add_argument("--env-kwargs", type=_json_arg, default=None, help="JSON object of env kwargs")
     t.add_argument("--randomization", default=None, help="randomization preset (nominal, moderate, wide)")
     t.add_argument("--log-dir", default="runs")
-    t.add_argument("--vec-env", choices=["auto", "native", "dummy", "subproc"], default="auto",
+    t.add_argument("--vec-env", choices=["auto", "native", "dummy", "subproc"], default=None,
                    help="auto (default): the native batched vector env when the config has n_envs > 1 and no "
                    "env_wrapper, else SB3's DummyVecEnv")
+    t.add_argument("--save-freq", type=int, default=None,
+                   help="env steps between checkpoints (default: a tenth of the budget)")
+    t.add_argument("--resume", default=None, metavar="RUN",
+                   help="continue the run in directory RUN from its newest valid checkpoint (or interrupted "
+                   "model) to its original budget; its config.yml gives algo, env, seed and kwargs")
     t.add_argument("--num-threads", type=int, default=None,
                    help="torch threads for training (default: torch's; 1 is fastest for these small MLPs)")
     t.add_argument("--verbose", type=int, default=0)
@@ -203,6 +227,8 @@ def build_parser() -> argparse.ArgumentParser:
     lb = sub.add_parser("leaderboard", help="print the leaderboard as Markdown")
     lb.add_argument("--env", default=None)
     lb.add_argument("--db", default=None)
+    lb.add_argument("--add-row", action="append", default=None, metavar="FILE",
+                    help="first store a row kept in FILE when its write failed (repeatable)")
     lb.set_defaults(func=cmd_leaderboard)
 
     d = sub.add_parser("demo", help="train a short baseline on the default env, evaluate, print the leaderboard")
@@ -251,13 +277,23 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from cj_envs.leaderboard import LeaderboardError
+    from cj_envs.training import TrainingInterrupted
+
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, KeyError, FileNotFoundError, TypeError) as exc:
+    except TrainingInterrupted as exc:  # SIGINT/SIGTERM: what was learnt is saved; say where, no traceback
+        print(f"cj-envs {args.verb}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"cj-envs {args.verb}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, KeyError, FileNotFoundError, TypeError, LeaderboardError) as exc:
         if os.environ.get("CJ_ENVS_DEBUG"):
             raise
-        print(f"cj-envs {args.verb}: error: {exc}", file=sys.stderr)
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc  # KeyError's str() adds quotes
+        print(f"cj-envs {args.verb}: error: {msg}", file=sys.stderr)
         return 2
 
 

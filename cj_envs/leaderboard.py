@@ -12,7 +12,10 @@ recommendation, ECOSYSTEM.md), a single run by its value.
 
 The default store is ``results/leaderboard.sqlite`` under the current directory, or the file
 named by ``$CJ_ENVS_LEADERBOARD``; SQLite is embedded (no server) and takes concurrent
-writers from several processes of a sweep.
+writers from several processes of a sweep. A store that cannot be used (not an SQLite file, not a
+leaderboard, read-only) raises :class:`LeaderboardError` naming its path; a row whose write fails
+is kept as JSON beside its run (or in the current directory) and can be stored later
+(:meth:`Leaderboard.add_kept_row`, ``cj-envs leaderboard --add-row FILE``).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import numpy as np
 
 from cj_envs._version import __version__
 
-__all__ = ["Leaderboard", "default_path", "bootstrap_ci"]
+__all__ = ["Leaderboard", "LeaderboardError", "default_path", "bootstrap_ci"]
 
 SCHEMA_VERSION = 1
 _COLUMNS = (
@@ -75,36 +78,81 @@ def bootstrap_ci(
     return point, float(lo), float(hi)
 
 
+class LeaderboardError(RuntimeError):
+    """The store cannot be read or written (not an SQLite file, not a leaderboard, read-only, …).
+    The message is one line and names the store's path (and, for a failed write, where the row
+    was kept)."""
+
+
+#: the ``add`` arguments a kept row holds (see :meth:`Leaderboard.add`)
+_ROW_KEYS = ("env_id", "agent", "algo", "train_seed", "n_timesteps", "train_randomization", "eval_domain",
+             "n_episodes", "metrics", "config", "model_path", "notes")
+
+
 class Leaderboard:
-    """An SQLite file of evaluated runs. ``Leaderboard()`` opens (creates) the default store."""
+    """An SQLite file of evaluated runs. ``Leaderboard()`` names the default store; the file is
+    opened (created if it does not exist) and checked on first use, so that a row computed before
+    a write fails can still be kept (:meth:`add`)."""
 
     def __init__(self, path: str | os.PathLike | None = None) -> None:
         self.path = Path(path) if path is not None else default_path()
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with self._connect() as con:
-            con.execute(
-                """CREATE TABLE IF NOT EXISTS runs (
-                    id INTEGER PRIMARY KEY AUTOINCREMENT,
-                    created_at TEXT NOT NULL, env_id TEXT NOT NULL, agent TEXT NOT NULL,
-                    algo TEXT, train_seed INTEGER, n_timesteps INTEGER,
-                    train_randomization TEXT NOT NULL, eval_domain TEXT NOT NULL,
-                    n_episodes INTEGER NOT NULL, metrics TEXT NOT NULL, config TEXT,
-                    model_path TEXT, git_commit TEXT, version TEXT, host TEXT, notes TEXT)"""
-            )
-            con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
-            row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-            if row is None:
-                con.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-            elif int(row[0]) > SCHEMA_VERSION:
-                raise RuntimeError(
-                    f"{self.path} has leaderboard schema {row[0]}, newer than this cj_envs ({SCHEMA_VERSION}); "
-                    "upgrade cj_envs"
-                )
+        self._checked = False
 
     def _connect(self) -> sqlite3.Connection:
         con = sqlite3.connect(self.path, timeout=30.0)
         con.row_factory = sqlite3.Row
         return con
+
+    def _open(self) -> sqlite3.Connection:
+        """A connection to a checked store (created with its tables when the file is new or empty)."""
+        if not self._checked:
+            self._check_store()
+            self._checked = True
+        return self._connect()
+
+    def _check_store(self) -> None:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self._connect() as con:
+                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                if tables and "runs" not in tables:
+                    raise LeaderboardError(
+                        f"{self.path} is not a valid leaderboard store: an SQLite file without a 'runs' table "
+                        f"(tables: {', '.join(sorted(tables))})"
+                    )
+                if "runs" in tables:
+                    columns = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
+                    missing = sorted(set(_COLUMNS) - columns)
+                    if missing:
+                        raise LeaderboardError(
+                            f"{self.path} is not a valid leaderboard store: its 'runs' table lacks {missing}"
+                        )
+                else:
+                    con.execute(
+                        """CREATE TABLE IF NOT EXISTS runs (
+                            id INTEGER PRIMARY KEY AUTOINCREMENT,
+                            created_at TEXT NOT NULL, env_id TEXT NOT NULL, agent TEXT NOT NULL,
+                            algo TEXT, train_seed INTEGER, n_timesteps INTEGER,
+                            train_randomization TEXT NOT NULL, eval_domain TEXT NOT NULL,
+                            n_episodes INTEGER NOT NULL, metrics TEXT NOT NULL, config TEXT,
+                            model_path TEXT, git_commit TEXT, version TEXT, host TEXT, notes TEXT)"""
+                    )
+                if "meta" not in tables:
+                    con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+                row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+                if row is None:
+                    con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+                elif int(row[0]) > SCHEMA_VERSION:
+                    raise LeaderboardError(
+                        f"{self.path} has leaderboard schema {row[0]}, newer than this cj_envs ({SCHEMA_VERSION}); "
+                        "upgrade cj_envs"
+                    )
+        except sqlite3.OperationalError as exc:  # read-only, locked, a folder that cannot be created
+            raise LeaderboardError(f"cannot use the leaderboard store {self.path}: {exc}") from exc
+        except (sqlite3.DatabaseError, ValueError) as exc:  # "file is not a database", a malformed image
+            raise LeaderboardError(f"{self.path} is not a valid leaderboard store: {exc}") from exc
+        except OSError as exc:
+            raise LeaderboardError(f"cannot use the leaderboard store {self.path}: {exc}") from exc
 
     # --- writing --------------------------------------------------------------------------
     def add(
@@ -122,8 +170,14 @@ class Leaderboard:
         config: Mapping[str, Any] | None = None,
         model_path: str | None = None,
         notes: str = "",
+        keep_dir: str | os.PathLike | None = None,
     ) -> int:
-        """Store one evaluated run; returns its row id."""
+        """Store one evaluated run; returns its row id.
+
+        When the store cannot be written (a corrupt file, a read-only one), the row is not lost:
+        it is written as JSON to ``keep_dir`` (default: the folder of ``model_path`` — a training
+        run's directory — or else the current directory) and :class:`LeaderboardError` says where;
+        :meth:`add_kept_row` (``cj-envs leaderboard --add-row FILE``) stores it later."""
         if not env_id or not agent:
             raise ValueError("env_id and agent must be non-empty")
         if n_episodes < 1:
@@ -134,17 +188,66 @@ class Leaderboard:
             if not math.isfinite(v):
                 raise ValueError(f"metric {k!r} is not finite ({v}); refusing to store it")
             clean[str(k)] = v
-        row = (
-            _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), env_id, agent, algo, train_seed,
-            n_timesteps, train_randomization, eval_domain, int(n_episodes), json.dumps(clean, sort_keys=True),
-            json.dumps(dict(config or {}), sort_keys=True, default=str), model_path, _git_commit(), __version__,
-            socket.gethostname(), notes,
-        )
-        with self._connect() as con:
+        row = {
+            "env_id": env_id, "agent": agent, "algo": algo, "train_seed": train_seed, "n_timesteps": n_timesteps,
+            "train_randomization": train_randomization, "eval_domain": eval_domain, "n_episodes": int(n_episodes),
+            "metrics": clean, "config": json.loads(json.dumps(dict(config or {}), sort_keys=True, default=str)),
+            "model_path": model_path, "notes": notes,
+        }
+        meta = {"created_at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"), "git_commit": _git_commit(),
+                "version": __version__, "host": socket.gethostname()}
+        try:
+            return self._insert(row, meta)
+        except (LeaderboardError, sqlite3.Error, OSError) as exc:
+            if keep_dir is None:
+                keep_dir = Path(model_path).parent if model_path and Path(model_path).parent.is_dir() else Path.cwd()
+            kept = self._keep(row, meta, exc, Path(keep_dir))
+            what = str(exc) if isinstance(exc, LeaderboardError) else (
+                f"could not write to the leaderboard store {self.path}: {exc}")
+            raise LeaderboardError(
+                f"{what}; the row was kept in {kept} (store it later with "
+                f"`cj-envs leaderboard --db <store> --add-row {kept}`)"
+            ) from exc
+
+    def _insert(self, row: Mapping[str, Any], meta: Mapping[str, Any]) -> int:
+        values = {**row, **meta, "metrics": json.dumps(row["metrics"], sort_keys=True),
+                  "config": json.dumps(row["config"], sort_keys=True, default=str)}
+        with self._open() as con:
             cur = con.execute(
-                f"INSERT INTO runs ({', '.join(_COLUMNS[1:])}) VALUES ({', '.join('?' * (len(_COLUMNS) - 1))})", row
+                f"INSERT INTO runs ({', '.join(_COLUMNS[1:])}) VALUES ({', '.join('?' * (len(_COLUMNS) - 1))})",
+                tuple(values[c] for c in _COLUMNS[1:]),
             )
             return int(cur.lastrowid)
+
+    def _keep(self, row: Mapping[str, Any], meta: Mapping[str, Any], exc: BaseException, keep_dir: Path) -> Path:
+        stamp = meta["created_at"].replace(":", "").replace("-", "").replace("+0000", "Z")
+        agent = "".join(c if c.isalnum() or c in "-_." else "_" for c in str(row["agent"]))
+        path = keep_dir / f"leaderboard_row__{agent}__{stamp}__{os.getpid()}.json"
+        blob = {"store": str(self.path), "error": str(exc), "row": dict(row), "meta": dict(meta)}
+        try:
+            keep_dir.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(blob, indent=2, sort_keys=True, default=str) + "\n")
+        except OSError as exc2:
+            raise LeaderboardError(
+                f"could not write to the leaderboard store {self.path} ({exc}), nor keep the row in {path} "
+                f"({exc2}); the row: {json.dumps(dict(row), default=str)}"
+            ) from exc
+        return path
+
+    def add_kept_row(self, path: str | os.PathLike) -> int:
+        """Store a row that :meth:`add` kept in a JSON file when its store failed; returns its id."""
+        path = Path(path)
+        try:
+            blob = json.loads(path.read_text())
+            row, meta = blob["row"], blob["meta"]
+            if set(row) != set(_ROW_KEYS) or not {"created_at", "git_commit", "version", "host"} <= set(meta):
+                raise KeyError("the keys of a kept row")
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{path} is not a leaderboard row kept by cj_envs: {exc}") from exc
+        try:
+            return self._insert(row, {k: meta[k] for k in ("created_at", "git_commit", "version", "host")})
+        except sqlite3.Error as exc:
+            raise LeaderboardError(f"cannot write to the leaderboard store {self.path}: {exc}") from exc
 
     def add_result(self, result: Any, **meta: Any) -> int:
         """Store an :class:`cj_envs.evaluation.EvalResult` (its aggregated summary)."""
@@ -159,13 +262,19 @@ class Leaderboard:
         q, args = "SELECT * FROM runs", ()
         if env_id is not None:
             q, args = q + " WHERE env_id = ?", (env_id,)
-        with self._connect() as con:
-            out = []
-            for r in con.execute(q + " ORDER BY id", args):
-                d = dict(r)
+        try:
+            with self._open() as con:
+                records = [dict(r) for r in con.execute(q + " ORDER BY id", args)]
+        except sqlite3.Error as exc:
+            raise LeaderboardError(f"cannot read the leaderboard store {self.path}: {exc}") from exc
+        out = []
+        for d in records:
+            try:
                 d["metrics"] = json.loads(d["metrics"])
                 d["config"] = json.loads(d["config"]) if d["config"] else {}
-                out.append(d)
+            except (TypeError, ValueError) as exc:
+                raise LeaderboardError(f"{self.path}: row {d.get('id')} holds invalid JSON ({exc})") from exc
+            out.append(d)
         return out
 
     def entries(self, env_id: str | None = None) -> list[dict[str, Any]]:
@@ -232,15 +341,16 @@ class Leaderboard:
         return "\n".join(out)
 
 
-_VOLATILE_CONFIG_KEYS = {"algo", "env_id", "seed", "n_timesteps", "conf_file", "cj_envs_version", "created"}
+_VOLATILE_CONFIG_KEYS = {"algo", "env_id", "seed", "n_timesteps", "conf_file", "cj_envs_version", "created",
+                         "save_freq"}
 
 
 def config_fingerprint(config: Mapping[str, Any] | None) -> str:
     """A short hash of what makes two runs the same configuration.
 
     The stored config minus what differs between runs of one configuration or is a column of its
-    own (seed, budget, creation time, version, the config file's path) and minus the env kwargs
-    ``randomization`` (a column) and ``params`` (an evaluation-domain override).
+    own (seed, budget, creation time, version, the config file's path, the checkpoint spacing) and
+    minus the env kwargs ``randomization`` (a column) and ``params`` (an evaluation-domain override).
     """
     cfg = {k: v for k, v in dict(config or {}).items() if k not in _VOLATILE_CONFIG_KEYS}
     if isinstance(cfg.get("env_kwargs"), Mapping):

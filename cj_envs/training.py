@@ -13,10 +13,36 @@ strings the zoo evaluates as Python (``policy_kwargs``, ``replay_buffer_kwargs``
 ``normalize``) are parsed by a small whitelist evaluator instead of ``eval``.
 
 :func:`train` runs one training job: run directory ``runs/<env>__<algo>__<seed>__<time>``
-(cleanrl's naming) with the resolved ``config.yml``, periodic checkpoints (model and
-VecNormalize statistics), the final ``model.zip``, and — if the run dies or is interrupted —
-``model_interrupted.zip`` with what was learnt so far. :func:`load_agent` turns a run directory
-back into an :class:`cj_envs.evaluation.SB3Agent`.
+(cleanrl's naming) with the resolved ``config.yml``, periodic checkpoints, the final
+``model.zip`` (and ``vecnormalize.pkl``), and — if the run dies or is interrupted (Ctrl-C,
+SIGTERM from ``timeout``, ``docker stop`` or a cluster scheduler) — ``model_interrupted.zip``
+with what was learnt so far. Every model file has its VecNormalize statistics beside it:
+
+=============================================  ==================================================
+``model.zip``                                  ``vecnormalize.pkl``
+``model_interrupted.zip``                      ``vecnormalize_interrupted.pkl``
+``checkpoints/model_<N>_steps.zip``            ``checkpoints/model_vecnormalize_<N>_steps.pkl``
+=============================================  ==================================================
+
+and off-policy algorithms (SAC, TD3, DDPG, DQN) save their replay buffer with every checkpoint
+(``checkpoints/model_replay_buffer_<N>_steps.pkl``) and with the interrupted model
+(``replay_buffer_interrupted.pkl``). Only the newest checkpoint's buffer is kept (an older one is
+deleted once a newer checkpoint is complete), so a run holds at most two buffers on disk, each
+the size of the buffer (``buffer_size`` transitions). Every file is written to a temporary file
+in the same folder and renamed (``os.replace``), so a run killed during a save leaves the previous
+file whole, never a truncated one; a checkpoint's model zip is written last, after its
+statistics and buffer.
+
+``train(resume=run_dir)`` (``cj-envs train --resume RUN``) continues a run from its newest
+*valid* checkpoint or interrupted model (a zip that does not read back is skipped) with its
+VecNormalize statistics, replay buffer and step counter, to the budget the run was started with
+(SB3's ``reset_num_timesteps=False``). An on-policy algorithm (PPO, A2C) updates its weights only
+after a full rollout, so its checkpoints are taken at rollout boundaries and its interrupted model
+counts the steps of the rollouts it trained on: the partial rollout is collected again on resume,
+and the resumed run ends at the same step count as an uninterrupted one.
+
+:func:`load_agent` turns a run directory back into an :class:`cj_envs.evaluation.SB3Agent`, with
+the normalization statistics of the model file it loads.
 """
 
 from __future__ import annotations
@@ -27,6 +53,12 @@ import datetime as _dt
 import importlib
 import inspect
 import json
+import os
+import re
+import signal
+import sys
+import threading
+import zipfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -42,6 +74,10 @@ __all__ = [
     "make_train_env",
     "train",
     "TrainedRun",
+    "TrainingInterrupted",
+    "ResumePoint",
+    "find_resume_point",
+    "vecnormalize_path_for",
     "load_agent",
     "load_run_config",
 ]
@@ -179,18 +215,28 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
     data = load_yaml(path)
     if env_id not in data:
         raise KeyError(f"{path} has no entry for {env_id!r}; entries: {', '.join(sorted(map(str, data)))}")
-    entry = dict(data[env_id])
+    return _hyperparams_from_entry(algo, env_id, data[env_id], f"{path} [{env_id}]", known)
+
+
+def _hyperparams_from_entry(
+    algo: str, env_id: str, entry: Mapping[str, Any], where: str, known: set[str] | None = None
+) -> Hyperparams:
+    """A config entry (as in the file, or as a run's ``config.yml`` recorded it) read and checked."""
+    if known is None:
+        known = _ZOO_KEYS | _algo_params(algo)
+    raw = dict(entry)
+    entry = dict(entry)
     bad = _UNSUPPORTED & set(entry)
     if bad:
-        raise ValueError(f"{path} [{env_id}]: keys {sorted(bad)} are not supported by cj_envs' trainer")
+        raise ValueError(f"{where}: keys {sorted(bad)} are not supported by cj_envs' trainer")
     unknown = set(entry) - known
     if unknown:
         raise ValueError(
-            f"{path} [{env_id}]: unknown keys {sorted(unknown)} for {algo}; env kwargs go to --env-kwargs, "
+            f"{where}: unknown keys {sorted(unknown)} for {algo}; env kwargs go to --env-kwargs, "
             "not the config"
         )
     if "n_timesteps" not in entry:
-        raise ValueError(f"{path} [{env_id}]: n_timesteps is required")
+        raise ValueError(f"{where}: n_timesteps is required")
     norm = entry.pop("normalize", False)
     norm_kwargs: dict[str, Any] = {}
     if isinstance(norm, str):
@@ -199,10 +245,9 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
         norm_kwargs, norm = dict(norm), True
     if "gamma" in entry and norm:
         norm_kwargs.setdefault("gamma", entry["gamma"])
-    parsed_wrappers = _parse_wrappers(entry.pop("env_wrapper", None), f"{path} [{env_id}]")
+    parsed_wrappers = _parse_wrappers(entry.pop("env_wrapper", None), where)
     for noise_key in ("noise_type", "noise_std"):
         entry.pop(noise_key, None)  # handled in build: see _action_noise
-    raw = dict(data[env_id])
     hp = Hyperparams(
         algo=algo,
         env_id=env_id,
@@ -216,7 +261,7 @@ def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None
         raw=raw,
     )
     if hp.n_timesteps < 1 or hp.n_envs < 1:
-        raise ValueError(f"{path} [{env_id}]: n_timesteps and n_envs must be >= 1")
+        raise ValueError(f"{where}: n_timesteps and n_envs must be >= 1")
     return hp
 
 
@@ -349,9 +394,246 @@ def _slug(env_id: str) -> str:
     return env_id.replace("/", "_")
 
 
+class TrainingInterrupted(KeyboardInterrupt):
+    """Raised by :func:`train` when SIGINT (Ctrl-C) or SIGTERM stopped a run, after it saved
+    ``model_interrupted.zip`` (and its statistics and replay buffer). ``str()`` is one line for
+    the command line; :attr:`exit_code` is the shell's convention, 128 + the signal number."""
+
+    def __init__(self, signum: int, run_dir: Path, model_path: Path, num_timesteps: int, total: int) -> None:
+        self.signum = int(signum)
+        self.run_dir = Path(run_dir)
+        self.model_path = Path(model_path)
+        self.num_timesteps = int(num_timesteps)
+        self.total = int(total)
+        super().__init__(
+            f"interrupted by {self.signal_name} at step {self.num_timesteps} of {self.total}: saved "
+            f"{self.model_path}; continue with `cj-envs train --resume {self.run_dir}`"
+        )
+
+    @property
+    def signal_name(self) -> str:
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+class _Signalled(KeyboardInterrupt):
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _StopSignals:
+    """While training, SIGINT and SIGTERM raise in the main thread (as Ctrl-C does by default);
+    once :meth:`defer` is called (the saves after training), they are only recorded, so a second
+    signal cannot cut the interrupted model's own save short. Outside the main thread (where
+    Python cannot install handlers) nothing is changed."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._deferred = False
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is None:
+            self.received = signum
+        if not self._deferred:
+            raise _Signalled(signum)
+
+    def defer(self) -> None:
+        self._deferred = True
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` to a temporary file beside ``path``, flushed to disk, then renamed onto
+    ``path``: a reader (or a run killed mid-save) sees the old file or the new one, never half."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    try:  # the rename itself, durable (POSIX; a no-op elsewhere)
+        fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+_CHECKPOINT_RE = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
+
+
+def vecnormalize_path_for(model_path: str | Path) -> Path | None:
+    """The VecNormalize statistics saved beside a model file (see the module docstring), or None
+    for a file name none of :func:`train`'s model files has."""
+    model_path = Path(model_path)
+    name = model_path.name
+    if name == "model.zip":
+        return model_path.with_name("vecnormalize.pkl")
+    if name == "model_interrupted.zip":
+        return model_path.with_name("vecnormalize_interrupted.pkl")
+    m = _CHECKPOINT_RE.match(name)
+    if m:
+        return model_path.with_name(f"{m['prefix']}_vecnormalize_{m['steps']}_steps.pkl")
+    return None
+
+
+def _replay_buffer_path_for(model_path: Path) -> Path | None:
+    if model_path.name == "model_interrupted.zip":
+        return model_path.with_name("replay_buffer_interrupted.pkl")
+    m = _CHECKPOINT_RE.match(model_path.name)
+    if m:
+        return model_path.with_name(f"{m['prefix']}_replay_buffer_{m['steps']}_steps.pkl")
+    return None
+
+
+def _zip_steps(path: Path) -> int | None:
+    """The step counter of an SB3 model zip, or None when it does not read back whole."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            if zf.testzip() is not None:
+                return None
+            data = json.loads(zf.read("data"))
+        return int(data["num_timesteps"])
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError, TypeError, EOFError):
+        return None
+
+
+def _pickle_reads(path: Path) -> bool:
+    import pickle
+
+    try:
+        with open(path, "rb") as f:
+            pickle.load(f)
+        return True
+    except Exception:  # any unpickling failure means the file cannot be used
+        return False
+
+
+@dataclasses.dataclass
+class ResumePoint:
+    """What :func:`find_resume_point` found to continue a run from."""
+
+    model_path: Path
+    num_timesteps: int
+    vecnormalize_path: Path | None
+    replay_buffer_path: Path | None  # None: not saved (on-policy) or lost
+    skipped: list[str]  # newer candidates that did not read back, with the reason
+
+
+def find_resume_point(run_dir: str | Path, *, normalize: bool = False) -> ResumePoint | None:
+    """The newest valid model of a run: among its periodic checkpoints and
+    ``model_interrupted.zip``, the one with the most steps whose zip reads back whole (and, when
+    the run normalizes, whose VecNormalize statistics do too). None when there is none."""
+    run_dir = Path(run_dir)
+    candidates = sorted((run_dir / "checkpoints").glob("model_*_steps.zip"))
+    if (run_dir / "model_interrupted.zip").is_file():
+        candidates.append(run_dir / "model_interrupted.zip")
+    scored = []
+    skipped: list[str] = []
+    for path in candidates:
+        steps = _zip_steps(path)
+        if steps is None:
+            skipped.append(f"{path.name} (not a whole model zip)")
+            continue
+        scored.append((steps, path.stat().st_mtime, path))
+    for steps, _, path in sorted(scored, key=lambda t: (t[0], t[1]), reverse=True):
+        vn = vecnormalize_path_for(path) if normalize else None
+        if vn is not None and not (vn.is_file() and _pickle_reads(vn)):
+            skipped.append(f"{path.name} (its {vn.name} is missing or unreadable)")
+            continue
+        rb = _replay_buffer_path_for(path)
+        rb = rb if rb is not None and rb.is_file() else None
+        return ResumePoint(path, steps, vn, rb, skipped)
+    return None
+
+
+def _run_normalizes(cfg: Mapping[str, Any]) -> bool:
+    norm = dict(cfg.get("hyperparams") or {}).get("normalize", False)
+    if isinstance(norm, str):
+        norm = parse_python_literal(norm, key="normalize")
+    return bool(norm)
+
+
+def _is_off_policy(model: Any) -> bool:
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    return isinstance(model, OffPolicyAlgorithm)
+
+
+def _save_checkpoint(model: Any, save_dir: Path, steps: int) -> None:
+    """Statistics and replay buffer first, the model zip last: a checkpoint whose zip exists is
+    complete. Older replay buffers are deleted once this one is written (the disk bound)."""
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        _atomic_write(save_dir / f"model_vecnormalize_{steps}_steps.pkl", lambda t: vn.save(str(t)))
+    off_policy = _is_off_policy(model)
+    buffer = save_dir / f"model_replay_buffer_{steps}_steps.pkl"
+    if off_policy:
+        _atomic_write(buffer, model.save_replay_buffer)
+    _atomic_write(save_dir / f"model_{steps}_steps.zip", model.save)
+    if off_policy:
+        for old in save_dir.glob("model_replay_buffer_*_steps.pkl"):
+            if old != buffer:
+                old.unlink(missing_ok=True)
+
+
+def _checkpoint_callback(save_dir: Path, every: int, start_steps: int) -> Any:
+    """Checkpoints at the first rollout start past each multiple of ``every`` env steps.
+
+    At a rollout start the model is in a whole state: every collected transition is stored and
+    trained on (off-policy), the last rollout's update is done (on-policy)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Checkpoints(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_save = (start_steps // every + 1) * every
+            self.rollout_start_steps = start_steps
+
+        def _on_rollout_start(self) -> None:
+            n = int(self.model.num_timesteps)
+            self.rollout_start_steps = n
+            if n >= self.next_save:
+                _save_checkpoint(self.model, save_dir, n)
+                self.next_save = (n // every + 1) * every
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Checkpoints()
+
+
 def train(
-    algo: str,
-    env_id: str,
+    algo: str | None = None,
+    env_id: str | None = None,
     *,
     seed: int = 0,
     n_timesteps: int | None = None,
@@ -366,6 +648,7 @@ def train(
     tensorboard: bool = False,
     hyperparams: Mapping[str, Any] | None = None,
     num_threads: int | None = None,
+    resume: str | Path | None = None,
 ) -> TrainedRun:
     """Train ``algo`` on ``env_id`` from its config entry; see the module docstring.
 
@@ -375,76 +658,164 @@ def train(
     sets torch's intra-op threads for this process (as the zoo's ``--num-threads``; None leaves
     torch's default). The small MLPs here train fastest on 1 thread, and several runs side by side
     on a few cores slow down badly when each one spawns a thread per core.
+
+    ``resume``: a run directory to continue (see the module docstring). Its ``config.yml`` gives
+    the algorithm, env, seed, env kwargs, hyperparameters, vector env and budget; ``algo`` and
+    ``env_id`` may be given only if they match, and ``n_timesteps``, ``conf_file``, ``env_kwargs``
+    and ``hyperparams`` not at all; ``save_freq`` defaults to the run's. The resumed envs are
+    seeded with ``seed`` + the steps already done, so they do not replay the first episodes.
+
+    SIGINT and SIGTERM stop the run with :class:`TrainingInterrupted` after
+    ``model_interrupted.zip`` is saved; any other error saves it too and is re-raised.
     """
     import gymnasium as gym
-    from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecNormalize
 
     import cj_envs
 
-    gym.spec(env_id)  # fails early with gymnasium's message for an unknown ID
-    hp = load_hyperparams(algo, env_id, conf_file)
-    if hyperparams:
-        unknown = set(hyperparams) - (_ZOO_KEYS | _algo_params(algo))
-        if unknown:
-            raise ValueError(f"unknown hyperparameter overrides {sorted(unknown)} for {algo}")
-        for k, v in hyperparams.items():
-            if k == "n_timesteps":
-                hp.n_timesteps = int(v)
-            elif k == "n_envs":
-                hp.n_envs = int(v)
-            elif k == "policy":
-                hp.policy = str(v)
-            else:
-                hp.algo_kwargs[k] = v
-    total = int(n_timesteps) if n_timesteps is not None else hp.n_timesteps
-    if total < 1:
-        raise ValueError(f"n_timesteps must be >= 1, got {total}")
+    point = None
+    if resume is not None:
+        run_dir = Path(resume)
+        cfg = load_run_config(run_dir)
+        given = {"n_timesteps": n_timesteps, "conf_file": conf_file, "env_kwargs": env_kwargs,
+                 "hyperparams": hyperparams, "run_name": run_name}
+        bad = sorted(k for k, v in given.items() if v)
+        if bad:
+            raise ValueError(f"a resumed run keeps the settings of {run_dir / 'config.yml'}; do not pass {bad}")
+        for name, value in (("algo", algo), ("env_id", env_id)):
+            if value is not None and value != cfg[name]:
+                raise ValueError(f"{run_dir} is a run of {name} {cfg[name]!r}, not {value!r}")
+        algo, env_id, seed = cfg["algo"], cfg["env_id"], int(cfg["seed"])
+        total = int(cfg["n_timesteps"])
+        env_kwargs = dict(cfg.get("env_kwargs") or {})
+        gym.spec(env_id)
+        hp = _hyperparams_from_entry(algo, env_id, cfg.get("hyperparams") or {}, str(run_dir / "config.yml"))
+        vec_kind = cfg.get("vec_env") or resolve_vec_env(vec_env, hp)
+        if (run_dir / "model.zip").is_file():
+            raise ValueError(f"{run_dir} is complete ({run_dir / 'model.zip'} exists): nothing to resume")
+        point = find_resume_point(run_dir, normalize=hp.normalize)
+        if point is None:
+            raise FileNotFoundError(f"{run_dir} has no valid checkpoint or interrupted model to resume from")
+        config = cfg
+    else:
+        if algo is None or env_id is None:
+            raise ValueError("train needs algo and env_id (or resume=<run dir>)")
+        gym.spec(env_id)  # fails early with gymnasium's message for an unknown ID
+        hp = load_hyperparams(algo, env_id, conf_file)
+        if hyperparams:
+            unknown = set(hyperparams) - (_ZOO_KEYS | _algo_params(algo))
+            if unknown:
+                raise ValueError(f"unknown hyperparameter overrides {sorted(unknown)} for {algo}")
+            for k, v in hyperparams.items():
+                if k == "n_timesteps":
+                    hp.n_timesteps = int(v)
+                elif k == "n_envs":
+                    hp.n_envs = int(v)
+                elif k == "policy":
+                    hp.policy = str(v)
+                else:
+                    hp.algo_kwargs[k] = v
+        total = int(n_timesteps) if n_timesteps is not None else hp.n_timesteps
+        if total < 1:
+            raise ValueError(f"n_timesteps must be >= 1, got {total}")
+        vec_kind = resolve_vec_env(vec_env, hp)  # before the run dir exists: a bad choice leaves nothing behind
+    if save_freq is not None and (int(save_freq) != save_freq or save_freq < 1):
+        raise ValueError(f"save_freq must be an int >= 1 (env steps) or None, got {save_freq!r}")
     if num_threads is not None:
         if int(num_threads) != num_threads or num_threads < 1:
             raise ValueError(f"num_threads must be an int >= 1 (or None), got {num_threads!r}")
         import torch
 
         torch.set_num_threads(int(num_threads))
-    vec_kind = resolve_vec_env(vec_env, hp)  # before the run dir exists: a bad choice leaves nothing behind
-    env_kwargs = dict(env_kwargs or {})
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = _new_run_dir(Path(log_dir), run_name or f"{_slug(env_id)}__{algo}__{seed}__{stamp}")
-    config = {
-        "algo": algo, "env_id": env_id, "seed": int(seed), "n_timesteps": total, "env_kwargs": env_kwargs,
-        "hyperparams": hp.raw | dict(hyperparams or {}), "conf_file": str(conf_file or f"configs/{algo}.yml"),
-        "cj_envs_version": cj_envs.__version__, "created": stamp, "vec_env": vec_kind,
-    }
-    import yaml
-
-    (run_dir / "config.yml").write_text(yaml.safe_dump(_jsonable(config), sort_keys=False))
-
-    set_random_seed(seed)
-    venv = make_train_env(env_id, hp, seed=seed, env_kwargs=env_kwargs, monitor_dir=str(run_dir / "monitor"),
-                          vec_env=vec_kind)
     cls = _algo_class(algo)
-    kwargs = hp.build_algo_kwargs()
-    kwargs.update(_action_noise(hp, venv))
-    model = cls(hp.policy, venv, seed=seed, verbose=verbose, device="cpu",
-                tensorboard_log=str(run_dir / "tb") if tensorboard else None, **kwargs)
-    every = max((save_freq or max(total // 10, 1)) // hp.n_envs, 1)
-    ckpt = CheckpointCallback(save_freq=every, save_path=str(run_dir / "checkpoints"), name_prefix="model",
-                              save_vecnormalize=hp.normalize)
+    start = point.num_timesteps if point is not None else 0
+    if point is None:
+        env_kwargs = dict(env_kwargs or {})
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = _new_run_dir(Path(log_dir), run_name or f"{_slug(env_id)}__{algo}__{seed}__{stamp}")
+        config = {
+            "algo": algo, "env_id": env_id, "seed": int(seed), "n_timesteps": total, "env_kwargs": env_kwargs,
+            "hyperparams": hp.raw | dict(hyperparams or {}), "conf_file": str(conf_file or f"configs/{algo}.yml"),
+            "cj_envs_version": cj_envs.__version__, "created": stamp, "vec_env": vec_kind,
+            "save_freq": int(save_freq or max(total // 10, 1)),
+        }
+        import yaml
+
+        (run_dir / "config.yml").write_text(yaml.safe_dump(_jsonable(config), sort_keys=False))
+        monitor_dir = run_dir / "monitor"
+    else:
+        monitor_dir = run_dir / "monitor" / f"resumed_at_{start}"  # the first run's files stay as they are
+
+    set_random_seed(seed + start)
+    if point is None:
+        venv = make_train_env(env_id, hp, seed=seed, env_kwargs=env_kwargs, monitor_dir=str(monitor_dir),
+                              vec_env=vec_kind)
+        kwargs = hp.build_algo_kwargs()
+        kwargs.update(_action_noise(hp, venv))
+        model = cls(hp.policy, venv, seed=seed, verbose=verbose, device="cpu",
+                    tensorboard_log=str(run_dir / "tb") if tensorboard else None, **kwargs)
+    else:
+        venv = make_train_env(env_id, dataclasses.replace(hp, normalize=False), seed=seed + start,
+                              env_kwargs=env_kwargs, monitor_dir=str(monitor_dir), vec_env=vec_kind)
+        if point.vecnormalize_path is not None:
+            venv = VecNormalize.load(str(point.vecnormalize_path), venv)
+            venv.training = True
+        model = cls.load(point.model_path, env=venv, device="cpu", verbose=verbose,
+                         tensorboard_log=str(run_dir / "tb") if tensorboard else None)
+        model._last_obs = None  # the saved last observation is of the old envs: reset the new ones
+        if _is_off_policy(model):
+            if point.replay_buffer_path is not None:
+                model.load_replay_buffer(point.replay_buffer_path)
+            else:
+                print(f"cj_envs.train: {point.model_path.name} has no replay buffer beside it; "
+                      "resuming with an empty one", file=sys.stderr)
+        with open(run_dir / "resumes.jsonl", "a") as f:
+            f.write(json.dumps({"at": _dt.datetime.now().isoformat(timespec="seconds"),
+                                "from": str(point.model_path.relative_to(run_dir)), "num_timesteps": start,
+                                "replay_buffer": point.replay_buffer_path is not None,
+                                "skipped": point.skipped}) + "\n")
+    every = int(save_freq or config.get("save_freq") or max(total // 10, 1))
+    ckpt = _checkpoint_callback(run_dir / "checkpoints", every, start)
     vecnorm_path = run_dir / "vecnormalize.pkl" if hp.normalize else None
-    try:
-        model.learn(total_timesteps=total, callback=ckpt, progress_bar=progress_bar)
-    except BaseException:
-        model.save(run_dir / "model_interrupted.zip")
-        if vecnorm_path is not None:
-            model.get_vec_normalize_env().save(str(run_dir / "vecnormalize_interrupted.pkl"))
-        raise
-    finally:
-        venv.close()
     model_path = run_dir / "model.zip"
-    model.save(model_path)
-    if vecnorm_path is not None:
-        model.get_vec_normalize_env().save(str(vecnorm_path))
+    with _StopSignals() as stop:
+        try:
+            try:
+                if total > start:
+                    model.learn(total_timesteps=total - start, callback=ckpt, progress_bar=progress_bar,
+                                reset_num_timesteps=point is None)
+            except BaseException as exc:
+                stop.defer()
+                if not _is_off_policy(model):  # the partial rollout was never trained on: redone on resume
+                    model.num_timesteps = min(int(model.num_timesteps), int(ckpt.rollout_start_steps))
+                saved = _save_interrupted(model, run_dir)
+                if isinstance(exc, KeyboardInterrupt):
+                    signum = exc.signum if isinstance(exc, _Signalled) else int(signal.SIGINT)
+                    raise TrainingInterrupted(signum, run_dir, saved, model.num_timesteps, total) from exc
+                exc.add_note(f"cj_envs.train: saved {saved} at step {model.num_timesteps} of {total}; "
+                             f"continue with `cj-envs train --resume {run_dir}`")
+                raise
+            stop.defer()  # the run is complete: a signal now must not cut its final save short
+            if vecnorm_path is not None:
+                vn = model.get_vec_normalize_env()
+                _atomic_write(vecnorm_path, lambda t: vn.save(str(t)))
+            _atomic_write(model_path, model.save)
+        finally:
+            venv.close()
     return TrainedRun(run_dir=run_dir, model_path=model_path, vecnormalize_path=vecnorm_path, config=config)
+
+
+def _save_interrupted(model: Any, run_dir: Path) -> Path:
+    """``model_interrupted.zip`` with its statistics and (off-policy) replay buffer, the zip last."""
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        _atomic_write(run_dir / "vecnormalize_interrupted.pkl", lambda t: vn.save(str(t)))
+    if _is_off_policy(model):
+        _atomic_write(run_dir / "replay_buffer_interrupted.pkl", model.save_replay_buffer)
+    path = run_dir / "model_interrupted.zip"
+    _atomic_write(path, model.save)
+    return path
 
 
 def _action_noise(hp: Hyperparams, venv: Any) -> dict[str, Any]:
@@ -475,8 +846,15 @@ def load_run_config(run_dir: str | Path) -> dict[str, Any]:
     return load_yaml(path)
 
 
-def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: str | None = None) -> Any:
-    """An :class:`~cj_envs.evaluation.SB3Agent` from a run directory (model + VecNormalize)."""
+def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: str | Path | None = None) -> Any:
+    """An :class:`~cj_envs.evaluation.SB3Agent` from a run directory.
+
+    ``model_file`` (relative to the run directory, or absolute): ``model.zip`` by default, or
+    ``model_interrupted.zip``, or a periodic checkpoint ``checkpoints/model_<N>_steps.zip``; the
+    observation normalizer is the VecNormalize statistics saved beside that file (see the module
+    docstring). A run that normalized but whose model file has no statistics beside it raises
+    ``FileNotFoundError`` rather than evaluate its policy on raw observations.
+    """
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -492,12 +870,18 @@ def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: s
         raise FileNotFoundError(f"no model at {path}{hint}")
     model = _algo_class(cfg["algo"]).load(path, device="cpu")
     normalizer = None
-    vn = run_dir / "vecnormalize.pkl"
-    if vn.is_file():
+    vn = vecnormalize_path_for(path)
+    if vn is not None and vn.is_file():
         dummy = DummyVecEnv([lambda: gym.make(cfg["env_id"], **cfg.get("env_kwargs", {}))])
         normalizer = VecNormalize.load(str(vn), dummy)
         normalizer.training = False
         normalizer.norm_reward = False
+    elif _run_normalizes(cfg):
+        expected = vn.name if vn is not None else "vecnormalize.pkl-style statistics (unknown file name)"
+        raise FileNotFoundError(
+            f"{run_dir} was trained on normalized observations, but {path.name} has no statistics beside it "
+            f"(expected {expected}); its policy cannot be evaluated on raw observations"
+        )
     # the wrappers the policy was trained under are part of the policy (e.g. a residual action)
     from cj_envs.wrappers import ResidualAction
 
