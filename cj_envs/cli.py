@@ -5,10 +5,11 @@ Verbs::
     cj-envs list                                   # registered env IDs, agents, presets
     cj-envs train --algo sac --env cj_envs/WristSuture-v0 [--seed 0] [--n-timesteps N]
                   [--conf-file configs/sac.yml] [--env-kwargs '{"reference": "random"}']
-                  [--randomization moderate] [--log-dir runs] [--evaluate] [--db PATH]
+                  [--randomization moderate] [--log-dir runs] [--save-freq N] [--evaluate] [--db PATH]
+    cj-envs train --resume RUN                     # continue a killed run to its budget
     cj-envs evaluate --env ID --agent cascade|random|<run dir> [--episodes N] [--seed S]
                   [--env-kwargs JSON] [--record] [--db PATH] [--notes TEXT]
-    cj-envs leaderboard [--env ID] [--db PATH]
+    cj-envs leaderboard [--env ID] [--db PATH] [--add-row KEPT.json]
     cj-envs demo  [--n-timesteps N] [--db PATH]    # short train + evaluate + leaderboard row
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole

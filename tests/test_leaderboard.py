@@ -105,3 +105,54 @@ def test_bootstrap_interval_narrows_with_more_runs():
 
 def test_empty_board(tmp_path):
     assert "no runs" in Leaderboard(tmp_path / "lb.sqlite").markdown()
+
+
+def test_a_store_that_is_not_a_leaderboard_is_named(tmp_path):
+    import sqlite3
+
+    from cj_envs.leaderboard import LeaderboardError
+
+    garbage = tmp_path / "garbage.sqlite"
+    garbage.write_bytes(b"\x00not sqlite" * 100)
+    with pytest.raises(LeaderboardError, match=f"{garbage}.*not a valid leaderboard store"):
+        Leaderboard(garbage).rows()
+    other = tmp_path / "other.sqlite"
+    with sqlite3.connect(other) as con:
+        con.execute("CREATE TABLE songs (title TEXT)")
+    with pytest.raises(LeaderboardError, match="without a 'runs' table"):
+        Leaderboard(other).markdown()
+    with sqlite3.connect(other) as con:  # someone else's file is not extended with our tables
+        assert {r[0] for r in con.execute("SELECT name FROM sqlite_master")} == {"songs"}
+
+
+def test_a_failed_write_keeps_the_row_beside_the_run_and_it_can_be_stored_later(tmp_path, monkeypatch):
+    import json
+    import sqlite3
+
+    from cj_envs.leaderboard import LeaderboardError
+
+    run_dir = tmp_path / "runs" / "r1"
+    run_dir.mkdir(parents=True)
+    lb = Leaderboard(tmp_path / "lb.sqlite")
+    row = dict(env_id=ENV, agent="sac", algo="sac", train_seed=3, n_timesteps=1000, metrics={"rmse_delta_deg": 0.9},
+               n_episodes=4, config={"hyperparams": {"tau": 0.02}}, model_path=str(run_dir / "model.zip"))
+
+    def read_only(self, row, meta):
+        raise sqlite3.OperationalError("attempt to write a readonly database")
+
+    monkeypatch.setattr(Leaderboard, "_insert", read_only)
+    with pytest.raises(LeaderboardError) as info:
+        lb.add(**row)
+    (kept,) = run_dir.glob("leaderboard_row__sac__*.json")
+    msg = str(info.value)
+    assert "\n" not in msg and str(lb.path) in msg and "readonly" in msg and str(kept) in msg
+    blob = json.loads(kept.read_text())
+    assert blob["store"] == str(lb.path) and blob["row"]["metrics"] == {"rmse_delta_deg": 0.9}
+    monkeypatch.undo()
+
+    rid = Leaderboard(tmp_path / "lb.sqlite").add_kept_row(kept)
+    (stored,) = Leaderboard(tmp_path / "lb.sqlite").rows()
+    assert stored["id"] == rid and stored["created_at"] == blob["meta"]["created_at"]
+    assert {k: stored[k] for k in row} == row
+    with pytest.raises(ValueError, match="not a leaderboard row"):
+        lb.add_kept_row(tmp_path / "lb.sqlite")
