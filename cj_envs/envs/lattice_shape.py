@@ -108,13 +108,16 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from cj_envs.backends.lattice import AnalyticLatticeBatch
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models import fm_lattice as fl
 from cj_envs.models.fm_lattice import LatticeParams, LatticeReference
 
 __all__ = [
     "LatticeShapeEnv",
+    "LatticeShapeVectorEnv",
     "GOALS",
     "goal_features",
     "sample_target",
@@ -127,6 +130,7 @@ GOALS = ("tip_pose", "tip_position", "vertices")
 _SCALE_MM = 60.0  # positions in the observation are divided by the lattice length
 _SELECTIONS = np.array([c for c in itertools.product(range(4), repeat=3) if any(c)])  # 63 selections
 #: grid lines of the lattice (row neighbours, then column neighbours), vertex index pairs
+_ONE_HOT = np.vstack([np.zeros(3), np.eye(3)])  # compliant axis 0..3 → one-hot over ω_i,1..3
 GRID_BARS = [(v, v + 1) for v in range(fl.N_VERTICES) if v % 3 != 2] + [(v, v + 3) for v in range(18)]
 
 
@@ -377,11 +381,86 @@ class LatticeShapeEnv(CJEnv):
                                             np.concatenate(hi).astype(np.float32), dtype=np.float32)
         self.target_reference = LatticeReference()
         self.target_cycles: list[dict[str, Any]] = []
-        self._target = goal_features(fl.lattice_shape((0, 0, 0), np.zeros(3), self.nominal_params), goal)
-        self._target_shape = fl.lattice_shape((0, 0, 0), np.zeros(3), self.nominal_params)
+        self._obs_low = self.observation_space.low.astype(float)
+        self._obs_high = self.observation_space.high.astype(float)
+        self._set_target(LatticeReference(), [])
         self._command_mm = 0.0
         self._t = 0.0
         self._heater_seconds = 0.0
+
+    # --- task code on batches (the single env is the batch of one; the vector env calls it too)
+    def _decode_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heater powers (B, 6) and tendon commands (B,) mm of checked actions (B, 7)."""
+        if self.action_mode == "continuous":
+            a = np.clip(a, -1.0, 1.0)
+            return (a[:, :6] > 0).astype(float), 0.5 * (a[:, 6] + 1.0) * self.max_tendon_mm
+        if np.any((a < 0) | (a >= self.action_space.nvec)):
+            bad = np.flatnonzero(np.any((a < 0) | (a >= self.action_space.nvec), axis=1))
+            raise ValueError(f"actions of envs {bad.tolist()} are not in {self.action_space}")
+        return a[:, :6].astype(float), a[:, 6] / (self.tendon_levels - 1) * self.max_tendon_mm
+
+    def _goal_scaled(self, shape: fl.LatticeShape) -> np.ndarray:
+        """(B, n_goal) the goal slice of the observation for target shapes (batched)."""
+        x = goal_features(shape, self.goal)
+        if self.goal == "tip_pose":
+            return np.concatenate([x[:, :3] / _SCALE_MM, x[:, 3:]], axis=1)
+        return x / _SCALE_MM
+
+    def _observe(self, temperature, melted, axes, command_mm, displacement, tension, bends, vertices, tip,
+                 goal_scaled) -> np.ndarray:
+        """(B, n) float32 observations from batched quantities (see the Observation Space)."""
+        p = self.nominal_params
+        B = temperature.shape[0]
+        if self.observe == "vertices":
+            shape = vertices.reshape(B, -1) / _SCALE_MM
+        else:
+            shape = np.concatenate([tip[:, :3, 3] / _SCALE_MM, tip[:, :3, 2]], axis=1)
+        tendon = np.stack([command_mm / self.max_tendon_mm, displacement / self.max_tendon_mm,
+                           tension / p.tendon_force_max], axis=1)
+        temp = (temperature - p.T_ambient) / (p.T_full - p.T_ambient)
+        obs = np.concatenate([temp, melted, _ONE_HOT[axes].reshape(B, 9), tendon, bends / math.pi, shape, goal_scaled],
+                             axis=1)
+        return np.minimum(np.maximum(obs, self._obs_low), self._obs_high).astype(np.float32)
+
+    def _errors_batch(self, vertices, tip, target_vertices, target_tip, melted) -> dict[str, np.ndarray]:
+        """The error terms of the info, (B,) arrays, from batched shapes and targets."""
+        c = np.clip(np.sum(tip[:, :3, 2] * target_tip[:, :3, 2], axis=1), -1.0, 1.0)
+        d = vertices - target_vertices
+        dv2 = np.sum(d * d, axis=-1)
+        dt = tip[:, :3, 3] - target_tip[:, :3, 3]
+        out = {
+            "tip_error_mm": np.sqrt(np.sum(dt * dt, axis=1)),
+            "normal_error_deg": np.degrees(np.arccos(c)),
+            "vertex_rms_error_mm": np.sqrt(np.mean(dv2, axis=1)),
+            "vertex_max_error_mm": np.sqrt(dv2.max(axis=1)),
+        }
+        if self.goal == "vertices":
+            err = out["vertex_rms_error_mm"]
+            within = out["vertex_max_error_mm"] <= self.vertex_tolerance_mm
+        elif self.goal == "tip_position":
+            err = out["tip_error_mm"]
+            within = err <= self.position_tolerance_mm
+        else:
+            err = out["tip_error_mm"] + self.normal_weight_mm * np.radians(out["normal_error_deg"])
+            within = (out["tip_error_mm"] <= self.position_tolerance_mm) & \
+                (out["normal_error_deg"] <= self.normal_tolerance_deg)
+        frozen = ~melted.any(axis=1)
+        out.update(error_mm=err, within_tolerance=within, shape_frozen=frozen, is_success=within & frozen)
+        return out
+
+    def _reward_terms(self, errors: Mapping[str, np.ndarray], heaters: np.ndarray) -> dict[str, np.ndarray]:
+        """The reward terms (B,) (see Rewards); the reward is their sum in this order."""
+        B = heaters.shape[0]
+        return {
+            "reward_error": -self.error_weight * errors["error_mm"],
+            "reward_energy": -self.energy_weight * heaters.mean(axis=1),
+            "reward_time": np.full(B, -self.time_weight),
+            "reward_success": np.where(errors["is_success"], self.success_bonus, 0.0),
+        }
+
+    @staticmethod
+    def _reward_sum(terms: Mapping[str, np.ndarray]) -> np.ndarray:
+        return terms["reward_error"] + terms["reward_energy"] + terms["reward_time"] + terms["reward_success"]
 
     # --- helpers --------------------------------------------------------------------------
     def _decode(self, action: Any) -> tuple[np.ndarray, float]:
@@ -392,11 +471,10 @@ class LatticeShapeEnv(CJEnv):
             a = a.astype(float)
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"action must be finite, got {a}")
-            a = np.clip(a, -1.0, 1.0)
-            return (a[:6] > 0).astype(float), 0.5 * (a[6] + 1.0) * self.max_tendon_mm
-        if not self.action_space.contains(a.astype(np.int64)):
+        elif not self.action_space.contains(a.astype(np.int64)):
             raise ValueError(f"action {a} is not in {self.action_space}")
-        return a[:6].astype(float), float(a[6]) / (self.tendon_levels - 1) * self.max_tendon_mm
+        heaters, tendon = self._decode_batch(a[None])
+        return heaters[0], float(tendon[0])
 
     def _features(self) -> np.ndarray:
         be = self.backend
@@ -416,85 +494,48 @@ class LatticeShapeEnv(CJEnv):
         return x
 
     def _obs(self) -> np.ndarray:
-        be, p = self.backend, self.nominal_params
-        temp = (be.temperatures() - p.T_ambient) / (p.T_full - p.T_ambient)
-        axes = be.compliant_axes()
-        onehot = np.zeros((3, 3))
-        for i, a in enumerate(axes):
-            if a > 0:
-                onehot[i, a - 1] = 1.0
-        tendon = [self._command_mm / self.max_tendon_mm, be.tendon_displacement() / self.max_tendon_mm,
-                  be.tendon_tension() / p.tendon_force_max]
-        if self.observe == "vertices":
-            shape = be.vertex_positions().reshape(-1) / _SCALE_MM
-        else:
-            tip = be.tip_frame()
-            shape = np.concatenate([tip[:3, 3] / _SCALE_MM, tip[:3, 2]])
-        obs = np.concatenate([temp, be.melted().astype(float), onehot.ravel(), tendon,
-                              be.segment_bends() / math.pi, shape, self._scaled(self._target, self.goal)])
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        be = self.backend
+        return self._observe(
+            be.temperatures()[None], be.melted()[None], be.compliant_axes()[None], np.array([self._command_mm]),
+            np.array([be.tendon_displacement()]), np.array([be.tendon_tension()]), be.segment_bends()[None],
+            be.vertex_positions()[None], be.tip_frame()[None], self._goal_row,
+        )[0]
 
     def _errors(self) -> dict[str, Any]:
         be = self.backend
-        vertices = be.vertex_positions()
-        tip = be.tip_frame()
-        tv = self._target_shape.vertices
-        tt = self._target_shape.tip
-        c = float(np.clip(tip[:3, 2] @ tt[:3, 2], -1.0, 1.0))
-        dv = np.linalg.norm(vertices - tv, axis=-1)
-        out = {
-            "tip_error_mm": float(np.linalg.norm(tip[:3, 3] - tt[:3, 3])),
-            "normal_error_deg": math.degrees(math.acos(c)),
-            "vertex_rms_error_mm": float(np.sqrt(np.mean(dv * dv))),
-            "vertex_max_error_mm": float(dv.max()),
-        }
-        if self.goal == "vertices":
-            err = out["vertex_rms_error_mm"]
-            within = out["vertex_max_error_mm"] <= self.vertex_tolerance_mm
-        elif self.goal == "tip_position":
-            err = out["tip_error_mm"]
-            within = err <= self.position_tolerance_mm
-        else:
-            err = out["tip_error_mm"] + self.normal_weight_mm * math.radians(out["normal_error_deg"])
-            within = out["tip_error_mm"] <= self.position_tolerance_mm and \
-                out["normal_error_deg"] <= self.normal_tolerance_deg
-        frozen = not bool(be.melted().any())
-        out.update(error_mm=float(err), within_tolerance=bool(within), shape_frozen=frozen,
-                   is_success=bool(within and frozen))
-        return out
+        e = self._errors_batch(be.vertex_positions()[None], be.tip_frame()[None], self._target_shape.vertices[None],
+                               self._target_shape.tip[None], be.melted()[None])
+        return {k: (bool(v[0]) if v.dtype == bool else float(v[0])) for k, v in e.items()}
 
     def _set_target(self, ref: LatticeReference, cycles: list[dict[str, Any]]) -> None:
         self.target_reference = ref
         self.target_cycles = cycles
         self._target_shape = fl.lattice_shape((0, 0, 0), np.zeros(3), self.params, ref)
         self._target = goal_features(self._target_shape, self.goal)
+        self._goal_row = self._goal_scaled(fl.LatticeShape(self._target_shape.vertices[None],
+                                                           self._target_shape.frames[None], None))
 
-    def _draw_target(self, n_cycles: int) -> None:
+    def _draw_target(self, rng: np.random.Generator, params: LatticeParams,
+                     n_cycles: int) -> tuple[LatticeReference, list[dict[str, Any]]]:
+        """A target drawn from ``rng`` with the episode's params (multi-cycle targets that one
+        cycle reaches are redrawn; judged with the nominal params)."""
         tols = (self.position_tolerance_mm, self.normal_tolerance_deg, self.vertex_tolerance_mm)
         for _ in range(50):
-            ref, cycles = sample_target(self.np_random, self.params, n_cycles, min_bend_rad=self.min_bend_rad)
+            ref, cycles = sample_target(rng, params, n_cycles, min_bend_rad=self.min_bend_rad)
             if n_cycles == 1:
-                break
-            shape = fl.lattice_shape((0, 0, 0), np.zeros(3), self.params, ref)
+                return ref, cycles
+            shape = fl.lattice_shape((0, 0, 0), np.zeros(3), params, ref)
             if single_cycle_family(self.nominal_params).margin(shape, self.goal, tols) > self.single_cycle_margin:
-                break
-        else:
-            raise RuntimeError("could not draw a multi-cycle target that no single cycle reaches")
-        self._set_target(ref, cycles)
+                return ref, cycles
+        raise RuntimeError("could not draw a multi-cycle target that no single cycle reaches")
 
-    # --- gym API ----------------------------------------------------------------------------
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        randomized = self._begin_episode()
+    def _reset_options(self, options: Mapping[str, Any] | None) -> tuple[LatticeReference | None, Any]:
+        """(fixed target or None, n_cycles) from the reset options, checked."""
         options = dict(options or {})
         target = options.pop("target", None)
         n_cycles = options.pop("n_cycles", self.n_cycles)
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: ['n_cycles', 'target']")
-        self.backend.reset()
-        self._command_mm = 0.0
-        self._t = 0.0
-        self._heater_seconds = 0.0
         if target is not None:
             if isinstance(target, Mapping):
                 unknown = set(target) - {"axes", "bends"}
@@ -503,32 +544,44 @@ class LatticeShapeEnv(CJEnv):
                 target = LatticeReference(tuple(target["axes"]), tuple(target["bends"]))
             if not isinstance(target, LatticeReference):
                 raise TypeError(f"target must be a LatticeReference or a dict, got {type(target).__name__}")
-            self._set_target(target, [])
-        else:
-            if n_cycles == "random":
-                n_cycles = int(self.np_random.integers(1, 4))
-            if n_cycles not in (1, 2, 3):
-                raise ValueError(f"n_cycles must be 1, 2, 3 or 'random', got {n_cycles!r}")
-            self._draw_target(int(n_cycles))
+        elif n_cycles != "random" and n_cycles not in (1, 2, 3):
+            raise ValueError(f"n_cycles must be 1, 2, 3 or 'random', got {n_cycles!r}")
+        return target, n_cycles
+
+    def _new_target(self, rng: np.random.Generator, params: LatticeParams, target: LatticeReference | None,
+                    n_cycles: Any) -> tuple[LatticeReference, list[dict[str, Any]]]:
+        """The episode's target: the fixed one, or drawn (the number of cycles first)."""
+        if target is not None:
+            return target, []
+        if n_cycles == "random":
+            n_cycles = int(rng.integers(1, 4))
+        return self._draw_target(rng, params, int(n_cycles))
+
+    # --- gym API ----------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        randomized = self._begin_episode()
+        target, n_cycles = self._reset_options(options)
+        self.backend.reset()
+        self._command_mm = 0.0
+        self._t = 0.0
+        self._heater_seconds = 0.0
+        self._set_target(*self._new_target(self.np_random, self.params, target, n_cycles))
         info = self._errors()
         info.update(randomized=randomized, n_target_cycles=len(self.target_cycles))
         return self._obs(), info
 
     def step(self, action: Any):
         heaters, tendon_mm = self._decode(action)
-        self._command_mm = float(tendon_mm)
-        self.backend.step(np.concatenate([heaters, [tendon_mm]]))
+        self._command_mm = tendon_mm
+        be = self.backend
+        be.step(np.concatenate([heaters, [tendon_mm]]))
         self._t += self.dt
         self._heater_seconds += float(heaters.sum()) * self.dt
-        be = self.backend
         info = self._errors()
-        terms = {
-            "reward_error": -self.error_weight * info["error_mm"],
-            "reward_energy": -self.energy_weight * float(heaters.mean()),
-            "reward_time": -self.time_weight,
-            "reward_success": self.success_bonus if info["is_success"] else 0.0,
-        }
-        info.update(terms)
+        terms = self._reward_terms({"error_mm": np.array([info["error_mm"]]),
+                                    "is_success": np.array([info["is_success"]])}, heaters[None])
+        info.update({k: float(v[0]) for k, v in terms.items()})
         info.update(
             tendon_command_mm=self._command_mm, tendon_displacement_mm=be.tendon_displacement(),
             tension_N=be.tendon_tension(), tendon_saturated=be.tendon_saturated(),
@@ -536,7 +589,8 @@ class LatticeShapeEnv(CJEnv):
             compliant_axes=be.compliant_axes(), segment_bends_rad=be.segment_bends(), t_s=self._t,
             heater_seconds=self._heater_seconds,
         )
-        return self._obs(), float(sum(terms.values())), bool(info["is_success"]), False, info
+        reward = float(self._reward_sum(terms)[0])
+        return self._obs(), reward, info["is_success"], False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -601,3 +655,96 @@ class LatticeShapeEnv(CJEnv):
             fontsize=9,
         )
         return canvas.to_rgb()
+
+
+class LatticeShapeVectorEnv(CJVectorEnv):
+    """``num_envs`` copies of :class:`LatticeShapeEnv` stepped in batched numpy.
+
+    The physics is :class:`~cj_envs.backends.lattice.AnalyticLatticeBatch` (the single env's
+    backend is its batch of one); decoding, observation, errors and rewards are the single
+    env's batched methods, called on the template env. Each env draws its randomized params,
+    its number of target cycles and its target from its own generator, in the single env's
+    order; target sampling runs per resetting env. Only the analytic backend is batched (use
+    ``vectorization_mode="sync"`` for another).
+    """
+
+    single_env_class = LatticeShapeEnv
+
+    def _setup(self) -> None:
+        t: LatticeShapeEnv = self.template
+        if t.backend_name != "analytic":
+            raise ValueError(f"the native vector env batches the analytic backend, not {t.backend_name!r}; "
+                             "use gym.make_vec(..., vectorization_mode='sync')")
+        n = self.num_envs
+        self.batch = AnalyticLatticeBatch(t.nominal_params, n, dt=t.backend.dt, mode=t.backend.mode)
+        flat = fl.lattice_shape((0, 0, 0), np.zeros(3), t.nominal_params)
+        self._target_vertices = np.repeat(flat.vertices[None], n, axis=0)
+        self._target_tip = np.repeat(flat.tip[None], n, axis=0)
+        self._goal = np.repeat(t._goal_row, n, axis=0)
+        self._command = np.zeros(n)
+        self._time = np.zeros(n)
+        self._heater_seconds = np.zeros(n)
+        #: per env: the target reference shape and the cycles it was drawn from
+        self.target_references: list[LatticeReference] = [LatticeReference()] * n
+        self.target_cycles: list[list[dict[str, Any]]] = [[] for _ in range(n)]
+
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]):
+        t: LatticeShapeEnv = self.template
+        target, n_cycles = t._reset_options(options)
+        draws = [self.draw_params(int(i)) for i in idx]
+        if self.randomizer.active:
+            self.batch.set_env_params(idx, [p for p, _ in draws])
+        self.batch.reset(idx)
+        refs = []
+        for i, (params, _) in zip(idx, draws, strict=True):
+            ref, cycles = t._new_target(self.rngs[i], params, target, n_cycles)
+            self.target_references[i], self.target_cycles[i] = ref, cycles
+            refs.append(ref)
+        rb = fl.ReferenceBatch.of(refs)
+        shape = fl._shape_core(rb.axes, rb.bends, fl._Consts.of(self.batch.params).take(idx), eyelets=False)
+        self._target_vertices[idx] = shape.vertices
+        self._target_tip[idx] = shape.tip
+        self._goal[idx] = t._goal_scaled(shape)
+        self._command[idx] = 0.0
+        self._time[idx] = 0.0
+        self._heater_seconds[idx] = 0.0
+        errors = self._errors(idx)
+        infos = []
+        for j, (i, (_, draw)) in enumerate(zip(idx, draws, strict=True)):
+            info = {k: (bool(v[j]) if v.dtype == bool else float(v[j])) for k, v in errors.items()}
+            info.update(randomized=draw, n_target_cycles=len(self.target_cycles[i]))
+            infos.append(info)
+        return self._observations(idx), infos
+
+    def _step_envs(self, actions: np.ndarray, active: np.ndarray):
+        t: LatticeShapeEnv = self.template
+        heaters, tendon = t._decode_batch(actions)
+        b = self.batch
+        b.step(heaters, tendon)
+        self._command = tendon
+        self._time = self._time + b.dt
+        self._heater_seconds = self._heater_seconds + heaters.sum(axis=1) * b.dt
+        info = self._errors(slice(None))
+        terms = t._reward_terms(info, heaters)
+        info.update(terms)
+        info.update(
+            tendon_command_mm=tendon, tendon_displacement_mm=b.tendon_displacement(),
+            tension_N=b.tendon_tension(), tendon_saturated=b.tendon_saturated(),
+            solver_failed=~b.converged(), n_melted=b.melted().sum(axis=1),
+            compliant_axes=b.compliant_axes(), segment_bends_rad=b.segment_bends(), t_s=self._time,
+            heater_seconds=self._heater_seconds,
+        )
+        return self._observations(slice(None)), t._reward_sum(terms), info["is_success"], info
+
+    def _errors(self, idx) -> dict[str, np.ndarray]:
+        b = self.batch
+        return self.template._errors_batch(b.vertex_positions()[idx], b.tip_frame()[idx], self._target_vertices[idx],
+                                           self._target_tip[idx], b.melted()[idx])
+
+    def _observations(self, idx) -> np.ndarray:
+        b = self.batch
+        return self.template._observe(
+            b.temperatures()[idx], b.melted()[idx], b.compliant_axes()[idx], self._command[idx],
+            b.tendon_displacement()[idx], b.tendon_tension()[idx], b.segment_bends()[idx], b.vertex_positions()[idx],
+            b.tip_frame()[idx], self._goal[idx],
+        )

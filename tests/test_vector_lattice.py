@@ -1,0 +1,219 @@
+"""The native vector env of the lattice (LatticeShapeVectorEnv) and its batched statics.
+
+Random actions rarely melt a zone (a zone needs ~8 s of continuous heating), so besides
+``assert_matches_sync`` the equivalence is checked with a scripted policy that melts, pulls,
+holds and lets the zones solidify, so references change (successive melting) at different
+times in different envs.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from vector_check import _compare_infos, _compare_obs, assert_matches_sync
+
+import cj_envs  # noqa: F401
+from cj_envs.envs.lattice_shape import LatticeShapeVectorEnv
+from cj_envs.models import fm_lattice as fl
+from cj_envs.models.fm_lattice import LatticeParams, LatticeReference, ReferenceBatch
+
+P = LatticeParams()
+IDS = ["cj_envs/LatticeShape-v0", "cj_envs/LatticeShapeDiscrete-v0"]
+
+
+class _CyclePolicy:
+    """Per env: heat a random set of zones for 10–14 steps with the tendon held, pull, then
+    switch the heaters off and hold for 14–18 steps (the zones solidify, the bend commits)."""
+
+    def __init__(self, n: int, discrete: bool, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.n, self.discrete = n, discrete
+        self.phase = np.zeros(n, dtype=int)
+        self.left = np.zeros(n, dtype=int)
+        self.zones = np.zeros((n, 6), dtype=bool)
+        self.pull = np.zeros(n)
+
+    def __call__(self) -> np.ndarray:
+        for i in range(self.n):
+            if self.left[i] == 0:
+                self.phase[i] ^= 1
+                if self.phase[i]:  # heat
+                    self.zones[i] = self.rng.random(6) < 0.35
+                    self.left[i] = self.rng.integers(10, 15)
+                else:
+                    self.left[i] = self.rng.integers(14, 19)
+            if self.phase[i] and self.left[i] <= 3:
+                self.pull[i] = np.clip(self.pull[i] + self.rng.uniform(-0.5, 1.5), 0.0, 8.0)
+            self.left[i] -= 1
+        heat = self.zones & (self.phase[:, None] == 1)
+        if self.discrete:
+            return np.concatenate([heat, np.round(self.pull / 8.0 * 160)[:, None]], axis=1).astype(np.int64)
+        return np.concatenate([np.where(heat, 1.0, -1.0), (self.pull / 4.0 - 1.0)[:, None]], axis=1).astype(np.float32)
+
+
+def _scripted_matches_sync(env_id, *, num_envs=4, steps=120, autoreset_mode="next_step", seed=3,
+                           reset_at=(17, 50), **kwargs):
+    modes = gym.vector.AutoresetMode
+    mode = {"next_step": modes.NEXT_STEP, "same_step": modes.SAME_STEP}[autoreset_mode]
+    native = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                          autoreset_mode=autoreset_mode, **kwargs)
+    sync = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode},
+                        **kwargs)
+    policy = _CyclePolicy(num_envs, "Discrete" in env_id, seed)
+    stats = {"melted": 0, "committed": 0, "ends": 0, "taut": 0}
+    try:
+        o1, i1 = native.reset(seed=seed)
+        o2, i2 = sync.reset(seed=seed)
+        _compare_obs(o1, o2, "reset obs")
+        _compare_infos(i1, i2, "reset info", None)
+        for t in range(steps):
+            if t in reset_at:
+                mask = np.zeros(num_envs, dtype=bool)
+                mask[t % 2::2] = True
+                o1, i1 = native.reset(options={"reset_mask": mask})
+                o2, i2 = sync.reset(options={"reset_mask": mask.copy()})
+                _compare_obs(o1, o2, f"masked reset at {t}")
+                _compare_infos(i1, i2, f"masked reset info at {t}", None)
+            a = policy()
+            o1, r1, te1, tr1, i1 = native.step(a.copy())
+            o2, r2, te2, tr2, i2 = sync.step(a.copy())
+            np.testing.assert_array_equal(te1, te2, err_msg=f"step {t}: terminated")
+            np.testing.assert_array_equal(tr1, tr2, err_msg=f"step {t}: truncated")
+            _compare_obs(o1, o2, f"step {t}: obs")
+            np.testing.assert_allclose(r1, r2, rtol=1e-7, atol=1e-7, err_msg=f"step {t}: reward")
+            _compare_infos(i1, i2, f"step {t}: info", None)
+            state = native.unwrapped.batch.state
+            stats["melted"] += int(np.sum(i2["_n_melted"] & (i2["n_melted"] > 0)))
+            stats["committed"] += int(np.sum((state.ref_axes > 0).any(axis=1)))
+            stats["taut"] += int(np.sum(i2["_tension_N"] & (i2["tension_N"] > 0)))
+            stats["ends"] += int(np.sum(te2 | tr2))
+    finally:
+        native.close()
+        sync.close()
+    # the check must have exercised what it is about
+    assert stats["melted"] > 50 and stats["committed"] > 20 and stats["taut"] > 20 and stats["ends"] >= num_envs, stats
+    return stats
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("env_id", IDS)
+def test_random_actions_match_sync_with_randomization(env_id, mode):
+    assert_matches_sync(env_id, num_envs=4, steps=40, autoreset_mode=mode, max_episode_steps=12,
+                        randomization="wide")
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+@pytest.mark.parametrize("env_id", IDS)
+def test_melt_cycles_match_sync_with_randomization(env_id, mode):
+    _scripted_matches_sync(env_id, autoreset_mode=mode, max_episode_steps=45, randomization="moderate")
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"goal": "vertices", "observe": "tip", "n_cycles": 1, "randomization": "wide"},
+    {"goal": "tip_position", "n_cycles": 2},
+    {"backend_kwargs": {"mode": "tension"}, "n_cycles": 3},
+])
+def test_modes_match_sync(kwargs):
+    _scripted_matches_sync("cj_envs/LatticeShape-v0", steps=90, max_episode_steps=40, **kwargs)
+
+
+def test_reset_options_apply_to_the_envs_reset():
+    venv = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=3)
+    target = LatticeReference((3, 0, 1), (0.5, 0.0, 0.3))
+    _, info = venv.reset(seed=0, options={"target": target})
+    assert all(r == target for r in venv.unwrapped.target_references)
+    assert np.all(info["n_target_cycles"] == 0)
+    _, info = venv.reset(options={"n_cycles": 3, "reset_mask": np.array([True, False, True])})
+    assert info["n_target_cycles"][0] == 3 and info["n_target_cycles"][2] == 3 and not info["_n_target_cycles"][1]
+    with pytest.raises(ValueError, match="unknown reset options"):
+        venv.reset(options={"targett": None})
+    venv.close()
+    with pytest.raises(ValueError, match="analytic"):
+        LatticeShapeVectorEnv(2, backend="mujoco")
+
+
+# ------------------------------------------------------------------------------------------
+# batched statics
+
+
+def _cases(rng, n):
+    axes = rng.integers(0, 4, (n, 3))
+    axes[0] = (1, 2, 3)
+    refs_axes = np.where(rng.random((n, 3)) < 0.4, axes, 0)
+    refs_axes[axes == 0] = rng.integers(0, 4, (n, 3))[axes == 0]
+    bends = np.where(refs_axes > 0, rng.uniform(-0.8, 0.8, (n, 3)), 0.0)
+    return axes, ReferenceBatch(refs_axes, bends)
+
+
+def test_batched_statics_equal_one_by_one():
+    rng = np.random.default_rng(11)
+    n = 40
+    axes, refs = _cases(rng, n)
+    d = rng.uniform(-1.0, 12.0, n)  # slack, taut and stalled commands
+    q0 = rng.uniform(-0.5, 0.5, (n, 3))
+    t0 = np.where(rng.random(n) < 0.5, rng.uniform(0.0, 25.0, n), np.nan)
+    f = rng.uniform(0.0, 20.0, n)
+    bd = fl.solve_displacement(axes, d, P, refs, q0=q0, tension0=t0)
+    bt = fl.solve_tension(axes, f, P, refs, q0=q0)
+    kinds = set()
+    for i in range(n):
+        one = fl.solve_displacement(axes[i], d[i], P, refs[i], q0=q0[i],
+                                    tension0=None if np.isnan(t0[i]) else t0[i])
+        kinds.add((one.slack, one.saturated))
+        np.testing.assert_allclose(bd.angles[i], one.angles, atol=1e-12)
+        for name in ("tension", "tendon_length", "residual", "length_residual"):
+            assert getattr(bd, name)[i] == pytest.approx(getattr(one, name), abs=1e-12), name
+        for name in ("slack", "saturated", "converged", "iterations"):
+            assert getattr(bd, name)[i] == getattr(one, name), name
+        one = fl.solve_tension(axes[i], f[i], P, refs[i], q0=q0[i])
+        np.testing.assert_allclose(bt.angles[i], one.angles, atol=1e-12)
+        assert bt.converged[i] == one.converged and bt.iterations[i] == one.iterations
+    assert kinds >= {(True, False), (False, False), (False, True)}  # every branch ran in the batch
+    assert np.all(bd.converged) and np.all(bt.converged)
+
+
+def test_a_failing_element_leaves_the_others_alone():
+    rng = np.random.default_rng(12)
+    n = 12
+    axes, refs = _cases(rng, n)
+    axes[:, :] = np.maximum(axes, 1)
+    refs = ReferenceBatch(np.where(refs.axes == axes, refs.axes, 0), np.where(refs.axes == axes, refs.bends, 0.0))
+    d = rng.uniform(0.5, 4.0, n)
+    full = fl.solve_displacement(axes, d, P, refs)
+    starved = fl.solve_displacement(axes, d, P, refs, max_iter=1)  # the fallback gets one step
+    # a stiffness so large that no tension within the stall force pulls the tendon: stalls
+    k = np.full(n, P.joint_stiffness)
+    k[3] = 1e6
+    stacked = fl.LatticeParams.__new__(fl.LatticeParams)
+    for name, value in P.__dict__.items():
+        object.__setattr__(stacked, name, value)
+    object.__setattr__(stacked, "joint_stiffness", k)
+    mixed = fl.solve_displacement(axes, d, stacked, refs)
+    for st in (full, starved, mixed):
+        assert np.all(np.isfinite(st.angles)) and np.all(np.isfinite(st.tension))
+    assert mixed.saturated[3] and not full.saturated[3]
+    others = np.arange(n) != 3
+    np.testing.assert_array_equal(mixed.angles[others], full.angles[others])
+    # an element that cannot converge reports it, finite, without disturbing the rest
+    bad = fl.solve_tension(axes, np.full(n, 10.0), P, refs, max_iter=1)
+    good = fl.solve_tension(axes, np.full(n, 10.0), P, refs)
+    assert not np.all(bad.converged) and np.all(good.converged) and np.all(np.isfinite(bad.angles))
+
+
+def test_batched_transition_equals_one_by_one():
+    n = 6
+    singles = [fl.initial_state(P) for _ in range(n)]
+    batch = fl.initial_batch_state(P, n)
+    policy = _CyclePolicy(n, False, seed=5)
+    for _ in range(70):
+        a = policy()
+        heat = (a[:, :6] > 0).astype(float)
+        pull = 0.5 * (a[:, 6].astype(float) + 1.0) * 8.0
+        batch = fl.step_batch(batch, heat, pull, 1.0, P)
+        singles = [fl.step(s, heat[i], pull[i], 1.0, P) for i, s in enumerate(singles)]
+        for i, s in enumerate(singles):
+            np.testing.assert_allclose(batch.angles[i], s.angles, atol=1e-12)
+            assert tuple(batch.ref_axes[i]) == s.reference.axes
+            np.testing.assert_allclose(batch.ref_bends[i], s.reference.bends, atol=1e-12)
+    assert np.any(batch.ref_axes > 0)
