@@ -64,6 +64,34 @@ Geometry and conventions (the paper's figures are lost; MODELS.md defaults and o
 
 Units: mm, N, N·mm, rad; moduli MPa (= N/mm²); stiffness EI in N·mm²; masses in kg only in
 :func:`hysteresis_loop` and :func:`friction_coefficient` (ratios).
+
+Batching and cost
+-----------------
+:func:`solve_statics` solves every beam of every element of a batch at once (one CEIS Newton
+step per beam and sweep, each element leaving the batch when it converges, per-element params
+from :func:`~cj_envs.models._params.stack_params`); the single env is the batch of one. A warm
+solve (an env step) takes 7–13 sweeps at ``tol`` 1e-9: the error falls ≈ 10× per sweep, set by
+the friction coupling (a beam's bending changes the cones of eq. 8 and so the tension of every
+segment distal to it). Measured with ``scripts/bench_vector_notched_tube.py --scaling`` (one
+warm solve, random pulls; shared 2-core machine, so read the trends):
+
+===========  ===============  ==========================  ============================
+beams        one tube (ms)    1024 tubes (ms, µs/tube)    sweeps (one / batch max)
+===========  ===============  ==========================  ============================
+2            1.9              21 (21)                     9 / 10
+4            2.2              40 (39)                     10 / 11
+8            2.3              78 (77)                     9 / 12
+12           2.1              116 (113)                   7 / 13
+16           2.1              158 (154)                   7 / 13
+22           3.1              227 (222)                   10 / 14
+===========  ===============  ==========================  ============================
+
+One tube costs the same whatever its beams: numpy's per-call overhead (≈ 200 array operations
+per sweep) dominates. A batch costs ≈ 10 µs per tube and beam: per element, the elliptic
+functions of the CEIS (scipy's ``ellipj`` and ``elliprd``, ≈ 0.2 µs each per evaluation, two
+evaluations per beam and sweep for the finite-difference Newton slope). It grows slightly
+faster than linearly in the beam count because the sweeps do (the slowest element's chain of
+friction cones is longer), and the batch's iterations are those of its slowest elements.
 """
 
 from __future__ import annotations
