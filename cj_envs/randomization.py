@@ -23,9 +23,23 @@ std, clipped to the required low/high), ``choice`` (values, optional probabiliti
 ``dataclasses.replace`` in the order choices → fields → groups, and are reported as
 ``{name: value}`` (``info["randomized"]`` at reset).
 
-A spec is validated when it is built: an unknown name, an unknown distribution or key, or a
-range that would give an impossible value (a negative modulus, ``mu < 0``: the bounds declared
-by :func:`cj_envs.models._params.param`) raises ``ValueError`` naming the key.
+A spec is validated when it is built (so when the env is made, never at a later reset), and
+``ValueError`` names the key of
+
+* an unknown name, distribution or key; a bound, mean, std or value that is not a number (a
+  string, None); a ``relative`` that is not a bool; a normal whose mean lies outside its clip
+  bounds; a continuous distribution (or ``relative``) on an integer field (``N``, ``n_beams``:
+  use ``choice`` or ``constant`` with integers);
+* a range that gives an impossible value of one field (a negative modulus, ``mu < 0``: the
+  bounds declared by :func:`cj_envs.models._params.param`);
+* a range that breaks a constraint *between* fields that the params class checks in its
+  ``__post_init__`` (the tube's ``inner_radius`` below its ``outer_radius``, the helical joint's
+  ``D_I`` below ``D_o``, the lattice's ``T_ambient`` below ``T_solidify``). The params are built,
+  through the same path a draw takes, at the corners of the spec's support: the centre of every
+  range; each key at its low and at its high (each choice at each value) with the others at their
+  centres; and every combination of lows and highs when there are at most
+  :data:`MAX_CORNERS` of them, else the all-low and all-high ones. The constraints of these
+  models are monotone in each field, so a range that passes its corners gives valid draws.
 
 Presets ``"nominal"``, ``"moderate"``, ``"wide"`` (and any other) are defined per env in
 ``configs/randomization/<EnvName>.yml`` (EnvName = the ID without namespace and version).
@@ -34,7 +48,9 @@ Presets ``"nominal"``, ``"moderate"``, ``"wide"`` (and any other) are defined pe
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+import numbers
 from collections.abc import Mapping
 from typing import Any
 
@@ -94,6 +110,14 @@ def load_preset(env_id: str, preset: str) -> dict[str, Any]:
     return dict(spec)
 
 
+#: at most this many combinations of lows and highs are all built when a spec is checked
+MAX_CORNERS = 64
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, bool)
+
+
 def _check_dist(name: str, d: Any) -> dict[str, Any]:
     if not isinstance(d, Mapping):
         raise ValueError(f"randomization[{name!r}] must be a mapping with a 'dist' key, got {d!r}")
@@ -109,25 +133,57 @@ def _check_dist(name: str, d: Any) -> dict[str, Any]:
     extra = keys - required - optional
     if extra:
         raise ValueError(f"randomization[{name!r}] ({kind}) has unknown keys {sorted(extra)}")
+    if "relative" in d and not isinstance(d["relative"], (bool, np.bool_)):
+        raise ValueError(f"randomization[{name!r}]: relative must be true or false, got {d['relative']!r}")
     if kind in ("uniform", "loguniform", "normal"):
+        for key in ("low", "high", "mean", "std"):
+            if key in d and not _is_number(d[key]):
+                raise ValueError(f"randomization[{name!r}] ({kind}): {key} must be a number, got {d[key]!r}")
         lo, hi = float(d["low"]), float(d["high"])
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
             raise ValueError(f"randomization[{name!r}]: need finite low <= high, got low={lo}, high={hi}")
         if kind == "loguniform" and lo <= 0:
             raise ValueError(f"randomization[{name!r}] (loguniform): low must be > 0, got {lo}")
-        if kind == "normal" and not float(d["std"]) >= 0:
-            raise ValueError(f"randomization[{name!r}] (normal): std must be >= 0, got {d['std']}")
+        if kind == "normal":
+            if not float(d["std"]) >= 0 or not math.isfinite(float(d["std"])):
+                raise ValueError(f"randomization[{name!r}] (normal): std must be finite and >= 0, got {d['std']}")
+            if not lo <= float(d["mean"]) <= hi:
+                raise ValueError(
+                    f"randomization[{name!r}] (normal): mean {d['mean']} lies outside its clip bounds "
+                    f"[{lo}, {hi}]: most draws would sit on a bound"
+                )
     if kind == "choice":
         values = d["values"]
         if not isinstance(values, (list, tuple)) or not values:
             raise ValueError(f"randomization[{name!r}] (choice): values must be a non-empty list")
         if "p" in d:
-            p = np.asarray(d["p"], dtype=float)
+            try:
+                p = np.asarray(d["p"], dtype=float)
+            except (TypeError, ValueError):
+                p = np.array([np.nan])  # reported below
             if p.shape != (len(values),) or np.any(p < 0) or not np.isclose(p.sum(), 1.0):
                 raise ValueError(
                     f"randomization[{name!r}] (choice): p must be {len(values)} probabilities summing to 1"
                 )
     return d
+
+
+def _centre(d: Mapping[str, Any]) -> Any:
+    """A value inside the support: the middle of a range (geometric for loguniform)."""
+    kind = d["dist"]
+    if kind == "choice":
+        return d["values"][0]
+    if kind == "constant":
+        return d["value"]
+    if kind == "normal":
+        return float(d["mean"])
+    if kind == "loguniform":
+        return math.sqrt(float(d["low"]) * float(d["high"]))
+    return 0.5 * (float(d["low"]) + float(d["high"]))
+
+
+def _integer_fields(cls: type) -> set[str]:
+    return {f.name for f in dataclasses.fields(cls) if f.type in (int, "int")}
 
 
 def _support(d: Mapping[str, Any]) -> list[Any]:
@@ -167,6 +223,9 @@ class Randomizer:
         groups: Mapping[str, tuple[str, ...]] = getattr(cls, "RANDOMIZATION_GROUPS", {})
         choices: Mapping[str, str] = getattr(cls, "RANDOMIZATION_CHOICES", {})
         where = f" for {env_id}" if env_id else ""
+        integers = _integer_fields(cls)
+        if spec is not None and not isinstance(spec, Mapping):
+            raise TypeError(f"a randomization spec must be a mapping of names to distributions, got {type(spec)}")
         for name, dist in (spec or {}).items():
             d = _check_dist(name, dist)
             support = _support(d)
@@ -180,17 +239,26 @@ class Randomizer:
                         raise ValueError(f"randomization[{name!r}]: value {v!r} is not possible: {exc}") from exc
             elif name in groups:
                 for v in support:
-                    if not isinstance(v, (int, float)) or not v > 0:
+                    if not _is_number(v) or not v > 0:
                         raise ValueError(
                             f"randomization[{name!r}] is a group factor and must stay > 0, got {v!r}"
                         )
                     for field in groups[name]:
                         check_value(infos[field], getattr(nominal, field) * v, f"randomization[{name!r}] → {field}")
-            elif name in infos and isinstance(getattr(nominal, name), (int, float)):
+            elif name in infos and _is_number(getattr(nominal, name)):
+                if name in integers and (d["dist"] not in ("choice", "constant") or d.get("relative")):
+                    raise ValueError(
+                        f"randomization[{name!r}]: {cls.__name__}.{name} is an integer field; give it a choice "
+                        f"or a constant of integers, not a {'relative ' if d.get('relative') else ''}{d['dist']}"
+                    )
                 base = getattr(nominal, name) if d.get("relative") else 1.0
                 for v in support:
-                    if not isinstance(v, (int, float)):
+                    if not _is_number(v):
                         raise ValueError(f"randomization[{name!r}]: values must be numbers, got {v!r}")
+                    if name in integers and not isinstance(v, numbers.Integral):
+                        raise ValueError(
+                            f"randomization[{name!r}]: {cls.__name__}.{name} is an integer field, got {v!r}"
+                        )
                     check_value(infos[name], base * v, f"randomization[{name!r}]")
             else:
                 known = sorted(set(n for n in infos if isinstance(getattr(nominal, n), (int, float))))
@@ -201,6 +269,44 @@ class Randomizer:
             self.spec[name] = d
         self._groups = groups
         self._choices = choices
+        self._check_corners()
+
+    def _corners(self) -> list[tuple[str, list[str], dict[str, Any]]]:
+        """(description, keys off their centre, draws) of the points :meth:`_check_corners` builds,
+        most specific first."""
+        centre = {name: _centre(d) for name, d in self.spec.items()}
+        points = [("every key at the centre of its range", list(self.spec), dict(centre))]
+        for name, d in self.spec.items():
+            for v in _support(d):
+                if v != centre[name]:
+                    points.append((f"{name} = {v!r} with the other keys at their centres", [name], {**centre, name: v}))
+        supports = {name: _support(d) for name, d in self.spec.items()}
+        varying = [name for name, sup in supports.items() if len(sup) > 1]
+        if len(varying) > 1:
+            n_combos = math.prod(len(supports[name]) for name in varying)
+            if n_combos <= MAX_CORNERS:
+                combos = itertools.product(*(supports[name] for name in varying))
+            else:
+                combos = iter([tuple(supports[name][0] for name in varying),
+                               tuple(supports[name][-1] for name in varying)])
+            for combo in combos:
+                point = {**centre, **dict(zip(varying, combo, strict=True))}
+                desc = ", ".join(f"{name} = {point[name]!r}" for name in varying)
+                points.append((f"the corner {desc}", varying, point))
+        return points
+
+    def _check_corners(self) -> None:
+        """Build the params at the corners of the support through :meth:`_apply`, so that the
+        params class's own checks (its ``__post_init__``) run on them now rather than at a reset."""
+        if not self.spec:
+            return
+        cls = type(self.nominal).__name__
+        where = f" for {self.env_id}" if self.env_id else ""
+        for desc, keys, draws in self._corners():
+            try:
+                self._apply(draws)
+            except (ValueError, KeyError, ArithmeticError) as exc:
+                raise ValueError(f"randomization{keys}{where}: {desc} gives impossible {cls}: {exc}") from exc
 
     @classmethod
     def from_arg(cls, randomization: str | Mapping[str, Any] | None, nominal: Any, env_id: str) -> Randomizer:
@@ -224,6 +330,10 @@ class Randomizer:
         if not self.spec:
             return self.nominal, {}
         draws = {name: _draw(d, rng) for name, d in self.spec.items()}
+        return self._apply(draws), draws
+
+    def _apply(self, draws: Mapping[str, Any]) -> Any:
+        """The params for one value per spec key: choices, then fields, then group factors."""
         params = self.nominal
         for name, v in draws.items():
             if name in self._choices:
@@ -241,7 +351,7 @@ class Randomizer:
                     factors[field] = factors.get(field, 1.0) * v
         if factors:
             params = dataclasses.replace(params, **{f: getattr(params, f) * k for f, k in factors.items()})
-        return params, draws
+        return params
 
 
 def apply_shift(nominal: Any, shift: Mapping[str, Any]) -> Any:

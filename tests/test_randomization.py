@@ -78,3 +78,97 @@ def test_apply_shift_groups_and_fields():
     assert p.EsIs == pytest.approx(336.0) and p.EwIw == pytest.approx(160.0)
     assert p.valve_tau == pytest.approx(0.01)
     assert dataclasses.replace(p, mu=NOM.mu) != NOM
+
+
+# --- bad input refused when the env is made -------------------------------------------------
+
+def _tube():
+    from cj_envs.models.notched_tube import NotchedTubeParams
+
+    return NotchedTubeParams()
+
+
+def _uniform(low, high, **kw):
+    return {"dist": "uniform", "low": low, "high": high, **kw}
+
+
+@pytest.mark.parametrize(("spec", "match"), [
+    # the centre of the range already breaks r1 < r2 (27 of 50 seeds crashed at reset before)
+    ({"inner_radius": _uniform(4.0, 6.0)}, r"\['inner_radius'\].*inner_radius = 5.0 mm must be smaller"),
+    # only the high end does
+    ({"inner_radius": _uniform(4.0, 5.2)}, r"\['inner_radius'\].*: inner_radius = 5.2 with the other keys"),
+    # each key is fine with the other at its centre; only their corner is not
+    ({"inner_radius": _uniform(4.0, 4.8), "outer_radius": _uniform(4.6, 5.4)},
+     r"\['inner_radius', 'outer_radius'\].*: the corner inner_radius = 4.8, outer_radius = 4.6"),
+    # a relative factor: the beams must stay thinner than the inner diameter (8.8 mm; 0.6 mm × 16)
+    ({"beam_thickness": _uniform(1.0, 16.0, relative=True)}, r"\['beam_thickness'\].*inner diameter"),
+])
+def test_cross_field_constraints_are_checked_on_the_ranges(spec, match):
+    with pytest.raises(ValueError, match=match):
+        Randomizer(spec, _tube(), env_id="NotchedTubeReach")
+
+
+def test_cross_field_constraints_of_other_models_and_through_gym_make():
+    import gymnasium as gym
+
+    import cj_envs
+    from cj_envs.models.fm_lattice import LatticeParams
+    from cj_envs.models.helical_joint import HelicalJointParams
+
+    with pytest.raises(ValueError, match=r"\['T_ambient'\].*T_ambient < T_solidify"):
+        Randomizer({"T_ambient": _uniform(20.0, 60.0)}, LatticeParams())
+    with pytest.raises(ValueError, match=r"\['D_I'\].*D_I = 5.5 mm must be smaller than D_o"):
+        Randomizer({"D_I": _uniform(1.0, 5.5)}, HelicalJointParams())
+    gym.register_envs(cj_envs)
+    with pytest.raises(ValueError, match="inner_radius"):
+        gym.make("cj_envs/NotchedTubeReach-v0", randomization={"inner_radius": _uniform(4.0, 6.0)})
+
+
+def test_a_range_that_passes_its_corners_gives_valid_draws():
+    spec = {"inner_radius": _uniform(4.0, 4.8), "outer_radius": _uniform(4.9, 5.4),
+            "friction": {"dist": "loguniform", "low": 0.6, "high": 1.6}}
+    r = Randomizer(spec, _tube())
+    for seed in range(50):
+        p, d = r.sample(np.random.default_rng(seed))  # __post_init__ runs on every draw
+        assert p.inner_radius < p.outer_radius and p.inner_radius == d["inner_radius"]
+
+
+@pytest.mark.parametrize(("spec", "match"), [
+    ({"mu": {"dist": "uniform", "low": "0.5", "high": 0.9}}, r"\['mu'\].*low must be a number, got '0.5'"),
+    ({"mu": {"dist": "uniform", "low": 0.5, "high": None}}, r"\['mu'\].*high must be a number, got None"),
+    ({"mu": {"dist": "normal", "mean": 0.5, "std": "0.1", "low": 0.4, "high": 0.6}}, "std must be a number"),
+    ({"EsIs": _uniform(0.9, 1.1, relative="yes")}, r"\['EsIs'\]: relative must be true or false"),
+    ({"mu": {"dist": "normal", "mean": 1.5, "std": 0.1, "low": 0.7, "high": 1.1}},
+     r"\['mu'\].*mean 1.5 lies outside its clip bounds"),
+    ({"mu": {"dist": "choice", "values": [0.5], "p": ["a"]}}, "probabilities"),
+])
+def test_spec_types_are_checked_naming_the_key(spec, match):
+    with pytest.raises(ValueError, match=match):
+        Randomizer(spec, NOM)
+
+
+def test_integer_fields_take_integers_only():
+    tube = _tube()
+    for spec in ({"n_beams": _uniform(10, 14)}, {"n_beams": {"dist": "normal", "mean": 12, "std": 1, "low": 10,
+                                                            "high": 14}},
+                 {"n_beams": {"dist": "constant", "value": 2, "relative": True}}):
+        with pytest.raises(ValueError, match=r"\['n_beams'\].*integer field"):
+            Randomizer(spec, tube)
+    with pytest.raises(ValueError, match=r"\['n_beams'\].*integer field, got 12.5"):
+        Randomizer({"n_beams": {"dist": "choice", "values": [12, 12.5]}}, tube)
+    r = Randomizer({"n_beams": {"dist": "choice", "values": [10, 12]}}, tube)
+    assert {r.sample(np.random.default_rng(s))[0].n_beams for s in range(20)} == {10, 12}
+
+
+def test_params_of_the_wrong_type_name_the_field():
+    from cj_envs.models.hybrid_arm import HybridArmParams
+
+    with pytest.raises(TypeError, match=r"WristParams\.mu must be a number \(float.*got '0.3' of type str"):
+        WristParams(mu="0.3")
+    with pytest.raises(TypeError, match=r"WristParams\.EsIs must be a number.*None"):
+        dataclasses.replace(NOM, EsIs=None)
+    with pytest.raises(TypeError, match=r"HybridArmParams\.shaft_angles must be a tuple of numbers"):
+        HybridArmParams(shaft_angles=(0.0, "120", 240.0, 60.0, 180.0, 300.0))
+    assert WristParams(mu=np.float32(0.5)).mu == pytest.approx(0.5)  # numpy scalars are numbers
+    with pytest.raises(ValueError, match=r"WristParams\.mu"):  # and arrays (a batch) are checked elementwise
+        WristParams(mu=np.array([0.5, -0.1]))

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -30,6 +31,7 @@ class ParamInfo:
     high: float  # inclusive upper bound (+inf when unbounded)
     doc: str
     positive: bool  # strictly > 0 (moduli, lengths, masses)
+    kind: str = ""  # the declared type: "float", "int", "tuple[float, ...]", "str", … ("" if unknown)
 
 
 def param(
@@ -63,8 +65,15 @@ def param_info(params_or_cls: Any) -> dict[str, ParamInfo]:
             high=m.get("high", math.inf),
             doc=m.get("doc", ""),
             positive=m.get("positive", False),
+            kind=_declared_kind(f.type),
         )
     return out
+
+
+def _declared_kind(t: Any) -> str:
+    if isinstance(t, str):  # ``from __future__ import annotations``
+        return t.replace(" ", "")
+    return (t.__name__ if isinstance(t, type) else str(t)).replace(" ", "")
 
 
 def scalar_fields(params: Any) -> list[str]:
@@ -76,9 +85,41 @@ def scalar_fields(params: Any) -> list[str]:
     ]
 
 
+def _is_real(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_real_array(v: Any) -> bool:
+    return isinstance(v, np.ndarray) and v.dtype.kind in "iuf"
+
+
+def _check_type(info: ParamInfo, value: Any, owner: str) -> None:
+    """``TypeError`` naming the field when a number (or a tuple of numbers) is declared and the
+    value is not one (``mu="0.3"``, ``E=None``); numpy scalars and real arrays (a batch) pass.
+    Integrality and element counts are the owning dataclass's own checks."""
+    field = f"{owner}.{info.name}"
+    unit = f", {info.unit}" if info.unit else ""
+    if info.kind in ("float", "int"):
+        if not (_is_real(value) or _is_real_array(value)):
+            raise TypeError(
+                f"{field} must be a number ({info.kind}{unit}), got {value!r} of type {type(value).__name__}"
+            )
+    elif info.kind in ("tuple[float,...]", "tuple[int,...]"):
+        ok = _is_real_array(value) or (isinstance(value, (tuple, list)) and all(_is_real(v) for v in value))
+        if not ok:
+            raise TypeError(f"{field} must be a tuple of numbers ({info.kind}{unit}), got {value!r}")
+    elif info.kind == "str" and not isinstance(value, (str, np.ndarray)):
+        raise TypeError(f"{field} must be a string, got {value!r} of type {type(value).__name__}")
+
+
 def check_value(info: ParamInfo, value: Any, owner: str) -> None:
-    """Raise ``ValueError`` naming the field when ``value`` is outside its admissible range."""
-    values = value if isinstance(value, (tuple, list)) else (value,)
+    """Raise ``ValueError`` naming the field when ``value`` is outside its admissible range, and
+    ``TypeError`` naming it when the value is not of the declared kind (a string for a number)."""
+    _check_type(info, value, owner)
+    if isinstance(value, np.ndarray):  # a batch of values: every element is checked
+        values = value.astype(float).ravel().tolist() if value.dtype.kind in "biuf" else ()
+    else:
+        values = value if isinstance(value, (tuple, list)) else (value,)
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             try:
