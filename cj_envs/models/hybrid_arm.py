@@ -343,33 +343,39 @@ class HybridArmParams:
 # =============================================================================================
 
 
+# Taylor coefficients in t = θ² of S, A, B, A1, B1 (rows), lowest order first
+_ARC_SERIES = np.array([
+    [1.0, -1 / 6, 1 / 120, -1 / 5040, 1 / 362880],
+    [0.5, -1 / 24, 1 / 720, -1 / 40320, 1 / 3628800],
+    [1 / 6, -1 / 120, 1 / 5040, -1 / 362880, 1 / 39916800],
+    [-1 / 12, 1 / 180, -1 / 6720, 1 / 453600, -1 / 47900160],
+    [-1 / 60, 1 / 1260, -1 / 60480, 1 / 4989600, -1 / 622702080],
+])
+
+
 def _arc_coefficients(theta_sq: np.ndarray) -> tuple[np.ndarray, ...]:
     """S = sinθ/θ, A = (1−cosθ)/θ², B = (θ−sinθ)/θ³ and A1 = A'(θ)/θ, B1 = B'(θ)/θ as functions
-    of t = θ², with Taylor series (Horner in t) below θ = 0.25 rad, where the closed forms lose
-    digits; the first neglected terms there are < 1e-14 relative."""
+    of t = θ², with Taylor series (Horner in t, the five evaluated as one stacked array) below
+    θ = 0.25 rad, where the closed forms lose digits; the first neglected terms there are
+    < 1e-14 relative."""
     t = np.asarray(theta_sq, dtype=float)
     small = t < 0.0625
-    th = np.sqrt(np.where(small, 1.0, t))  # dummy 1.0 where the series is used
+    some_small = small.any()
+    if some_small:
+        coef = _ARC_SERIES.reshape((5, 5) + (1,) * t.ndim)
+        series = coef[:, 4] * t
+        for k in (3, 2, 1):
+            series = (coef[:, k] + series) * t
+        series = coef[:, 0] + series
+        if small.all():
+            return tuple(series)
+    th = np.sqrt(np.where(small, 1.0, t)) if some_small else np.sqrt(t)  # dummy 1.0 where the series is used
     s, c = np.sin(th), np.cos(th)
     th2 = th * th
-    S = np.where(small, 1 + t * (-1 / 6 + t * (1 / 120 + t * (-1 / 5040 + t / 362880))), s / th)
-    A = np.where(small, 0.5 + t * (-1 / 24 + t * (1 / 720 + t * (-1 / 40320 + t / 3628800))), (1 - c) / th2)
-    B = np.where(
-        small,
-        1 / 6 + t * (-1 / 120 + t * (1 / 5040 + t * (-1 / 362880 + t / 39916800))),
-        (th - s) / (th2 * th),
-    )
-    A1 = np.where(
-        small,
-        -1 / 12 + t * (1 / 180 + t * (-1 / 6720 + t * (1 / 453600 - t / 47900160))),
-        (th * s - 2 + 2 * c) / (th2 * th2),
-    )
-    B1 = np.where(
-        small,
-        -1 / 60 + t * (1 / 1260 + t * (-1 / 60480 + t * (1 / 4989600 - t / 622702080))),
-        ((1 - c) * th - 3 * th + 3 * s) / (th2 * th2 * th),
-    )
-    return S, A, B, A1, B1
+    th4 = th2 * th2
+    closed = np.stack([s / th, (1 - c) / th2, (th - s) / (th2 * th), (th * s - 2 + 2 * c) / th4,
+                       ((1 - c) * th - 3 * th + 3 * s) / (th4 * th)])
+    return tuple(np.where(small, series, closed) if some_small else closed)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -446,9 +452,9 @@ def arc_transform(rotation_vector: Any, length: float) -> np.ndarray:
 
 def dh_transform(theta: Any, d: Any, a: Any, alpha: Any) -> np.ndarray:
     """Standard Denavit-Hartenberg link transform ``Rz(θ) Tz(d) Tx(a) Rx(α)``, batched, (..., 4, 4)."""
-    theta, d, a, alpha = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (theta, d, a, alpha)))
+    theta, d, a, alpha = (np.asarray(x, dtype=float) for x in (theta, d, a, alpha))
     ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    T = np.zeros(theta.shape + (4, 4))
+    T = np.zeros(np.broadcast_shapes(theta.shape, d.shape, a.shape, alpha.shape) + (4, 4))
     T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = ct, -st * ca, st * sa, a * ct
     T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = st, ct * ca, -ct * sa, a * st
     T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = sa, ca, d
@@ -462,6 +468,7 @@ def dh_transform(theta: Any, d: Any, a: Any, alpha: Any) -> np.ndarray:
 # along z_D by the wrist length).
 _WRIST_BASE = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 _TIP_ALIGN = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+_TIP_ROT = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) @ _TIP_ALIGN[:3, :3]  # Rz(π/2), aligned
 
 
 def wrist_kinematics(
@@ -489,14 +496,16 @@ def wrist_kinematics(
     T1 = T0 @ dh_transform(pitch + np.pi / 2, 0.0, 0.0, np.pi / 2)
     T2 = T1 @ dh_transform(roll, params.pitch_link_length, 0.0, np.pi / 2)
     half = grip / 2.0
-    tip = T2 @ dh_transform(np.pi / 2, 0.0, params.jaw_length * np.cos(half), 0.0) @ _TIP_ALIGN
-    jaws = np.stack(
-        [
-            (T2 @ dh_transform(np.pi / 2 + half, 0.0, params.jaw_length, 0.0))[..., :3, 3],
-            (T2 @ dh_transform(np.pi / 2 - half, 0.0, params.jaw_length, 0.0))[..., :3, 3],
-        ],
-        axis=-2,
-    )
+    # the jaw links dh(π/2 ± grip/2, 0, L_j, 0) and the tip link dh(π/2, 0, L_j cos(grip/2), 0):
+    # their origins are offsets along x2 and y2, so they need no 4×4 products
+    R2, p2 = T2[..., :3, :3], T2[..., :3, 3]
+    along = (np.asarray(params.jaw_length) * np.cos(half))[..., None] * R2[..., :, 1]
+    across = (np.asarray(params.jaw_length) * np.sin(half))[..., None] * R2[..., :, 0]
+    tip = np.zeros(np.broadcast_shapes(T2.shape, (4, 4)))
+    tip[..., :3, :3] = R2 @ _TIP_ROT
+    tip[..., :3, 3] = p2 + along
+    tip[..., 3, 3] = 1.0
+    jaws = np.stack([p2 + along - across, p2 + along + across], axis=-2)
     centroid = T1[..., :3, 3] + 0.5 * np.asarray(params.wrist_length)[..., None] * T1[..., :3, 2]
     return {
         "pitch_frame": T1,
@@ -628,6 +637,16 @@ def _check_structure(params: HybridArmParams) -> None:
             raise ValueError(f"batched HybridArmParams must share {name} (it fixes the size of the problem)")
 
 
+@functools.lru_cache(maxsize=64)
+def _shaft_coefficients(shaft_angles: tuple[float, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 6) weights of Σ_s (1, c, s, c², cs, s²) and (2, m) of w_s = c_s φy − s_s φx, for shafts
+    at angles σ_s (deg), c_s = cos σ_s, s_s = sin σ_s."""
+    a = np.deg2rad(np.asarray(shaft_angles, dtype=float))
+    c, s = np.cos(a), np.sin(a)
+    return (_frozen(np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)),
+            _frozen(np.stack([c, -s])))
+
+
 class _PCCStatics:
     """The equilibrium equations (*) of a batch of B problems under piecewise constant curvature.
 
@@ -667,9 +686,7 @@ class _PCCStatics:
         self.stiffness = np.broadcast_to(params.unit_EI, (B, n))[..., None] / self.ell[..., None]  # N·mm/rad
         # tension of each shaft in each unit it passes, (B, n, m) N
         self.unit_tensions = tensions[:, None, :] * params.shaft_in_unit.T
-        c, s = params.shaft_directions.T
-        self._gram_coef = np.stack([np.ones_like(c), c * c, s * s, 2 * c, 2 * s, 2 * c * s])  # (6, m)
-        self._sum_coef = np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)  # (m, 6)
+        self._sum_coef, self._w_coef = _shaft_coefficients(tuple(params.shaft_angles))
         local = wrist_kinematics(np.eye(4), params, wrist[:, 0], wrist[:, 1], wrist[:, 2])
         self.wrist_local = local  # frames of the wrist on the distal disk's frame, (B, 4, 4)
         self.tip_local = local["tip_frame"][:, :3, 3]  # (B, 3)
@@ -682,6 +699,7 @@ class _PCCStatics:
         self.disk_weight, self.wrist_weight = disk_weight, wrist_weight
         self.tip_force, self.tip_couple = load[:, :3], load[:, 3:]
         self.loaded = bool(disk_weight.any() or wrist_weight.any() or load.any())
+        self.lateral_tip_force = bool(load[:, [0, 2]].any())
         # resultant world force on the part distal to disk j−1 (unit j), constant: (B, n, 3)
         distal_weight = np.cumsum(disk_weight[:, ::-1], axis=1)[:, ::-1] + wrist_weight[:, None]
         self.distal_force = np.broadcast_to(self.tip_force[:, None, :], (B, n, 3)).copy()
@@ -689,7 +707,7 @@ class _PCCStatics:
 
     def take(self, rows: np.ndarray) -> _PCCStatics:
         """The sub-batch ``rows`` (an int array into the batch)."""
-        if rows.size == self.size and np.array_equal(rows, np.arange(self.size)):
+        if rows.size == self.size and (rows.size == 1 or np.array_equal(rows, np.arange(self.size))):
             return self
         sub = object.__new__(_PCCStatics)
         for key, value in self.__dict__.items():
@@ -702,54 +720,101 @@ class _PCCStatics:
         return sub
 
     def residual(self, phi: np.ndarray) -> np.ndarray:
-        """(B, n, 2) N·mm for unit rotation vectors φ (B, n, 2) rad."""
-        R_unit, p_unit, omega, v = _arc(phi, self.ell, twists=True)
-        # shafts: chord c_s = p + cos_s X + sin_s Y of each unit, in its base disk's frame, with
-        # X, Y the moves of the distal disk's hole axes: (R − I) r e_x, (R − I) r e_y
-        X = R_unit[..., :, 0] * self.radius
-        X[..., 0] -= self.radius[..., 0]
-        Y = R_unit[..., :, 1] * self.radius
-        Y[..., 1] -= self.radius[..., 0]
-        vecs = np.stack([p_unit, X, Y], axis=-2)  # (B, n, 3, 3): rows p, X, Y
-        gram = vecs @ np.swapaxes(vecs, -1, -2)  # (B, n, 3, 3)
-        g6 = np.stack([gram[..., 0, 0], gram[..., 1, 1], gram[..., 2, 2], gram[..., 0, 1], gram[..., 0, 2],
-                       gram[..., 1, 2]], axis=-1)
-        chord = np.sqrt(g6 @ self._gram_coef)  # (B, n, m) mm
-        k = (self.unit_tensions / chord) @ self._sum_coef  # (B, n, 6): Σ T/L · (1, c, s, c², cs, s²)
-        # Σ T d (force of the shafts on the distal part, negated) and Σ T o × d (its moment)
-        force = k[..., 0:1] * p_unit + k[..., 1:2] * X + k[..., 2:3] * Y
-        a = k[..., 1:2] * p_unit + k[..., 3:4] * X + k[..., 4:5] * Y
-        b = k[..., 2:3] * p_unit + k[..., 4:5] * X + k[..., 5:6] * Y
-        r = self.radius[..., 0]
-        moment = np.stack([r * b[..., 2], -r * a[..., 2], r * (a[..., 1] - b[..., 0])], axis=-1)
-        force = -force
-        moment = -moment
-        if self.loaded:
-            F_loc, M_loc = self._external(R_unit, p_unit)
-            force = force + F_loc
-            moment = moment + M_loc
-        Q = np.sum(omega * moment[..., None, :] + v * force[..., None, :], axis=-1)
-        return self.stiffness * phi - Q
+        """(B, n, 2) N·mm for unit rotation vectors φ (B, n, 2) rad.
 
-    def _external(self, R_unit: np.ndarray, p_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        Written on the components of the unit arcs, (B, n) arrays, with the arc's structure
+        used to shorten it: with φ = (φx, φy), t = |φ|² and the coefficients S, A, B of
+        :func:`_arc_coefficients`, the unit's end point is ``p = ℓ (A φy, −A φx, 1 − B t)`` and
+        the chord of the shaft at (cos σ, sin σ) has ``L² = |p|² − 2 r ℓ E w + 2 A r² w²`` with
+        ``w = cos σ φy − sin σ φx`` and ``E = A² t + S (1 − B t)``.
+        """
+        px, py = phi[..., 0], phi[..., 1]
+        t = px * px + py * py
+        S, A, Bc, A1, B1 = _arc_coefficients(t)
+        ell, r = self.ell, self.radius[..., 0]  # (B, 1)
+        Apx, Apy = A * px, A * py
+        one_Bt = 1.0 - Bc * t
+        pux, puy, puz = ell * Apy, -ell * Apx, ell * one_Bt
+        # --- shafts: the chord lengths, then Σ T/L (1, c, s, c², cs, s²) per unit
+        E = Apx * Apx + Apy * Apy + S * one_Bt
+        pp = pux * pux + puy * puy + puz * puz
+        w = np.stack([py, px], axis=-1) @ self._w_coef  # (B, n, m)
+        chord_sq = pp[..., None] + w * ((2.0 * r * r)[..., None] * A[..., None] * w
+                                        - (2.0 * r * ell)[..., None] * E[..., None])
+        k = (self.unit_tensions / np.sqrt(chord_sq)) @ self._sum_coef  # (B, n, 6)
+        k0, k1, k2, k3, k4, k5 = (k[..., i] for i in range(6))
+        # Σ T d and Σ T o × d of the shafts crossing the unit (the distal part feels minus these)
+        q = r * (k2 * px - k1 * py)
+        fx, fy, fz = k0 * pux + Apy * q, k0 * puy - Apx * q, k0 * puz + S * q
+        rS = r * S
+        az = k1 * puz + rS * (k4 * px - k3 * py)
+        bz = k2 * puz + rS * (k5 * px - k4 * py)
+        ay = k1 * puy + r * Apx * (k3 * py - k4 * px)
+        bx = k2 * pux + r * Apy * (k5 * px - k4 * py)
+        mx, my, mz = -r * bz, r * az, -r * (ay - bx)
+        fx, fy, fz = -fx, -fy, -fz
+        if self.loaded:
+            (gx, gy, gz), (hx, hy, hz) = self._external(S, A, Bc, px, py, t, pux, puy, puz)
+            fx, fy, fz, mx, my, mz = fx + gx, fy + gy, fz + gz, mx + hx, my + hy, mz + hz
+        # generalized forces Q_a = ω_a · (M − p × F) + ∂p/∂φ_a · F (twists of the unit's end frame)
+        nx = mx - (puy * fz - puz * fy)
+        ny = my - (puz * fx - pux * fz)
+        nz = mz - (pux * fy - puy * fx)
+        Bxy = Bc * px * py
+        A1xy = A1 * px * py
+        dz = -(B1 * t + 2.0 * Bc)
+        Qx = ((1.0 - Bc * py * py) * nx + Bxy * ny - Apy * nz
+              + ell * (A1xy * fx - (A + A1 * px * px) * fy + dz * px * fz))
+        Qy = (Bxy * nx + (1.0 - Bc * px * px) * ny + Apx * nz
+              + ell * ((A + A1 * py * py) * fx - A1xy * fy + dz * py * fz))
+        out = self.stiffness * phi
+        out[..., 0] -= Qx
+        out[..., 1] -= Qy
+        return out
+
+    def _external(self, S, A, Bc, px, py, t, pux, puy, puz):
         """Resultant force and moment of the weights and the tip load distal to each unit, in the
-        unit's base disk frame, (B, n, 3) each."""
-        R, p = _chain_from_units(R_unit, p_unit)
+        unit's base disk frame: two triples of (B, n) arrays."""
+        B, n = px.shape
+        U = np.empty((B, n, 4, 4))  # homogeneous transform of each unit
+        U[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+        Apx, Apy = A * px, A * py
+        U[..., 0, 0] = 1.0 - Apy * py
+        U[..., 0, 1] = U[..., 1, 0] = Apx * py
+        U[..., 0, 2] = S * py
+        U[..., 1, 1] = 1.0 - Apx * px
+        U[..., 1, 2] = -S * px
+        U[..., 2, 0] = -S * py
+        U[..., 2, 1] = S * px
+        U[..., 2, 2] = 1.0 - A * t
+        U[..., 0, 3], U[..., 1, 3], U[..., 2, 3] = pux, puy, puz
+        T = np.empty((B, n + 1, 4, 4))
+        T[:, 0] = np.eye(4)
+        for j in range(n):
+            T[:, j + 1] = T[:, j] @ U[:, j]
+        R, p = T[..., :3, :3], T[..., :3, 3]
         w = self.disk_weight
-        moment = np.zeros_like(p[:, 1:])  # p_i × (0, −w_i, 0) about the world origin
-        moment[..., 0] = w * p[:, 1:, 2]
-        moment[..., 2] = -w * p[:, 1:, 0]
-        moment = np.cumsum(moment[:, ::-1], axis=1)[:, ::-1]
+        Mx = np.cumsum((w * p[:, 1:, 2])[:, ::-1], axis=1)[:, ::-1]  # Σ_{i≥j} p_i × (0, −w_i, 0)
+        Mz = -np.cumsum((w * p[:, 1:, 0])[:, ::-1], axis=1)[:, ::-1]
         Rn, pn = R[:, -1], p[:, -1]
         c = pn + (Rn @ self.centroid_local[..., None])[..., 0]
         tip = pn + (Rn @ self.tip_local[..., None])[..., 0]
         const = _cross(tip, self.tip_force) + self.tip_couple
         const[:, 0] += self.wrist_weight * c[:, 2]
         const[:, 2] -= self.wrist_weight * c[:, 0]
-        F = self.distal_force
-        M = moment + const[:, None, :] - _cross(p[:, :-1], F)  # about disk j−1's centre
-        Rt = np.swapaxes(R[:, :-1], -1, -2)
-        return (Rt @ F[..., None])[..., 0], (Rt @ M[..., None])[..., 0]
+        Fx, Fy, Fz = self.tip_force[:, 0:1], self.distal_force[..., 1], self.tip_force[:, 2:3]
+        q0, q1, q2 = p[:, :-1, 0], p[:, :-1, 1], p[:, :-1, 2]  # about disk j−1's centre
+        Mx = Mx + const[:, 0:1] - (q1 * Fz - q2 * Fy)
+        My = const[:, 1:2] - (q2 * Fx - q0 * Fz)
+        Mz = Mz + const[:, 2:3] - (q0 * Fy - q1 * Fx)
+        # R^T v of the base disk of each unit, on contiguous (B, n) components of R
+        Rb = np.moveaxis(R[:, :-1], 1, -1).copy()  # (B, 3, 3, n)
+        M = tuple(Mx * Rb[:, 0, a] + My * Rb[:, 1, a] + Mz * Rb[:, 2, a] for a in range(3))
+        if self.lateral_tip_force:
+            F = tuple(Fx * Rb[:, 0, a] + Fy * Rb[:, 1, a] + Fz * Rb[:, 2, a] for a in range(3))
+        else:  # weights and a vertical tip force: F = (0, Fy, 0)
+            F = tuple(Fy * Rb[:, 1, a] for a in range(3))
+        return F, M
 
     def frames(self, phi: np.ndarray, insertion: np.ndarray) -> dict[str, np.ndarray]:
         """Disk rotations and centres and the wrist's world frames of shapes φ (B, n, 2)."""
@@ -1147,19 +1212,26 @@ def _newton_step(H: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(big)[:, None], dx * scale[:, None], 0.0)
 
 
-def _broyden_update(H: np.ndarray, rows: np.ndarray, s: np.ndarray, y: np.ndarray) -> None:
+def _broyden_update(H: np.ndarray, rows: np.ndarray | slice, s: np.ndarray, y: np.ndarray) -> None:
     """Broyden's ("good") update of the Jacobian J ← J + (y − J s) sᵀ / sᵀs, applied to the
     inverse estimates ``H[rows]`` with the Sherman-Morrison formula, in place. A near-singular
     update (sᵀ H y ≈ 0) is skipped: that problem keeps its estimate."""
-    if not rows.size:
-        return
     Hr = H[rows]
+    if not len(Hr):
+        return
     Hy = (Hr @ y[..., None])[..., 0]
     sH = (s[:, None, :] @ Hr)[:, 0]
     denom = np.sum(s * Hy, axis=-1)
     ok = np.abs(denom) > 1e-12 * np.linalg.norm(s, axis=-1) * np.linalg.norm(Hy, axis=-1)
     coef = np.where(ok, 1.0 / np.where(ok, denom, 1.0), 0.0)
-    H[rows] = Hr + ((s - Hy) * coef[:, None])[:, :, None] * sH[:, None, :]
+    Hr += ((s - Hy) * coef[:, None])[:, :, None] * sH[:, None, :]
+    if not isinstance(rows, slice):
+        H[rows] = Hr
+
+
+def _rows(mask: np.ndarray) -> np.ndarray | slice:
+    """The problems where ``mask`` holds: a slice when that is all of them (no copies)."""
+    return slice(None) if mask.all() else np.flatnonzero(mask)
 
 
 def _newton_batch(
@@ -1189,18 +1261,26 @@ def _newton_batch(
         iters[alive] += 1
         norm0 = np.linalg.norm(r, axis=-1)
         refresh = alive & ~has_h
-        rows = np.flatnonzero(alive & has_h)
-        if rows.size:  # a step with the estimated inverse Jacobian
+        trial_rows = alive & has_h
+        if trial_rows.any():  # a step with the estimated inverse Jacobian
+            rows = _rows(trial_rows)
+            ids = np.arange(B)[rows]
             dx = _newton_step(H[rows], r[rows])
-            rn = _flat_residual(problem.take(rows), x[rows] + dx)
+            rn = _flat_residual(problem.take(ids), x[rows] + dx)
             ok = np.isfinite(rn).all(axis=-1)
-            ok[ok] = np.linalg.norm(rn[ok], axis=-1) < 0.5 * norm0[rows[ok]]
-            acc = rows[ok]
-            _broyden_update(H, acc, dx[ok], rn[ok] - r[acc])
-            x[acc] += dx[ok]
-            r[acc] = rn[ok]
-            res[acc] = np.max(np.abs(rn[ok]), axis=-1)
-            refresh[rows[~ok]] = True
+            ok[ok] = np.linalg.norm(rn[ok], axis=-1) < 0.5 * norm0[rows][ok]
+            if ok.all():
+                _broyden_update(H, rows, dx, rn - r[rows])
+                x[rows] += dx
+                r[rows] = rn
+                res[rows] = np.max(np.abs(rn), axis=-1)
+            else:
+                acc = ids[ok]
+                _broyden_update(H, acc, dx[ok], rn[ok] - r[acc])
+                x[acc] += dx[ok]
+                r[acc] = rn[ok]
+                res[acc] = np.max(np.abs(rn[ok]), axis=-1)
+                refresh[ids[~ok]] = True
         rows = np.flatnonzero(refresh)
         if rows.size:  # a fresh Jacobian and a line search
             H[rows] = _inverse(_fd_jacobian(problem.take(rows), x[rows], r[rows]))
