@@ -157,8 +157,12 @@ class _CableDriveBatch:
         self.pull_rate = _check_rate("pull_rate", pull_rate)
         self.coefficients = _full_rows(self._coefficients_class.of(params), self.num_envs)
         n, k = self.num_envs, self.n_cables
+        self._force_step = self.force_rate * self.control_dt  # N per step
+        self._pull_step = self.pull_rate * self.control_dt  # mm per step
+        self._never_failed = np.zeros(n, dtype=bool)
+        self._never_failed.flags.writeable = False
         self.forces = np.zeros((n, k))
-        self.failed = np.zeros(n, dtype=bool)
+        self.failed = self._never_failed
         self._set_statics(self._statics(self.forces, self.coefficients))
         self.pulls = self._pulled
 
@@ -194,19 +198,22 @@ class _CableDriveBatch:
                 raise RuntimeError(f"no equilibrium found for the initial pulls of envs {bad}: {pulls[~ok]} mm")
             statics = self._statics(forces, coefficients)
         self._write_statics(idx, statics)
-        self.forces[idx], self.pulls[idx], self.failed[idx] = forces, pulls, False
+        self.forces[idx], self.pulls[idx] = forces, pulls
+        if self.failed[idx].any():
+            self.failed = self.failed.copy()
+            self.failed[idx] = False
 
     def step(self, command: np.ndarray, *, mode: str = "force") -> None:
         """One control step of every env: ``command`` (num_envs, n_cables), tensions (N) or pulls (mm)."""
         if mode == "force":
-            limit = self.force_rate * self.control_dt
-            self.forces = self.forces + np.clip(command - self.forces, -limit, limit)
-            self.failed = np.zeros(self.num_envs, dtype=bool)
+            limit = self._force_step
+            self.forces = self.forces + np.minimum(np.maximum(command - self.forces, -limit), limit)
+            self.failed = self._never_failed
             self._set_statics(self._statics(self.forces, self.coefficients))
             self.pulls = self._pulled
         elif mode == "displacement":
-            limit = self.pull_rate * self.control_dt
-            pulls = self.pulls + np.clip(command - self.pulls, -limit, limit)
+            limit = self._pull_step
+            pulls = self.pulls + np.minimum(np.maximum(command - self.pulls, -limit), limit)
             forces, ok = self._forces_of(pulls, self.coefficients, self.forces != 0.0)
             self.failed = ~ok
             keep = self.failed[:, None]  # a failed solve keeps the previous equilibrium (and says so)
@@ -219,8 +226,8 @@ class _CableDriveBatch:
     def pose_of_forces(self, forces: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tip position (len(idx), 3) mm and axis of envs ``idx`` under ``forces`` (their params)."""
         idx = np.asarray(idx, dtype=np.intp)
-        view = self._view(self._statics(self._rows("forces", forces, len(idx)), _take_rows(self.coefficients, idx)))
-        return view.tip_position, view.tip_axis
+        statics = self._statics(self._rows("forces", forces, len(idx)), _take_rows(self.coefficients, idx))
+        return statics.tip_position, statics.tip_axis
 
     # --- helpers ----------------------------------------------------------------------------
     def _rows(self, name: str, value: Any, n: int) -> np.ndarray:
@@ -230,28 +237,22 @@ class _CableDriveBatch:
         return v
 
     def _write_statics(self, idx: np.ndarray, statics: Any) -> None:
-        view = self._view(statics)
-        for name in ("tip_position", "tip_axis", "theta", "yield_ratio", "proximal_end"):
-            getattr(self, name)[idx] = getattr(view, name)
-        self._pulled[idx] = view.pulled
+        for field, value in zip(self.statics, statics, strict=True):
+            field[idx] = value
 
     def _set_statics(self, statics: Any) -> None:
-        view = self._view(statics)
-        self.tip_position, self.tip_axis = view.tip_position, view.tip_axis
-        self.theta, self.yield_ratio = view.theta, view.yield_ratio
-        self.proximal_end, self._pulled = view.proximal_end, view.pulled
+        self.statics = statics
+        self._pulled = statics.pulled
 
-    # subclasses: _statics, _view, _forces_of
+    @property
+    def tip_position(self) -> np.ndarray:
+        return self.statics.tip_position
 
+    @property
+    def tip_axis(self) -> np.ndarray:
+        return self.statics.tip_axis
 
-class _StaticsView:
-    """The statics of a batch under the batch's names (one joint: per-joint axes of length 1)."""
-
-    __slots__ = ("tip_position", "tip_axis", "theta", "yield_ratio", "proximal_end", "pulled")
-
-    def __init__(self, tip_position, tip_axis, theta, yield_ratio, proximal_end, pulled) -> None:
-        self.tip_position, self.tip_axis, self.theta = tip_position, tip_axis, theta
-        self.yield_ratio, self.proximal_end, self.pulled = yield_ratio, proximal_end, pulled
+    # subclasses: _statics, _forces_of, theta, yield_ratio, proximal_end
 
 
 class AnalyticHelicalBatch(_CableDriveBatch):
@@ -264,12 +265,19 @@ class AnalyticHelicalBatch(_CableDriveBatch):
 
     @staticmethod
     def _statics(forces: np.ndarray, coefficients: JointCoefficients) -> hj.JointStatics:
-        return hj.joint_statics(forces[:, 0], forces[:, 1], coefficients)
+        return hj.joint_statics(forces, coefficients)
 
-    @staticmethod
-    def _view(s: hj.JointStatics) -> _StaticsView:
-        return _StaticsView(s.tip_position, s.tip_axis, s.theta[:, None], s.yield_ratio[:, None],
-                            s.tip_position, s.pulled)
+    @property
+    def theta(self) -> np.ndarray:
+        return self.statics.theta[:, None]
+
+    @property
+    def yield_ratio(self) -> np.ndarray:
+        return self.statics.yield_ratio[:, None]
+
+    @property
+    def proximal_end(self) -> np.ndarray:
+        return self.statics.tip_position
 
     @staticmethod
     def _forces_of(pulls: np.ndarray, coefficients: JointCoefficients, taut: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -290,9 +298,17 @@ class AnalyticHelicalSeriesBatch(_CableDriveBatch):
     def _statics(forces: np.ndarray, coefficients: SeriesCoefficients) -> hj.SeriesStatics:
         return hj.series_statics(forces, coefficients)
 
-    @staticmethod
-    def _view(s: hj.SeriesStatics) -> _StaticsView:
-        return _StaticsView(s.tip_position, s.tip_axis, s.theta, s.yield_ratio, s.proximal_end, s.pulled)
+    @property
+    def theta(self) -> np.ndarray:
+        return self.statics.theta
+
+    @property
+    def yield_ratio(self) -> np.ndarray:
+        return self.statics.yield_ratio
+
+    @property
+    def proximal_end(self) -> np.ndarray:
+        return self.statics.proximal_end
 
     @staticmethod
     def _forces_of(pulls: np.ndarray, coefficients: SeriesCoefficients, taut: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -125,9 +125,15 @@ _ACTION_MODES = ("force", "displacement")
 _ROW0 = np.array([0])  # the single env: row 0 of its backend's batch of one
 
 
+_DEG_PER_RAD = 180.0 / math.pi
+_DEG_PER_HALF_RAD = 360.0 / math.pi
+_INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed"})
+
+
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
     """Row ``j`` of a batched info dict as the single env reports it (Python floats and bools, arrays)."""
-    return {k: (v[j].copy() if v.ndim > 1 else v[j].item()) for k, v in info.items()}
+    return {k: (v[j].copy() if v.ndim > 1 else bool(v[j]) if k in _INFO_FLAGS else float(v[j]))
+            for k, v in info.items()}
 
 
 class _HelicalReachBase(CJEnv):
@@ -237,16 +243,21 @@ class _HelicalReachBase(CJEnv):
         return np.array([r * math.cos(a), r * math.sin(a)])
 
     def _measure(self, state: Any, target_position: np.ndarray, target_axis: np.ndarray,
-                 prev_action: np.ndarray, rows: Any = slice(None)) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Observations (B, dim) float32 and the info measurements (arrays over B) of the envs
-        ``rows`` of a batched backend state (``backend.batch``), with their targets (B, 3) and
-        last actions (B, n_cables)."""
-        tip, axis = state.tip_position[rows], state.tip_axis[rows]
-        forces, ratio = state.forces[rows], state.yield_ratio[rows]
+                 prev_action: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Observations (B, dim) float32 and the info measurements (arrays over B) of a batched
+        backend state (``backend.batch``: all its envs, or those in ``rows``), with their targets
+        (B, 3) and last actions (B, n_cables)."""
+        tip, axis, forces = state.tip_position, state.tip_axis, state.forces
+        ratio, theta, pulls, failed = state.yield_ratio, state.theta, state.pulls, state.failed
+        end = state.proximal_end if self.n_cables == 4 else None
+        if rows is not None:
+            tip, axis, forces, ratio, theta, pulls, failed = (
+                v[rows] for v in (tip, axis, forces, ratio, theta, pulls, failed))
+            end = None if end is None else end[rows]
         d_pos, d_axis = target_position - tip, target_axis - axis
-        err_mm = np.sqrt(np.sum(d_pos * d_pos, axis=-1))
+        err_mm = np.hypot.reduce(d_pos, axis=-1)
         # the angle between unit vectors from their chord: 2 asin(|a − b|/2), accurate near 0
-        err_deg = np.degrees(2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(np.sum(d_axis * d_axis, axis=-1)), 1.0)))
+        err_deg = np.arcsin(np.minimum(0.5 * np.hypot.reduce(d_axis, axis=-1), 1.0)) * _DEG_PER_HALF_RAD
         if self.target == "position":
             success, e = err_mm < self.success_threshold_mm, err_mm
         elif self.target == "direction":
@@ -259,25 +270,25 @@ class _HelicalReachBase(CJEnv):
             "axis_error_deg": err_deg,
             "task_error": e,
             "is_success": success,
-            "yield_ratio": np.max(ratio, axis=-1),
-            "yielded": np.any(ratio > 1.0, axis=-1),
+            "yield_ratio": np.maximum.reduce(ratio, axis=-1),
+            "yielded": np.logical_or.reduce(ratio > 1.0, axis=-1),
             "cable_forces_n": forces,
-            "bending_angles_deg": np.degrees(state.theta[rows]),
-            "solver_failed": state.failed[rows],
+            "bending_angles_deg": theta * _DEG_PER_RAD,
+            "solver_failed": failed,
         }
         parts = [tip, axis, target_position, target_axis, d_pos, d_axis, prev_action,
-                 forces / self.max_force, state.pulls[rows] / self.max_pull]
-        if self.n_cables == 4:
-            parts.append(state.proximal_end[rows])
-        obs = np.concatenate(parts, axis=-1).astype(np.float32)
+                 forces / self.max_force, pulls / self.max_pull]
+        if end is not None:
+            parts.append(end)
+        obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         space = self.observation_space
-        return np.clip(obs, space.low, space.high, out=obs), info
+        return np.minimum(np.maximum(obs, space.low, out=obs), space.high, out=obs), info
 
     def _reward_terms(self, task_error: np.ndarray, action: np.ndarray, yielded: np.ndarray) -> dict[str, np.ndarray]:
         """The reward's terms (arrays over B) for the judged errors, clipped actions (B, n) and yields."""
         return {
             "reward_distance": -self.distance_weight * task_error,
-            "reward_ctrl": -self.ctrl_weight * np.mean(action * action, axis=-1),
+            "reward_ctrl": (-self.ctrl_weight / self.n_cables) * np.add.reduce(action * action, axis=-1),
             "reward_yield": np.where(yielded, -self.yield_penalty, 0.0),
         }
 
@@ -330,9 +341,9 @@ class _HelicalReachBase(CJEnv):
         a = np.asarray(action, dtype=float).reshape(1, self.n_cables)
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action}")
-        a = np.clip(a, -1.0, 1.0)
-        batch = self.backend.batch
-        self.backend.step(a[0] * self._action_scale, mode=self.action_mode)
+        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        batch = self.backend.batch  # the backend's own state (a batch of one): the command is checked
+        batch.step(a * self._action_scale, mode=self.action_mode)
         self._prev_action = a
         obs, info = self._measure(batch, self._target_position, self._target_axis, a)
         terms = self._reward_terms(info["task_error"], a, info["yielded"])
@@ -655,7 +666,7 @@ class _HelicalReachVectorBase(CJVectorEnv):
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         # every env steps (no generator is drawn from): the rows of the inactive ones are discarded
         t = self.template
-        a = np.clip(actions, -1.0, 1.0)
+        a = np.minimum(np.maximum(actions, -1.0), 1.0)
         self.batch.step(a * t._action_scale, mode=t.action_mode)
         self.prev_action = a
         obs, info = t._measure(self.batch, self.target_position, self.target_axis, a)

@@ -372,47 +372,70 @@ def _rot_z(angle: np.ndarray) -> np.ndarray:
     return out
 
 
-def _arc_terms(theta: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, ...]:
-    """cos θ, sin θ and the arc end's radial r(1 − cos θ) and axial r sin θ offsets (r = length/θ).
+def _stack_last(*columns: np.ndarray) -> np.ndarray:
+    """``np.stack(columns, axis=-1)`` for same-shaped arrays, without its per-call overhead
+    (the simulator's step stacks a few small arrays; the first column gives the shape)."""
+    out = np.empty(np.shape(columns[0]) + (len(columns),))
+    for k, column in enumerate(columns):
+        out[..., k] = column
+    return out
 
-    Written with the half angle, (1 − cos θ)/θ = sin(θ/2)·s and sin θ/θ = cos(θ/2)·s with
-    s = sin(θ/2)/(θ/2), so θ → 0 is exact (a straight segment along z), never 0/0.
+
+class _Arc(NamedTuple):
+    """A constant-curvature arc by its bending vector κ = θ (cos β, sin β) (rad) and length.
+
+    The end frame R = Rz(β) Ry(θ) Rz(−β) has the columns x = (1 − k₂κ_x², −k₂κ_xκ_y, −mκ_x),
+    y = (−k₂κ_xκ_y, 1 − k₂κ_y², −mκ_y), z = (mκ_x, mκ_y, cos θ) with the factors below, and
+    the end position is p = (g κ_x, g κ_y, axial). The factors are even functions of θ written
+    with the half angle and s = sin(θ/2)/(θ/2), so θ → 0 is exact (a straight segment along z),
+    never 0/0, and no bending-plane angle is needed.
     """
-    half = 0.5 * theta
-    sh, ch = np.sin(half), np.cos(half)
-    sinc = np.divide(sh, half, out=np.ones_like(half), where=half != 0.0)
-    return 1.0 - 2.0 * sh * sh, 2.0 * sh * ch, length * sh * sinc, length * ch * sinc
 
+    kx: np.ndarray  # rad, bending vector
+    ky: np.ndarray
+    g: np.ndarray  # mm/rad, lateral end offset per radian of κ: r (1 − cos θ)/θ = length s²/2
+    axial: np.ndarray  # mm, axial end offset r sin θ = length s cos(θ/2)
+    m: np.ndarray  # -, sin θ/θ = s cos(θ/2)
+    ct: np.ndarray  # -, cos θ = 1 − 2 sin²(θ/2)
+    k2: np.ndarray  # -, (1 − cos θ)/θ² = s²/2
 
-def _arc_axes(theta: np.ndarray, cb: np.ndarray, sb: np.ndarray, length: np.ndarray,
-              *, lateral: bool = True) -> tuple[np.ndarray, ...]:
-    """End position p and frame axes of the arc bent by θ in the plane at β (given as cos β,
-    sin β), each (…, 3): (p, z) or, with ``lateral``, (p, z, x, y) — the columns of
-    R = Rz(β) Ry(θ) Rz(−β)."""
-    ct, st, radial, axial = _arc_terms(theta, length)
-    p = np.stack([radial * cb, radial * sb, axial], axis=-1)
-    z = np.stack([cb * st, sb * st, ct], axis=-1)
-    if not lateral:
-        return p, z
-    x = np.stack([cb * cb * ct + sb * sb, cb * sb * (ct - 1.0), -cb * st], axis=-1)
-    y = np.stack([cb * sb * (ct - 1.0), sb * sb * ct + cb * cb, -sb * st], axis=-1)
-    return p, z, x, y
+    @classmethod
+    def of(cls, kx: np.ndarray, ky: np.ndarray, theta: np.ndarray, length: np.ndarray) -> _Arc:
+        """The arc with bending vector (kx, ky), θ = |κ| (given: callers have it) and ``length``."""
+        half = 0.5 * theta
+        sh = np.sin(half)
+        ch = np.cos(half)
+        straight = half == 0.0
+        s = (sh + straight) / (half + straight)  # sin(θ/2)/(θ/2), 1 at θ = 0
+        k2 = 0.5 * s * s
+        return cls(kx=kx, ky=ky, g=length * k2, axial=length * s * ch, m=s * ch, ct=1.0 - 2.0 * sh * sh, k2=k2)
 
+    def position(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """End position (mm), as components."""
+        return self.g * self.kx, self.g * self.ky, self.axial
 
-def _arc_frame(theta: np.ndarray, cb: np.ndarray, sb: np.ndarray, length: np.ndarray) -> np.ndarray:
-    """4×4 end frame of the arc bent by θ in the plane at β (given as cos β, sin β)."""
-    p, z, x, y = _arc_axes(theta, cb, sb, length)
-    T = np.zeros(p.shape[:-1] + (4, 4))
-    T[..., :3, 0], T[..., :3, 1], T[..., :3, 2], T[..., :3, 3] = x, y, z, p
-    T[..., 3, 3] = 1.0
-    return T
+    def axis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """End axis R e_z (unit), as components."""
+        return self.m * self.kx, self.m * self.ky, self.ct
 
+    def rotate(self, v0: np.ndarray, v1: np.ndarray, v2: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """R v for a vector v given in the arc's end frame, as components."""
+        s = self.kx * v0 + self.ky * v1
+        w = self.m * v2 - self.k2 * s
+        return v0 + self.kx * w, v1 + self.ky * w, self.ct * v2 - self.m * s
 
-def _plane_cos_sin(fx: np.ndarray, fy: np.ndarray, f_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos β, sin β of eq. (20) without the angle: (fx, fy)/F_xy, and β = 0 where F_xy = 0."""
-    loaded = f_xy > 0.0
-    return (np.divide(fx, f_xy, out=np.ones_like(f_xy), where=loaded),
-            np.divide(fy, f_xy, out=np.zeros_like(f_xy), where=loaded))
+    def frame(self) -> np.ndarray:
+        """The 4×4 end frame (…, 4, 4)."""
+        kx, ky, k2, m = self.kx, self.ky, self.k2, self.m
+        T = np.zeros(np.broadcast(kx, ky, self.axial).shape + (4, 4))
+        T[..., 0, 0] = 1.0 - k2 * kx * kx
+        T[..., 0, 1] = T[..., 1, 0] = -k2 * kx * ky
+        T[..., 1, 1] = 1.0 - k2 * ky * ky
+        T[..., 0, 2], T[..., 1, 2], T[..., 2, 2] = m * kx, m * ky, self.ct
+        T[..., 2, 0], T[..., 2, 1] = -m * kx, -m * ky
+        T[..., 0, 3], T[..., 1, 3], T[..., 2, 3] = self.position()
+        T[..., 3, 3] = 1.0
+        return T
 
 
 def arc_transform(theta: np.ndarray | float, beta: np.ndarray | float,
@@ -420,13 +443,13 @@ def arc_transform(theta: np.ndarray | float, beta: np.ndarray | float,
     """4×4 end frame of a constant-curvature arc of ``length`` (mm) bent by θ (rad) in plane β.
 
     p = [r(1−cos θ)cos β, r(1−cos θ)sin β, r sin θ] with r = length/θ, and
-    R = Rz(β) Ry(θ) Rz(−β) (no twist). Written with the half angle (see :func:`_arc_terms`),
-    so θ → 0 is exact (a straight segment along z), never 0/0.
+    R = Rz(β) Ry(θ) Rz(−β) (no twist). Written with the half angle (see :class:`_Arc`), so
+    θ → 0 is exact (a straight segment along z), never 0/0.
     """
     theta, beta, length = np.broadcast_arrays(
         _as_finite("theta", theta), _as_finite("beta", beta), _as_finite("length", length)
     )
-    return _arc_frame(theta, np.cos(beta), np.sin(beta), length)
+    return _Arc.of(theta * np.cos(beta), theta * np.sin(beta), np.abs(theta), length).frame()
 
 
 def tip_pose(fx: np.ndarray | float, fy: np.ndarray | float,
@@ -456,17 +479,20 @@ class JointCoefficients:
     l_0: np.ndarray | float  # mm, unloaded length of the flexible part
     stress_per_newton: np.ndarray | float  # MPa/N, peak stress per newton of F_xy
     yield_strength: np.ndarray | float  # MPa
+    lever: np.ndarray | float  # mm/N, (D/2)·dθ/dF_xy: a cable's path shortening per newton of bending load
+    yield_per_newton: np.ndarray | float  # 1/N, peak stress / yield strength per newton of F_xy
 
     @classmethod
     def of(cls, params: HelicalJointParams | JointCoefficients) -> JointCoefficients:
         """The coefficients of ``params`` (returned as is when they already are coefficients)."""
         if isinstance(params, cls):
             return params
+        compliance, D = params.bending_compliance, params.D
+        stress_per_newton = params.stress_concentration * _nominal_stress_per_newton(params)
         return cls(
-            bending_compliance=params.bending_compliance, axial_compliance=params.axial_compliance,
-            D=params.D, l_0=params.l_0,
-            stress_per_newton=params.stress_concentration * _nominal_stress_per_newton(params),
-            yield_strength=params.yield_strength,
+            bending_compliance=compliance, axial_compliance=params.axial_compliance, D=D, l_0=params.l_0,
+            stress_per_newton=stress_per_newton, yield_strength=params.yield_strength,
+            lever=0.5 * D * compliance, yield_per_newton=stress_per_newton / params.yield_strength,
         )
 
 
@@ -481,9 +507,8 @@ class JointStatics(NamedTuple):
     pulled: np.ndarray  # (…, 2) mm, signed path shortening of the cable each force's sign selects
 
 
-def joint_statics(fx: np.ndarray, fy: np.ndarray,
-                  params: HelicalJointParams | JointCoefficients) -> JointStatics:
-    """The joint's equilibrium under cable forces fx, fy (N), batched over leading axes.
+def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoefficients) -> JointStatics:
+    """The joint's equilibrium under cable forces (…, 2) = (fx, fy) (N), batched over leading axes.
 
     The same statics as :func:`joint_configuration` without the 4×4 frame, the bending-plane
     angle or the unloaded cables, and without input checks (the simulator's hot path: the
@@ -494,15 +519,14 @@ def joint_statics(fx: np.ndarray, fy: np.ndarray,
     ``copysign(y, f_k) + (D/2) dθ/dF_xy · f_k``.
     """
     c = JointCoefficients.of(params)
+    fx, fy = forces[..., 0], forces[..., 1]
     f_xy = np.hypot(fx, fy)
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
-    cb, sb = _plane_cos_sin(fx, fy, f_xy)
-    position, axis = _arc_axes(theta, cb, sb, c.l_0 - y, lateral=False)
-    lever = 0.5 * c.D * c.bending_compliance
-    pulled = np.stack([np.copysign(y, fx) + lever * fx, np.copysign(y, fy) + lever * fy], axis=-1)
-    return JointStatics(theta=theta, compression=y, yield_ratio=c.stress_per_newton * f_xy / c.yield_strength,
-                        tip_position=position, tip_axis=axis, pulled=pulled)
+    arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
+    pulled = _stack_last(np.copysign(y, fx) + c.lever * fx, np.copysign(y, fy) + c.lever * fy)
+    return JointStatics(theta=theta, compression=y, yield_ratio=c.yield_per_newton * f_xy,
+                        tip_position=_stack_last(*arc.position()), tip_axis=_stack_last(*arc.axis()), pulled=pulled)
 
 
 @dataclass(frozen=True)
@@ -528,11 +552,11 @@ def joint_configuration(fx: np.ndarray | float, fy: np.ndarray | float,
     f_xy = np.hypot(fx, fy)
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
-    cb, sb = _plane_cos_sin(fx, fy, f_xy)
+    arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
     stress = c.stress_per_newton * f_xy
     return JointConfiguration(
-        theta=theta, beta=np.arctan2(fy, fx), compression=y, tip=_arc_frame(theta, cb, sb, c.l_0 - y),
-        cable_displacements=_hole_shortening(y, 0.5 * c.D * c.bending_compliance, fx, fy, CABLE_ANGLES),
+        theta=theta, beta=np.arctan2(fy, fx), compression=y, tip=arc.frame(),
+        cable_displacements=_hole_shortening(y, c.lever, fx, fy, CABLE_ANGLES),
         max_stress=stress, yield_ratio=stress / c.yield_strength,
     )
 
@@ -840,17 +864,23 @@ def _series_loads(f: np.ndarray, c: SeriesCoefficients) -> _SeriesLoads:
     axial1 = np.abs(f[..., 0]) + np.abs(f[..., 1]) + axial2
     fxy1, fxy2 = np.hypot(bx, by), np.hypot(fx2, fy2)
     return _SeriesLoads(
-        bx=bx, by=by, fx2=fx2, fy2=fy2, axial=np.stack([axial1, axial2], axis=-1),
-        bending=np.stack([fxy1, fxy2], axis=-1),
-        theta=np.stack([c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2], axis=-1),
-        compression=np.stack([c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2],
-                             axis=-1),
+        bx=bx, by=by, fx2=fx2, fy2=fy2, axial=_stack_last(axial1, axial2), bending=_stack_last(fxy1, fxy2),
+        theta=_stack_last(c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2),
+        compression=_stack_last(c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2),
     )
 
 
 def _series_yield_ratio(loads: _SeriesLoads, c: SeriesCoefficients) -> np.ndarray:
-    return np.stack([c.proximal.stress_per_newton * loads.bending[..., 0] / c.proximal.yield_strength,
-                     c.distal.stress_per_newton * loads.bending[..., 1] / c.distal.yield_strength], axis=-1)
+    return _stack_last(c.proximal.yield_per_newton * loads.bending[..., 0],
+                       c.distal.yield_per_newton * loads.bending[..., 1])
+
+
+def _series_arcs(loads: _SeriesLoads, c: SeriesCoefficients) -> tuple[_Arc, _Arc]:
+    """The proximal arc (bent by its own and the distal cables) and the distal one (in its frame)."""
+    prox, dist = c.proximal.bending_compliance, c.distal.bending_compliance
+    th, y = loads.theta, loads.compression
+    return (_Arc.of(prox * loads.bx, prox * loads.by, th[..., 0], c.proximal.l_0 - y[..., 0]),
+            _Arc.of(dist * loads.fx2, dist * loads.fy2, th[..., 1], c.distal.l_0 - y[..., 1]))
 
 
 def _series_forces(forces: np.ndarray | list[float]) -> np.ndarray:
@@ -878,10 +908,8 @@ def series_configuration(forces: np.ndarray | list[float],
     c = SeriesCoefficients.of(params)
     loads = _series_loads(f, c)
     th, y = loads.theta, loads.compression
-    cb1, sb1 = _plane_cos_sin(loads.bx, loads.by, loads.bending[..., 0])
-    cb2, sb2 = _plane_cos_sin(loads.fx2, loads.fy2, loads.bending[..., 1])
-    T1 = _arc_frame(th[..., 0], cb1, sb1, c.proximal.l_0 - y[..., 0])
-    T2 = _arc_frame(th[..., 1], cb2, sb2, c.distal.l_0 - y[..., 1])
+    arc1, arc2 = _series_arcs(loads, c)
+    T1, T2 = arc1.frame(), arc2.frame()
     offset, spacer = np.broadcast_arrays(np.asarray(c.cable_offset, dtype=float),
                                          np.asarray(c.spacer_length, dtype=float))
     mount = _rot_z(offset)  # the spacer along z, then the distal joint turned by the offset
@@ -917,32 +945,29 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
     (negated for the −x, −y cables)."""
     c = SeriesCoefficients.of(params)
     loads = _series_loads(forces, c)
-    th, y = loads.theta, loads.compression
-    cb1, sb1 = _plane_cos_sin(loads.bx, loads.by, loads.bending[..., 0])
-    cb2, sb2 = _plane_cos_sin(loads.fx2, loads.fy2, loads.bending[..., 1])
-    p1, z1, x1, y1 = _arc_axes(th[..., 0], cb1, sb1, c.proximal.l_0 - y[..., 0])
-    p2, z2 = _arc_axes(th[..., 1], cb2, sb2, c.distal.l_0 - y[..., 1], lateral=False)
+    y = loads.compression
+    arc1, arc2 = _series_arcs(loads, c)
     co, so = c.cos_offset, c.sin_offset
-
-    def in_base(v: np.ndarray) -> np.ndarray:  # R1 Rz(offset) v: a distal-frame vector in the base frame
-        u0 = co * v[..., 0] - so * v[..., 1]
-        u1 = so * v[..., 0] + co * v[..., 1]
-        return x1 * u0[..., None] + y1 * u1[..., None] + z1 * v[..., 2:3]
-
-    lever1 = 0.5 * c.proximal.D * c.proximal.bending_compliance
-    lever2 = 0.5 * c.distal.D * c.distal.bending_compliance
+    # the distal arc's end position and axis turned by the mount (Rz(offset)), above the spacer
+    p0, p1, p2 = arc2.position()
+    a0, a1, a2 = arc2.axis()
+    position = arc1.rotate(co * p0 - so * p1, so * p0 + co * p1, p2 + c.spacer_length)
+    end = arc1.position()
     bx, by, fx2, fy2 = loads.bx, loads.by, loads.fx2, loads.fy2
-    y_both = y[..., 0] + y[..., 1]
-    pulled = np.stack([
-        np.copysign(y[..., 0], forces[..., 0]) + lever1 * bx,
-        np.copysign(y[..., 0], forces[..., 1]) + lever1 * by,
+    y1, y_both = y[..., 0], y[..., 0] + y[..., 1]
+    lever1, lever2 = c.proximal.lever, c.distal.lever
+    pulled = _stack_last(
+        np.copysign(y1, forces[..., 0]) + lever1 * bx,
+        np.copysign(y1, forces[..., 1]) + lever1 * by,
         np.copysign(y_both, fx2) + lever1 * (bx * co + by * so) + lever2 * fx2,
         np.copysign(y_both, fy2) + lever1 * (by * co - bx * so) + lever2 * fy2,
-    ], axis=-1)
-    spacer = np.expand_dims(c.spacer_length, -1)
+    )
     return SeriesStatics(
-        theta=th, compression=y, yield_ratio=_series_yield_ratio(loads, c), proximal_end=p1,
-        tip_position=p1 + z1 * spacer + in_base(p2), tip_axis=in_base(z2), pulled=pulled,
+        theta=loads.theta, compression=y, yield_ratio=_series_yield_ratio(loads, c),
+        proximal_end=_stack_last(*end),
+        tip_position=_stack_last(*(e + q for e, q in zip(end, position, strict=True))),
+        tip_axis=_stack_last(*arc1.rotate(co * a0 - so * a1, so * a0 + co * a1, a2)),
+        pulled=pulled,
     )
 
 
@@ -964,8 +989,7 @@ def series_cable_displacements(forces: np.ndarray | list[float],
     c = SeriesCoefficients.of(params)
     loads = _series_loads(f, c)
     y = loads.compression
-    lever1 = 0.5 * c.proximal.D * c.proximal.bending_compliance
-    lever2 = 0.5 * c.distal.D * c.distal.bending_compliance
+    lever1, lever2 = c.proximal.lever, c.distal.lever
     own = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by, CABLE_ANGLES)
     through = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by,
                                np.expand_dims(c.cable_offset, -1) + CABLE_ANGLES)
@@ -992,8 +1016,7 @@ def _series_pull_matrix(s: np.ndarray, c: SeriesCoefficients, batch: tuple[int, 
 
     prox, dist = c.proximal, c.distal
     a1, a2 = rows(prox.axial_compliance), rows(dist.axial_compliance)
-    h1 = rows(0.5 * prox.D * prox.bending_compliance)
-    h2 = rows(0.5 * dist.D * dist.bending_compliance)
+    h1, h2 = rows(prox.lever), rows(dist.lever)
     co, so = rows(c.cos_offset), rows(c.sin_offset)
     n = s.shape[0]
     A = np.broadcast_to(a1[:, None, None], (n, 4, 4)).copy()
