@@ -282,3 +282,43 @@ def test_a_failed_leaderboard_write_keeps_the_row_and_says_where(tmp_path):
     out = _cli(tmp_path, "leaderboard", "--db", str(good), "--add-row", str(kept))
     assert out.returncode == 0, out.stderr
     assert "| random |" in out.stdout
+
+
+# --- wild steps: a short, seeded version of scripts/soak.py ---------------------------------------
+
+def _soak_module():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "soak.py"
+    spec = importlib.util.spec_from_file_location("cj_envs_soak", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _ids():
+    import cj_envs
+
+    return list(cj_envs.ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", _ids())
+def test_wild_steps_give_no_nan_and_no_exception(env_id):
+    soak = _soak_module()
+    # actions at the bounds (±1) and far beyond them (±5: the envs clip them), wide randomization
+    out = soak.wild_steps(env_id, steps=200, seed=0, kinds=("bound", "beyond"))
+    assert out["steps"] == 200 and out["episodes"] >= 1
+    assert out["nan"] == 0 and out["exceptions"] == 0, out["errors"]
+    assert set(out["kinds"]) == {"bound", "beyond"}
+
+
+def test_soak_table_counts_and_is_seeded():
+    soak = _soak_module()
+    a = soak.wild_steps(ENV, steps=60, seed=3)
+    b = soak.wild_steps(ENV, steps=60, seed=3)
+    assert a == b
+    rows = soak.soak([ENV], steps=30, corner_steps=2, seed=0, backends=["analytic"])
+    settings = [r["setting"] for r in rows]
+    assert settings[0] == "wide" and any(s.startswith("corners of wide") for s in settings)
+    md = soak.to_markdown(rows)
+    assert "| solver failures | flags |" in md and f"| {ENV} | analytic | wide | 30 |" in md
