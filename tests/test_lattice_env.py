@@ -271,3 +271,27 @@ def test_sb3_smoke_training(tmp_path, algo, env_id):
     env = gym.make(env_id)
     obs, _ = env.reset(seed=0)
     assert env.action_space.contains(np.asarray(agent.act(obs)).astype(env.action_space.dtype))
+
+
+@pytest.mark.parametrize("goal", ["tip_pose", "tip_position", "vertices"])
+def test_family_margin_equals_scoring_every_member(goal):
+    """margin() scores only the members near the target (k-d tree): the same as all of them."""
+    from cj_envs.envs.lattice_shape import sample_target
+
+    fam = single_cycle_family(P)
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        ref, _ = sample_target(rng, P, int(rng.integers(1, 4)))
+        shape = fl.lattice_shape((0, 0, 0), np.zeros(3), P, ref)
+        tt = shape.tip
+        pos = np.linalg.norm(fam.tips[..., :3, 3] - tt[:3, 3], axis=-1)
+        if goal == "tip_position":
+            brute = pos.min()
+        elif goal == "tip_pose":
+            c = np.clip(fam.tips[..., :3, 2] @ tt[:3, 2], -1, 1)
+            brute = np.min(np.maximum(pos, np.degrees(np.arccos(c)) / 3.0))
+        else:
+            c, j = np.nonzero(pos <= 4.5)
+            err = np.linalg.norm(fam.vertices((c, j)) - shape.vertices, axis=-1).max(-1) if c.size else [4.5]
+            brute = min(np.min(err) / 1.5, 3.0)
+        assert fam.margin(shape, goal, (1.0, 3.0, 1.5)) == pytest.approx(brute, abs=1e-12)

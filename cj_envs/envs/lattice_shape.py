@@ -102,17 +102,19 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from scipy.spatial import cKDTree
 
 from cj_envs.backends.lattice import AnalyticLatticeBatch
 from cj_envs.envs.base import CJEnv
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models import fm_lattice as fl
+from cj_envs.models._params import stack_params
 from cj_envs.models.fm_lattice import LatticeParams, LatticeReference
 
 __all__ = [
@@ -121,6 +123,7 @@ __all__ = [
     "GOALS",
     "goal_features",
     "sample_target",
+    "sample_targets",
     "SingleCycleFamily",
     "single_cycle_family",
     "crease_vertices",
@@ -198,6 +201,7 @@ class SingleCycleFamily:
             level = np.where(m, i + 1, level)
         self._level = level  # a vertex moves with the first `level` joints (the sets are nested)
         self._v0 = fl.grid_vertices(params)
+        self._tree = None
 
     def vertices(self, index: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Vertices of the family, mm: (63, M, 21, 3), or (n, 21, 3) at ``index`` = (selection
@@ -212,22 +216,41 @@ class SingleCycleFamily:
     def margin(self, target: fl.LatticeShape, goal: str, tolerances: tuple[float, float, float]) -> float:
         """The smallest goal error of the family in units of its tolerance; <= 1 means one cycle
         can succeed. ``tolerances`` = (tip position mm, normal deg, largest vertex error mm);
-        for a pose goal the larger of the position and normal ratios counts."""
+        for a pose goal the larger of the position and normal ratios counts.
+
+        Exact, but only the members near the target are scored: a k-d tree of the family's tip
+        positions gives the nearest one, whose score U bounds the answer, and then every member
+        within U position tolerances (no member farther away can score below U)."""
         pos_tol, normal_tol_deg, vertex_tol = tolerances
         tt = target.tip
-        pos = np.linalg.norm(self.tips[..., :3, 3] - tt[:3, 3], axis=-1)
+        p0 = tt[:3, 3]
+        tree, positions, normals = self._tip_index()
+        M = self.tips.shape[1]
         if goal == "vertices":
             # the tip centre is vertex 19, so the largest vertex error is at least its error:
             # only the members within 3 tolerances there need all their vertices
-            c, j = np.nonzero(pos <= 3.0 * vertex_tol)
-            if c.size == 0:
+            idx = np.array(tree.query_ball_point(p0, 3.0 * vertex_tol), dtype=np.int64)
+            if idx.size == 0:
                 return 3.0
-            err = np.linalg.norm(self.vertices((c, j)) - target.vertices, axis=-1).max(axis=-1)
+            err = np.linalg.norm(self.vertices((idx // M, idx % M)) - target.vertices, axis=-1).max(axis=-1)
             return float(min(err.min() / vertex_tol, 3.0))
         if goal == "tip_position":
-            return float(np.min(pos)) / pos_tol
-        c = np.clip(self.tips[..., :3, 2] @ tt[:3, 2], -1.0, 1.0)
-        return float(np.min(np.maximum(pos / pos_tol, np.degrees(np.arccos(c)) / normal_tol_deg)))
+            return float(tree.query(p0)[0]) / pos_tol
+
+        def score(idx: np.ndarray) -> np.ndarray:
+            pos = np.linalg.norm(positions[idx] - p0, axis=-1)
+            c = np.clip(normals[idx] @ tt[:3, 2], -1.0, 1.0)
+            return np.maximum(pos / pos_tol, np.degrees(np.arccos(c)) / normal_tol_deg)
+
+        bound = float(score(np.array([tree.query(p0)[1]]))[0])
+        idx = np.array(tree.query_ball_point(p0, bound * pos_tol * (1.0 + 1e-9)), dtype=np.int64)
+        return float(min(bound, score(idx).min())) if idx.size else bound
+
+    def _tip_index(self):
+        if self._tree is None:
+            positions = np.ascontiguousarray(self.tips[..., :3, 3].reshape(-1, 3))
+            self._tree = (cKDTree(positions), positions, np.ascontiguousarray(self.tips[..., :3, 2].reshape(-1, 3)))
+        return self._tree
 
 
 @functools.lru_cache(maxsize=2)
@@ -247,33 +270,96 @@ def sample_target(
     tendon a random further 20–100 % of what 90 % of the stall force could give, and solidifies
     with the tendon held. A cycle in which a melted segment bends less than ``min_bend_rad`` or
     the tendon stalls is redrawn. Returns the reference and the cycles
-    (``{"axes", "angles", "displacement_mm"}``).
+    (``{"axes", "angles", "displacement_mm"}``). The batch of one of :func:`sample_targets`.
     """
-    if n_cycles not in (1, 2, 3):
-        raise ValueError(f"n_cycles must be 1, 2 or 3, got {n_cycles!r}")
-    L_flat = fl.tendon_length_flat(params)
-    for _ in range(max_tries):
-        ref, d, free, cycles, ok = LatticeReference(), 0.0, [0, 1, 2], [], True
-        for c in range(n_cycles):
-            k = int(rng.integers(1, len(free) - (n_cycles - c - 1) + 1))
-            segs = sorted(int(s) for s in rng.choice(free, size=k, replace=False))
-            axes = np.zeros(3, dtype=np.int64)
-            axes[segs] = rng.integers(1, 4, size=k)
-            st_max = fl.solve_tension(axes, 0.9 * params.tendon_force_max, params, ref)
-            room = (L_flat - d) - st_max.tendon_length
-            dd = float(rng.uniform(0.2, 1.0)) * room
-            st = fl.solve_displacement(axes, d + dd, params, ref)
-            if not st.converged or st.saturated or st.slack or np.any(np.abs(st.angles[segs]) < min_bend_rad):
-                ok = False
-                break
-            ref = fl.solidify(ref, axes, st.angles)
-            d = L_flat - st.tendon_length
-            cycles.append({"axes": tuple(int(a) for a in axes), "angles": tuple(float(a) for a in st.angles),
-                           "displacement_mm": d})
-            free = [s for s in free if s not in segs]
-        if ok:
-            return ref, cycles
-    raise RuntimeError(f"no feasible {n_cycles}-cycle target in {max_tries} tries (check the params)")
+    return sample_targets([rng], [params], [n_cycles], min_bend_rad=min_bend_rad, max_tries=max_tries)[0]
+
+
+def sample_targets(
+    rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams], n_cycles: Sequence[int], *,
+    min_bend_rad: float = 0.15, max_tries: int = 200,
+    accept: Callable[[list[int], np.ndarray, np.ndarray], np.ndarray] | None = None, max_redraws: int = 50,
+) -> list[tuple[LatticeReference, list[dict[str, Any]]]]:
+    """:func:`sample_target` for several envs at once, each from its own generator and params.
+
+    The envs run in lockstep: every round draws each active env's next cycle from its
+    generator (in the order :func:`sample_target` draws), then solves all their statics in one
+    batch. ``accept(js, ref_axes, ref_bends)``, if given, judges the targets the envs ``js``
+    finished in a round (arrays (len(js), 3)) and returns which it keeps; a rejected one is
+    drawn again from scratch (at most ``max_redraws`` times, then ``RuntimeError``).
+    """
+    for n in n_cycles:
+        if n not in (1, 2, 3):
+            raise ValueError(f"n_cycles must be 1, 2 or 3, got {n!r}")
+    B = len(rngs)
+    c = fl._Consts.of(stack_params(list(params)))
+    L_flat = np.broadcast_to((fl.N_EYELETS - 1) * fl._flat(c.a), (B,))
+    f_pull = np.broadcast_to(0.9 * fl._flat(c.fmax), (B,))
+    ra = np.zeros((B, 3), dtype=np.int64)
+    rb = np.zeros((B, 3))
+    d = np.zeros(B)
+    tries, redraws, cycle = [0] * B, [0] * B, [0] * B
+    free: list[list[int]] = [[0, 1, 2] for _ in range(B)]
+    cycles: list[list[dict[str, Any]]] = [[] for _ in range(B)]
+    results: list[Any] = [None] * B
+
+    def restart(j: int) -> None:
+        ra[j], rb[j], d[j], free[j], cycles[j], cycle[j] = 0, 0.0, 0.0, [0, 1, 2], [], 0
+
+    active = list(range(B))
+    while active:
+        act = np.array(active)
+        axes = np.zeros((act.size, 3), dtype=np.int64)
+        segs_of = []
+        for r, j in enumerate(active):
+            rng, n, fr = rngs[j], n_cycles[j], free[j]
+            k = int(rng.integers(1, len(fr) - (n - cycle[j] - 1) + 1))
+            segs = sorted(int(s) for s in rng.choice(fr, size=k, replace=False))
+            axes[r, segs] = rng.integers(1, 4, size=k)
+            segs_of.append(segs)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            pb = fl._problem(axes, ra[act], rb[act], None, c.take(act))
+            st_max = fl._tension_core(pb, f_pull[act], 1e-9, 100)
+            room = (L_flat[act] - d[act]) - st_max.length
+            pull = np.array([float(rngs[j].uniform(0.2, 1.0)) for j in active]) * room
+            st = fl._displacement_core(pb, d[act] + pull, np.full(act.size, np.nan), 1e-9, 1e-8, 60)
+        nxt, finished = [], []
+        for r, j in enumerate(active):
+            segs = segs_of[r]
+            bent = np.all(np.abs(st.angles[r, segs]) >= min_bend_rad)
+            if not st.converged[r] or st.saturated[r] or st.slack[r] or not bent:
+                tries[j] += 1
+                if tries[j] >= max_tries:
+                    raise RuntimeError(f"no feasible {n_cycles[j]}-cycle target in {max_tries} tries "
+                                       "(check the params)")
+                restart(j)
+                nxt.append(j)
+                continue
+            ra[j], rb[j] = fl._solidify_core(ra[j], rb[j], axes[r], st.angles[r])
+            d[j] = L_flat[j] - st.length[r]
+            cycles[j].append({"axes": tuple(int(a) for a in axes[r]),
+                              "angles": tuple(float(a) for a in st.angles[r]), "displacement_mm": float(d[j])})
+            free[j] = [s for s in free[j] if s not in segs]
+            cycle[j] += 1
+            if cycle[j] < n_cycles[j]:
+                nxt.append(j)
+                continue
+            finished.append(j)
+        keep = np.ones(len(finished), dtype=bool) if accept is None or not finished else \
+            accept(finished, ra[finished], rb[finished])
+        for j, ok in zip(finished, keep, strict=True):
+            if ok:
+                results[j] = (LatticeReference(tuple(int(a) for a in ra[j]), tuple(float(b) for b in rb[j])),
+                              cycles[j])
+                continue
+            redraws[j] += 1
+            if redraws[j] >= max_redraws:
+                raise RuntimeError("could not draw a multi-cycle target that no single cycle reaches")
+            tries[j] = 0
+            restart(j)
+            nxt.append(j)
+        active = nxt
+    return results
 
 
 class LatticeShapeEnv(CJEnv):
@@ -515,19 +601,25 @@ class LatticeShapeEnv(CJEnv):
         self._goal_row = self._goal_scaled(fl.LatticeShape(self._target_shape.vertices[None],
                                                            self._target_shape.frames[None], None))
 
-    def _draw_target(self, rng: np.random.Generator, params: LatticeParams,
-                     n_cycles: int) -> tuple[LatticeReference, list[dict[str, Any]]]:
-        """A target drawn from ``rng`` with the episode's params (multi-cycle targets that one
-        cycle reaches are redrawn; judged with the nominal params)."""
+    def _draw_targets(self, rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams],
+                      n_cycles: Sequence[int]) -> list[tuple[LatticeReference, list[dict[str, Any]]]]:
+        """Targets drawn from ``rngs`` with the episodes' params, in lockstep (multi-cycle targets
+        that one cycle reaches are redrawn; judged with the nominal params)."""
         tols = (self.position_tolerance_mm, self.normal_tolerance_deg, self.vertex_tolerance_mm)
-        for _ in range(50):
-            ref, cycles = sample_target(rng, params, n_cycles, min_bend_rad=self.min_bend_rad)
-            if n_cycles == 1:
-                return ref, cycles
-            shape = fl.lattice_shape((0, 0, 0), np.zeros(3), params, ref)
-            if single_cycle_family(self.nominal_params).margin(shape, self.goal, tols) > self.single_cycle_margin:
-                return ref, cycles
-        raise RuntimeError("could not draw a multi-cycle target that no single cycle reaches")
+        family = single_cycle_family(self.nominal_params)
+
+        def accept(js: list[int], ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
+            ok = np.array([n_cycles[j] == 1 for j in js])
+            multi = np.flatnonzero(~ok)
+            if multi.size:
+                c = fl._Consts.of(stack_params([params[js[m]] for m in multi]))
+                shapes = fl._shape_core(ra[multi], rb[multi], c, eyelets=False)
+                for r, m in enumerate(multi):
+                    one = fl.LatticeShape(shapes.vertices[r], shapes.frames[r], None)
+                    ok[m] = family.margin(one, self.goal, tols) > self.single_cycle_margin
+            return ok
+
+        return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept)
 
     def _reset_options(self, options: Mapping[str, Any] | None) -> tuple[LatticeReference | None, Any]:
         """(fixed target or None, n_cycles) from the reset options, checked."""
@@ -548,14 +640,13 @@ class LatticeShapeEnv(CJEnv):
             raise ValueError(f"n_cycles must be 1, 2, 3 or 'random', got {n_cycles!r}")
         return target, n_cycles
 
-    def _new_target(self, rng: np.random.Generator, params: LatticeParams, target: LatticeReference | None,
-                    n_cycles: Any) -> tuple[LatticeReference, list[dict[str, Any]]]:
-        """The episode's target: the fixed one, or drawn (the number of cycles first)."""
+    def _new_targets(self, rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams],
+                     target: LatticeReference | None, n_cycles: Any) -> list[tuple[LatticeReference, list]]:
+        """The episodes' targets: the fixed one, or drawn (each env's number of cycles first)."""
         if target is not None:
-            return target, []
-        if n_cycles == "random":
-            n_cycles = int(rng.integers(1, 4))
-        return self._draw_target(rng, params, int(n_cycles))
+            return [(target, []) for _ in rngs]
+        counts = [int(rng.integers(1, 4)) if n_cycles == "random" else int(n_cycles) for rng in rngs]
+        return self._draw_targets(rngs, params, counts)
 
     # --- gym API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -566,7 +657,7 @@ class LatticeShapeEnv(CJEnv):
         self._command_mm = 0.0
         self._t = 0.0
         self._heater_seconds = 0.0
-        self._set_target(*self._new_target(self.np_random, self.params, target, n_cycles))
+        self._set_target(*self._new_targets([self.np_random], [self.params], target, n_cycles)[0])
         info = self._errors()
         info.update(randomized=randomized, n_target_cycles=len(self.target_cycles))
         return self._obs(), info
@@ -695,9 +786,9 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         if self.randomizer.active:
             self.batch.set_env_params(idx, [p for p, _ in draws])
         self.batch.reset(idx)
+        targets = t._new_targets([self.rngs[i] for i in idx], [p for p, _ in draws], target, n_cycles)
         refs = []
-        for i, (params, _) in zip(idx, draws, strict=True):
-            ref, cycles = t._new_target(self.rngs[i], params, target, n_cycles)
+        for i, (ref, cycles) in zip(idx, targets, strict=True):
             self.target_references[i], self.target_cycles[i] = ref, cycles
             refs.append(ref)
         rb = fl.ReferenceBatch.of(refs)
