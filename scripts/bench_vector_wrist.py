@@ -8,6 +8,11 @@ Usage::
 
     python scripts/bench_vector_wrist.py                       # both IDs, N = 1, 64, 1024, 4096
     python scripts/bench_vector_wrist.py --ids cj_envs/WristSuture-v0 --n 1 64 --seconds 1
+    PYTHONPATH=<dir with numba> python scripts/bench_vector_wrist.py --numba   # + compiled physics
+
+``--numba`` measures again with the simulator's internal steps compiled by numba
+(``scripts/_wrist_numba_probe.py``, checked against the numpy model first): an experiment to
+size what compiled code would give; numba is not a dependency of cj_envs.
 
 ``measure(env_id, n_envs_list, seconds)`` returns the numbers as a dict (the table is printed
 from it), for the general ``cj-envs bench``.
@@ -111,6 +116,34 @@ def table(results: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _measure_numba(args: argparse.Namespace, kw: dict[str, Any]) -> list[dict[str, Any]]:
+    import sys
+    from pathlib import Path
+    from unittest import mock
+
+    from cj_envs.models.pneumatic_wrist import WristSimulator
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import _wrist_numba_probe as probe
+
+    t0 = time.perf_counter()
+    err = probe.check()  # compiles the kernel, then compares it with the numpy simulator
+    print(f"\nnumba kernel: compiled and checked in {time.perf_counter() - t0:.1f} s, "
+          f"largest relative difference to the numpy simulator {err:.1e}")
+    if err > 1e-9:
+        raise SystemExit("the numba kernel does not match the numpy simulator")
+
+    def advance(self, state, command, n_substeps, *, mode="valve"):
+        return probe.numba_advance(self, state, command, n_substeps, mode=mode)
+
+    with mock.patch.object(WristSimulator, "advance", advance):
+        results = [measure(i, args.n, args.seconds, repeats=args.repeats, **kw) for i in args.ids]
+    for r in results:
+        r["env_id"] += " (numba physics)"
+    print(table(results))
+    return results
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ids", nargs="+", default=list(IDS))
@@ -119,12 +152,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--randomization", default=None, help="a preset (moderate, wide) for the wrist envs")
     ap.add_argument("--json", default=None, help="also write the numbers here")
+    ap.add_argument("--numba", action="store_true", help="also measure with numba-compiled internal steps")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.seconds <= 0 or any(n < 1 for n in args.n):
         ap.error("--repeats and --n must be >= 1 and --seconds > 0")
     kw = {"randomization": args.randomization} if args.randomization else {}
     results = [measure(i, args.n, args.seconds, repeats=args.repeats, **kw) for i in args.ids]
     print(table(results))
+    if args.numba:
+        results += _measure_numba(args, kw)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(results, f, indent=2)

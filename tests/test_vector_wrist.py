@@ -182,3 +182,30 @@ def test_backend_resets_only_the_rows_asked():
         np.testing.assert_array_equal(getattr(be.state, k)[[0, 2]], v[[0, 2]])
     with pytest.raises(ValueError, match="rows"):
         be.reset(q=np.zeros((2, 2)), rows=np.array([1]))
+
+
+def test_bench_measure_runs_and_reports_ratios():
+    sys.path.insert(0, str(Path(__file__).parents[1] / "scripts"))
+    from bench_vector_wrist import measure, table
+
+    res = measure(ID, [2], seconds=0.05, repeats=1)
+    assert res["single"]["steps_per_s"] > 0 and res["single"]["ratio_to_pendulum"] > 0
+    row = res["vector"][2]
+    assert row["env_steps_per_s"] > 0 and row["ratio_to_cartpole"] == pytest.approx(
+        row["env_steps_per_s"] / row["cartpole_env_steps_per_s"])
+    assert "| 2 |" in table([res])
+
+
+def test_info_arrays_have_the_dtypes_of_sync():
+    kw = {"randomization": "moderate", "max_episode_steps": 3}
+    native = gym.make_vec(FORCE_ID, num_envs=2, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec(FORCE_ID, num_envs=2, vectorization_mode="sync", **kw)
+    infos = [(native.reset(seed=0)[1], sync.reset(seed=0)[1])]
+    for _ in range(4):  # through an autoreset
+        a = np.full((2, 4), 0.1, np.float32)
+        infos.append((native.step(a)[-1], sync.step(a)[-1]))
+    for i1, i2 in infos:
+        for key in INFO_KEYS & set(i2):
+            if key != "randomized":
+                assert np.asarray(i1[key]).dtype == np.asarray(i2[key]).dtype, key
+                assert np.asarray(i1[key]).shape == np.asarray(i2[key]).shape, key

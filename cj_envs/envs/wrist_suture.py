@@ -100,7 +100,14 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models._params import stack_params
-from cj_envs.models.pneumatic_wrist import P_ATM, WristParams, bending_vector, wire_displacements
+from cj_envs.models.pneumatic_wrist import (
+    P_ATM,
+    WristParams,
+    bending_vector,
+    joint_from_bending_vector,
+    pair,
+    wire_displacements,
+)
 
 __all__ = ["WristSutureEnv", "WristSutureVectorEnv", "Reference"]
 
@@ -114,7 +121,7 @@ def _reference_q(suture, amplitude_deg, level_deg, frequency_hz, phase_rad, dire
     wave = np.sin(2 * math.pi * frequency_hz * t + phase_rad)
     delta = np.where(suture, (direction_deg + amplitude_deg * wave) * _DEG, direction_deg * _DEG)
     theta = np.where(suture, level_deg * _DEG, amplitude_deg * _DEG * wave)
-    return np.stack(np.broadcast_arrays(delta, theta), axis=-1)
+    return pair(delta, theta)
 
 
 @dataclass(frozen=True)
@@ -237,7 +244,7 @@ def _tracking_errors(b: np.ndarray, q: np.ndarray, q_ref: np.ndarray) -> dict[st
         "delta_defined": defined,
         "theta_error_deg": (along - th_ref) / _DEG,
         "q_deg": q / _DEG,
-        "q_ref_deg": np.stack([_wrap(d_ref), th_ref], axis=-1) / _DEG,
+        "q_ref_deg": pair(_wrap(d_ref), th_ref) / _DEG,
     }
 
 
@@ -247,7 +254,7 @@ def _start_pose(b_ref0: np.ndarray, noise: np.ndarray, theta_limit: np.ndarray |
     b0 = b_ref0 + noise
     theta0 = np.hypot(b0[..., 0], b0[..., 1])
     b0 = b0 * np.where(theta0 > theta_limit, theta_limit / np.maximum(theta0, 1e-300), 1.0)[..., None]
-    return np.stack([np.arctan2(b0[..., 1], b0[..., 0]), np.hypot(b0[..., 0], b0[..., 1])], axis=-1)
+    return joint_from_bending_vector(b0)
 
 
 def _per_env(v: np.ndarray | float) -> np.ndarray | float:
@@ -257,7 +264,8 @@ def _per_env(v: np.ndarray | float) -> np.ndarray | float:
 
 def _scalars(info: Mapping[str, Any]) -> dict[str, Any]:
     """One env's info with 0-d arrays as Python floats and bools (vectors stay arrays)."""
-    return {k: v.item() if isinstance(v, np.ndarray) and v.ndim == 0 else v for k, v in info.items()}
+    return {k: v.item() if isinstance(v, np.generic) or (isinstance(v, np.ndarray) and v.ndim == 0) else v
+            for k, v in info.items()}
 
 
 class WristSutureEnv(CJEnv):

@@ -82,6 +82,7 @@ __all__ = [
     "equilibrium_pressures",
     "iso_flow_factor",
     "param_rows",
+    "pair",
     "P_ATM",
 ]
 
@@ -200,17 +201,27 @@ def _b_matrix(r: float) -> np.ndarray:
     return r * _B_UNIT
 
 
+def pair(x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+    """``np.stack([x, y], axis=-1)`` of two broadcastable arrays, in a few times less time
+    (the envs call it on every step)."""
+    sx, sy = np.shape(x), np.shape(y)
+    out = np.empty((sx if sx == sy else np.broadcast_shapes(sx, sy)) + (2,))
+    out[..., 0] = x
+    out[..., 1] = y
+    return out
+
+
 def bending_vector(q: np.ndarray) -> np.ndarray:
     """``b = theta·(cos delta, sin delta)`` (rad) from q[..., 2] = (delta, theta)."""
     q = np.asarray(q, dtype=float)
     delta, theta = q[..., 0], q[..., 1]
-    return np.stack([theta * np.cos(delta), theta * np.sin(delta)], axis=-1)
+    return pair(theta * np.cos(delta), theta * np.sin(delta))
 
 
 def joint_from_bending_vector(b: np.ndarray) -> np.ndarray:
     """q[..., 2] = (delta, theta) from the bending vector; delta in (-pi, pi], theta >= 0."""
     b = np.asarray(b, dtype=float)
-    return np.stack([np.arctan2(b[..., 1], b[..., 0]), np.hypot(b[..., 0], b[..., 1])], axis=-1)
+    return pair(np.arctan2(b[..., 1], b[..., 0]), np.hypot(b[..., 0], b[..., 1]))
 
 
 def wire_displacements(q: np.ndarray, params: WristParams = WristParams()) -> np.ndarray:
