@@ -258,6 +258,7 @@ class _HelicalReachBase(CJEnv):
         err_mm = np.hypot.reduce(d_pos, axis=-1)
         # the angle between unit vectors from their chord: 2 asin(|a − b|/2), accurate near 0
         err_deg = np.arcsin(np.minimum(0.5 * np.hypot.reduce(d_axis, axis=-1), 1.0)) * _DEG_PER_HALF_RAD
+        max_ratio = np.maximum.reduce(ratio, axis=-1)
         if self.target == "position":
             success, e = err_mm < self.success_threshold_mm, err_mm
         elif self.target == "direction":
@@ -270,8 +271,8 @@ class _HelicalReachBase(CJEnv):
             "axis_error_deg": err_deg,
             "task_error": e,
             "is_success": success,
-            "yield_ratio": np.maximum.reduce(ratio, axis=-1),
-            "yielded": np.logical_or.reduce(ratio > 1.0, axis=-1),
+            "yield_ratio": max_ratio,
+            "yielded": max_ratio > 1.0,
             "cable_forces_n": forces,
             "bending_angles_deg": theta * _DEG_PER_RAD,
             "solver_failed": failed,
@@ -346,12 +347,13 @@ class _HelicalReachBase(CJEnv):
         batch.step(a * self._action_scale, mode=self.action_mode)
         self._prev_action = a
         obs, info = self._measure(batch, self._target_position, self._target_axis, a)
-        terms = self._reward_terms(info["task_error"], a, info["yielded"])
-        info.update(terms)
-        reward = terms["reward_distance"] + terms["reward_ctrl"] + terms["reward_yield"]
+        info.update(self._reward_terms(info["task_error"], a, info["yielded"]))
+        info = _info_row(info, 0)
+        # the vector env's sum, in the same order, on the row's floats
+        reward = info["reward_distance"] + info["reward_ctrl"] + info["reward_yield"]
         if self.render_mode is not None:
             self._trace.append(self.backend.tip_position())
-        return obs[0], float(reward[0]), bool(info["yielded"][0]), False, _info_row(info, 0)
+        return obs[0], reward, info["yielded"], False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:

@@ -402,13 +402,12 @@ class _Arc(NamedTuple):
     @classmethod
     def of(cls, kx: np.ndarray, ky: np.ndarray, theta: np.ndarray, length: np.ndarray) -> _Arc:
         """The arc with bending vector (kx, ky), θ = |κ| (given: callers have it) and ``length``."""
-        half = 0.5 * theta
-        sh = np.sin(half)
-        ch = np.cos(half)
-        straight = half == 0.0
-        s = (sh + straight) / (half + straight)  # sin(θ/2)/(θ/2), 1 at θ = 0
+        # θ/2 + 1e-300 is θ/2 for every θ > 1e-280 and makes s = 1 (sin x = x) at θ = 0, not 0/0
+        half = 0.5 * theta + 1e-300
+        s = np.sin(half) / half  # sin(θ/2)/(θ/2)
+        m = s * np.cos(half)
         k2 = 0.5 * s * s
-        return cls(kx=kx, ky=ky, g=length * k2, axial=length * s * ch, m=s * ch, ct=1.0 - 2.0 * sh * sh, k2=k2)
+        return cls(kx=kx, ky=ky, g=length * k2, axial=length * m, m=m, ct=np.cos(theta), k2=k2)
 
     def position(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """End position (mm), as components."""
@@ -524,7 +523,7 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
     arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
-    pulled = _stack_last(np.copysign(y, fx) + c.lever * fx, np.copysign(y, fy) + c.lever * fy)
+    pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * forces
     return JointStatics(theta=theta, compression=y, yield_ratio=c.yield_per_newton * f_xy,
                         tip_position=_stack_last(*arc.position()), tip_axis=_stack_last(*arc.axis()), pulled=pulled)
 
