@@ -292,3 +292,31 @@ def test_advance_leaves_its_input_state_untouched(mode):
     assert not np.allclose(s1.pressure, s0.pressure)
     s2 = SIM.advance(s0, np.array([[0.5, -0.5, 0.2, 0.0], [3.0, -2.0, 1.0, 0.0]]), 20, mode=mode)
     np.testing.assert_array_equal(s1.pressure, s2.pressure)  # deterministic, from the same start
+
+
+def test_closed_forms_take_per_env_params():
+    # stack_params gives fields of shape (n,): each element of the batch uses its own params
+    from cj_envs.models._params import stack_params
+    from cj_envs.models.pneumatic_wrist import equilibrium_pressures, strain_energy_gradient
+
+    rng = np.random.default_rng(5)
+    ps = [dataclasses.replace(P, r=rng.uniform(3.2, 3.8), L=rng.uniform(19, 21), EsIs=rng.uniform(300, 500),
+                              EwIw=rng.uniform(150, 250), C=rng.uniform(0.05, 0.2), D=rng.uniform(0.5, 1.0),
+                              mu=rng.uniform(0.5, 1.2), supply_pressure=rng.uniform(0.5, 0.7)) for _ in range(4)]
+    sp = stack_params(ps)
+    q = np.stack([rng.uniform(-3, 3, 4), rng.uniform(0.1, 1.2, 4)], axis=-1)
+    v = rng.uniform(-5, 5, (4, 4))
+    K = elastic_force(q, sp)
+    pu, pl = equilibrium_pressures(K, sp)
+    for i, p in enumerate(ps):
+        np.testing.assert_allclose(wire_displacements(q, sp)[i], wire_displacements(q[i], p), rtol=1e-14)
+        np.testing.assert_allclose(joint_position(wire_displacements(q, sp), sp)[i], q[i], rtol=1e-12)
+        np.testing.assert_allclose(strain_energy(q, sp)[i], strain_energy(q[i], p), rtol=1e-14)
+        np.testing.assert_allclose(strain_energy_gradient(bending_vector(q), sp)[i],
+                                   strain_energy_gradient(bending_vector(q[i]), p), rtol=1e-13)
+        np.testing.assert_allclose(K[i], elastic_force(q[i], p), rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(drive_force(q, v, sp)[i], drive_force(q[i], v[i], p), rtol=1e-13)
+        np.testing.assert_allclose(wire_jacobian(q, sp)[i], wire_jacobian(q[i], p), rtol=1e-14)
+        np.testing.assert_allclose(cylinder_force(pu, pl, sp)[i], cylinder_force(pu[i], pl[i], p), rtol=1e-14)
+        np.testing.assert_allclose(cylinder_force(pu[i], pl[i], p), K[i], rtol=1e-9, atol=1e-9)
+    assert np.ptp(K[:, 0]) > 0.1  # the params do differ
