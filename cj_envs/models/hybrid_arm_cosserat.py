@@ -68,6 +68,7 @@ __all__ = [
     "CosseratArmState",
     "solve_statics_cosserat",
     "cosserat_residual",
+    "cosserat_potential_energy",
     "torsional_stiffness",
     "DEFAULT_STEPS_PER_UNIT",
 ]
@@ -330,11 +331,12 @@ class _Rod:
         return sub
 
     # --- kinematics -------------------------------------------------------------------------
-    def integrate(self, y: np.ndarray) -> tuple[np.ndarray, ...]:
+    def integrate(self, y: np.ndarray, energy: bool = False) -> tuple[np.ndarray, ...]:
         """Every unit from its start loads ``y`` (..., n, 6) = (ℓ·n, m) in its base frame: the unit
         rotation (..., n, 3, 3), end point (..., n, 3), the internal force (..., n, 3), the moment
         at the unit's end about its end point (..., n, 3), all in the base frame, and ∫u ds
-        (..., n, 3) in the body frame.
+        (..., n, 3) in the body frame; with ``energy``, also each unit's elastic energy
+        ∫ ½ uᵀK u ds (..., n), N·mm, by the same quadrature.
 
         ``steps`` steps of the fourth-order Runge-Kutta-Munthe-Kaas method on SE(3) (the frame
         g = (R, p) obeys g' = g ξ̂ with the twist ξ = (u, e_z)), in the form with two brackets
@@ -352,6 +354,7 @@ class _Rod:
         R = p = None
         n_s, m_s = force, m0  # the loads in the current step's start frame, moment about its start
         total = np.zeros(y.shape[:-1] + (3,))
+        stored = np.zeros(y.shape[:-1])
         for _ in range(self.steps):
             if R is not None:
                 Rt = np.swapaxes(R, -1, -2)
@@ -359,22 +362,28 @@ class _Rod:
                 m_s = _apply(Rt, m0 + _apply(_hat(force), p))
             Ns = _hat(n_s)
 
-            def stage(W: np.ndarray, T: np.ndarray, Ns: np.ndarray = Ns, m_s: np.ndarray = m_s) -> np.ndarray:
-                """h·u at the stage frame exp(W, T) of the step."""
+            def stage(
+                W: np.ndarray, T: np.ndarray, Ns: np.ndarray = Ns, m_s: np.ndarray = m_s
+            ) -> tuple[np.ndarray, np.ndarray]:
+                """h·u and the body-frame moment μ at the stage frame exp(W, T) of the step."""
                 H = _hat(W)
                 a, b, c = _exp_coefficients(np.sum(W * W, axis=-1, keepdims=True))
                 HT = _apply(H, T)
                 pe = T + b * HT + c * _apply(H, HT)
                 mom = m_s + _apply(Ns, pe)
                 Hm = _apply(H, mom)
-                return hk * (mom - a * Hm + b * _apply(H, Hm))  # K⁻¹ Re(W)ᵀ m
+                mu = mom - a * Hm + b * _apply(H, Hm)  # Re(W)ᵀ m
+                return hk * mu, mu
 
-            w1 = hk * m_s
-            w2 = stage(0.5 * w1, 0.5 * hez)
+            w1, mu1 = hk * m_s, m_s
+            w2, mu2 = stage(0.5 * w1, 0.5 * hez)
             # the bracket of twists (w, t): [(w1, t1), (w2, t2)] = (w1 × w2, w1 × t2 − w2 × t1)
             H1 = _hat(w1)
-            w3 = stage(0.5 * w2 + _apply(H1, w2) / 8.0, 0.5 * hez + ((w1 - w2) @ _CROSS_EZ) * h / 8.0)
-            w4 = stage(w3, hez)
+            w3, mu3 = stage(0.5 * w2 + _apply(H1, w2) / 8.0, 0.5 * hez + ((w1 - w2) @ _CROSS_EZ) * h / 8.0)
+            w4, mu4 = stage(w3, hez)
+            if energy:  # ½ w·μ = h · ½ uᵀK u at each stage
+                e = [np.sum(w * mu, axis=-1) for w, mu in ((w1, mu1), (w2, mu2), (w3, mu3), (w4, mu4))]
+                stored = stored + (e[0] + 2.0 * (e[1] + e[2]) + e[3]) / 12.0
             ws = (w1 + 2.0 * (w2 + w3) + w4) / 6.0
             Re, pe = _se3_exp(ws + _apply(H1, w4) / 12.0, hez + ((w1 - w4) @ _CROSS_EZ) * h / 12.0)
             if R is None:
@@ -383,6 +392,8 @@ class _Rod:
                 p = p + _apply(R, pe)
                 R = R @ Re
             total = total + ws
+        if energy:
+            return R, p, force, m0 + _cross(force, p), total, stored
         return R, p, force, m0 + _cross(force, p), total
 
     def chain(self, R_unit: np.ndarray, p_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -551,6 +562,28 @@ class _Rod:
         f_loc = np.einsum("...ij,...j->...i", Rt, Fs)
         m_loc = np.einsum("...ij,...j->...i", Rt, Ms)
         return np.concatenate([ell * f_loc, m_loc], axis=-1)
+
+    def energy(self, y: np.ndarray) -> np.ndarray:
+        """Total potential energy (...,) N·mm of the shape the unknowns ``y`` give: the rod's
+        elastic energy ``∫ ½ uᵀK u ds`` + ``Σ_s T_s L_s`` (shaft lengths along the chords) + the
+        weights' ``Σ m g y`` − the tip force's work (a tip couple has no potential and is left
+        out), the functional of :func:`cj_envs.models.hybrid_arm.potential_energy`."""
+        R_unit, p_unit, _, _, _, elastic = self.integrate(y, energy=True)
+        R, p = self.chain(R_unit, p_unit)
+        hx, hy = self.holes[..., None, :, 0, None], self.holes[..., None, :, 1, None]
+        chord = R_unit[..., :, None, :, 0] * hx + R_unit[..., :, None, :, 1] * hy
+        chord = chord + p_unit[..., :, None, :] - self.holes[..., None, :, :]
+        lengths = np.sum(np.sqrt(np.sum(chord * chord, axis=-1)) * self.in_unit, axis=-2)  # (..., m)
+        Rn, pn = R[..., -1, :, :], p[..., -1, :]
+        centroid = pn + _apply(Rn, np.broadcast_to(self.centroid_local, pn.shape))
+        tip = pn + _apply(Rn, np.broadcast_to(self.tip_local, pn.shape))
+        return (
+            np.sum(elastic, axis=-1)
+            + np.sum(self.tensions * lengths, axis=-1)
+            + np.sum(self.disk_weight * p[..., 1:, 1], axis=-1)
+            + self.wrist_weight * centroid[..., 1]
+            - np.sum(self.tip_force * tip, axis=-1)
+        )
 
     def step_limit(self, dy: np.ndarray) -> np.ndarray:
         """Factor (b,) that keeps each unit's implied change of bending within _MAX_BEND_STEP rad."""
@@ -796,6 +829,36 @@ def cosserat_residual(
     y = _per_element(loads, rod.ell.shape[0], (n, 6), lead).copy()
     y[..., :3] *= rod.ell[:, None, None]
     return rod.residual(y).reshape(lead + (n, 6))
+
+
+def cosserat_potential_energy(
+    internal_loads: Any,
+    tensions: Any,
+    params: HybridArmParams,
+    *,
+    tip_load: Any = None,
+    gravity: bool = True,
+    wrist: Any = (0.0, 0.0, 0.0),
+    steps_per_unit: int = DEFAULT_STEPS_PER_UNIT,
+) -> np.ndarray:
+    """Total potential energy (...,) in N·mm of the shape that internal loads (..., n, 6) give
+    (as in :func:`cosserat_residual`): ``∫ ½ uᵀK u ds + Σ_s T_s L_s + Σ m g y − F·x_tip``.
+
+    The same functional as :func:`cj_envs.models.hybrid_arm.potential_energy` (which evaluates
+    it on PCC shapes, whose twist is zero), so the two models' equilibria can be compared by
+    it: the PCC shapes are a subset of the rod's, so a stable Cosserat equilibrium has at most
+    the PCC equilibrium's energy.
+    """
+    t, load, _, w, lead = _check_inputs(tensions, params, tip_load, 0.0, wrist)
+    loads = np.asarray(internal_loads, dtype=float)
+    n = params.n_units
+    if loads.shape[-2:] != (n, 6):
+        raise ValueError(f"internal_loads must have shape (..., {n}, 6), got {loads.shape}")
+    lead = np.broadcast_shapes(lead, loads.shape[:-2])
+    rod = _Rod(params, lead, t, load, bool(gravity), w, int(steps_per_unit))
+    y = _per_element(loads, rod.ell.shape[0], (n, 6), lead)
+    y[..., :3] *= rod.ell[:, None, None]
+    return rod.energy(y).reshape(lead)
 
 
 def solve_statics_cosserat(
