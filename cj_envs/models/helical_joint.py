@@ -1102,7 +1102,7 @@ def series_forces_from_cable_pulls(
         trial, solved = _solve_taut(A_t, u_t, sets)
         w = np.einsum("nij,nj->ni", A_t, trial) - u_t
         feasible = solved & np.all(
-            ~sets | (trial >= -1e-9 * scale_t[:, None] / A_t[:, 0, 0, None]), axis=1
+            ~sets | (trial * A_t[:, 0, 0, None] >= -1e-9 * scale_t[:, None]), axis=1
         ) & np.all(sets | (w >= -1e-9 * scale_t[:, None]), axis=1)
         done = todo[feasible]
         x[done] = np.maximum(trial[feasible], 0.0)
