@@ -551,8 +551,13 @@ def _poses(A: np.ndarray, th: np.ndarray, a) -> tuple[np.ndarray, np.ndarray]:
 
 def _place(Rl: np.ndarray, pl: np.ndarray, levels: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """Points ``pts`` ((n, 3) or (B, n, 3)) moved by the prefix of their level (B, n)."""
-    b = np.arange(Rl.shape[0])[:, None]
-    return (Rl[b, levels] @ pts[..., None])[..., 0] + pl[b, levels]
+    B = Rl.shape[0]
+    # one gather of (R, p) rows by level (np.take on a flat table is the cheap gather)
+    Q = np.concatenate([Rl.reshape(B, N_SEGMENTS + 1, 9), pl], axis=-1).reshape(B * (N_SEGMENTS + 1), 12)
+    g = np.take(Q, (np.arange(B)[:, None] * (N_SEGMENTS + 1) + levels).reshape(-1), axis=0)
+    g = g.reshape(*levels.shape, 12)
+    x, y, z = pts[..., 0:1], pts[..., 1:2], pts[..., 2:3]
+    return g[..., 0:9:3] * x + g[..., 1:9:3] * y + g[..., 2:9:3] * z + g[..., 9:12]
 
 
 def _shape_core(A: np.ndarray, th: np.ndarray, c: _Consts, *, eyelets: bool = True) -> LatticeShape:
@@ -564,7 +569,8 @@ def _shape_core(A: np.ndarray, th: np.ndarray, c: _Consts, *, eyelets: bool = Tr
     verts = _place(Rl, pl, _LEVELS[code], _UNIT_GRID * a)
     frames = np.zeros((A.shape[0], N_SEGMENTS + 1, 4, 4))
     frames[..., :3, :3] = Rl
-    frames[..., :3, 3] = (Rl @ (_UNIT_FRAMES * a)[..., None])[..., 0] + pl
+    o = _UNIT_FRAMES * a  # the frame origins lie in the sheet (z = 0)
+    frames[..., :3, 3] = Rl[..., 0] * o[..., 0:1] + Rl[..., 1] * o[..., 1:2] + pl
     frames[..., 3, 3] = 1.0
     eyes = None
     if eyelets:
