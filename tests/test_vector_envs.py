@@ -31,7 +31,10 @@ def _flat_one(obs):
 
 
 def _innermost(venv):
-    while hasattr(venv, "venv"):
+    """The SB3 vec env under SB3's wrappers (VecMonitor, VecNormalize)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    while isinstance(venv, VecEnvWrapper):
         venv = venv.venv
     return venv
 
