@@ -775,23 +775,20 @@ def _initial(
     have = np.zeros(B, dtype=bool)
     if guess is None:
         return rod.loads_from_shape(*rod.straight()), jac, have
-    if isinstance(guess, CosseratArmState):
-        loads = np.asarray(guess.internal_loads, dtype=float)
-        if guess.jacobian is not None and np.shape(guess.jacobian)[-2:] == (N, N):
-            try:
-                jac = _per_element(guess.jacobian, B, (N, N), lead)
-            except ValueError:
-                pass
-            have = np.any(jac != 0.0, axis=(-2, -1)) & np.all(np.isfinite(jac), axis=(-2, -1))
-    elif hasattr(guess, "disk_frames"):  # a PCC state (single or batch): the loads that balance its shape
+    if isinstance(guess, CosseratArmState) and guess.jacobian is not None and np.shape(guess.jacobian)[-2:] == (N, N):
+        try:
+            jac = _per_element(guess.jacobian, B, (N, N), lead)
+        except ValueError:
+            pass
+        have = np.any(jac != 0.0, axis=(-2, -1)) & np.all(np.isfinite(jac), axis=(-2, -1))
+    if hasattr(guess, "disk_frames"):  # a previous state of either model: the loads that balance its shape
         frames = np.asarray(guess.disk_frames, dtype=float)
         if frames.shape[-3:] != (n + 1, 4, 4):
             raise ValueError(f"guess disk_frames must have shape (..., {n + 1}, 4, 4), got {frames.shape}")
         R = _per_element(frames[..., :3, :3], B, (n + 1, 3, 3), lead)
         p = _per_element(frames[..., :3, 3] - frames[..., :1, :3, 3], B, (n + 1, 3), lead)
         return rod.loads_from_shape(R, p), jac, have
-    else:
-        loads = np.asarray(guess, dtype=float)
+    loads = np.asarray(guess, dtype=float)
     if loads.shape[-2:] != (n, 6):
         raise ValueError(f"guess internal loads must have shape (..., {n}, 6) (N, N·mm), got {loads.shape}")
     if not np.all(np.isfinite(loads)):
