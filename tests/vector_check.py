@@ -54,6 +54,8 @@ def _compare_infos(native: Mapping, sync: Mapping, where: str, keys: set[str] | 
                     assert set(x) == set(y), f"{where}: info {key!r}[{i}] keys"
                     for k in y:
                         np.testing.assert_allclose(x[k], y[k], **OBS_TOL, err_msg=f"{where}: {key}[{i}][{k}]")
+                elif isinstance(y, (str, bytes)) or y is None:
+                    assert x == y, f"{where}: info {key!r}[{i}]: {x!r} != {y!r}"
                 else:
                     np.testing.assert_allclose(np.asarray(x, float), np.asarray(y, float), **OBS_TOL,
                                                err_msg=f"{where}: info {key!r}[{i}]")
