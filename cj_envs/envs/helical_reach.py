@@ -126,6 +126,7 @@ _ROW0 = np.array([0])  # the single env: row 0 of its backend's batch of one
 
 
 _DEG_PER_RAD = 180.0 / math.pi
+_ONES3 = np.ones(3)
 _DEG_PER_HALF_RAD = 360.0 / math.pi
 _INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed"})
 
@@ -217,6 +218,7 @@ class _HelicalReachBase(CJEnv):
         self.observation_space = spaces.Box(low_arr, -low_arr, dtype=np.float32)
 
         self._action_scale = self.max_force if action_mode == "force" else self.max_pull
+        self._ones_per_cable = np.ones(n)
         # the episode's target and last action, as rows of a batch of one (the vector env's layout)
         self._target_position = np.array([[0.0, 0.0, self._total_length()]])
         self._target_axis = np.array([[0.0, 0.0, 1.0]])
@@ -255,10 +257,14 @@ class _HelicalReachBase(CJEnv):
                 v[rows] for v in (tip, axis, forces, ratio, theta, pulls, failed))
             end = None if end is None else end[rows]
         d_pos, d_axis = target_position - tip, target_axis - axis
-        err_mm = np.hypot.reduce(d_pos, axis=-1)
+        # sums over the short last axis as products with ones: numpy's reductions along a short
+        # inner axis are ~30x slower than a matrix-vector product at thousands of envs
+        err_mm = np.sqrt((d_pos * d_pos) @ _ONES3)
         # the angle between unit vectors from their chord: 2 asin(|a − b|/2), accurate near 0
-        err_deg = np.arcsin(np.minimum(0.5 * np.hypot.reduce(d_axis, axis=-1), 1.0)) * _DEG_PER_HALF_RAD
-        max_ratio = np.maximum.reduce(ratio, axis=-1)
+        err_deg = np.arcsin(np.minimum(0.5 * np.sqrt((d_axis * d_axis) @ _ONES3), 1.0)) * _DEG_PER_HALF_RAD
+        max_ratio = ratio[..., 0]
+        for k in range(1, ratio.shape[-1]):
+            max_ratio = np.maximum(max_ratio, ratio[..., k])
         if self.target == "position":
             success, e = err_mm < self.success_threshold_mm, err_mm
         elif self.target == "direction":
@@ -289,7 +295,7 @@ class _HelicalReachBase(CJEnv):
         """The reward's terms (arrays over B) for the judged errors, clipped actions (B, n) and yields."""
         return {
             "reward_distance": -self.distance_weight * task_error,
-            "reward_ctrl": (-self.ctrl_weight / self.n_cables) * np.add.reduce(action * action, axis=-1),
+            "reward_ctrl": (-self.ctrl_weight / self.n_cables) * ((action * action) @ self._ones_per_cable),
             "reward_yield": np.where(yielded, -self.yield_penalty, 0.0),
         }
 
