@@ -21,10 +21,9 @@ from vector_check import assert_matches_sync  # noqa: E402
 
 ID = "cj_envs/WristSuture-v0"
 FORCE_ID = "cj_envs/WristSutureForce-v0"
-# every info key but "reference", whose "kind" is a string: vector_check compares object arrays
-# as floats, so the references are compared by test_reference_infos_match_sync instead
+# every info key of the env (reset and step)
 INFO_KEYS = {"tracking_error_deg", "delta_error_deg", "delta_defined", "theta_error_deg", "q_deg", "q_ref_deg",
-             "t", "reward_tracking", "reward_ctrl", "reward_rate", "randomized"}
+             "t", "reward_tracking", "reward_ctrl", "reward_rate", "randomized", "reference"}
 
 
 @pytest.mark.parametrize("autoreset_mode", ["next_step", "same_step"])
@@ -39,8 +38,7 @@ INFO_KEYS = {"tracking_error_deg", "delta_error_deg", "delta_defined", "theta_er
     ],
 )
 def test_matches_sync(env_id, kwargs, autoreset_mode):
-    assert_matches_sync(env_id, num_envs=4, steps=40, autoreset_mode=autoreset_mode, max_episode_steps=15,
-                        info_keys=INFO_KEYS, **kwargs)
+    assert_matches_sync(env_id, num_envs=4, steps=40, autoreset_mode=autoreset_mode, max_episode_steps=15, **kwargs)
 
 
 def test_reference_infos_match_sync():
@@ -206,6 +204,6 @@ def test_info_arrays_have_the_dtypes_of_sync():
         infos.append((native.step(a)[-1], sync.step(a)[-1]))
     for i1, i2 in infos:
         for key in INFO_KEYS & set(i2):
-            if key != "randomized":
+            if key not in ("randomized", "reference"):
                 assert np.asarray(i1[key]).dtype == np.asarray(i2[key]).dtype, key
                 assert np.asarray(i1[key]).shape == np.asarray(i2[key]).shape, key
