@@ -127,9 +127,10 @@ ACTUATIONS = [  # base tensions (N) of the dual arm and wrist (pitch, roll, grip
 @pytest.mark.parametrize("gravity", [False, True])
 def test_rigid_torsion_reproduces_the_pcc_solver(gravity):
     """With GJ → ∞ the rod cannot twist, like the PCC arcs: what is left is the variation of the
-    curvature within a 12.5 mm unit. Over 100 env-like actuations (motor tensions 2-20 N, any
-    wrist pose) that leaves at most 0.82 % of the length (1.2 mm) at the dual arm's tip,
-    gravity on or off (scripts/bench_hybrid_arm_cosserat.py): the bound checked here is 1 %."""
+    curvature within a 12.5 mm unit. Over 200 env-like actuations (motor tensions 2-20 N, any
+    wrist pose) that leaves at most 0.89 % of the length (1.27 mm) at the dual arm's tip, median
+    0.25 %, gravity on or off (scripts/bench_hybrid_arm_cosserat.py): the bound checked here, on
+    every disk, is 1 %."""
     p = _params()
     length = p.backbone_length + p.wrist_length
     for t, wrist in ACTUATIONS:

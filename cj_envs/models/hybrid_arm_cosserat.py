@@ -2,8 +2,8 @@
 
 The PCC model of :mod:`cj_envs.models.hybrid_arm` (the paper's) makes every inter-disk unit a
 torsion-free circular arc. That is the limit of a backbone that cannot twist, and the arm's
-backbone is a 1 mm NiTi wire whose torsional stiffness GJ is ~0.75 of its bending stiffness
-alone and ~0.4 of the unit's bending stiffness once the shafts are counted. When the arm bends
+backbone is a 1 mm NiTi wire whose torsional stiffness GJ = EI_b/(1 + ν) is 0.75 of its own
+bending stiffness and 0.43-0.55 of a unit's once the shafts' bending stiffness is counted. When the arm bends
 sideways, gravity (or a tip force off the bending plane) has a moment about the backbone's own
 axis, the backbone twists, and the arm sags further than PCC predicts (issue 17). This module
 solves the same arm as a rod that bends and twists; :func:`solve_statics_cosserat` takes and
@@ -25,9 +25,8 @@ Model
   unit chord from disk i−1's hole to disk i's) -- exactly the PCC model's shaft forces. The disk
   weights and the backbone's weight are *lumped at the disk centres* (half of each unit on each
   end disk, ``params.disk_point_masses``, as in the PCC model, so that the two models differ by
-  their kinematics only; distributing the backbone's 0.03 g per unit along it moves the tip by
-  far less than the solver's tolerance matters). The wrist's weight acts at its centroid, the
-  tip load (and a payload's weight) at the jaw tip.
+  their kinematics only; the backbone weighs 0.06 g per unit against 2.4 g per disk). The
+  wrist's weight acts at its centroid, the tip load (and a payload's weight) at the jaw tip.
 * Between disks there is no load, so the internal force ``n`` is constant and the internal
   moment about the rod's point is ``m(s) = m_0 + n × (p(s) − p_0)`` (``n' = 0``,
   ``m' + p' × n = 0``): a unit's shape depends only on the internal force and moment at its
@@ -37,14 +36,15 @@ Model
 
 Solution: multiple shooting. The unknowns are the internal force and moment at the start of
 every unit, in that unit's base-disk frame (6n numbers); each unit is integrated from them on its
-own (all units at once, in parallel: ``steps_per_unit`` classical RK4 steps on (p, R, ∫u)), the
-unit transforms are chained from the base, and the residual is the 6n jump and end conditions,
-in the disk frames (forces times the disk spacing, so that every entry is in N·mm). Newton's
-method with a finite-difference Jacobian (one batched evaluation), Broyden updates, a
-backtracking line search and, for elements that still fail, MINPACK's hybrid method; warm
-started from a previous state (its internal loads and Jacobian) or, cold, from the internal loads
-that balance the disk loads of the straight arm (or of a PCC state's shape). Non-convergence is
-reported per element (``converged``, ``residual``), never hidden and never NaN.
+own (all units at once, in parallel: ``steps_per_unit`` steps of the fourth-order
+Runge-Kutta-Munthe-Kaas method on SE(3)), the unit transforms are chained from the base, and the
+residual is the 6n jump and end conditions, in the disk frames (forces times the disk spacing,
+so that every entry is in N·mm). Newton's method with a finite-difference Jacobian (the six
+perturbations of every unit integrated in one call), Broyden updates, a backtracking line
+search and, for elements that still fail, MINPACK's hybrid method. A warm start takes a
+previous state of either model: the internal loads that balance its shape under the new
+actuation, and (a Cosserat state's) Jacobian; cold, the loads that balance the straight arm.
+Non-convergence is reported per element (``converged``, ``residual``), never hidden, never NaN.
 
 Everything is batched over leading axes: tensions (..., m), tip loads (..., 3 | 6), insertion
 (...,), wrist (..., 3) and params from :func:`cj_envs.models._params.stack_params`; each element
@@ -139,8 +139,8 @@ class CosseratArmState:
     wrist: Any  # (pitch, roll, grip) rad: a tuple, or (..., 3)
     twists: np.ndarray  # (..., n) rad: ∫ u_z ds over each unit, the backbone's twist
     internal_loads: np.ndarray  # (..., n, 6) force N, moment N·mm at each unit's start, base-disk frame
-    jacobian: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
-    # (..., 6n, 6n) ∂(jump conditions)/∂(ℓ·force, moment) as last estimated: a warm start reuses it
+    inverse_jacobian: np.ndarray | None = dataclasses.field(default=None, repr=False, compare=False)
+    # (..., 6n, 6n) (∂(jump conditions)/∂(ℓ·force, moment))⁻¹ as last estimated: a warm start reuses it
     kinematics: str = "cosserat"
 
     def __len__(self) -> int:
@@ -203,7 +203,7 @@ class CosseratArmState:
             wrist=wrist if wrist.ndim > 1 else tuple(float(x) for x in wrist),
             twists=self.twists[i],
             internal_loads=self.internal_loads[i],
-            jacobian=None if self.jacobian is None else self.jacobian[i],
+            inverse_jacobian=None if self.inverse_jacobian is None else self.inverse_jacobian[i],
         )
 
 
@@ -606,15 +606,16 @@ def _fd_jacobian(rod: _Rod, y: np.ndarray, r: np.ndarray) -> np.ndarray:
     return rod.jacobian_fd(y.reshape(y.shape[0], -1, 6), _FD_STEP)
 
 
-def _solve(J: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Batched J dx = rhs; an element whose J is singular gets its least-squares step."""
+def _inverse(J: np.ndarray) -> np.ndarray:
+    """Batched J⁻¹; an element whose J is singular gets its pseudo-inverse (least-squares steps)."""
     try:
-        return np.linalg.solve(J, rhs[..., None])[..., 0]
+        return np.linalg.inv(J)
     except np.linalg.LinAlgError:
-        out = np.empty_like(rhs)
-        for i in range(len(rhs)):
-            out[i] = np.linalg.lstsq(J[i], rhs[i], rcond=None)[0]
-        return out
+        return np.stack([np.linalg.pinv(j) for j in J])
+
+
+def _matvec(H: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return np.einsum("bij,bj->bi", H, v)
 
 
 def _norm(r: np.ndarray) -> np.ndarray:
@@ -627,18 +628,25 @@ def _maxabs(r: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out), out, np.inf)
 
 
-def _broyden(J: np.ndarray, dr: np.ndarray, s: np.ndarray) -> np.ndarray:
-    Js = (J @ s[..., None])[..., 0]
-    return J + (dr - Js)[..., :, None] * s[..., None, :] / np.sum(s * s, axis=-1)[..., None, None]
+def _broyden(H: np.ndarray, dr: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Broyden's ("good") rank-one update of inverse Jacobians H (b, N, N) after steps s that
+    changed the residual by dr: the Sherman-Morrison form of ``J += (dr − J s) sᵀ / sᵀs``."""
+    Hdr = _matvec(H, dr)
+    sH = np.einsum("bi,bij->bj", s, H)
+    den = np.sum(s * Hdr, axis=-1)
+    ok = np.abs(den) > 1e-12 * np.sqrt(np.sum(s * s, axis=-1) * np.sum(Hdr * Hdr, axis=-1))
+    scale = np.where(ok, 1.0 / np.where(ok, den, 1.0), 0.0)  # no update where it would be singular
+    return H + ((s - Hdr) * scale[:, None])[:, :, None] * sH[:, None, :]
 
 
 def _newton(
     rod: _Rod, y: np.ndarray, tol: float, max_iter: int, jac: np.ndarray, have_jac: np.ndarray
 ) -> tuple[np.ndarray, ...]:
-    """Batched quasi-Newton on the flattened residual (B, N). An element with a Jacobian estimate
-    first tries the step with it (kept when |r| halves, then Broyden-updated); otherwise, or when
-    that fails, it gets a fresh finite-difference Jacobian and a backtracking line search. An
-    element whose line search fails stops (``stalled``); one below ``tol`` stops too."""
+    """Batched quasi-Newton on the flattened residual (B, N), carrying inverse Jacobians ``jac``
+    (B, N, N). An element with an estimate first tries the step with it (kept when |r| halves,
+    then Broyden-updated); otherwise, or when that fails, it gets a fresh finite-difference
+    Jacobian and a backtracking line search. An element whose line search fails stops
+    (``stalled``); one below ``tol`` stops too."""
     B = y.shape[0]
     N = 6 * rod.n
     y = y.reshape(B, N).copy()
@@ -662,7 +670,7 @@ def _newton(
         trial = idx[have[idx]]
         if trial.size:
             sub = rod.take(trial)
-            dy = _solve(jac[trial], -r[trial])
+            dy = -_matvec(jac[trial], r[trial])
             dy *= sub.step_limit(dy)[:, None]
             rn = evaluate(trial, y[trial] + dy)
             ok = _norm(rn) < _BROYDEN_ACCEPT * _norm(r[trial])
@@ -675,8 +683,8 @@ def _newton(
         if not need.size:
             continue
         need.sort()
-        J = _fd_jacobian(rod.take(need), y[need], r[need])
-        dy = _solve(J, -r[need])
+        J = _inverse(_fd_jacobian(rod.take(need), y[need], r[need]))
+        dy = -_matvec(J, r[need])
         dy = np.where(np.isfinite(dy), dy, 0.0)
         dy *= rod.take(need).step_limit(dy)[:, None]
         norm0 = _norm(r[need])
@@ -775,9 +783,10 @@ def _initial(
     have = np.zeros(B, dtype=bool)
     if guess is None:
         return rod.loads_from_shape(*rod.straight()), jac, have
-    if isinstance(guess, CosseratArmState) and guess.jacobian is not None and np.shape(guess.jacobian)[-2:] == (N, N):
+    H = getattr(guess, "inverse_jacobian", None) if isinstance(guess, CosseratArmState) else None
+    if H is not None and np.shape(H)[-2:] == (N, N):
         try:
-            jac = _per_element(guess.jacobian, B, (N, N), lead)
+            jac = _per_element(H, B, (N, N), lead)
         except ValueError:
             pass
         have = np.any(jac != 0.0, axis=(-2, -1)) & np.all(np.isfinite(jac), axis=(-2, -1))
@@ -928,7 +937,7 @@ def solve_statics_cosserat(
         tensions=out(rod.tensions.copy()),
         insertion=float(ins) if single else out(_per_element(ins, B, (), lead)),
         wrist=tuple(float(x) for x in wk[0]) if single else out(wk),
-        jacobian=out(jac),
+        inverse_jacobian=out(jac),
         twists=out(wsum[..., 2].copy()),
         internal_loads=out(loads),
     )
