@@ -4,7 +4,8 @@ tip, and what the Cosserat solve costs.
 Actuations are drawn as the reach envs draw their goals: motor tensions uniform in
 [pretension, 20 N] (the guide tubes pass ``exp(−μ·wrap)`` of them to the base), wrist pitch
 uniform in ±90°, roll in ±180°, grip in 0-60°. Each is solved cold (from straight) by both
-models, with gravity off and on, and by the Cosserat model with torsion made rigid
+models, with gravity off and on and with a payload at the jaw tip (``--payload``, 20 g; the
+paper loads 1-200 g), and by the Cosserat model with torsion made rigid
 (GJ × 1e6: what is left is the PCC discretization, the curvature that varies within a unit).
 
 Tables (Markdown on stdout, ``--md``/``--json`` to files):
@@ -79,11 +80,14 @@ def _stats(x: np.ndarray, length: float) -> dict[str, float]:
     return out
 
 
-def accuracy(params: HybridArmParams, tensions: np.ndarray, wrists: np.ndarray) -> dict[str, Any]:
+def accuracy(params: HybridArmParams, tensions: np.ndarray, wrists: np.ndarray, payload: float) -> dict[str, Any]:
     length = params.backbone_length + params.wrist_length
-    rigid = _rigid(params)
     rows = {}
-    for gravity in (False, True):
+    configs = [("gravity_off", False, params), ("gravity_on", True, params)]
+    if payload > 0:
+        configs.append((f"gravity_on_payload_{payload:g}g", True, dataclasses.replace(params, payload_mass=payload)))
+    for key, gravity, params in configs:
+        rigid = _rigid(params)
         pcc = [solve_statics(t, params, gravity=gravity, wrist=w) for t, w in zip(tensions, wrists, strict=True)]
         pcc_tip = np.array([s.tip_position for s in pcc])
         rod = solve_statics_cosserat(tensions, params, gravity=gravity, wrist=wrists)
@@ -100,7 +104,7 @@ def accuracy(params: HybridArmParams, tensions: np.ndarray, wrists: np.ndarray) 
         stiff = solve_statics_cosserat(tensions, rigid, gravity=gravity, wrist=wrists)
         row["rigid_torsion"] = _stats(np.linalg.norm(stiff.tip_position - pcc_tip, axis=-1), length)
         row["converged_rigid"] = int(np.sum(stiff.converged))
-        rows["gravity_on" if gravity else "gravity_off"] = row
+        rows[key] = row
     return rows
 
 
@@ -179,7 +183,7 @@ def to_markdown(res: dict[str, Any]) -> str:
         "|---|---|---|---|---|---|",
     ]
     for key, row in res["accuracy"].items():
-        grav = "on" if key == "gravity_on" else "off"
+        grav = key.replace("gravity_", "").replace("_payload_", ", payload ")
         for label, name, conv in (("Cosserat", "cosserat", "converged_cosserat"),
                                   ("Cosserat, rigid torsion", "rigid_torsion", "converged_rigid")):  # fmt: skip
             s = row[name]
@@ -204,6 +208,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--walk-steps", type=int, default=100, help="steps of the warm-started walk")
     ap.add_argument("--repeats", type=int, default=3, help="interleaved timing runs; the minimum counts")
+    ap.add_argument("--payload", type=float, default=20.0, help="g held at the jaw tip in a third row (0: none)")
     ap.add_argument("--quick", action="store_true", help="40 actuations, 20 walk steps, 1 repeat")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--md", type=Path, default=None)
@@ -222,7 +227,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "GJ": float(torsional_stiffness(params)),
         "poisson": getattr(params, "backbone_poisson", 0.33),
         "steps_per_unit": DEFAULT_STEPS_PER_UNIT,
-        "accuracy": accuracy(params, tensions, wrists),
+        "accuracy": accuracy(params, tensions, wrists, args.payload),
         "timing": timing(params, tensions, wrists, args.walk_steps, args.repeats, args.seed),
         "machine": f"{platform.processor() or platform.machine()}, numpy {np.__version__}",
     }
