@@ -362,19 +362,20 @@ class WristSutureEnv(CJEnv):
         obs = np.concatenate([backend.wire_positions(), backend.wire_velocities(), backend.gauge_pressures(),
                               prev_action, x_ref.reshape(x_ref.shape[:-2] + (-1,))], axis=-1)
         # a reference beyond the stroke (a user dict asking for it) is shown at the stroke
-        obs = np.minimum(np.maximum(obs, self._obs_low), self._obs_high).astype(np.float32)
+        np.maximum(obs, self._obs_low, out=obs)
+        obs = np.minimum(obs, self._obs_high, out=obs).astype(np.float32)
         info = _tracking_errors(backend.bending_vector(), backend.joint_position(), q_ref[..., 0, :])
         info["t"] = t
         return obs, info
 
     def _reward_terms(self, tracking_error_deg: np.ndarray, a: np.ndarray, prev_action: np.ndarray) -> dict:
         """The reward terms (see ## Rewards), batched over the leading axes of the actions."""
-        n = a.shape[-1]
+        mean = np.full(a.shape[-1], 1.0 / a.shape[-1])  # means over the 4 cylinders as products (fast on batches)
         da = a - prev_action
         return {
             "reward_tracking": -self.tracking_weight * tracking_error_deg,
-            "reward_ctrl": -self.ctrl_weight * ((a * a).sum(axis=-1) / n),
-            "reward_rate": -self.rate_weight * ((da * da).sum(axis=-1) / n),
+            "reward_ctrl": -self.ctrl_weight * ((a * a) @ mean),
+            "reward_rate": -self.rate_weight * ((da * da) @ mean),
         }
 
     def _command(self, a: np.ndarray, max_force: np.ndarray | float) -> np.ndarray:
