@@ -20,6 +20,10 @@ params; for ``goal="tip_position"`` few targets pass, so its resets are slower).
 solidified with a bend can only be re-bent about the same axis (melting another of its axes
 leaves it rigid), and a re-melted segment springs back towards flat unless the tendon holds it.
 
+``gym.make_vec(ID, num_envs=N)`` gives :class:`LatticeShapeVectorEnv`: N lattices stepped in
+batched numpy with this env's dynamics, draws, rewards and info (its tests check it against
+``SyncVectorEnv``).
+
 ## Action Space
 
 ``action_mode="continuous"`` (default): ``Box(-1, 1, (7,), float32)``.

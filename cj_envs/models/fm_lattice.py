@@ -62,11 +62,24 @@ Tendon statics, two modes (MODELS.md: "both offered"):
 
 Both warm-start from ``q0``, report ``converged`` and residuals, and never return NaN.
 
-The full quasi-static transition (heaters → phase → axes → successive-melting update →
-tendon statics) is the pure function :func:`step` on a frozen :class:`LatticeState`.
+The tendon crosses each crease with exactly one span (a segment's centre-row eyelet lies on
+all three of its axis lines), so ``L(q) = 3a + Σ_i ℓ(θ_i)`` with a closed-form span length per
+crease in the crease's total angle (:func:`_crease`; the tests check it against the eyelets of
+the PoE). In tension mode each melted joint is then its own 1-D problem, and the KKT system
+of displacement mode has a diagonal Hessian (a Schur complement in f).
 
-The geometry of a params value and of a reference (masks, g_S(0), twists) is memoized with
-``functools.lru_cache``: pure functions of frozen, hashable values, returned read only.
+Batched first: every function takes a leading batch axis (``axes`` (..., 3), per-element
+references as a :class:`ReferenceBatch`, params stacked by ``models._params.stack_params``);
+a shape from a reference is the flat sheet's product of exponentials of the committed bends
+plus the angles (the same product, since ξ' = Ad ξ), so no per-reference geometry is needed.
+The solvers run per element with convergence masks and warm starts (a failing element does
+not disturb the others), and the single-lattice calls are the batch of one. The full
+quasi-static transition (heaters → phase → axes → successive-melting update → tendon statics)
+is the pure function :func:`step_batch` on a frozen :class:`LatticeBatchState`; :func:`step`
+on a :class:`LatticeState` is its batch of one.
+
+:func:`distal_mask` and :func:`reference_geometry` are memoized with ``functools.lru_cache``:
+pure functions of frozen, hashable values, returned read only.
 
 Units: mm, N, N·mm, rad, s; temperatures in °C.
 """
@@ -86,9 +99,11 @@ from cj_envs.models._params import param, validate_params
 __all__ = [
     "LatticeParams",
     "LatticeReference",
+    "ReferenceBatch",
     "ReferenceGeometry",
     "TendonStatics",
     "LatticeState",
+    "LatticeBatchState",
     "N_SEGMENTS",
     "N_VERTICES",
     "N_HEATERS",
@@ -122,7 +137,9 @@ __all__ = [
     "heater_axes",
     "effective_axes",
     "initial_state",
+    "initial_batch_state",
     "step",
+    "step_batch",
 ]
 
 N_SEGMENTS = 3
