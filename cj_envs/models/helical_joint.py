@@ -770,11 +770,11 @@ class HelicalSeriesParams:
 
     def _effective(self, joint: HelicalJointParams) -> HelicalJointParams:
         factors = (self.modulus_factor, self.lambda_theta_factor, self.lambda_y_factor)
+        if not any(isinstance(v, np.ndarray) for v in factors) and all(v == 1.0 for v in factors):
+            return joint  # the joint as given (stacked or not)
         stacked = any(isinstance(v, np.ndarray) for v in factors) or any(
             isinstance(getattr(joint, f.name), np.ndarray) for f in dataclasses.fields(joint)
         )
-        if not stacked and self.modulus_factor == self.lambda_theta_factor == self.lambda_y_factor == 1.0:
-            return joint
         changes = {"E": joint.E * self.modulus_factor, "G": joint.G * self.modulus_factor,
                    "lambda_theta": joint.lambda_theta * self.lambda_theta_factor,
                    "lambda_y": joint.lambda_y * self.lambda_y_factor}
