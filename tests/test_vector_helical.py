@@ -20,11 +20,6 @@ from cj_envs.models.helical_joint import HelicalJointParams, HelicalSeriesParams
 gym.register_envs(cj_envs)
 ONE, TWO = "cj_envs/HelicalReach-v0", "cj_envs/HelicalReach2-v0"
 RNG = np.random.default_rng(11)
-# every info key but the randomization draw, whose material names vector_check cannot compare as
-# numbers (the draws are checked by test_material_draws_match_the_single_env)
-STEP_KEYS = {"tip_error_mm", "axis_error_deg", "task_error", "is_success", "yield_ratio", "yielded",
-             "cable_forces_n", "bending_angles_deg", "solver_failed", "reward_distance", "reward_ctrl",
-             "reward_yield", "target_forces_n"}
 
 
 @pytest.mark.parametrize("autoreset_mode", ["next_step", "same_step"])
@@ -44,8 +39,7 @@ def test_matches_sync(env_id, kwargs, autoreset_mode):
 @pytest.mark.parametrize("env_id", [ONE, TWO])
 def test_per_env_materials_match_the_single_env(env_id):
     """The material choice: per-env params with different materials (object fields in stack_params)."""
-    assert_matches_sync(env_id, num_envs=5, steps=30, max_episode_steps=9, randomization="materials",
-                        info_keys=STEP_KEYS)
+    assert_matches_sync(env_id, num_envs=5, steps=30, max_episode_steps=9, randomization="materials")
 
 
 @pytest.mark.parametrize("env_id", [ONE, TWO])
