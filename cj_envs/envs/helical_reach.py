@@ -635,7 +635,7 @@ class _HelicalReachVectorBase(CJVectorEnv):
         self.target_forces = np.zeros((n, k))  # N
         self.prev_action = np.zeros((n, k))
 
-    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         t = self.template
         options = dict(options)
         given = options.pop("target_forces", None)
@@ -663,13 +663,11 @@ class _HelicalReachVectorBase(CJVectorEnv):
         self.prev_action[idx] = 0.0
         obs, info = t._measure(self.batch, self.target_position[idx], self.target_axis[idx], self.prev_action[idx],
                                rows=idx)
-        infos = []
-        for j in range(len(idx)):
-            row = _info_row(info, j)
-            row["randomized"] = draws[j]
-            row["target_forces_n"] = targets[j].copy()
-            infos.append(row)
-        return obs, infos
+        # one column per key (the base merges them without a per-env loop)
+        columns: dict[str, Any] = dict(info)
+        columns["randomized"] = draws
+        columns["target_forces_n"] = targets.copy()
+        return obs, columns
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         # every env steps (no generator is drawn from): the rows of the inactive ones are discarded

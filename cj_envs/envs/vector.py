@@ -35,8 +35,10 @@ A system's vector env implements three hooks, batched over the envs they are giv
 
 * ``_reset_envs(idx, options) -> (obs_rows, infos)``: reset the envs ``idx`` (an int array),
   drawing from ``self.rngs[i]``; ``obs_rows`` are their observations (``(len(idx), …)`` or, for a
-  Dict space, a dict of such arrays); ``infos`` a list of per-env reset info dicts (resets are not
-  the hot path);
+  Dict space, a dict of such arrays); ``infos`` either a list of per-env reset info dicts, or
+  (cheaper when many envs reset at once) one dict of columns with a leading ``len(idx)`` axis:
+  an array, a list of per-env values (e.g. the randomization draws, dicts with the same keys, or
+  strings), or a nested dict of columns;
 * ``_step_envs(actions, active) -> (obs, reward, terminated, infos)``: one control step of every
   env; ``actions`` are the checked actions ``(num_envs, …)``; envs where ``active`` is False are
   about to be reset (next-step autoreset): their result is discarded, and they must not draw from
@@ -47,7 +49,6 @@ A system's vector env implements three hooks, batched over the envs they are giv
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from copy import deepcopy
 from typing import Any, ClassVar
 
 import numpy as np
@@ -71,6 +72,24 @@ def _as_mode(mode: str | AutoresetMode) -> AutoresetMode:
     if isinstance(mode, str) and mode.lower() in _MODES:
         return _MODES[mode.lower()]
     raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step', got {mode!r}")
+
+
+def _column(values: Any) -> np.ndarray:
+    """Per-env values as one array, typed as Gymnasium's ``_add_info`` types them (numbers and
+    bools by their type, arrays stacked, anything else an object array)."""
+    if isinstance(values, np.ndarray):
+        return values
+    values = list(values)
+    if values and all(isinstance(v, np.ndarray) for v in values):
+        return np.stack(values)
+    if values and all(isinstance(v, (bool, np.bool_)) for v in values):
+        return np.asarray(values, dtype=bool)
+    if values and all(isinstance(v, (int, float, np.number)) and not isinstance(v, (bool, np.bool_)) for v in values):
+        return np.asarray(values)
+    col = np.empty(len(values), dtype=object)
+    for j, v in enumerate(values):  # element-wise: tuples and lists stay single entries
+        col[j] = v
+    return col
 
 
 def stack_rows(rows: Sequence[Any]) -> Any:
@@ -186,10 +205,7 @@ class CJVectorEnv(VectorEnv):
         self._elapsed[idx] = 0
         self._autoreset[idx] = False
         self._has_reset = True
-        infos: dict[str, Any] = {}
-        for i, info in zip(idx, env_infos, strict=True):
-            infos = self._add_info(infos, info, int(i))
-        return deepcopy(self._obs), infos
+        return self._copy_obs(), self._merge_reset_infos({}, idx, env_infos)
 
     def step(self, actions: Any):
         if not self._has_reset:
@@ -211,10 +227,9 @@ class CJVectorEnv(VectorEnv):
                 rows, env_infos = self._reset_envs(idx, {})
                 self._write(self._obs, idx, rows)
                 self._elapsed[idx] = 0
-                for i, info in zip(idx, env_infos, strict=True):
-                    infos = self._add_info(infos, info, int(i))
+                infos = self._merge_reset_infos(infos, idx, env_infos)
             self._autoreset = terminated | truncated
-            return deepcopy(self._obs), reward, terminated, truncated, infos
+            return self._copy_obs(), reward, terminated, truncated, infos
         # same step
         active = np.ones(n, dtype=bool)
         obs, reward, terminated, step_infos = self._step_envs(actions, active)
@@ -235,9 +250,8 @@ class CJVectorEnv(VectorEnv):
             rows, env_infos = self._reset_envs(idx, {})
             self._write(self._obs, idx, rows)
             self._elapsed[idx] = 0
-            for i, info in zip(idx, env_infos, strict=True):
-                infos = self._add_info(infos, info, int(i))
-        return deepcopy(self._obs), reward, terminated, truncated, infos
+            infos = self._merge_reset_infos(infos, idx, env_infos)
+        return self._copy_obs(), reward, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
         self.template.close()
@@ -274,6 +288,59 @@ class CJVectorEnv(VectorEnv):
                 out[key] = np.array(value, copy=True)
             out[f"_{key}"] = mask.copy()
         return out
+
+    def _merge_reset_infos(self, infos: dict[str, Any], idx: np.ndarray, env_infos: Any) -> dict[str, Any]:
+        """Put the reset infos of envs ``idx`` (a list of dicts, or a dict of columns) into ``infos``."""
+        if isinstance(env_infos, Mapping):
+            return self._merge_columns(infos, idx, env_infos)
+        if len(env_infos) != len(idx):
+            raise RuntimeError(f"{type(self).__name__}._reset_envs gave {len(env_infos)} infos for {len(idx)} envs")
+        for i, info in zip(idx, env_infos, strict=True):
+            infos = self._add_info(infos, info, int(i))
+        return infos
+
+    def _merge_columns(self, infos: dict[str, Any], idx: np.ndarray, columns: Mapping[str, Any]) -> dict[str, Any]:
+        n = len(idx)
+        for key, value in columns.items():
+            if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+                keys = value[0].keys()
+                if all(v.keys() == keys for v in value):
+                    value = {k: [v[k] for v in value] for k in keys}
+                else:  # rows with different keys: one env at a time, as SyncVectorEnv does
+                    sub = infos.get(key, {})
+                    for i, v in zip(idx, value, strict=True):
+                        sub = self._add_info(sub, dict(v), int(i))
+                    infos[key] = sub
+                    infos[f"_{key}"] = self._mask(infos, key, idx)
+                    continue
+            if isinstance(value, Mapping):
+                infos[key] = self._merge_columns(infos.get(key, {}), idx, value)
+            else:
+                col = _column(value)
+                if len(col) != n:
+                    raise RuntimeError(f"reset info {key!r} has {len(col)} rows for {n} envs")
+                target = infos.get(key)
+                if not isinstance(target, np.ndarray) or target.shape[1:] != col.shape[1:]:
+                    target = (np.full(self.num_envs, None, dtype=object) if col.dtype == object
+                              else np.zeros((self.num_envs, *col.shape[1:]), dtype=col.dtype))
+                    old = infos.get(key)
+                    if isinstance(old, np.ndarray) and old.shape[1:] == target.shape[1:]:
+                        target[:] = old
+                target[idx] = col
+                infos[key] = target
+            infos[f"_{key}"] = self._mask(infos, key, idx)
+        return infos
+
+    def _mask(self, infos: Mapping[str, Any], key: str, idx: np.ndarray) -> np.ndarray:
+        mask = infos.get(f"_{key}")
+        mask = np.zeros(self.num_envs, dtype=bool) if mask is None else mask.copy()
+        mask[idx] = True
+        return mask
+
+    def _copy_obs(self) -> Any:
+        if isinstance(self._obs, dict):
+            return {k: v.copy() for k, v in self._obs.items()}
+        return self._obs.copy()
 
     def _empty_obs(self, rows: Any) -> Any:
         if isinstance(rows, Mapping):
