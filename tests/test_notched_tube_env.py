@@ -133,8 +133,11 @@ def test_open_loop_inversion_misses_on_the_way_back_feedback_fixes_it():
         for _ in range(20):
             obs, _, _, _, info = env.step(agent.act(obs))
         errors[name] = info["tip_error_mm"]
-    assert errors["open"] > 0.5  # friction holds the tube bent: the loading-branch model is wrong here
-    assert errors["closed"] < 0.05
+        offsets = info["tip_position_mm"] - info["target_mm"]
+    assert errors["open"] > 2.0  # friction holds the tube bent: the loading-branch model is wrong here
+    # the feedback removes the x–y error; what is left is along z (≈ 0.18 mm): on the returning
+    # branch the tip that matches the target's x and y sits at another height
+    assert errors["closed"] < 0.25 and np.abs(offsets[:2]).max() < 0.02
 
 
 def test_baseline_evaluation_protocol():

@@ -11,8 +11,9 @@ from scipy.integrate import simpson, solve_ivp
 
 from cj_envs.models import notched_tube as nt
 
-P0 = nt.NotchedTubeParams()
+P0 = nt.NotchedTubeParams(gravity_accel=0.0)  # the paper's model: no weight (tested on its own below)
 L, EI = P0.beam_length, P0.EI
+EI6 = nt.NotchedTubeParams(beam_thickness=0.6).EI  # the load grid below was sized for this beam
 G = nt.STANDARD_GRAVITY
 
 
@@ -46,6 +47,9 @@ def test_section_inertia_rejects_bad_geometry():
 def test_params_defaults_and_validation():
     assert P0.tube_length == 142.0 and P0.outer_radius == 5.0 and P0.inner_radius == 4.4
     assert P0.mu == 0.3117
+    assert nt.NotchedTubeParams().gravity_accel == 9.81 and P0.beam_thickness == 0.5
+    with pytest.raises(ValueError, match="gravity_direction"):
+        nt.NotchedTubeParams(gravity_direction=(0.0, 0.0, 0.0))
     assert P0.notched_length == pytest.approx(69.0)  # MODELS.md
     assert P0.base_length == pytest.approx(70.0)
     with pytest.raises(ValueError, match="E"):
@@ -59,7 +63,7 @@ def test_params_defaults_and_validation():
     with pytest.raises(ValueError, match="tube_length"):
         nt.NotchedTubeParams(n_beams=30)
     groups = nt.NotchedTubeParams.RANDOMIZATION_GROUPS
-    assert groups == {"friction": ("mu",), "modulus": ("E",)}
+    assert groups == {"friction": ("mu",), "modulus": ("E",), "masses": ("tube_density",)}
     fields = {f.name for f in dataclasses.fields(P0)}
     assert all(name in fields for names in groups.values() for name in names)
 
@@ -78,8 +82,8 @@ def _load_grid():
 
 def test_ceis_agrees_with_elastica_on_a_grid_of_loads():
     fx, fy, mo = _load_grid()
-    c = nt.large_deflection_cantilever(L, EI, fx, fy, mo)
-    e = nt.large_deflection_cantilever(L, EI, fx, fy, mo, method="elastica")
+    c = nt.large_deflection_cantilever(L, EI6, fx, fy, mo)
+    e = nt.large_deflection_cantilever(L, EI6, fx, fy, mo, method="elastica")
     assert c.converged.all() and e.converged.all()
     for a, b in zip(c, e, strict=True):  # x_tip, y_tip, tip_angle
         # 1e-6 relative; values that are zero by symmetry compared at 1e-9 of L (or 1e-9 rad)
@@ -114,8 +118,8 @@ def test_small_loads_tend_to_linear_beam_theory():
 
 def test_mirror_symmetry():
     fx, fy, mo = _load_grid()
-    a = nt.large_deflection_cantilever(L, EI, fx, fy, mo)
-    b = nt.large_deflection_cantilever(L, EI, fx, -fy, -mo)
+    a = nt.large_deflection_cantilever(L, EI6, fx, fy, mo)
+    b = nt.large_deflection_cantilever(L, EI6, fx, -fy, -mo)
     np.testing.assert_allclose(b.x_tip, a.x_tip, atol=1e-12)
     np.testing.assert_allclose(b.y_tip, -a.y_tip, atol=1e-12)
     np.testing.assert_allclose(b.tip_angle, -a.tip_angle, atol=1e-12)
@@ -210,11 +214,14 @@ def _pull(tx=0.0, ty=0.0, tmx=0.0, tmy=0.0):
     return np.array([tx, ty, tmx, tmy])
 
 
-def test_full_load_bends_one_plane_by_about_0p8_rad_without_friction():
+def test_full_load_bends_one_plane_without_friction():
+    # MODELS.md's layout (h = 0.6 mm): "≈ 0.8 rad before friction"; ours (h = 0.5 mm): ≈ 1.42 rad
+    s6 = nt.solve_statics(_pull(1.5 * G), dataclasses.replace(P0, mu=0.0, beam_thickness=0.6))
+    assert s6.bending_angles[0] == pytest.approx(0.8, abs=0.05)
     s = nt.solve_statics(_pull(1.5 * G), dataclasses.replace(P0, mu=0.0))
     assert s.converged
     bend_xz, bend_yz = s.bending_angles
-    assert bend_xz == pytest.approx(0.8, abs=0.05)  # MODELS.md: "≈ 0.8 rad before friction"
+    assert bend_xz == pytest.approx(1.42, abs=0.03)
     assert abs(bend_yz) < 1e-12
     assert abs(s.tip_position[1]) < 1e-9 and s.tip_position[0] > 20.0
     # no friction: the tension is the pull in every segment of the +x wire
@@ -355,3 +362,140 @@ def test_beam_transform_is_eq5_in_the_beam_plane():
     # the 2D block of eq. (5) in (axis, transverse) coordinates
     np.testing.assert_allclose(T1[[2, 0]][:, [2, 0]], [[math.cos(0.2), -math.sin(0.2)],
                                                        [math.sin(0.2), math.cos(0.2)]], atol=1e-15)
+
+
+# ------------------------------------------------------------------------------------------
+# what the paper states (the model docstring's "What the model reproduces from the paper")
+# ------------------------------------------------------------------------------------------
+
+
+def _beam_deflection_ratios(params, mass=1.5):
+    """b_i / L_i of every beam, and the same from linear beam theory under the same end loads,
+    for the paper's load hung on the +x wire, pulled from rest."""
+    s = nt.solve_statics(_pull(mass * G), params)
+    assert s.converged
+    fa, ft, m = s.beam_loads.T
+    lin = nt.large_deflection_cantilever(params.beam_length, params.EI, fa, ft, m, method="linear")
+    return s.beam_deflection[:, 1] / params.beam_length, lin.y_tip / params.beam_length, s
+
+
+def test_paper_some_beams_deflect_more_than_10_percent_of_their_length_at_1p5_kg():
+    # §3: "The deflection of some flexible beams exceeds 10% of the beam length"
+    ratio, linear, s = _beam_deflection_ratios(P0)
+    assert ratio.max() > 0.10 and np.count_nonzero(ratio > 0.10) >= 2  # "some": beams 11 and 9
+    # the regime where linear beam theory fails: it misses the largest deflection by > 5 %
+    i = int(np.argmax(ratio))
+    assert abs(linear[i] / ratio[i] - 1.0) > 0.05
+    # and the beam stays elastic: surface strain κ·h/2 < 2 % (NiTi recovers ~6 %)
+    kappa = np.maximum(np.abs(s.base_curvature), np.abs(s.beam_loads[:, 2]) / P0.EI)
+    assert kappa.max() * P0.beam_thickness / 2 < 0.02
+    # MODELS.md's first guess (h = 0.6 mm) stays below the paper's regime: why the layout changed
+    ratio6, _, _ = _beam_deflection_ratios(dataclasses.replace(P0, beam_thickness=0.6))
+    assert 0.06 < ratio6.max() < 0.07
+
+
+def test_paper_friction_and_dimensions():
+    assert (P0.tube_length, 2 * P0.outer_radius, 2 * P0.inner_radius, P0.mu) == (142.0, 10.0, 8.8, 0.3117)
+    loop = nt.hysteresis_loop(P0, max_mass=1.5, step=0.1)  # §4.2: 0 → 1.5 kg by 0.1 kg
+    assert loop.masses.size == 31 and loop.converged.all()
+
+
+# ------------------------------------------------------------------------------------------
+# the solver: closed-form Newton slope and tangent, quasi-Newton across the chain
+# ------------------------------------------------------------------------------------------
+
+
+def test_closed_form_slope_and_tangent_match_finite_differences():
+    rng = np.random.default_rng(1)
+    n = 3000
+    fx, fy, ks = rng.uniform(-400, 300, n), rng.uniform(-300, 300, n), rng.uniform(-1.0, 1.0, n)
+    near = rng.random(n) < 0.3  # the tube's loads: compression, small transverse force and curvature
+    fx[near], fy[near], ks[near] = -rng.uniform(0, 20, near.sum()), rng.uniform(-2, 2, near.sum()), rng.uniform(
+        -0.1, 0.1, near.sum())
+    fx[:8], fy[:8], ks[:8] = [0, -10, 10, 0, -10, -10, 10, 0], 0.0, [0, 0, 0, 0.1, 0.2, 1e-9, 1e-9, 1e-9]
+    f, _c, _s, s0, c0 = nt._force_frame(fx, fy)
+    k, Ls = np.sqrt(f / EI), np.full(n, L)
+    out = nt._ceis_tip(ks, Ls, k, s0, c0)
+    h = 1e-6 * (np.abs(ks) + 1 / L)
+    up, dn = nt._ceis_tip(ks + h, Ls, k, s0, c0), nt._ceis_tip(ks - h, Ls, k, s0, c0)
+    assert (out[4] > 0).any() and (4 * k * k * c0 * c0 < ks * ks).any()  # both families of Fig. 4
+    for got, value in ((5, 3), (6, 0), (7, 1), (8, 2)):  # d(κ_L, ξ, ζ, θ_L)/dκ_s
+        fd = (up[value] - dn[value]) / (2 * h)
+        assert np.all(np.isfinite(out[got]))
+        assert np.all(np.abs(out[got] - fd) <= 1e-5 * np.maximum(np.abs(fd), 1e-2)), got
+
+
+def test_accelerated_solver_equals_plain_sweeps_on_a_loop_and_random_actuations():
+    tol = 1e-10
+    for params in (P0, nt.NotchedTubeParams()):  # without and with the tube's weight
+        rng = np.random.default_rng(7)
+        masses = np.concatenate([np.arange(16) * 0.1, np.arange(14, -1, -1) * 0.1])
+        pulls = [_pull(m * G) for m in masses] + [rng.uniform(0, 15, 4) * (rng.random(4) < 0.6) for _ in range(25)]
+        fast = slow = None
+        iters_fast, iters_slow = [], []
+        for pull in pulls:
+            fast = nt.solve_statics(pull, params, fast, tol=tol)
+            slow = nt.solve_statics(pull, params, slow, tol=tol, accelerate=False)
+            assert fast.converged and slow.converged
+            np.testing.assert_allclose(fast.tip_position, slow.tip_position, rtol=0, atol=1e-7)
+            # (the tensions carry the friction state; ``slip`` itself flips on a cone's edge)
+            np.testing.assert_allclose(fast.segment_tension, slow.segment_tension, rtol=0, atol=1e-7)
+            iters_fast.append(fast.iterations)
+            iters_slow.append(slow.iterations)
+        assert np.median(iters_fast) < np.median(iters_slow)
+
+
+# ------------------------------------------------------------------------------------------
+# tip force and gravity
+# ------------------------------------------------------------------------------------------
+
+
+def _linear_tip_displacement(params, beams, point_loads):
+    """Tip displacement (mm, along e_t of ``beams``) of the straight tube by linear beam theory
+    under transverse point loads [(z mm, F N along e_t)], the beams ``beams`` (indices) bending."""
+    tl, rl, bl = params.tube_length, params.ring_length, params.beam_length
+    out = 0.0
+    for g in beams:
+        zc = tl - (g + 1) * rl - g * bl  # the beam's tip (proximal face of ring g+1)
+        F = sum(f for z, f in point_loads if z > zc)
+        M = sum(f * (z - zc) for z, f in point_loads if z > zc)
+        theta = (M * bl + F * bl**2 / 2) / params.EI
+        b = (M * bl**2 / 2 + F * bl**3 / 3) / params.EI
+        out += b + theta * (tl - zc)
+    return out
+
+
+def test_small_tip_force_matches_linear_beam_theory():
+    F = 0.05
+    s = nt.solve_statics(_pull(), P0, tip_force=[F, 0.0, 0.0])
+    assert s.converged
+    expected = _linear_tip_displacement(P0, range(0, P0.n_beams, 2), [(P0.tube_length, F)])
+    assert s.tip_position[0] == pytest.approx(expected, rel=2e-3)
+    assert abs(s.tip_position[1]) < 1e-12
+    # batched, per element, and a force along −x mirrors it
+    both = nt.solve_statics(np.zeros((2, 4)), P0, tip_force=[[F, 0, 0], [-F, 0, 0]])
+    np.testing.assert_allclose(both.tip_position[0], s.tip_position, atol=1e-12)
+    np.testing.assert_allclose(both.tip_position[1] * [-1, 1, 1], s.tip_position, atol=1e-12)
+    with pytest.raises(ValueError, match="tip_force"):
+        nt.solve_statics(_pull(), P0, tip_force=[1.0, 0.0])
+
+
+def test_the_tubes_weight_droops_it_as_linear_theory_says_and_a_payload_is_a_tip_force():
+    p = nt.NotchedTubeParams()  # gravity on, along −y
+    s = nt.solve_statics(_pull(), p)
+    assert s.converged
+    g = p.gravity_accel * 1e-3
+    tl, rl, bl = p.tube_length, p.ring_length, p.beam_length
+    weights = [(tl - j * (rl + bl) - rl / 2, -(p.ring_mass + p.beam_mass) * g) for j in range(p.n_beams)]
+    expected = _linear_tip_displacement(p, range(1, p.n_beams, 2), weights)
+    assert s.tip_position[1] == pytest.approx(expected, rel=1e-2)
+    assert -1.0 < s.tip_position[1] < -0.7  # mm: as large as the paper's mean tip error (0.597 mm)
+    assert abs(s.tip_position[0]) < 1e-12
+    # a payload of m grams is the tip force m·g along gravity
+    light = dataclasses.replace(p, tube_density=0.0)
+    a = nt.solve_statics(_pull(5.0), dataclasses.replace(light, payload_mass=20.0))
+    b = nt.solve_statics(_pull(5.0), light, tip_force=[0.0, -20.0 * g, 0.0])
+    np.testing.assert_allclose(a.tip_pose, b.tip_pose, atol=1e-12)
+    # the weight bends the y–z beams of a tube bent in the x–z plane too (its frames turned)
+    bent = nt.solve_statics(_pull(12.0), p)
+    assert bent.converged and bent.tip_position[1] < 0

@@ -106,10 +106,12 @@ def test_a_failed_element_does_not_disturb_the_others_and_is_not_nan():
 
 
 def test_vector_env_reports_a_failed_solve_per_env():
-    venv = gym.make_vec(IDS[0], num_envs=2, backend_kwargs={"max_iter": 1})
+    # without the tube's weight, which takes a few sweeps to settle even at rest
+    venv = gym.make_vec(IDS[0], num_envs=2, backend_kwargs={"max_iter": 1},
+                        params=dataclasses.replace(P0, gravity_accel=0.0))
     venv.reset(seed=0, options={"history": "rest"})
     obs, reward, term, trunc, info = venv.step(np.array([[0.8, 0.4], [0.0, 0.0]], dtype=np.float32))
-    # a pull needs more than one sweep; holding the tube at rest converges in one
+    # a pull needs more than one sweep; holding the unloaded tube at rest converges in one
     assert info["solver_failed"].tolist() == [True, False]
     np.testing.assert_array_equal(obs[0, 9:11], [0.0, 0.0])
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))

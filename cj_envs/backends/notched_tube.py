@@ -94,20 +94,26 @@ class AnalyticNotchedTubeBatch:
 
     ``params`` is one params object for the whole batch: the nominal params (scalars, shared)
     or a :func:`~cj_envs.models._params.stack_params` batch with per-tube fields of shape
-    ``(n,)``. Every query returns arrays with a leading axis of ``n``. A tube whose solve does
-    not converge keeps its previous equilibrium (and pulls); :attr:`converged` says which.
+    ``(n,)``; ``tip_force`` (3,) N (base frame) acts at every tube's tip. Every query returns
+    arrays with a leading axis of ``n``. A tube whose solve does not converge keeps its previous
+    equilibrium (and pulls); :attr:`converged` says which.
     """
 
     system = "notched_tube"
     name = "analytic"
 
-    def __init__(self, params: NotchedTubeParams, n: int, *, tol: float = 1e-9, max_iter: int = 100) -> None:
+    def __init__(self, params: NotchedTubeParams, n: int, *, tol: float = 1e-9, max_iter: int = 100,
+                 tip_force=None) -> None:
         if not (tol > 0 and max_iter >= 1):
             raise ValueError(f"need tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         self.tol = float(tol)
         self.max_iter = int(max_iter)
+        #: constant force (3,) N in the base frame at the tip of every tube, or None
+        self.tip_force = None if tip_force is None else np.asarray(tip_force, dtype=float).reshape(3).copy()
+        if self.tip_force is not None and not np.all(np.isfinite(self.tip_force)):
+            raise ValueError(f"tip_force must be finite (N), got {tip_force!r}")
         self.n = int(n)
         self.params = params
         self.n_wires = params.n_wires
@@ -117,7 +123,7 @@ class AnalyticNotchedTubeBatch:
         self.residual = np.zeros(self.n)
 
     def _solve(self, pulls, params, previous) -> NotchedTubeState:
-        return solve_statics(pulls, params, previous, tol=self.tol, max_iter=self.max_iter)
+        return solve_statics(pulls, params, previous, tip_force=self.tip_force, tol=self.tol, max_iter=self.max_iter)
 
     def _pulls(self, command, rows: int) -> np.ndarray:
         pulls = np.asarray(command, dtype=float)
@@ -160,16 +166,19 @@ class AnalyticNotchedTubeBatch:
 class AnalyticNotchedTubeBackend:
     """The model of :mod:`cj_envs.models.notched_tube`, one equilibrium per step.
 
-    ``tol`` and ``max_iter`` go to :func:`~cj_envs.models.notched_tube.solve_statics`. A solve
-    that does not converge leaves the previous equilibrium in place (and the pulls with it);
-    :meth:`converged` reports it. It is :class:`AnalyticNotchedTubeBatch` with one tube.
+    ``tol``, ``max_iter`` and ``tip_force`` ((3,) N, base frame, at the tip; the tube's weight
+    and a payload come from the params) go to
+    :func:`~cj_envs.models.notched_tube.solve_statics`. A solve that does not converge leaves
+    the previous equilibrium in place (and the pulls with it); :meth:`converged` reports it. It
+    is :class:`AnalyticNotchedTubeBatch` with one tube.
     """
 
     system = "notched_tube"
     name = "analytic"
 
-    def __init__(self, params: NotchedTubeParams, *, tol: float = 1e-9, max_iter: int = 100) -> None:
-        self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter)
+    def __init__(self, params: NotchedTubeParams, *, tol: float = 1e-9, max_iter: int = 100,
+                 tip_force=None) -> None:
+        self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter, tip_force=tip_force)
         self.tol, self.max_iter = self._batch.tol, self._batch.max_iter
         self._params = params
         self._residual = 0.0

@@ -110,6 +110,7 @@ __all__ = [
     "CantileverSolution",
     "NotchedTubeState",
     "section_inertia",
+    "section_area",
     "large_deflection_cantilever",
     "corner_ratio",
     "tension_transfer",
@@ -146,7 +147,8 @@ class NotchedTubeParams:
                                 positive=True)
     n_beams: int = param(12, "-", "number of flexible beams, alternating planes (assumption)", positive=True)
     beam_length: float = param(3.0, "mm", "length L_i of each flexible beam (assumption)", positive=True)
-    beam_thickness: float = param(0.6, "mm", "thickness h_i of each flexible beam (assumption)",
+    beam_thickness: float = param(0.5, "mm", "thickness h_i of each flexible beam (assumption, chosen so "
+                                  "that the paper's 1.5 kg bends some beams by > 10 % of their length)",
                                   positive=True)
     ring_length: float = param(3.0, "mm", "length of each rigid ring (assumption)", positive=True)
     E: float = param(60e3, "MPa", "NiTi elastic modulus (assumption, MODELS.md)", positive=True)
@@ -160,10 +162,21 @@ class NotchedTubeParams:
         (1, 2, 1, 2), "-", "ring (1 = distal end) each wire is fixed to (paper §3.2: wire 1 in rigid "
         "body 1, wire 2 in rigid body 2)", positive=True,
     )
+    tube_density: float = param(6.45e-3, "g/mm^3", "NiTi density (assumption: 6.45 g/cm³, handbook)", low=0.0)
+    payload_mass: float = param(0.0, "g", "mass held at the tip: its weight is a tip load along gravity", low=0.0)
+    gravity_accel: float = param(
+        9.81, "m/s^2", "gravitational acceleration; 0 = the paper's model, which neglects the tube's weight",
+        low=0.0,
+    )
+    gravity_direction: tuple[float, ...] = param(
+        (0.0, -1.0, 0.0), "-", "direction of gravity in the base frame (assumption: tube horizontal, "
+        "gravity along −y as the hybrid arm's test setup)",
+    )
 
     RANDOMIZATION_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "friction": ("mu",),
         "modulus": ("E",),
+        "masses": ("tube_density",),
     }
 
     def __post_init__(self) -> None:
@@ -184,6 +197,10 @@ class NotchedTubeParams:
         if len(self.wire_angles) != len(self.wire_anchor_rings) or len(self.wire_angles) == 0:
             raise ValueError(f"{name}.wire_angles ({len(self.wire_angles)}) and wire_anchor_rings "
                              f"({len(self.wire_anchor_rings)}) must have the same, non-zero length")
+        g_dir = np.asarray(self.gravity_direction, dtype=float)
+        if g_dir.shape != (3,) or not np.all(np.isfinite(g_dir)) or not np.linalg.norm(g_dir) > 0:
+            raise ValueError(f"{name}.gravity_direction = {self.gravity_direction!r} must be a non-zero "
+                             f"(x, y, z) vector")
         for ring in self.wire_anchor_rings:
             if int(ring) != ring or not 1 <= ring <= self.n_beams:
                 raise ValueError(f"{name}.wire_anchor_rings = {self.wire_anchor_rings!r}: each must be a "
@@ -213,6 +230,17 @@ class NotchedTubeParams:
         """Bending stiffness of one flexible beam in its plane, N·mm²."""
         return self.E * self.section_inertia
 
+    @property
+    def ring_mass(self) -> float:
+        """Mass of one rigid ring (a full section of the tube), g."""
+        return self.tube_density * math.pi * (self.outer_radius**2 - self.inner_radius**2) * self.ring_length
+
+    @property
+    def beam_mass(self) -> float:
+        """Mass of one flexible beam (the section of eq. 1 over the beam length), g."""
+        return self.tube_density * section_area(self.beam_thickness, self.inner_radius,
+                                                self.outer_radius) * self.beam_length
+
 
 # ------------------------------------------------------------------------------------------
 # Eq. (1): section inertia
@@ -235,6 +263,17 @@ def section_inertia(h, r1, r2):
     def disk_strip(r):
         s = h / (2 * r)
         return r**4 / 2 * np.arcsin(s) - r**3 * h / 4 * (1 - h**2 / (2 * r**2)) * np.sqrt(1 - s**2)
+
+    out = disk_strip(r2) - disk_strip(r1)
+    return out if out.ndim else float(out)
+
+
+def section_area(h, r1, r2):
+    """Area (mm²) of a beam's section, the annulus r1 ≤ ρ ≤ r2 cut to the strip |y| ≤ h/2."""
+    h, r1, r2 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (h, r1, r2)))
+
+    def disk_strip(r):
+        return h * np.sqrt(r * r - h * h / 4) + 2 * r * r * np.arcsin(h / (2 * r))
 
     out = disk_strip(r2) - disk_strip(r1)
     return out if out.ndim else float(out)
@@ -380,12 +419,29 @@ def _force_frame(fx, fy):
 def _ceis_tip(kappa_s, L, k, s0, c0):
     """Closed-form tip of the elastica started with curvature ``kappa_s`` (1/mm) at the base.
 
-    Returns (ξ, ζ, θ_L, κ_L, inflections): tip position in the force frame (ξ along the
-    force), tip angle (rad), tip curvature (1/mm) and the number of interior inflection points.
-    All inputs are flat arrays of one shape; ``k`` = √(|f|/EI) ≥ 0.
+    Returns (ξ, ζ, θ_L, κ_L, inflections, dκ_L/dκ_s, dξ/dκ_s, dζ/dκ_s, dθ_L/dκ_s): tip position
+    in the force frame (ξ along the force), tip angle (rad), tip curvature (1/mm), the number of
+    interior inflection points, the slope of the tip curvature in the base curvature (the
+    Newton slope) and the tip's tangent, all in closed form from the same elliptic quantities
+    (no second evaluation). All inputs are flat arrays of one shape; ``k`` = √(|f|/EI) ≥ 0.
     """
     inflectional = 4.0 * k * k * c0 * c0 - kappa_s * kappa_s > 0.0  # p² < 1
-    return _by_case(inflectional, _tip_inflectional, _tip_rotating, kappa_s, L, k, s0, c0)
+    out = _by_case(inflectional, _tip_inflectional, _tip_rotating, kappa_s, L, k, s0, c0)
+    bad = ~np.isfinite(out[5])
+    for v in out[6:]:
+        bad |= ~np.isfinite(v)
+    # a (nearly) straight beam: 0/0 under pure compression (p = 0), and the tangent's closed forms
+    # cancel where the orbit hugs a separatrix; there the variation obeys δθ'' = k² cos φ δθ
+    bad |= (np.abs(out[2]) < 1e-7) & (np.abs(kappa_s) * L < 1e-7) & (np.abs(out[3]) * L < 1e-7)
+    if bad.any():
+        cos_phi = s0[bad] ** 2 - c0[bad] ** 2
+        kb, Lb = k[bad], L[bad]
+        a = kb * np.sqrt(np.abs(cos_phi))
+        out[5][bad] = np.where(cos_phi < 0, np.cos(a * Lb), np.cosh(a * Lb))
+        out[6][bad] = 0.0
+        out[7][bad] = _coshc(kb, Lb, cos_phi) * np.sign(cos_phi + (cos_phi == 0))
+        out[8][bad] = _sinhc(kb, Lb, cos_phi)
+    return out
 
 
 def _tip_inflectional(ks, L, kk, s0, c0):
@@ -395,7 +451,8 @@ def _tip_inflectional(ks, L, kk, s0, c0):
     p = two_kp / (2.0 * kk)
     m1 = (k2x4 * c0 * c0 - ka2) / k2x4
     g0 = np.arctan2(2.0 * kk * s0, ks)
-    dg, sg1, cg1, d1, dD = _ell_advance(g0, s0 / p, ks / two_kp, c0, kk * L, m1)
+    sg0, cg0 = s0 / p, ks / two_kp
+    dg, sg1, cg1, d1, dD = _ell_advance(g0, sg0, cg0, c0, kk * L, m1)
     g1 = g0 + dg
     xi = -L + 2.0 * p * p * dD / kk
     zeta = -(4.0 * p / kk) * np.sin(g0 + 0.5 * dg) * np.sin(0.5 * dg)
@@ -406,7 +463,22 @@ def _tip_inflectional(ks, L, kk, s0, c0):
     n_infl = np.maximum(
         0, np.floor((g1 - eps - 0.5 * np.pi) / np.pi) - np.floor((g0 + eps - 0.5 * np.pi) / np.pi)
     ).astype(np.int64)
-    return xi, zeta, theta, kap_l, n_infl
+    # dκ_L/dκ_s in closed form: κ_L = 2kp cos γ1 with F(γ1|m) = F(γ0|m) + kL, m = p²; p, γ0 and
+    # m move with κ_s, and ∂F/∂m(γ1) − ∂F/∂m(γ0) = (kL − ΔD − Δ[sin γ cos γ/Δ])/(2(1 − m))
+    # (ΔE = kL − m·ΔD: the 1/m terms cancel, only the separatrix m → 1 is singular)
+    dp = ks / (k2x4 * p)
+    dg0 = -s0 / (2.0 * kk * p * p)
+    dm = 2.0 * ks / k2x4
+    dFm = (kk * L - dD - (sg1 * cg1 / d1 - sg0 * cg0 / c0)) / (2.0 * np.maximum(m1, 1e-300))
+    dg1 = d1 * (dg0 / c0 - dFm * dm)
+    slope = 2.0 * kk * (cg1 * dp - p * sg1 * dg1)
+    # the tip's tangent (dξ, dζ, dθ)/dκ_s, to move the shape with the Newton step:
+    # m·∂D/∂m(γ1) − m·∂D/∂m(γ0) = (kL − (1 + m1)ΔD − Δ[sin γ cos γ/Δ])/(2 m1)
+    m_dDm = (kk * L - (1.0 + m1) * dD - (sg1 * cg1 / d1 - sg0 * cg0 / c0)) / (2.0 * np.maximum(m1, 1e-300))
+    d_xi = (2.0 / kk) * (dm * dD + p * p * (sg1 * sg1 / d1 * dg1 - sg0 * sg0 / c0 * dg0) + dm * m_dDm)
+    d_zeta = -(2.0 / kk) * ((cg0 - cg1) * dp - p * sg0 * dg0 + p * sg1 * dg1)
+    d_theta = 2.0 * (sg1 * dp + p * cg1 * dg1) / d1
+    return xi, zeta, theta, kap_l, n_infl, slope, d_xi, d_zeta, d_theta
 
 
 def _tip_rotating(ks, Lr, kk, s0r, c0r):
@@ -422,6 +494,11 @@ def _tip_rotating(ks, Lr, kk, s0r, c0r):
     zr = -Lr * sin_u0
     tr = np.zeros_like(ks)
     klr = np.zeros_like(ks)
+    # straight beam: the variation obeys δθ'' = k² cos φ δθ (cos φ = −cos u_0), δθ'(L) = cosh(kL√cos φ)
+    slope = np.cosh(kk * Lr * np.sqrt(np.maximum(-cos_u0, 0.0)))
+    # a straight beam's tangent: transverse only (along ζ, ±(cosh − 1)/k² → L²/2 without force)
+    d_xi, d_theta = np.zeros_like(ks), _sinhc(kk, Lr, -cos_u0)
+    d_zeta = _coshc(kk, Lr, -cos_u0) * -cos_u0  # ζ = ±y: cos φ = −cos u_0 = ±1 on a straight beam
     if moving.any():
         mv = moving
         den = ka2[mv] + k2x4[mv] * s0r[mv] ** 2
@@ -435,7 +512,47 @@ def _tip_rotating(ks, Lr, kk, s0r, c0r):
         zr[mv] = -(2.0 * sg / kpm) * np.sin(dv) * sin_sum / (dl1 + dl0)
         tr[mv] = 2.0 * dv
         klr[mv] = 2.0 * sg * kpm * dl1
-    return xr, zr, tr, klr, np.zeros(ks.shape, dtype=np.int64)
+        # dκ_L/dκ_s: κ_L = 2σ kp Δ(v1), F(v1|q) = F(v0|q) + σ kp L, q = 1/p²; v0 is fixed by the
+        # force direction, kp and q move with κ_s (as in the inflectional case)
+        dkp = ks[mv] / (4.0 * kpm)
+        dq = -2.0 * k2x4[mv] * ks[mv] / (den * den)
+        dFm = (sg * kpm * Lm - dD - (sv1 * cv1 / dl1 - s0r[mv] * c0r[mv] / dl0)) / (2.0 * np.maximum(q1, 1e-300))
+        dv1 = dl1 * (sg * Lm * dkp - dFm * dq)
+        q = 1.0 - q1
+        ddl1 = (-dq * sv1 * sv1 - 2.0 * q * sv1 * cv1 * dv1) / (2.0 * dl1)
+        slope[mv] = 2.0 * sg * (dl1 * dkp + kpm * ddl1)
+        # the tip's tangent: ξ = −L + 2σΔD/kp, ζ = −(2σ/kp)·Z, Z = (sin²v1 − sin²v0)/(Δ1 + Δ0)
+        dsc = sv1 * cv1 / dl1 - s0r[mv] * c0r[mv] / dl0
+        ddD = sv1 * sv1 / dl1 * dv1 + dq * (sg * kpm * Lm - (1.0 + q1) * dD - dsc) / (
+            2.0 * np.maximum(q, 1e-300) * np.maximum(q1, 1e-300))
+        d_xi[mv] = 2.0 * sg * (ddD / kpm - dD * dkp / (kpm * kpm))
+        ddl0 = -dq * s0r[mv] ** 2 / (2.0 * dl0)
+        dsum = dl1 + dl0
+        Z = (sv1 * sv1 - s0r[mv] ** 2) / dsum
+        dZ = (2.0 * sv1 * cv1 * dv1 - Z * (ddl1 + ddl0)) / dsum
+        d_zeta[mv] = -(2.0 * sg) * (dZ / kpm - Z * dkp / (kpm * kpm))
+        d_theta[mv] = 2.0 * dv1
+    return xr, zr, tr, klr, np.zeros(ks.shape, dtype=np.int64), slope, d_xi, d_zeta, d_theta
+
+
+def _sinhc(k, L, c):
+    """δθ(L) of a straight beam whose variation obeys δθ'' = k² c δθ, δθ(0) = 0, δθ'(0) = 1."""
+    a = k * np.sqrt(np.abs(c))
+    aL = a * L
+    small = aL < 1e-4
+    safe = np.where(small, 1.0, a)
+    out = np.where(c > 0, np.sinh(aL) / safe, np.sin(aL) / safe)
+    return np.where(small, L * (1.0 + np.sign(c) * aL * aL / 6.0), out)
+
+
+def _coshc(k, L, c):
+    """∫₀ᴸ δθ ds of the straight beam of :func:`_sinhc` (its transverse tip motion)."""
+    a = k * np.sqrt(np.abs(c))
+    aL = a * L
+    small = aL < 1e-4
+    safe = np.where(small, 1.0, a * a)
+    out = np.where(c > 0, (np.cosh(aL) - 1.0) / safe, (1.0 - np.cos(aL)) / safe)
+    return np.where(small, 0.5 * L * L * (1.0 + np.sign(c) * aL * aL / 12.0), out)
 
 
 def _elastica_tip(kappa_s, L, EI, fx, fy, *, rtol=1e-12, samples=0):
@@ -544,7 +661,7 @@ def _ceis_base_curvature(L, EI, fx, fy, target, start, tol, max_iter):
 def _ceis_shape(kap, L, EI, fx, fy):
     """Tip (x, y, θ, inflections, κ_L) in the beam frame from the base curvature, flat arrays."""
     f, cphi, sphi, s0, c0 = _force_frame(fx, fy)
-    xi, zeta, th, kap_l, n_infl = _ceis_tip(kap, L, np.sqrt(f / EI), s0, c0)
+    xi, zeta, th, kap_l, n_infl = _ceis_tip(kap, L, np.sqrt(f / EI), s0, c0)[:5]
     return xi * cphi - zeta * sphi, xi * sphi + zeta * cphi, th, n_infl, kap_l
 
 
@@ -921,24 +1038,93 @@ def _slip(pull, memory, T, ratio, crosses, branch):
     return np.where(crosses, slip, 0).astype(np.int8)
 
 
+def _external_loads_setup(params, lead, B, n, tip_force):
+    """Point loads that are not wires, per element: the tip force plus the payload's weight
+    (B, 3) N at the tip, and the weight of each ring with the beam it holds (B, n, 3) N at the
+    ring's centre; ``None`` when there are none (no gravity, no tip force)."""
+    g = _per_element(params.gravity_accel, lead, B, "gravity_accel") * 1e-3  # N per gram
+    direction = np.asarray(params.gravity_direction, dtype=float)
+    if direction.shape != (3,):
+        raise ValueError("NotchedTubeParams.gravity_direction must be one (3,) vector for the whole batch")
+    direction = direction / np.linalg.norm(direction)
+    tip = np.zeros((B, 3))
+    if tip_force is not None:
+        tf = np.asarray(tip_force, dtype=float)
+        if tf.shape[-1:] != (3,) or not np.all(np.isfinite(tf)):
+            raise ValueError(f"tip_force must be finite with a last axis of 3 (N, base frame), got shape {tf.shape}")
+        try:
+            tip = np.broadcast_to(tf, lead + (3,)).reshape(B, 3).copy()
+        except ValueError:
+            raise ValueError(f"tip_force has shape {tf.shape}, which does not broadcast to {lead + (3,)}") from None
+    if not np.any(g) and not np.any(tip):
+        return None
+    ring = _per_element(params.ring_mass, lead, B, "ring_mass") + _per_element(params.beam_mass, lead, B, "beam_mass")
+    tip = tip + (_per_element(params.payload_mass, lead, B, "payload_mass") * g)[:, None] * direction
+    weights = np.broadcast_to((ring * g)[:, None, None] * direction, (B, n, 3)).copy()
+    return tip, weights
+
+
+def _external_end_loads(defl, ext, ring_length, base_length, odd):
+    """In-plane end loads (f_axial, f_transverse, M) of every beam (B, n) from the tip force and
+    the ring weights ``ext`` (:func:`_external_loads_setup`) at the shape ``defl``: everything
+    distal to a beam, moved to its tip and expressed in its base frame (dead loads in the base
+    frame turn with the beams proximal to it; what acts across its plane is carried rigidly)."""
+    tip_force, weights = ext
+    frames, pose, _ = _chain_arrays(defl, ring_length, base_length)
+    axis = frames[..., :3, 2]
+    centres = frames[..., :3, 3] + (0.5 * ring_length)[:, None, None] * axis  # (B, n, 3)
+    beam_tips = frames[..., :3, 3]
+    F = tip_force[:, None, :] + np.cumsum(weights, axis=1)  # (B, n, 3): load on the body distal to beam g
+    C = np.cross(pose[:, None, :3, 3], tip_force[:, None, :]) + np.cumsum(np.cross(centres, weights), axis=1)
+    M = C - np.cross(beam_tips, F)  # about each beam's tip
+    R = np.empty(frames.shape[:2] + (3, 3))
+    R[:, :-1] = frames[:, 1:, :3, :3]  # beam g's base: ring g+2 (index g+1) ...
+    R[:, -1] = np.eye(3)  # ... and for the proximal beam the rigid base tube
+    f_loc = np.einsum("bnji,bnj->bni", R, F)
+    m_loc = np.einsum("bnji,bnj->bni", R, M)
+    ft = np.where(odd, f_loc[..., 0], f_loc[..., 1])
+    mz = np.where(odd, m_loc[..., 1], -m_loc[..., 0])  # about z × e_t
+    return f_loc[..., 2], ft, mz
+
+
+_AA_DEPTH = 3  # secant pairs kept by the quasi-Newton (Anderson) step across the chain
+
+
 def solve_statics(
     wire_pull,
     params: NotchedTubeParams | None = None,
     previous: NotchedTubeState | None = None,
     *,
+    tip_force=None,
     branch: str = "hysteretic",
     tol: float = 1e-10,
     max_iter: int = 100,
+    accelerate: bool = True,
 ) -> NotchedTubeState:
     """Equilibrium of the tube under the base tensions ``wire_pull`` (..., n_wires) N.
 
     Fixed point between the beams and the wires: given the segment tensions, each beam's end
     load is the sum over the wires crossing its gap of tension × segment direction, applied at
-    the hole in the ring distal to it (eqs. 9–10); its deflection is the CEIS cantilever under
-    that load, the direction depending on the deflection itself; the deflections set the angles
-    at the hole edges and so the tension ratios of eq. (8); the tensions follow from the pull by
-    propagating those ratios from the base toward the tip. Iterated to ``tol`` (relative change
-    of tensions and deflections), warm-started from ``previous`` when given.
+    the hole in the ring distal to it (eqs. 9–10), plus the tip force and the weights distal to
+    it (gravity, payload); its deflection is the CEIS cantilever under that load, the direction
+    depending on the deflection itself; the deflections set the angles at the hole edges and so
+    the tension ratios of eq. (8); the tensions follow from the pull by propagating those ratios
+    from the base toward the tip. Iterated to ``tol`` (relative change of tensions and
+    deflections, and the beams' tip-moment residual), warm-started from ``previous`` when given.
+
+    ``tip_force`` (..., 3) N, base frame, at the tip (the distal face of ring 1), broadcast to
+    the leading shape; ``None`` for none. The tube's own weight and ``payload_mass`` act when
+    ``params.gravity_accel`` > 0 (along ``params.gravity_direction``).
+
+    The iteration (module docstring, "Solver"): each sweep evaluates every beam's CEIS once at
+    its current base curvature, with the Newton slope dκ_L/dκ_s in closed form, and takes one
+    Newton step on it; the sweep map over (base curvatures, beam tips) is accelerated by a
+    quasi-Newton step across the coupled chain (Anderson's multisecant update, depth 3,
+    per element, safeguarded: an element whose step is not finite or does not lower its
+    residual falls back to the plain sweep for that iteration). ``accelerate=False`` runs the
+    plain sweeps (the reference the tests compare against). After ``max_iter // 2`` sweeps an
+    element still iterating solves every beam to convergence at each sweep (the slow, robust
+    fallback).
 
     Batched: every beam of every element of ``wire_pull``'s leading axes is solved at once, and
     each element stops at its own convergence (it leaves the batch when its residual reaches
@@ -946,7 +1132,7 @@ def solve_statics(
     of one is the single solve. ``params`` may be a :func:`~cj_envs.models._params.stack_params`
     batch: its per-element fields (``E``, ``mu``, ``beam_thickness``, ``wire_radius``, …, shape
     ``(N,)``) broadcast to the leading shape; the layout (``n_beams``, ``wire_angles``,
-    ``wire_anchor_rings``) is shared.
+    ``wire_anchor_rings``, ``gravity_direction``) is shared.
 
     ``branch``: ``"hysteretic"`` (default) keeps each segment's previous tension where friction
     can hold it (stiff-wire Coulomb model, the module docstring) — pass the last state as
@@ -975,21 +1161,22 @@ def solve_statics(
     EI = _per_element(params.EI, lead, B, "EI")
     mu = _per_element(params.mu, lead, B, "mu")
     h_t = _per_element(params.wire_radius, lead, B, "wire_radius")[:, None, None] * unit_t  # (B, W, n) mm
+    ext = _external_loads_setup(params, lead, B, n, tip_force)
 
     if previous is not None:
         if previous.segment_tension.shape != lead + (W, n):
             raise ValueError(f"previous state has shape {previous.segment_tension.shape[:-2]} but "
                              f"wire_pull has leading shape {lead}")
         memory = previous.segment_tension.reshape(B, W, n)
-        defl = previous.beam_deflection.reshape(B, n, 3).copy()
-        kap = previous.base_curvature.reshape(B, n).copy()
-        T = memory.copy()
+        defl = previous.beam_deflection.reshape(B, n, 3)
+        kap = previous.base_curvature.reshape(B, n)
+        T0 = memory
     else:
         memory = np.zeros((B, W, n))
         defl = np.zeros((B, n, 3))
         defl[..., 0] = L[:, None]
         kap = np.zeros((B, n))
-        T = np.where(crosses, P[:, :, None], 0.0)
+        T0 = np.where(crosses, P[:, :, None], 0.0)
 
     # the results, filled as elements converge (or at the end)
     out = {
@@ -997,83 +1184,121 @@ def solve_statics(
         "defl": defl.copy(), "kap": kap.copy(), "n_infl": np.zeros((B, n), dtype=np.int64),
         "loads": np.zeros((B, n, 3)), "residual": np.full(B, np.inf), "iterations": np.zeros(B, dtype=np.int64),
     }
-    # the elements still iterating: their rows of everything that varies per element
-    work = {"idx": np.arange(B), "P": P, "memory": memory, "T": T, "defl": defl, "kap": kap, "L": L, "EI": EI,
+    # the iterate u = (κ_s·L, a/L, b/L, θ) per beam, (B, n, 4): dimensionless, so that one
+    # tolerance and one secant fit weigh curvatures, positions and angles alike
+    u = np.empty((B, n, 4))
+    u[..., 0] = kap * L[:, None]
+    u[..., 1:3] = defl[..., :2] / L[:, None, None]
+    u[..., 3] = defl[..., 2]
+    work = {"idx": np.arange(B), "P": P, "memory": memory, "T": T0, "u": u, "L": L, "EI": EI,
             "mu": mu, "h_t": h_t, "tscale": np.maximum(P.max(axis=-1), 1e-3)}
-    geom = _segments(defl, h_t)
+    if ext is not None:
+        work["tip_force"], work["weights"] = ext
+        work["ring_length"] = _per_element(params.ring_length, lead, B, "ring_length")
+        work["base_length"] = _per_element(params.base_length, lead, B, "base_length")
+    use_aa = bool(accelerate)
+    m_hist = 0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        if previous is not None:
-            # the new pulls through the cones of the previous shape: the tensions the beams
-            # first feel (the previous equilibrium's loads would leave them where they are)
-            ratio = _ring_ratios(geom[0], geom[1], geom[3], geom[4], mu[:, None, None])
-            work["T"] = _tension_profile(P, memory, ratio, crosses, branch)
         for it in range(1, max_iter + 1):
             w = work
             Ba = w["idx"].size
-            Lb, EIb = w["L"][:, None], w["EI"][:, None]
-            d_z, d_t, _length, c, s = geom
-            fa, ft, mz = _end_loads(w["T"], w["h_t"], d_z, d_t, c, s)
-            k0 = w["kap"].ravel()
-            Lf, EIf = np.broadcast_to(Lb, (Ba, n)).ravel(), np.broadcast_to(EIb, (Ba, n)).ravel()
-            if it <= max_iter // 2:
-                # one Newton step per sweep on θ'(L) = M/EI, the shape moved along the same
-                # finite-difference tangent: beams and wires converge together
-                f, cphi, sphi, s0, c0 = _force_frame(fa.ravel(), ft.ravel())
-                k = np.sqrt(f / EIf)
-                h = 1e-7 * (np.abs(k0) + 1.0 / Lf)
-                two = [np.concatenate([v, v]) for v in (Lf, k, s0, c0, cphi, sphi)]
-                xi, zeta, th, kap_l, n_infl = _ceis_tip(np.concatenate([k0, k0 + h]), *two[:4])
-                x = xi * two[4] - zeta * two[5]
-                y = xi * two[5] + zeta * two[4]
-                m = k0.size
-                g = kap_l[:m] - mz.ravel() / EIf
-                slope = (kap_l[m:] - kap_l[:m]) / h
+            Lb = w["L"][:, None]
+            u = w["u"]
+            kap_it = u[..., 0] / Lb
+            defl_it = u[..., 1:].copy()
+            defl_it[..., :2] *= Lb[..., None]
+            # the tensions of the current shape, then the end loads they and the weights make
+            d_z, d_t, length, c, s = _segments(defl_it, w["h_t"])
+            ratio = _ring_ratios(d_z, d_t, c, s, w["mu"][:, None, None])
+            T = _tension_profile(w["P"], w["memory"], ratio, crosses, branch)
+            fa, ft, mz = _end_loads(T, w["h_t"], d_z, d_t, c, s)
+            if ext is not None:
+                ea, et, em = _external_end_loads(defl_it, (w["tip_force"], w["weights"]), w["ring_length"],
+                                                 w["base_length"], odd)
+                fa, ft, mz = fa + ea, ft + et, mz + em
+            EIf = np.broadcast_to(w["EI"][:, None], (Ba, n)).ravel()
+            Lf = np.broadcast_to(Lb, (Ba, n)).ravel()
+            f, cphi, sphi, s0, c0 = _force_frame(fa.ravel(), ft.ravel())
+            fallback = it > max_iter // 2
+            if not fallback:
+                # every beam's CEIS once at its current base curvature, one Newton step on
+                # θ'(L) = M/EI with the closed-form slope
+                k0 = kap_it.ravel()
+                xi, zeta, th, kap_l, n_infl, slope, d_xi, d_zeta, d_th = _ceis_tip(k0, Lf, np.sqrt(f / EIf), s0, c0)
+                g = kap_l - mz.ravel() / EIf
                 slope = np.where(np.abs(slope) > 1e-12, slope, 1e-12)
                 dk = np.clip(-g / slope, -2.0 / Lf, 2.0 / Lf)
                 k_new = k0 + dk
-                frac = dk / h
-                new_defl = np.stack([x[:m] + (x[m:] - x[:m]) * frac, y[:m] + (y[m:] - y[:m]) * frac,
-                                     th[:m] + (th[m:] - th[:m]) * frac], axis=-1).reshape(Ba, n, 3)
-                n_infl = n_infl[:m].reshape(Ba, n)
                 beam_res = (np.abs(g) * Lf).reshape(Ba, n).max(axis=1)
+                # the shape moved along its closed-form tangent with the step: beams and wires
+                # converge together
+                xi = xi + d_xi * dk
+                zeta = zeta + d_zeta * dk
+                th = th + d_th * dk
             else:  # fallback for hard cases: every beam solved to convergence at each sweep
                 k_new, res_b, _ok = _ceis_base_curvature(Lf, EIf, fa.ravel(), ft.ravel(), mz.ravel() / EIf,
-                                                        k0, 1e-12, 30)
-                x, y, th, n_infl, _ = _ceis_shape(k_new, Lf, EIf, fa.ravel(), ft.ravel())
-                new_defl = np.stack([x, y, th], -1).reshape(Ba, n, 3)
-                n_infl = n_infl.reshape(Ba, n)
+                                                        kap_it.ravel(), 1e-12, 30)
+                xi, zeta, th, kap_l, n_infl = _ceis_tip(k_new, Lf, np.sqrt(f / EIf), s0, c0)[:5]
                 beam_res = res_b.reshape(Ba, n).max(axis=1)
-            k_new = k_new.reshape(Ba, n)
-
-            # hole-edge angles at the new shape → cones → tensions from the base
-            geom = _segments(new_defl, w["h_t"])
-            ratio = _ring_ratios(geom[0], geom[1], geom[3], geom[4], w["mu"][:, None, None])
-            new_T = _tension_profile(w["P"], w["memory"], ratio, crosses, branch)
-
-            change_T = (np.abs(new_T - w["T"]).max(axis=(1, 2))) / w["tscale"]
-            change_d = (np.abs(new_defl - w["defl"]).max(axis=(1, 2))) / w["L"]
+                use_aa, m_hist = False, 0
+            x = xi * cphi - zeta * sphi
+            y = xi * sphi + zeta * cphi
+            new_defl = np.stack([x, y, th], axis=-1).reshape(Ba, n, 3)
+            n_infl = n_infl.reshape(Ba, n)
+            # G(u): the sweep's image of the iterate
+            Gu = np.empty_like(u)
+            Gu[..., 0] = k_new.reshape(Ba, n) * Lb
+            Gu[..., 1:3] = new_defl[..., :2] / Lb[..., None]
+            Gu[..., 3] = new_defl[..., 2]
+            fres = Gu - u
+            change_T = np.abs(T - w["T"]).max(axis=(1, 2)) / w["tscale"]
+            change_d = np.abs(fres[..., 1:]).max(axis=(1, 2))
             residual = np.maximum(np.maximum(change_T, change_d), beam_res)
+            residual = np.where(np.isfinite(residual), residual, np.inf)
             done = residual <= tol
-            w["T"], w["defl"], w["kap"] = new_T, new_defl, k_new
             if it == max_iter:
                 done[:] = True
             if done.any():
                 sel = np.flatnonzero(done)
                 rows = w["idx"][sel]
-                out["T"][rows] = new_T[sel]
+                out["T"][rows] = T[sel]
                 out["ratio"][rows] = ratio[sel]
-                out["length"][rows] = geom[2][sel]
+                out["length"][rows] = length[sel]
                 out["defl"][rows] = new_defl[sel]
-                out["kap"][rows] = k_new[sel]
+                out["kap"][rows] = k_new.reshape(Ba, n)[sel]
                 out["n_infl"][rows] = n_infl[sel]
                 out["loads"][rows] = np.stack([fa[sel], ft[sel], mz[sel]], -1)
                 out["residual"][rows] = residual[sel]
                 out["iterations"][rows] = it
                 if done.all():
                     break
+            # the next iterate: the plain sweep G(u), or the quasi-Newton step from the last
+            # secant pairs (ΔF, ΔG) that best cancels the sweep's change f = G(u) − u
+            nxt = Gu
+            fl = fres.reshape(Ba, -1)
+            if use_aa and m_hist > 0:
+                dF = fl[:, None, :] - w["F_hist"][:, :m_hist]  # (Ba, m, 4n)
+                dG = Gu.reshape(Ba, 1, -1) - w["G_hist"][:, :m_hist]
+                A = np.einsum("bik,bjk->bij", dF, dF)
+                A += (1e-12 * np.trace(A, axis1=1, axis2=2) + 1e-300)[:, None, None] * np.eye(m_hist)
+                rhs = np.einsum("bik,bk->bi", dF, fl)
+                gamma = np.linalg.solve(A, rhs[..., None])[..., 0]
+                step = Gu.reshape(Ba, -1) - np.einsum("bi,bik->bk", gamma, dG)
+                # a step that is not finite, or an iterate worse than the last: plain sweep
+                ok = np.all(np.isfinite(step), axis=1) & (residual < 2.0 * w["res_prev"])
+                nxt = np.where(ok[:, None], step, Gu.reshape(Ba, -1)).reshape(Ba, n, 4)
+            if use_aa:
+                if "F_hist" not in w:
+                    w["F_hist"] = np.zeros((Ba, _AA_DEPTH, fl.shape[1]))
+                    w["G_hist"] = np.zeros((Ba, _AA_DEPTH, fl.shape[1]))
+                w["F_hist"] = np.concatenate([fl[:, None], w["F_hist"][:, :-1]], axis=1)
+                w["G_hist"] = np.concatenate([Gu.reshape(Ba, 1, -1), w["G_hist"][:, :-1]], axis=1)
+                m_hist = min(m_hist + 1, _AA_DEPTH)
+            w["res_prev"] = residual
+            w["u"], w["T"] = nxt, T
+            if done.any():
                 keep = np.flatnonzero(~done)
                 work = {key: v[keep] for key, v in w.items()}
-                geom = tuple(v[keep] for v in geom)
 
     T = out["T"]
     slip = _slip(P, memory, T, out["ratio"], crosses, branch)
@@ -1104,17 +1329,22 @@ def solve_statics(
 
 
 def _chain(defl, params, odd, lead, B):
-    """Ring frames, tip pose and centre line from the beam deflections (eq. 11).
+    """Ring frames, tip pose and centre line from the beam deflections (eq. 11)."""
+    return _chain_arrays(defl, _per_element(params.ring_length, lead, B, "ring_length"),
+                         _per_element(params.base_length, lead, B, "base_length"))
+
+
+def _chain_arrays(defl, ring_length, base_length):
+    """:func:`_chain` with the ring and base lengths as (B,) arrays.
 
     Each beam and the ring distal to it make one 4×4 step (all built at once); the chain of the
     steps from the base is one matrix product per beam.
     """
-    n = defl.shape[1]
-    ring_length = _per_element(params.ring_length, lead, B, "ring_length")
+    B, n = defl.shape[:2]
     step = beam_transform(defl[..., 0], defl[..., 1], defl[..., 2], np.arange(1, n + 1))  # (B, n, 4, 4)
     step[..., :3, 3] += ring_length[:, None, None] * step[..., :3, 2]  # then along the ring's axis
     pose = np.broadcast_to(np.eye(4), (B, 4, 4)).copy()
-    pose[:, 2, 3] = _per_element(params.base_length, lead, B, "base_length")
+    pose[:, 2, 3] = base_length
     base_end = pose[:, :3, 3].copy()
     after = np.empty((B, n, 4, 4))  # distal face of each ring
     for g in range(n - 1, -1, -1):  # from the proximal beam n to beam 1
