@@ -502,6 +502,133 @@ def test_remelted_segment_springs_back_when_the_tendon_is_released():
 
 
 # ------------------------------------------------------------------------------------------
+# the paper's statements on the heating sequence (§3.2)
+
+CHANNEL = dataclasses.replace(P, tendon_routing="channel")
+ALL_AT_ONCE = [(0, 1, 2)]
+ORDERS = ([(0,), (1,), (2,)], [(2,), (1,), (0,)], [(1,), (0,), (2,)])
+
+
+def _heat_in_sequence(params, mode, value, groups):
+    """Melt the transverse axes of each group of segments (both heaters), then let them
+    solidify, group after group, the tendon held at ``value`` (N or mm) throughout, through
+    the full quasi-static :func:`fl.step`. Returns the tip bend (deg) and the final state."""
+    s = fl.initial_state(params)
+    for group in groups:
+        power = np.zeros(6)
+        for i in group:
+            power[2 * i: 2 * i + 2] = 1.0
+        for _ in range(10):
+            s = fl.step(s, power, value, 1.0, params, mode)
+        assert s.axes[list(group)].tolist() == [3] * len(group)
+        while s.melted.any():
+            s = fl.step(s, np.zeros(6), value, 1.0, params, mode)
+    assert s.statics.converged
+    normal_z = fl.tip_pose(s.axes, s.angles, params, s.reference)[2, 2]
+    return math.degrees(math.acos(np.clip(normal_z, -1.0, 1.0))), s
+
+
+@pytest.mark.parametrize("d", [2.0, 4.0])
+def test_constant_displacement_heating_sequence_does_not_change_the_bend_in_a_channel(d):
+    """Paper §3.2: with the tendon displacement held constant, "the bending behavior is not
+    affected by the heating sequence". With the channel routing (constant moment arm h) every
+    order gives the tip bend d/h; the first segment takes it all and the tendon is slack for the
+    later ones."""
+    together, s = _heat_in_sequence(CHANNEL, "displacement", d, ALL_AT_ONCE)
+    assert together == pytest.approx(math.degrees(d / CHANNEL.tendon_height), abs=1e-6)
+    np.testing.assert_allclose(s.reference.bends, d / CHANNEL.tendon_height / 3, atol=1e-9)
+    for order in ORDERS:
+        one_at_a_time, s = _heat_in_sequence(CHANNEL, "displacement", d, order)
+        assert one_at_a_time == pytest.approx(together, abs=1e-6)
+        assert s.reference.bends[order[0][0]] == pytest.approx(d / CHANNEL.tendon_height, abs=1e-9)
+
+
+@pytest.mark.parametrize("d, together_deg, one_at_a_time_deg", [(2.0, 38.54, 42.85), (4.0, 79.53, 98.30)])
+def test_constant_displacement_heating_sequence_changes_the_bend_with_eyelets(d, together_deg, one_at_a_time_deg):
+    """The default routing does not reproduce that statement (the docstring's table): an
+    eyelet standing off the sheet has the moment arm h·cos θ, so one crease taking the whole
+    displacement bends further than three sharing it."""
+    together, _ = _heat_in_sequence(P, "displacement", d, ALL_AT_ONCE)
+    assert together == pytest.approx(together_deg, abs=0.01)
+    for order in ORDERS:
+        one_at_a_time, _ = _heat_in_sequence(P, "displacement", d, order)
+        assert one_at_a_time == pytest.approx(one_at_a_time_deg, abs=0.01)
+
+
+@pytest.mark.parametrize("params, bend_deg", [(P, 49.26), (CHANNEL, 51.57)], ids=["eyelets", "channel"])
+@pytest.mark.parametrize("memory", [1.0, 0.0])
+def test_constant_force_heating_sequence_does_not_change_the_bend(params, bend_deg, memory):
+    """Paper §3.2: "with constant tendon force, greater bending of the lattice is achieved when
+    joints are heated one-at-a-time". Not reproduced (the docstring says why): a frictionless
+    tendon crossing each crease with one span makes each joint's equilibrium independent of
+    the others, so every order gives the same bend — whatever the silicone's memory."""
+    params = dataclasses.replace(params, silicone_memory=memory)
+    together, s = _heat_in_sequence(params, "tension", 0.5, ALL_AT_ONCE)
+    assert together == pytest.approx(bend_deg, abs=0.01)
+    for order in ORDERS:
+        one_at_a_time, s1 = _heat_in_sequence(params, "tension", 0.5, order)
+        assert one_at_a_time == pytest.approx(together, abs=1e-6)
+        np.testing.assert_allclose(s1.reference.bends, s.reference.bends, atol=1e-9)
+
+
+def test_a_straight_tendon_couples_the_joints_the_other_way():
+    """The docstring's argument: a tendon from the base eyelet straight to the tip (no eyelets
+    between) couples the joints, but bending the others lengthens a joint's moment arm, so at
+    constant force all at once bends more than one at a time (16.4° vs 14.5° at 0.1 N)."""
+    from scipy.optimize import minimize
+
+    k, f = P.joint_stiffness, 0.1
+
+    def length(q):
+        e = fl.eyelet_positions((3, 3, 3), q, P)
+        return float(np.linalg.norm(e[-1] - e[0]))
+
+    def equilibrium(free, q):
+        def energy(x):
+            qq = q.copy()
+            qq[free] = x
+            return 0.5 * k * float(np.sum(x * x)) + f * length(qq)
+
+        x = minimize(energy, np.full(len(free), 0.05), method="BFGS", options={"gtol": 1e-10}).x
+        q = q.copy()
+        q[free] = x
+        return q
+
+    together = equilibrium([0, 1, 2], np.zeros(3))
+    one_at_a_time = np.zeros(3)
+    for i in range(3):
+        one_at_a_time = equilibrium([i], one_at_a_time)
+    assert math.degrees(together.sum()) == pytest.approx(16.4, abs=0.05)
+    assert math.degrees(one_at_a_time.sum()) == pytest.approx(14.5, abs=0.05)
+
+
+def test_channel_routing_has_a_constant_moment_arm():
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        axes, q = _random_selection(rng)
+        omx = fl.axis_directions()[np.clip(axes - 1, 0, 2), 0]
+        arm = np.where(axes > 0, CHANNEL.tendon_height * omx, 0.0)
+        np.testing.assert_allclose(fl.tendon_jacobian(axes, q, CHANNEL), -arm, atol=1e-12)
+        np.testing.assert_allclose(fl.tendon_hessian(axes, q, CHANNEL), 0.0, atol=1e-12)
+        L = fl.tendon_length(axes, q, CHANNEL)
+        assert float(L) == pytest.approx(60.0 - float(np.sum(arm * q)), abs=1e-9)
+        f = rng.uniform(0.1, 5.0)
+        st = fl.solve_tension(axes, f, CHANNEL)
+        assert st.converged
+        np.testing.assert_allclose(st.angles, f * arm / CHANNEL.joint_stiffness, atol=1e-9)
+        if np.any(arm != 0):
+            sd = fl.solve_displacement(axes, 1.5, CHANNEL)
+            assert sd.converged and not sd.slack
+            assert sd.tendon_displacement == pytest.approx(1.5, abs=1e-7)
+    with pytest.raises(ValueError, match="tendon_routing"):
+        dataclasses.replace(P, tendon_routing="pulleys")
+    from cj_envs.models._params import stack_params
+
+    with pytest.raises(ValueError, match="one tendon_routing"):
+        fl.solve_tension(np.full((2, 3), 3), 1.0, stack_params([P, CHANNEL]))
+
+
+# ------------------------------------------------------------------------------------------
 # heater zones
 
 

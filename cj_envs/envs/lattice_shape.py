@@ -175,6 +175,7 @@ class SingleCycleFamily:
         s_tabs, th_tabs = [], []
         for a in (1, 2, 3):
             end = fl.solve_tension((a, 0, 0), 1.2 * params.tendon_force_max, params).angles[0]
+            end = math.copysign(min(abs(end), math.pi), end)  # a channel-routed crease has no limit of its own
             th = np.linspace(0.0, end, n)
             sel = np.zeros((n, 3), dtype=np.int64)
             sel[:, 0] = a
@@ -266,23 +267,27 @@ def single_cycle_family(params: LatticeParams) -> SingleCycleFamily:
 
 def sample_target(
     rng: np.random.Generator, params: LatticeParams, n_cycles: int, *, min_bend_rad: float = 0.15,
-    max_tries: int = 200,
+    max_tries: int = 200, max_displacement: float = math.inf,
 ) -> tuple[LatticeReference, list[dict[str, Any]]]:
     """A reference shape left by ``n_cycles`` random feasible melt/bend/solidify cycles.
 
     Each cycle melts a random non-empty set of still-flat segments about random axes, pulls the
     tendon a random further 20–100 % of what 90 % of the stall force could give, and solidifies
     with the tendon held. A cycle in which a melted segment bends less than ``min_bend_rad`` or
-    the tendon stalls is redrawn. Returns the reference and the cycles
-    (``{"axes", "angles", "displacement_mm"}``). The batch of one of :func:`sample_targets`.
+    the tendon stalls is redrawn; no pull goes beyond ``max_displacement`` mm in all (the env's
+    tendon range: with ``tendon_routing="channel"`` the stall force alone bends a crease by
+    several radians). Returns the reference and the cycles (``{"axes", "angles",
+    "displacement_mm"}``). The batch of one of :func:`sample_targets`.
     """
-    return sample_targets([rng], [params], [n_cycles], min_bend_rad=min_bend_rad, max_tries=max_tries)[0]
+    return sample_targets([rng], [params], [n_cycles], min_bend_rad=min_bend_rad, max_tries=max_tries,
+                          max_displacement=max_displacement)[0]
 
 
 def sample_targets(
     rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams], n_cycles: Sequence[int], *,
     min_bend_rad: float = 0.15, max_tries: int = 200,
     accept: Callable[[list[int], np.ndarray, np.ndarray], np.ndarray] | None = None, max_redraws: int = 50,
+    max_displacement: float = math.inf,
 ) -> list[tuple[LatticeReference, list[dict[str, Any]]]]:
     """:func:`sample_target` for several envs at once, each from its own generator and params.
 
@@ -324,7 +329,7 @@ def sample_targets(
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             pb = fl._problem(axes, ra[act], rb[act], None, c.take(act))
             st_max = fl._tension_core(pb, f_pull[act], 1e-9, 100)
-            room = (L_flat[act] - d[act]) - st_max.length
+            room = np.minimum((L_flat[act] - d[act]) - st_max.length, max_displacement - d[act])
             pull = np.array([float(rngs[j].uniform(0.2, 1.0)) for j in active]) * room
             st = fl._displacement_core(pb, d[act] + pull, np.full(act.size, np.nan), 1e-9, 1e-8, 60)
         nxt, finished = [], []
@@ -623,7 +628,8 @@ class LatticeShapeEnv(CJEnv):
                     ok[m] = family.margin(one, self.goal, tols) > self.single_cycle_margin
             return ok
 
-        return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept)
+        return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept,
+                              max_displacement=self.max_tendon_mm)
 
     def _reset_options(self, options: Mapping[str, Any] | None) -> tuple[LatticeReference | None, Any]:
         """(fixed target or None, n_cycles) from the reset options, checked."""

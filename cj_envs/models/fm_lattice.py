@@ -49,7 +49,59 @@ Geometry and everything below are not given by the paper; MODELS.md §L defaults
   re-melted about its committed axis it springs back towards flat unless the tendon holds it
   (``silicone_memory`` = 1; 0 would make the solidified shape the new rest);
 * the tendon actuator has a stall force ``tendon_force_max`` = 20 N: a displacement that would
-  need more tension is not reached (the result says ``saturated``).
+  need more tension is not reached (the result says ``saturated``);
+* ``tendon_routing`` = ``"eyelets"`` (default, the MODELS.md routing above: straight spans
+  between eyelets standing off the sheet) or ``"channel"`` (the tendon lies in a channel at
+  the same height and follows each rounded crease: a constant moment arm, the routing under
+  which the paper's constant-displacement statement holds; see the next section).
+
+## What the model reproduces from the paper
+
+| Quantity                                   | Paper                   | Model                              |
+|--------------------------------------------|-------------------------|------------------------------------|
+| compliant axes from six heaters            | nine (§2.2, §4)         | nine (all 64 selections reachable) |
+| lattice vertices given by the PoE          | 21 (§2.3)               | 21                                 |
+| g_ST = Π e^{ξ̂_i q_i} g_ST(0); intermediate | §2.2–2.3                | exact (tests)                      |
+| frames from the joints before them         |                         |                                    |
+| successive melting changes only g_S(0)     | §3.2                    | exact: a bend from a solidified    |
+|                                            |                         | reference = one bend from flat     |
+| constant displacement, tip bend of the     | "not affected by the    | eyelets: 42.85° one at a time vs   |
+| transverse axes, one at a time vs all at   | heating sequence"       | 38.54° at 2 mm, 98.30° vs 79.53°   |
+| once                                       | (§3.2)                  | at 4 mm; channel: 38.20° both at   |
+|                                            |                         | 2 mm, 76.39° both at 4 mm (= d/h)  |
+| constant force, the same                   | "greater bending …      | not reproduced: equal in every     |
+|                                            | one-at-a-time" (§3.2)   | order, 49.26° both at 0.5 N        |
+|                                            |                         | (eyelets), 51.57° both (channel)   |
+
+(The experiment: melt ω_1,3, ω_2,3, ω_3,3 together, pull, solidify; or melt and pull segment 1,
+solidify, then segment 2, then 3, the tendon held at the same force or displacement
+throughout. ``tests/test_fm_lattice_model.py`` runs it through :func:`step`.)
+
+Which assumption decides it. The reference update is exact (the shape depends on the total
+angles only, not on their history) and the silicone's memory acts only when a segment is
+re-melted (memory 0 and 1 give the numbers above to 0.01°). What differs between the two
+heating orders is the tendon: at constant displacement the segment melted first takes the
+whole displacement, and the later ones find the tendon slack (it is already short enough) and
+stay flat. So the total bend is sequence-free exactly when a crease's shortening is linear in
+its angle, s(θ) = r θ. Eyelets standing h off the sheet have the arm r = h cos θ (s ≈ h sin θ):
+one crease must bend further than three to shorten the tendon by the same 2 mm (42.85° vs
+3 × 12.85°). In a channel the arm is constant, s = h θ, and every order gives d/h.
+
+Why the constant-force statement cannot hold here. A frictionless tendon carries one tension
+along its length, and each crease is crossed by one span (both routings), so the potential
+``½ k Σ (θ_i − rest_i)² + f L(θ)`` is a sum of one term per joint: each melted joint's
+equilibrium ``k θ_i = −f ℓ'(θ_i)`` does not depend on the others, and heating them one at a
+time or together gives the same angles (16.42° each at 0.5 N with eyelets). More bending one
+at a time needs a coupling in which bending the other joints shortens a joint's moment arm.
+A tendon on the concave side couples the other way: a straight tendon from the base eyelet to
+the tip (no intermediate eyelets) bends more when all joints are molten (tip bend 16.4° all at once
+vs 14.5° one at a time at 0.1 N, computed with this module's kinematics), and the two statements
+together would need a tendon length that depends on the total bend only, with an arm that
+shrinks as the lattice bends — no routing over these creases gives that. Friction in the
+routing (tension falling from the actuator towards the tip) would make a joint heated before
+the joints proximal to it bend more, but leaves the base-to-tip order unchanged; it is not
+modelled. The paper states the effect without numbers or a model (its experiment holds the
+displacement), so the model keeps its frictionless statics and says so here.
 
 Tendon statics, two modes (MODELS.md: "both offered"):
 
@@ -109,6 +161,7 @@ __all__ = [
     "N_HEATERS",
     "N_EYELETS",
     "AXIS_SOLID",
+    "TENDON_ROUTINGS",
     "axis_directions",
     "grid_vertices",
     "segment_centres",
@@ -150,6 +203,7 @@ N_VERTICES = N_ROWS * N_COLS  # 21
 N_HEATERS = 2 * N_SEGMENTS  # 6; heater h = 2·i + (a − 1) melts diagonal a ∈ {1, 2} of segment i
 N_EYELETS = N_ROWS  # eyelets of rows 0..5 plus the anchor at the tip (row 6)
 AXIS_SOLID = 0
+TENDON_ROUTINGS = ("eyelets", "channel")
 _BEND_TOL = 1e-9  # rad; a committed bend below this is "flat" (the segment is free again)
 _LINE_TOL = 1e-9  # relative to the pitch: a vertex this close to an axis line lies on it
 
@@ -173,6 +227,12 @@ class LatticeParams:
     )
     tendon_force_max: float = param(20.0, "N", "stall force of the tendon actuator (displacement mode)",
                                     positive=True)
+    tendon_routing: str = param(
+        "eyelets", "-",
+        "'eyelets': straight spans between eyelets standing tendon_height off the sheet (moment arm "
+        "h·ω_x·cos θ per crease); 'channel': the tendon lies in a channel at tendon_height over each "
+        "rounded crease (constant moment arm h·ω_x) — see 'What the model reproduces from the paper'",
+    )
     # --- thermal (first-order zones, °C and s) ---
     T_ambient: float = param(25.0, "°C", "ambient temperature (zones start and cool towards it)")
     T_melt: float = param(62.0, "°C", "melting point of Field's metal")
@@ -191,6 +251,8 @@ class LatticeParams:
 
     def __post_init__(self) -> None:
         validate_params(self)
+        if self.tendon_routing not in TENDON_ROUTINGS:
+            raise ValueError(f"LatticeParams.tendon_routing = {self.tendon_routing!r} must be one of {TENDON_ROUTINGS}")
         if not (self.T_ambient < self.T_solidify < self.T_melt < self.T_full):
             raise ValueError(
                 "LatticeParams temperatures must satisfy T_ambient < T_solidify < T_melt < T_full; got "
@@ -524,21 +586,26 @@ def _flat(x):
 
 
 class _Consts:
-    """The params fields the core uses, as scalars or (B, 1) columns (stacked params)."""
+    """The params fields the core uses, as scalars or (B, 1) columns (stacked params), and the
+    tendon routing (one per batch: ``channel`` True for ``tendon_routing="channel"``)."""
 
-    __slots__ = ("a", "h", "k", "fmax", "memory")
+    __slots__ = ("a", "h", "k", "fmax", "memory", "channel")
 
-    def __init__(self, a, h, k, fmax, memory) -> None:
+    def __init__(self, a, h, k, fmax, memory, channel: bool = False) -> None:
         self.a, self.h, self.k, self.fmax, self.memory = a, h, k, fmax, memory
+        self.channel = channel
 
     @classmethod
     def of(cls, params: LatticeParams) -> _Consts:
+        routing = params.tendon_routing
+        if not isinstance(routing, str):  # stacked params whose elements differ
+            raise ValueError(f"a batch of lattices needs one tendon_routing; got {sorted(set(np.ravel(routing)))}")
         return cls(_col(params.grid_pitch), _col(params.tendon_height), _col(params.joint_stiffness),
-                   _col(params.tendon_force_max), _col(params.silicone_memory))
+                   _col(params.tendon_force_max), _col(params.silicone_memory), routing == "channel")
 
     def take(self, idx) -> _Consts:
         return _Consts(_rows(self.a, idx), _rows(self.h, idx), _rows(self.k, idx), _rows(self.fmax, idx),
-                       _rows(self.memory, idx))
+                       _rows(self.memory, idx), self.channel)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -606,14 +673,25 @@ _UNIT_EYELETS = np.stack([np.ones(N_EYELETS), np.arange(N_EYELETS, dtype=float),
 # batched core: tendon
 
 
-def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int):
+def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int, channel: bool = False):
     """Length ℓ (mm) of the tendon span over each crease and its derivatives in the crease's
     total angle θ: ℓ'(θ) mm/rad and ℓ''(θ) mm/rad².
 
-    The eyelet of a segment's centre row lies 3 mm (h) above the centre, on every axis line, and
-    the next row's eyelet rides on the distal half; rotating it by θ about ω (in the sheet) gives
-    ``ℓ² = a² + 2h²(1 − cos θ) − 2 h a ω_x sin θ`` (a: grid pitch). ℓ > 0 for every θ.
+    Eyelets (default): the eyelet of a segment's centre row lies 3 mm (h) above the centre, on
+    every axis line, and the next row's eyelet rides on the distal half; rotating it by θ about
+    ω (in the sheet) gives ``ℓ² = a² + 2h²(1 − cos θ) − 2 h a ω_x sin θ`` (a: grid pitch), a
+    moment arm −ℓ' ≈ h ω_x cos θ that shrinks as the crease closes. ℓ > 0 for every θ.
+
+    Channel (``channel=True``): the tendon lies in a channel at height h above the neutral
+    plane and follows the rounded crease, so the span shortens by the offset arc:
+    ``ℓ = a − h ω_x θ`` (a constant moment arm; no geometric limit of its own).
     """
+    if channel:
+        ln = a - (h * omx) * th
+        if order == 0:
+            return ln, None, None
+        d1 = np.zeros_like(ln) - h * omx
+        return ln, d1, (None if order == 1 else np.zeros_like(ln))
     s = np.sin(th)
     c = np.cos(th)
     hh = h * h
@@ -629,7 +707,7 @@ def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int):
 
 def _length(th: np.ndarray, omx: np.ndarray, c: _Consts) -> np.ndarray:
     """(B,) tendon length from the total crease angles (B, 3)."""
-    return _crease(th, omx, c.a, c.h, 0)[0].sum(axis=-1) + _RIGID_SPANS * _flat(c.a)
+    return _crease(th, omx, c.a, c.h, 0, c.channel)[0].sum(axis=-1) + _RIGID_SPANS * _flat(c.a)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -781,7 +859,7 @@ def lattice_shape(
 def _tendon_derivatives(axes, angles, params, reference, order: int):
     lead, ax, A, T = _kinematics(axes, angles, params, reference)
     c = _Consts.of(params)
-    ln, d1, d2 = _crease(T, _OMEGA_X[A], c.a, c.h, order)
+    ln, d1, d2 = _crease(T, _OMEGA_X[A], c.a, c.h, order, c.channel)
     total = (ln.sum(axis=-1) + _RIGID_SPANS * _flat(c.a)).reshape(lead)
     on = ax > 0
     grad = None if d1 is None else np.where(on, d1.reshape(ax.shape), 0.0)
@@ -954,7 +1032,7 @@ def _per_joint(x, J: np.ndarray, B: int):
     return np.broadcast_to(x.reshape(B, -1), (B, N_SEGMENTS)).reshape(-1)[J]
 
 
-def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int):
+def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, channel: bool = False):
     """Per joint (1-D arrays over the melted joints, or scalars): minimise
     φ(q) = ½ k (q − rest)² + f ℓ(b + q), damped Newton with an Armijo line search.
 
@@ -965,7 +1043,7 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int):
     ℓ' and ℓ'' at q; a joint whose line search stalls keeps its last finite iterate.
     """
     q = q.copy()
-    ln, d1, d2 = _crease(b + q, omx, a, h, 2)
+    ln, d1, d2 = _crease(b + q, omx, a, h, 2, channel)
     g = k * (q - rest) + f * d1
     n = q.shape[0]
     iters = np.zeros(n, dtype=np.int64)
@@ -985,7 +1063,8 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int):
         while pend.size:
             fp, kp, rp = _rows(fa, pend), _rows(ka, pend), _rows(ra, pend)
             qn = qa[pend] + t[pend] * dq[pend]
-            lnn, d1n, d2n = _crease(_rows(ba, pend) + qn, _rows(oa, pend), _rows(aa, pend), _rows(ha, pend), 2)
+            lnn, d1n, d2n = _crease(_rows(ba, pend) + qn, _rows(oa, pend), _rows(aa, pend), _rows(ha, pend), 2,
+                                     channel)
             un = 0.5 * kp * (qn - rp) ** 2 + fp * lnn
             gn = kp * (qn - rp) + fp * d1n
             u0p = u0[pend]
@@ -1025,6 +1104,7 @@ def _tension_rows(pb: _Problem, f, tol: float, max_iter: int):
         qj, gj, itj, d1j, d2j = _newton_joints(
             _per_joint(f, J, B), _per_joint(c.k, J, B), pb.rest.reshape(-1)[J], pb.bends.reshape(-1)[J],
             pb.omx.reshape(-1)[J], _per_joint(c.a, J, B), _per_joint(c.h, J, B), q.reshape(-1)[J], tol, max_iter,
+            c.channel,
         )
         q.reshape(-1)[J] = qj
         d1.reshape(-1)[J] = d1j
@@ -1058,7 +1138,7 @@ def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter
             break
         on, qa, fa = pb.on[act], q[act], fv[act]
         ka, aa, ha = _rows(c.k, act), _rows(c.a, act), _rows(c.h, act)
-        ln, d1, d2 = _crease(pb.bends[act] + qa, pb.omx[act], aa, ha, 2)
+        ln, d1, d2 = _crease(pb.bends[act] + qa, pb.omx[act], aa, ha, 2, c.channel)
         L = ln.sum(axis=1) + _rows(Lc, act)
         g = np.where(on, d1, 0.0)
         r1 = np.where(on, ka * (qa - pb.rest[act]) + fa[:, None] * d1, 0.0)
@@ -1149,7 +1229,7 @@ def _displacement_core(pb: _Problem, d: np.ndarray, tension0: np.ndarray, tol: f
         stall_check(before, sub.q[before], 0)
     warm = np.isfinite(t0) & (t0 > 0.0) & (t0 < fm)
     # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
-    l0, g0, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 1)
+    l0, g0, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 1, c.channel)
     g0 = np.where(sub.on, g0, 0.0)
     L0 = l0.sum(axis=1) + _RIGID_SPANS * _flat(sub.c.a)
     gk = np.sum(g0 * g0, axis=1) / _flat(sub.c.k)
