@@ -7,7 +7,7 @@ what the observation shows (zone phases and temperatures, segment bends, tendon 
    vertices) is matched by a bounded Levenberg–Marquardt fit of the three segment bends, run
    batched for every one of the 63 axis selections (3 starts each). A bend is bounded to the
    tendon's pulling direction (ω_i,1 and ω_i,3 positive, ω_i,2 negative) and to what one
-   melted joint reaches at the actuator's stall force. The best fit gives, per bent segment,
+   melted joint reaches at the actuator's stall force (at most π). The best fit gives, per bent segment,
    an axis and a bend.
 2. **Cycles.** One melt/bend/solidify cycle per bent segment, proximal first. The tendon
    crosses each crease with one span, so bending one melted joint while the others are solid
@@ -65,7 +65,9 @@ def fit_bends(
     target = np.array(target, dtype=float)
     if goal == "tip_pose":
         target[3:6] *= normal_mm
-    stall = {a: abs(fl.solve_tension((a, 0, 0), params.tendon_force_max, params).angles[0]) for a in (1, 2, 3)}
+    # (at most π: a channel-routed crease has no geometric limit, and θ + 2π would fit as well)
+    stall = {a: min(abs(fl.solve_tension((a, 0, 0), params.tendon_force_max, params).angles[0]), math.pi)
+             for a in (1, 2, 3)}
     sign = _PULL_SIGN[_SELECTIONS]
     mag = np.vectorize(lambda a: stall.get(int(a), 0.0))(_SELECTIONS)
     lo, hi = np.minimum(0.0, sign * mag), np.maximum(0.0, sign * mag)
