@@ -6,13 +6,22 @@ Verbs::
     cj-envs train --algo sac --env cj_envs/WristSuture-v0 [--seed 0] [--n-timesteps N]
                   [--conf-file configs/sac.yml] [--env-kwargs '{"reference": "random"}']
                   [--randomization moderate] [--log-dir runs] [--save-freq N] [--evaluate] [--db PATH]
+                  [--no-progress]
     cj-envs train --resume RUN                     # continue a killed run to its budget
-    cj-envs evaluate --env ID --agent cascade|random|<run dir> [--episodes N] [--seed S]
+    cj-envs evaluate --env ID --agent cascade|random [--episodes N] [--eval-seed S]
                   [--env-kwargs JSON] [--record] [--db PATH] [--notes TEXT]
+    cj-envs evaluate --agent RUN [--record]        # a run folder: cj_envs' or rl_zoo3's (logs/<algo>/<env>_<n>)
     cj-envs leaderboard [--env ID] [--db PATH] [--add-row KEPT.json]
-    cj-envs demo  [--n-timesteps N] [--db PATH]    # short train + evaluate + leaderboard row
+    cj-envs demo  [--n-timesteps N] [--db PATH]    # the paper's controller vs a fresh PPO, ranked, and a picture
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
+
+Config paths (``--conf-file configs/ppo.yml``) are found relative to the working directory, else
+among the configs the package ships, so the commands work from any directory. Training draws a
+progress bar on stderr when it is a terminal (``--no-progress`` hides it, ``--progress`` forces it).
+
+Every error ends the command with one line on stderr and a non-zero exit status (2; 128 + the
+signal for an interrupted training); ``CJ_ENVS_DEBUG=1`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -21,10 +30,20 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
 DEFAULT_ENV = "cj_envs/WristSuture-v0"
+#: the demo's task: the fastest env, whose classical baseline inverts the paper's statics model
+DEMO_ENV = "cj_envs/HelicalReach-v0"
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors as one line (and the ``--help`` to read) instead of a usage block."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _json_arg(text: str) -> dict[str, Any]:
@@ -37,10 +56,37 @@ def _json_arg(text: str) -> dict[str, Any]:
     return value
 
 
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if it is registered, else ``ValueError`` with the closest registered IDs."""
+    import difflib
+
+    import gymnasium as gym
+
+    import cj_envs
+
+    if env_id in gym.registry:
+        return env_id
+    ours = list(cj_envs.ENV_IDS)
+    namespace, _, name = env_id.rpartition("/")
+    # names are compared without their namespace and case (a user may leave out "cj_envs/"); a
+    # "cj_envs/..." ID is compared with ours only
+    pool = ours if namespace == "cj_envs" else ours + [k for k in gym.registry if k not in ours]
+    by_name: dict[str, str] = {}
+    for key in pool:
+        by_name.setdefault(key.rpartition("/")[2].lower(), key)
+    exact = [key for low, key in by_name.items() if low == name.lower()]
+    matches = exact or [by_name[c] for c in difflib.get_close_matches(name.lower(), list(by_name), n=3, cutoff=0.6)]
+    if matches:
+        hint = f"did you mean {' or '.join(matches)}?"
+    else:
+        hint = f"no registered ID is close; the cj_envs IDs are {', '.join(ours)} (`cj-envs list`)"
+    raise ValueError(f"unknown env ID {env_id!r}: {hint}")
+
+
 def _randomization_kwargs(args: argparse.Namespace, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     if getattr(args, "randomization", None):
         if "randomization" in env_kwargs:
-            raise SystemExit("give the randomization either with --randomization or in --env-kwargs, not both")
+            raise ValueError("give the randomization either with --randomization or in --env-kwargs, not both")
         env_kwargs = {**env_kwargs, "randomization": args.randomization}
     return env_kwargs
 
@@ -52,6 +98,16 @@ def _print_row(result: Any) -> None:
     for k in keys:
         if k != "n_episodes":
             print(f"  {k:28s} {summary[k]:.4g}")
+
+
+def _note(message: str) -> None:
+    print(f"note: {message}", file=sys.stderr, flush=True)
+
+
+def _show_progress(args: argparse.Namespace) -> bool:
+    """``--progress`` / ``--no-progress`` as given, else whether stderr (where the bar is drawn) is a terminal."""
+    flag = getattr(args, "progress", None)
+    return sys.stderr.isatty() if flag is None else bool(flag)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -68,7 +124,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 def cmd_train(args: argparse.Namespace) -> int:
     from cj_envs.training import train
 
-    runtime = {"verbose": args.verbose, "progress_bar": args.progress, "tensorboard": args.tensorboard,
+    runtime = {"verbose": args.verbose, "progress_bar": _show_progress(args), "tensorboard": args.tensorboard,
                "num_threads": args.num_threads, "save_freq": args.save_freq}
     if args.resume is not None:
         # the run's config.yml says what it trains; only options of this process may be given
@@ -83,53 +139,73 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         if args.algo is None:
             raise ValueError("--algo is required (or --resume RUN)")
+        env_id = check_env_id(args.env or DEFAULT_ENV)
         env_kwargs = _randomization_kwargs(args, args.env_kwargs or {})
         run = train(
-            args.algo, args.env or DEFAULT_ENV, seed=args.seed or 0, n_timesteps=args.n_timesteps,
+            args.algo, env_id, seed=args.seed or 0, n_timesteps=args.n_timesteps,
             conf_file=args.conf_file, env_kwargs=env_kwargs, log_dir=args.log_dir, vec_env=args.vec_env or "auto",
             **runtime,
         )
-    print(f"trained {run.config['algo']} on {run.config['env_id']} ({run.config['n_timesteps']} steps): "
-          f"{run.run_dir}")
+    print(f"trained {run.config['algo']} on {run.config['env_id']} ({run.num_timesteps} steps): {run.run_dir}")
     if args.evaluate:
         return _evaluate_run(run.run_dir, args)
     return 0
 
 
-def _evaluate_run(run_dir: Path, args: argparse.Namespace) -> int:
+def _evaluate_run(path: Path, args: argparse.Namespace) -> int:
+    """Evaluate a run folder (cj_envs' or rl_zoo3's; an unfinished one from its newest model, with a note)."""
     from cj_envs.evaluation import evaluate
     from cj_envs.leaderboard import Leaderboard
-    from cj_envs.training import load_agent, load_run_config
+    from cj_envs.training import load_agent, open_run
 
-    cfg = load_run_config(run_dir)
-    agent = load_agent(run_dir)
-    env_kwargs = {k: v for k, v in cfg.get("env_kwargs", {}).items() if k != "randomization"}
+    run = open_run(path, allow_incomplete=True)
+    env_arg = getattr(args, "eval_env", None)
+    if env_arg is not None and env_arg != run.env_id:
+        raise ValueError(f"{run.path} is a run on {run.env_id}, not {env_arg}: leave out --env, or give its ID")
+    if run.note:
+        _note(run.note)
+    agent = load_agent(run)
+    env_kwargs = {k: v for k, v in run.env_kwargs.items() if k != "randomization"}
     env_kwargs.update(getattr(args, "eval_env_kwargs", None) or {})
-    result = evaluate(cfg["env_id"], agent, n_episodes=args.episodes, seed=args.eval_seed, env_kwargs=env_kwargs)
+    result = evaluate(run.env_id, agent, n_episodes=args.episodes, seed=args.eval_seed, env_kwargs=env_kwargs)
     _print_row(result)
     if getattr(args, "record", True):
         lb = Leaderboard(args.db)
-        rand = cfg.get("env_kwargs", {}).get("randomization") or "nominal"
+        rand = run.env_kwargs.get("randomization") or "nominal"
+        notes = " ".join(n for n in (getattr(args, "notes", "") or "", run.note or "") if n)
+        if run.layout != "cj_envs":
+            notes = " ".join(n for n in (f"{run.layout} run", notes) if n)
         lb.add_result(
-            result, algo=cfg["algo"], train_seed=cfg["seed"], n_timesteps=cfg["n_timesteps"],
+            result, algo=run.algo, train_seed=run.seed, n_timesteps=run.num_timesteps,
             train_randomization=rand if isinstance(rand, str) else "custom", eval_domain="nominal",
-            config=cfg, model_path=str(Path(run_dir) / "model.zip"), notes=getattr(args, "notes", "") or "",
+            config=run.config, model_path=str(run.model_path), notes=notes,
         )
         print(f"recorded in {lb.path}")
     return 0
 
 
+def _looks_like_path(agent: str) -> bool:
+    return os.sep in agent or "/" in agent or agent.startswith((".", "~")) or agent.endswith(".zip")
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from cj_envs.agents import make_agent
+    from cj_envs.agents import CLASSICAL, make_agent
     from cj_envs.evaluation import evaluate
     from cj_envs.leaderboard import Leaderboard
 
-    if Path(args.agent).is_dir():
+    if args.env is not None:
+        check_env_id(args.env)
+    is_name = args.agent == "random" or any(name == args.agent for _, name in CLASSICAL)
+    if not is_name and (Path(args.agent).expanduser().exists() or _looks_like_path(args.agent)):
+        if not Path(args.agent).expanduser().exists():
+            raise FileNotFoundError(f"no such run folder: {args.agent}")
         args.eval_env_kwargs = args.env_kwargs
-        return _evaluate_run(Path(args.agent), args)
-    agent, needed = make_agent(args.env, args.agent)
+        args.eval_env = args.env
+        return _evaluate_run(Path(args.agent).expanduser(), args)
+    env_id = args.env or DEFAULT_ENV
+    agent, needed = make_agent(env_id, args.agent)
     env_kwargs = {**needed, **(args.env_kwargs or {})}
-    result = evaluate(args.env, agent, n_episodes=args.episodes, seed=args.eval_seed, env_kwargs=env_kwargs)
+    result = evaluate(env_id, agent, n_episodes=args.episodes, seed=args.eval_seed, env_kwargs=env_kwargs)
     _print_row(result)
     if args.record:
         lb = Leaderboard(args.db)
@@ -142,45 +218,116 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     from cj_envs.leaderboard import Leaderboard
 
     lb = Leaderboard(args.db)
-    for path in args.add_row or ():
+    for path in args.add_row or ():  # a write: this may create the store
         row_id = lb.add_kept_row(path)
         print(f"stored {path} as row {row_id} of {lb.path}")
+    if not lb.exists():
+        if args.db is not None:
+            raise FileNotFoundError(f"no such leaderboard store: {args.db}")
+        where = ("$CJ_ENVS_LEADERBOARD" if os.environ.get("CJ_ENVS_LEADERBOARD")
+                 else "the default, relative to the current directory")
+        raise FileNotFoundError(
+            f"no leaderboard store at {lb.path} ({where}); give --db PATH, or record a row first "
+            "(`cj-envs evaluate --record`, `cj-envs train --evaluate`)"
+        )
+    if args.env is not None:
+        check_env_id(args.env)
     print(lb.markdown(args.env))
     return 0
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The README's first command: train a short baseline on the default env and rank it."""
+    """The README's first command: the paper's controller against a PPO policy trained now, in one
+    ranked table, and a picture of both on one target."""
     from cj_envs.agents import make_agent
     from cj_envs.evaluation import evaluate
     from cj_envs.leaderboard import Leaderboard
     from cj_envs.training import load_agent, train
 
-    lb = Leaderboard(args.db)
-    # both on the force-reference variant of the default env, so they share one leaderboard table
-    env_id = "cj_envs/WristSutureForce-v0"
-    print(f"[1/3] evaluating the paper's cascade controller on {env_id}")
-    agent, needed = make_agent(env_id, "cascade")
-    res = evaluate(env_id, agent, n_episodes=args.episodes, env_kwargs=needed)
+    t0 = time.monotonic()
+    env_id = DEMO_ENV
+    conf = Path(__file__).resolve().parent / "data" / "demo_ppo.yml"
+    # a user-local store: the demo never writes into the committed results/leaderboard.sqlite
+    db = args.db or os.environ.get("CJ_ENVS_LEADERBOARD") or str(Path(args.log_dir) / "leaderboard.sqlite")
+    lb = Leaderboard(db)
+    n_ep = "its protocol's" if args.episodes is None else str(args.episodes)
+    print(f"[1/4] the paper's statics model inverted (agent 'inverse'), on {n_ep} targets of {env_id}", flush=True)
+    inverse, needed = make_agent(env_id, "inverse")
+    res = evaluate(env_id, inverse, n_episodes=args.episodes, env_kwargs=needed)
     _print_row(res)
-    lb.add_result(res, config={"env_kwargs": needed, **agent.gains}, notes="demo")
-    print(f"[2/3] training SAC for {args.n_timesteps} steps on {env_id}")
-    run = train("sac", env_id, seed=args.seed, n_timesteps=args.n_timesteps,
-                log_dir=args.log_dir, hyperparams={"learning_starts": min(1000, args.n_timesteps // 2)},
-                num_threads=args.num_threads)
-    print("[3/3] evaluating it on the eq. (7) reference")
-    res = evaluate(env_id, load_agent(run.run_dir), n_episodes=args.episodes)
+    lb.add_result(res, config={"env_kwargs": needed}, notes="demo")
+    print(f"[2/4] training PPO on {env_id} ({conf.name}: 16 envs in one batched vector env)", flush=True)
+    run = train("ppo", env_id, seed=args.seed, n_timesteps=args.n_timesteps, conf_file=conf, log_dir=args.log_dir,
+                num_threads=args.num_threads, progress_bar=_show_progress(args))
+    print(f"      {run.num_timesteps} steps in {time.monotonic() - t0:.0f} s so far: {run.run_dir}")
+    print("[3/4] evaluating the PPO policy on the same targets", flush=True)
+    ppo = load_agent(run.run_dir)
+    res = evaluate(env_id, ppo, n_episodes=args.episodes)
     _print_row(res)
-    lb.add_result(res, algo="sac", train_seed=args.seed, n_timesteps=args.n_timesteps, config=run.config,
-                  model_path=str(run.model_path), notes="demo (short run)")
+    lb.add_result(res, algo="ppo", train_seed=args.seed, n_timesteps=run.num_timesteps, config=run.config,
+                  model_path=str(run.model_path), notes="demo")
     print(f"\nleaderboard ({lb.path}):\n")
     print(lb.markdown(env_id))
+    print("[4/4] drawing one episode of each on the protocol's first target", flush=True)
+    png = draw_episodes(env_id, {"inverse": (inverse, needed), "ppo": (ppo, {})}, run.run_dir / "episode.png")
+    print(f"done in {time.monotonic() - t0:.0f} s. The picture of the episodes: {png}")
     return 0
 
 
+def draw_episodes(env_id: str, agents: dict[str, tuple[Any, dict[str, Any]]], path: Path, *,
+                  steps: tuple[int, ...] = (1, 2, 4, 50)) -> Path:
+    """One row per agent of ``env.render()`` frames after the given steps of one episode (the first
+    seed of the env's evaluation protocol), written to ``path`` as a PNG."""
+    import gymnasium as gym
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from cj_envs.evaluation import _protocol_of
+
+    protocol = _protocol_of(env_id)
+    rows = []
+    for name, (agent, env_kwargs) in agents.items():
+        env = gym.make(env_id, render_mode="rgb_array", **{**env_kwargs, **dict(protocol.env_kwargs)})
+        wrap = getattr(agent, "env_wrapper", None)
+        if wrap is not None:
+            env = wrap(env)
+        try:
+            obs, info = env.reset(seed=protocol.seed, options=dict(protocol.reset_options) or None)
+            agent.reset(env, obs, info)
+            frames, step, done = [], 0, False
+            while not done and step < max(steps):
+                obs, _, terminated, truncated, info = env.step(agent.act(obs))
+                step += 1
+                done = terminated or truncated
+                if step in steps or done:
+                    frames.append((step, env.render(), info.get("tip_error_mm")))
+        finally:
+            env.close()
+        rows.append((name, frames))
+    n_cols = max(len(f) for _, f in rows)
+    h, w = rows[0][1][0][1].shape[:2]
+    dpi = 100
+    fig = Figure(figsize=(n_cols * w / dpi, (len(rows) * (h + 30) + 40) / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    fig.suptitle(f"{env_id}: one episode per agent (reset seed {protocol.seed}, the evaluation protocol's first)",
+                 fontsize=12)
+    for r, (name, frames) in enumerate(rows):
+        for c, (step, frame, error) in enumerate(frames):
+            ax = fig.add_subplot(len(rows), n_cols, r * n_cols + c + 1)
+            ax.imshow(frame)
+            ax.set_axis_off()
+            err = f": tip error {error:.2f} mm" if isinstance(error, float) else ""
+            ax.set_title(f"{name}, after step {step}{err}", fontsize=11)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=1 - 70 / fig.bbox.height, wspace=0.02, hspace=0.08)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cj-envs", description="cj_envs: continuum surgical manipulator envs")
-    sub = p.add_subparsers(dest="verb", required=True)
+    p = _Parser(prog="cj-envs", description="cj_envs: continuum surgical manipulator envs")
+    sub = p.add_subparsers(dest="verb", required=True, parser_class=_Parser)
 
     sub.add_parser("list", help="registered env IDs, their agents and randomization presets").set_defaults(
         func=cmd_list)
@@ -188,15 +335,21 @@ def build_parser() -> argparse.ArgumentParser:
     def common_eval(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--episodes", type=int, default=None, help="episodes (default: the env's protocol)")
         sp.add_argument("--eval-seed", type=int, default=None, help="first evaluation seed (default: protocol)")
-        sp.add_argument("--db", default=None, help="leaderboard SQLite file (default results/leaderboard.sqlite)")
+        sp.add_argument("--db", default=None, help="leaderboard SQLite file (default $CJ_ENVS_LEADERBOARD or "
+                        "results/leaderboard.sqlite under the current directory; created by the first row)")
         sp.add_argument("--notes", default="", help="free text stored with the row")
+
+    def progress_flag(sp: argparse.ArgumentParser) -> None:
+        sp.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="draw a progress bar on stderr (default: when stderr is a terminal)")
 
     t = sub.add_parser("train", help="train an SB3 agent from configs/<algo>.yml (or continue one: --resume)")
     t.add_argument("--algo", default=None, help="required unless --resume")
     t.add_argument("--env", default=None, help=f"env ID (default {DEFAULT_ENV})")
     t.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     t.add_argument("--n-timesteps", type=int, default=None)
-    t.add_argument("--conf-file", default=None)
+    t.add_argument("--conf-file", default=None, help="zoo-style config (default configs/<algo>.yml; a relative "
+                   "path not found here is looked up among the shipped configs)")
     t.add_argument("--env-kwargs", type=_json_arg, default=None, help="JSON object of env kwargs")
     t.add_argument("--randomization", default=None, help="randomization preset (nominal, moderate, wide)")
     t.add_argument("--log-dir", default="runs")
@@ -211,15 +364,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--num-threads", type=int, default=None,
                    help="torch threads for training (default: torch's; 1 is fastest for these small MLPs)")
     t.add_argument("--verbose", type=int, default=0)
-    t.add_argument("--progress", action="store_true", help="show a progress bar")
+    progress_flag(t)
     t.add_argument("--tensorboard", action="store_true", help="log to <run>/tb")
     t.add_argument("--evaluate", action="store_true", help="evaluate the trained model and record it")
     common_eval(t)
     t.set_defaults(func=cmd_train)
 
     e = sub.add_parser("evaluate", help="evaluate an agent on the env's protocol")
-    e.add_argument("--env", default=DEFAULT_ENV)
-    e.add_argument("--agent", required=True, help="a classical agent name (see `list`) or a training run dir")
+    e.add_argument("--env", default=None, help=f"env ID (default {DEFAULT_ENV}; a run folder's own env)")
+    e.add_argument("--agent", required=True, help="a classical agent name (see `list`), or a training run folder "
+                   "(cj_envs' runs/<run>, or rl_zoo3's logs/<algo>/<env>_<n>), or a model zip inside one")
     e.add_argument("--env-kwargs", type=_json_arg, default=None)
     e.add_argument("--record", action="store_true", help="store the result in the leaderboard")
     common_eval(e)
@@ -227,18 +381,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     lb = sub.add_parser("leaderboard", help="print the leaderboard as Markdown")
     lb.add_argument("--env", default=None)
-    lb.add_argument("--db", default=None)
+    lb.add_argument("--db", default=None, help="the store to print (it must exist; default $CJ_ENVS_LEADERBOARD "
+                    "or results/leaderboard.sqlite under the current directory)")
     lb.add_argument("--add-row", action="append", default=None, metavar="FILE",
                     help="first store a row kept in FILE when its write failed (repeatable)")
     lb.set_defaults(func=cmd_leaderboard)
 
-    d = sub.add_parser("demo", help="train a short baseline on the default env, evaluate, print the leaderboard")
-    d.add_argument("--n-timesteps", type=int, default=20_000)
+    d = sub.add_parser("demo", help=f"the paper's controller vs PPO trained now on {DEMO_ENV}, ranked, and a "
+                       "picture")
+    d.add_argument("--n-timesteps", type=int, default=None, help="PPO's budget (default 200k, about a minute)")
     d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--episodes", type=int, default=5)
+    d.add_argument("--episodes", type=int, default=None, help="evaluation episodes (default: the protocol's 50)")
     d.add_argument("--log-dir", default="runs")
-    d.add_argument("--db", default=None)
+    d.add_argument("--db", default=None, help="leaderboard store (default $CJ_ENVS_LEADERBOARD or "
+                   "<log-dir>/leaderboard.sqlite)")
     d.add_argument("--num-threads", type=int, default=1, help="torch threads for the training (default 1)")
+    progress_flag(d)
     d.set_defaults(func=cmd_demo)
 
     b = sub.add_parser("bench", help="steps/s of every env (single and native vector) against Gymnasium's envs")
@@ -260,6 +418,8 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_bench(args: argparse.Namespace) -> int:
     from cj_envs import bench
 
+    for env_id in args.env or ():
+        check_env_id(env_id)
     ns = args.ns or ([1, 8] if args.quick else list(bench.DEFAULT_NS))
     seconds = args.seconds if args.seconds is not None else (0.05 if args.quick else 1.0)
     repeats = args.repeats if args.repeats is not None else (1 if args.quick else 3)
@@ -277,7 +437,15 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _one_line(exc: BaseException) -> str:
+    msg = exc.args[0] if isinstance(exc, KeyError) and len(exc.args) == 1 else exc  # KeyError's str() adds quotes
+    text = " ".join(str(msg).split())  # a message over several lines, as one
+    return text or type(exc).__name__
+
+
 def main(argv: list[str] | None = None) -> int:
+    import gymnasium
+
     from cj_envs.leaderboard import LeaderboardError
     from cj_envs.training import TrainingInterrupted
 
@@ -290,11 +458,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"cj-envs {args.verb}: interrupted", file=sys.stderr)
         return 130
-    except (ValueError, KeyError, FileNotFoundError, TypeError, LeaderboardError) as exc:
+    except (ValueError, KeyError, FileNotFoundError, TypeError, ImportError, LeaderboardError,
+            gymnasium.error.Error) as exc:
         if os.environ.get("CJ_ENVS_DEBUG"):
             raise
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc  # KeyError's str() adds quotes
-        print(f"cj-envs {args.verb}: error: {msg}", file=sys.stderr)
+        print(f"cj-envs {args.verb}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a bug or an unforeseen failure: still one line, with the way to the traceback
+        if os.environ.get("CJ_ENVS_DEBUG"):
+            raise
+        print(f"cj-envs {args.verb}: error: {type(exc).__name__}: {_one_line(exc)} "
+              "(CJ_ENVS_DEBUG=1 shows the traceback)", file=sys.stderr)
         return 2
 
 

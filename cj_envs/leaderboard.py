@@ -12,7 +12,10 @@ recommendation, ECOSYSTEM.md), a single run by its value.
 
 The default store is ``results/leaderboard.sqlite`` under the current directory, or the file
 named by ``$CJ_ENVS_LEADERBOARD``; SQLite is embedded (no server) and takes concurrent
-writers from several processes of a sweep. A store that cannot be used (not an SQLite file, not a
+writers from several processes of a sweep. A store is created (with its folder) by the first row
+written to it, never by reading: reading a store that does not exist finds no rows and leaves the
+file system as it was (:meth:`Leaderboard.exists` tells the two apart), and an existing store is
+read through a read-only connection. A store that cannot be used (not an SQLite file, not a
 leaderboard, read-only) raises :class:`LeaderboardError` naming its path; a row whose write fails
 is kept as JSON beside its run (or in the current directory) and can be stored later
 (:meth:`Leaderboard.add_kept_row`, ``cj-envs leaderboard --add-row FILE``).
@@ -91,43 +94,85 @@ _ROW_KEYS = ("env_id", "agent", "algo", "train_seed", "n_timesteps", "train_rand
 
 class Leaderboard:
     """An SQLite file of evaluated runs. ``Leaderboard()`` names the default store; the file is
-    opened (created if it does not exist) and checked on first use, so that a row computed before
-    a write fails can still be kept (:meth:`add`)."""
+    checked on first use — and created, with its tables, by the first write (:meth:`add`) — so
+    that a row computed before a write fails can still be kept."""
 
     def __init__(self, path: str | os.PathLike | None = None) -> None:
         self.path = Path(path) if path is not None else default_path()
         self._checked = False
 
-    def _connect(self) -> sqlite3.Connection:
-        con = sqlite3.connect(self.path, timeout=30.0)
+    def exists(self) -> bool:
+        """Whether the store's file exists (reading one that does not finds no rows)."""
+        return self.path.is_file()
+
+    def _connect(self, *, read_only: bool = False) -> sqlite3.Connection:
+        if read_only:  # a reader never creates, extends or locks the file for writing
+            con = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+        else:
+            con = sqlite3.connect(self.path, timeout=30.0)
         con.row_factory = sqlite3.Row
         return con
 
     def _open(self) -> sqlite3.Connection:
-        """A connection to a checked store (created with its tables when the file is new or empty)."""
+        """A connection to a checked store for writing (created with its tables when the file is new or empty)."""
         if not self._checked:
             self._check_store()
             self._checked = True
         return self._connect()
 
+    def _open_read(self) -> sqlite3.Connection | None:
+        """A read-only connection to the checked store, or None when it has no file or no table yet."""
+        if self.path.is_dir():
+            raise LeaderboardError(f"{self.path} is a folder, not a leaderboard store")
+        if not self.path.is_file():
+            return None
+        try:
+            con = self._connect(read_only=True)
+        except sqlite3.Error as exc:
+            raise LeaderboardError(f"cannot read the leaderboard store {self.path}: {exc}") from exc
+        try:
+            tables = self._check_tables(con)
+        except BaseException as exc:
+            con.close()
+            if isinstance(exc, sqlite3.OperationalError):
+                raise LeaderboardError(f"cannot read the leaderboard store {self.path}: {exc}") from exc
+            if isinstance(exc, (sqlite3.DatabaseError, ValueError)):  # "file is not a database", a malformed image
+                raise LeaderboardError(f"{self.path} is not a valid leaderboard store: {exc}") from exc
+            raise
+        if "runs" not in tables:  # an empty file: a store no row was written to
+            con.close()
+            return None
+        return con
+
+    def _check_tables(self, con: sqlite3.Connection) -> set[str]:
+        """The store's tables, after checking that they are a leaderboard's (no change is made)."""
+        tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if tables and "runs" not in tables:
+            raise LeaderboardError(
+                f"{self.path} is not a valid leaderboard store: an SQLite file without a 'runs' table "
+                f"(tables: {', '.join(sorted(tables))})"
+            )
+        if "runs" in tables:
+            columns = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
+            missing = sorted(set(_COLUMNS) - columns)
+            if missing:
+                raise LeaderboardError(
+                    f"{self.path} is not a valid leaderboard store: its 'runs' table lacks {missing}")
+        if "meta" in tables:
+            row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+            if row is not None and int(row[0]) > SCHEMA_VERSION:
+                raise LeaderboardError(
+                    f"{self.path} has leaderboard schema {row[0]}, newer than this cj_envs ({SCHEMA_VERSION}); "
+                    "upgrade cj_envs"
+                )
+        return tables
+
     def _check_store(self) -> None:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             with self._connect() as con:
-                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-                if tables and "runs" not in tables:
-                    raise LeaderboardError(
-                        f"{self.path} is not a valid leaderboard store: an SQLite file without a 'runs' table "
-                        f"(tables: {', '.join(sorted(tables))})"
-                    )
-                if "runs" in tables:
-                    columns = {r[1] for r in con.execute("PRAGMA table_info(runs)")}
-                    missing = sorted(set(_COLUMNS) - columns)
-                    if missing:
-                        raise LeaderboardError(
-                            f"{self.path} is not a valid leaderboard store: its 'runs' table lacks {missing}"
-                        )
-                else:
+                tables = self._check_tables(con)
+                if "runs" not in tables:
                     con.execute(
                         """CREATE TABLE IF NOT EXISTS runs (
                             id INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -139,14 +184,7 @@ class Leaderboard:
                     )
                 if "meta" not in tables:
                     con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
-                row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-                if row is None:
-                    con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-                elif int(row[0]) > SCHEMA_VERSION:
-                    raise LeaderboardError(
-                        f"{self.path} has leaderboard schema {row[0]}, newer than this cj_envs ({SCHEMA_VERSION}); "
-                        "upgrade cj_envs"
-                    )
+                con.execute("INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
         except sqlite3.OperationalError as exc:  # read-only, locked, a folder that cannot be created
             raise LeaderboardError(f"cannot use the leaderboard store {self.path}: {exc}") from exc
         except (sqlite3.DatabaseError, ValueError) as exc:  # "file is not a database", a malformed image
@@ -262,11 +300,15 @@ class Leaderboard:
         q, args = "SELECT * FROM runs", ()
         if env_id is not None:
             q, args = q + " WHERE env_id = ?", (env_id,)
+        con = self._open_read()
+        if con is None:
+            return []
         try:
-            with self._open() as con:
-                records = [dict(r) for r in con.execute(q + " ORDER BY id", args)]
+            records = [dict(r) for r in con.execute(q + " ORDER BY id", args)]
         except sqlite3.Error as exc:
             raise LeaderboardError(f"cannot read the leaderboard store {self.path}: {exc}") from exc
+        finally:
+            con.close()
         out = []
         for d in records:
             try:

@@ -24,7 +24,10 @@ with what was learnt so far. Every model file has its VecNormalize statistics be
 ``checkpoints/model_<N>_steps.zip``            ``checkpoints/model_vecnormalize_<N>_steps.pkl``
 =============================================  ==================================================
 
-and off-policy algorithms (SAC, TD3, DDPG, DQN) save their replay buffer with every checkpoint
+and, for ``model.zip``, a copy of its statistics at ``<env>/vecnormalize.pkl`` (``<env>`` the ID with
+``/`` as ``-``, e.g. ``cj_envs-HelicalReach-v0``), which is where rl_zoo3 looks for them when it
+continues a model (``python -m rl_zoo3.train ... -i runs/<run>/model.zip``).
+Off-policy algorithms (SAC, TD3, DDPG, DQN) save their replay buffer with every checkpoint
 (``checkpoints/model_replay_buffer_<N>_steps.pkl``) and with the interrupted model
 (``replay_buffer_interrupted.pkl``). Only the newest checkpoint's buffer is kept (an older one is
 deleted once a newer checkpoint is complete), so a run holds at most two buffers on disk, each
@@ -41,8 +44,16 @@ after a full rollout, so its checkpoints are taken at rollout boundaries and its
 counts the steps of the rollouts it trained on: the partial rollout is collected again on resume,
 and the resumed run ends at the same step count as an uninterrupted one.
 
-:func:`load_agent` turns a run directory back into an :class:`cj_envs.evaluation.SB3Agent`, with
-the normalization statistics of the model file it loads.
+:func:`open_run` reads a run folder — ours, or one rl_zoo3 wrote (``logs/<algo>/<env>_<n>/`` with
+``<env>/config.yml``, ``<env>/args.yml``, ``<env>/vecnormalize.pkl`` and ``<env>.zip`` /
+``best_model.zip`` / ``rl_model_<N>_steps.zip``) — into a :class:`RunFolder`: algorithm, env, seed,
+env kwargs, the model file to load with its statistics and the steps it trained. A run that did not
+finish (interrupted, or killed) can be read too, from its newest valid model, with a note saying so.
+:func:`load_agent` turns a run folder back into an :class:`cj_envs.evaluation.SB3Agent`, with the
+normalization statistics of the model file it loads.
+
+``progress_bar=True`` draws a bar on stderr (steps, steps/s, time left, the mean return and success
+rate of the last 100 episodes); the CLI shows it by default when stderr is a terminal.
 """
 
 from __future__ import annotations
@@ -63,7 +74,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from cj_envs.config_files import load_yaml, resource_path
+from cj_envs.config_files import find_config, load_yaml, resource_path
 from cj_envs.registration import env_class
 
 __all__ = [
@@ -78,6 +89,9 @@ __all__ = [
     "ResumePoint",
     "find_resume_point",
     "vecnormalize_path_for",
+    "zoo_env_name",
+    "RunFolder",
+    "open_run",
     "load_agent",
     "load_run_config",
 ]
@@ -209,7 +223,7 @@ def _algo_params(algo: str) -> set[str]:
 def load_hyperparams(algo: str, env_id: str, conf_file: str | Path | None = None) -> Hyperparams:
     """Read the entry of ``env_id`` in ``conf_file`` (default ``configs/<algo>.yml``)."""
     known = _ZOO_KEYS | _algo_params(algo)  # an unknown algorithm fails here, first
-    path = Path(conf_file) if conf_file is not None else resource_path(f"{algo}.yml")
+    path = find_config(conf_file) if conf_file is not None else resource_path(f"{algo}.yml")
     if path is None:
         raise FileNotFoundError(f"no config file for algorithm {algo!r} (configs/{algo}.yml)")
     data = load_yaml(path)
@@ -375,6 +389,9 @@ class TrainedRun:
     model_path: Path
     vecnormalize_path: Path | None
     config: dict[str, Any]
+    #: the env steps the model trained on: the budget rounded up to whole rollouts (PPO with 4 envs
+    #: × 500-step rollouts at a budget of 1000 runs 2000), which the leaderboard records
+    num_timesteps: int = 0
 
 
 def _new_run_dir(log_dir: Path, name: str) -> Path:
@@ -736,7 +753,8 @@ def train(
         run_dir = _new_run_dir(Path(log_dir), run_name or f"{_slug(env_id)}__{algo}__{seed}__{stamp}")
         config = {
             "algo": algo, "env_id": env_id, "seed": int(seed), "n_timesteps": total, "env_kwargs": env_kwargs,
-            "hyperparams": hp.raw | dict(hyperparams or {}), "conf_file": str(conf_file or f"configs/{algo}.yml"),
+            "hyperparams": hp.raw | dict(hyperparams or {}),
+            "conf_file": str(find_config(conf_file) if conf_file is not None else f"configs/{algo}.yml"),
             "cj_envs_version": cj_envs.__version__, "created": stamp, "vec_env": vec_kind,
             "save_freq": int(save_freq or max(total // 10, 1)),
         }
@@ -779,11 +797,12 @@ def train(
     ckpt = _checkpoint_callback(run_dir / "checkpoints", every, start)
     vecnorm_path = run_dir / "vecnormalize.pkl" if hp.normalize else None
     model_path = run_dir / "model.zip"
+    bar = _progress_bar(algo, total) if progress_bar and total > start else None
     with _StopSignals() as stop:
         try:
             try:
                 if total > start:
-                    model.learn(total_timesteps=total - start, callback=ckpt, progress_bar=progress_bar,
+                    model.learn(total_timesteps=total - start, callback=[ckpt, bar] if bar else ckpt,
                                 reset_num_timesteps=point is None)
             except BaseException as exc:
                 stop.defer()
@@ -800,10 +819,88 @@ def train(
             if vecnorm_path is not None:
                 vn = model.get_vec_normalize_env()
                 _atomic_write(vecnorm_path, lambda t: vn.save(str(t)))
+                # where rl_zoo3's `-i runs/<run>/model.zip` looks for the statistics of that model
+                _atomic_write(run_dir / zoo_env_name(env_id) / "vecnormalize.pkl", lambda t: vn.save(str(t)))
             _atomic_write(model_path, model.save)
         finally:
+            if bar is not None:
+                bar.close()
             venv.close()
-    return TrainedRun(run_dir=run_dir, model_path=model_path, vecnormalize_path=vecnorm_path, config=config)
+    return TrainedRun(run_dir=run_dir, model_path=model_path, vecnormalize_path=vecnorm_path, config=config,
+                      num_timesteps=int(model.num_timesteps))
+
+
+def _k(n: float) -> str:
+    return f"{n / 1e6:.3g}M" if n >= 1e6 else f"{n / 1e3:.3g}k" if n >= 1e3 else f"{n:.0f}"
+
+
+def _progress_bar(label: str, total: int) -> Any:
+    """A callback drawing a progress bar on stderr (rich, part of the ``train`` extra): steps,
+    steps/s, elapsed and remaining time, the mean return (and success rate, where the env reports
+    one) of the last 100 episodes. None, with a note, when rich is not installed."""
+    import time
+
+    try:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    except ImportError:
+        print("cj_envs.train: no progress bar (it needs rich: pip install cj_envs[train])", file=sys.stderr)
+        return None
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class ProgressBar(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self._progress: Any = None
+            self._last = 0.0
+
+        def _on_training_start(self) -> None:
+            self._start_steps = int(self.model.num_timesteps)
+            self._t0 = time.monotonic()
+            self._progress = Progress(
+                TextColumn("{task.description}"), BarColumn(bar_width=16), TextColumn("{task.fields[steps]}"),
+                TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[stats]}"),
+                console=Console(stderr=True), refresh_per_second=4,
+            )
+            self._task = self._progress.add_task(label, total=total, completed=self._start_steps,
+                                                 steps=self._steps_text(), stats="")
+            self._progress.start()
+
+        def _steps_text(self) -> str:
+            n = int(self.model.num_timesteps)
+            rate = (n - self._start_steps) / max(time.monotonic() - self._t0, 1e-9)
+            return f"{_k(n)}/{_k(total)} steps {_k(rate)}/s"
+
+        def _stats_text(self) -> str:
+            """Of the last 100 training episodes (the exploring policy, so below what evaluation finds)."""
+            episodes = list(self.model.ep_info_buffer or ())
+            if not episodes:
+                return ""
+            text = f"return {sum(e['r'] for e in episodes) / len(episodes):.3g}"
+            success = list(getattr(self.model, "ep_success_buffer", None) or ())
+            if success:
+                text += f", success {100 * sum(success) / len(success):.0f} %"
+            return text
+
+        def _on_step(self) -> bool:
+            now = time.monotonic()
+            if now - self._last >= 0.25:  # text formatting is not free; the bar refreshes at 4 Hz anyway
+                self._last = now
+                self._progress.update(self._task, completed=int(self.model.num_timesteps), steps=self._steps_text(),
+                                      stats=self._stats_text())
+            return True
+
+        def _on_training_end(self) -> None:
+            self.close()
+
+        def close(self) -> None:
+            if self._progress is not None:
+                self._progress.update(self._task, completed=int(self.model.num_timesteps),
+                                      steps=self._steps_text(), stats=self._stats_text())
+                self._progress.stop()
+                self._progress = None
+
+    return ProgressBar()
 
 
 def _save_interrupted(model: Any, run_dir: Path) -> Path:
@@ -839,20 +936,191 @@ def _jsonable(x: Any) -> Any:
 
 
 def load_run_config(run_dir: str | Path) -> dict[str, Any]:
-    """The ``config.yml`` a training run wrote."""
-    path = Path(run_dir) / "config.yml"
+    """The ``config.yml`` a training run of cj_envs wrote."""
+    run_dir = Path(run_dir)
+    if not run_dir.exists():
+        raise FileNotFoundError(f"no such run folder: {run_dir}")
+    path = run_dir / "config.yml"
     if not path.is_file():
         raise FileNotFoundError(f"{run_dir} is not a training run directory (no config.yml)")
     return load_yaml(path)
 
 
-def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: str | Path | None = None) -> Any:
-    """An :class:`~cj_envs.evaluation.SB3Agent` from a run directory.
+def zoo_env_name(env_id: str) -> str:
+    """The folder name rl_zoo3 gives an env ID (``cj_envs/HelicalReach-v0`` → ``cj_envs-HelicalReach-v0``)."""
+    return env_id.replace("/", "-")
 
-    ``model_file`` (relative to the run directory, or absolute): ``model.zip`` by default, or
-    ``model_interrupted.zip``, or a periodic checkpoint ``checkpoints/model_<N>_steps.zip``; the
-    observation normalizer is the VecNormalize statistics saved beside that file (see the module
-    docstring). A run that normalized but whose model file has no statistics beside it raises
+
+@dataclasses.dataclass
+class RunFolder:
+    """A training run on disk (cj_envs' layout or rl_zoo3's), read by :func:`open_run`."""
+
+    path: Path
+    layout: str  # "cj_envs" or "rl_zoo3"
+    algo: str
+    env_id: str
+    seed: int | None
+    env_kwargs: dict[str, Any]
+    hyperparams: dict[str, Any]  # the config entry the run was trained with, as it recorded it
+    n_timesteps: int | None  # the budget it was started with
+    model_path: Path  # the model file chosen
+    num_timesteps: int | None  # the env steps that model trained on (from its zip)
+    vecnormalize_path: Path | None  # its observation statistics, when the run normalized
+    config: dict[str, Any]  # what a leaderboard row stores as the run's configuration
+    note: str | None = None  # set when the model is not the run's final one (an interrupted run, …)
+
+    @property
+    def normalizes(self) -> bool:
+        return _run_normalizes({"hyperparams": self.hyperparams})
+
+
+def _find_zoo_params_dir(path: Path) -> Path | None:
+    """The ``<env>/`` folder (with ``args.yml`` and ``config.yml``) of an rl_zoo3 run folder."""
+    hits = [d for d in sorted(path.iterdir()) if d.is_dir() and (d / "args.yml").is_file()
+            and (d / "config.yml").is_file()]
+    return hits[0] if len(hits) == 1 else None
+
+
+def _run_folders_below(path: Path) -> list[Path]:
+    """Run folders one or two levels below ``path`` (for a hint when ``path`` holds runs)."""
+    out = []
+    for d in sorted(path.glob("*")) + sorted(path.glob("*/*")):
+        if d.is_dir() and ((d / "config.yml").is_file() or _find_zoo_params_dir(d) is not None):
+            out.append(d)
+    return out
+
+
+def open_run(path: str | Path, *, model_file: str | Path | None = None, allow_incomplete: bool = False) -> RunFolder:
+    """Read a training run folder: cj_envs' (``config.yml``, ``model.zip``, …) or rl_zoo3's
+    (``logs/<algo>/<env>_<n>/``); ``path`` may also be a model zip inside one.
+
+    The model is ``model_file`` (relative to the run folder, or absolute) when given, else the
+    run's final model (``model.zip``; rl_zoo3: ``<env>.zip``). With ``allow_incomplete`` a run
+    without one is read from its newest valid model instead — ``model_interrupted.zip`` or a
+    checkpoint (rl_zoo3: ``best_model.zip``, then its newest ``rl_model_<N>_steps.zip``) — and
+    :attr:`RunFolder.note` says so in one line; without it, ``FileNotFoundError`` names what there is.
+    """
+    path = Path(path).expanduser()
+    if not path.exists():
+        raise FileNotFoundError(f"no such run folder: {path}")
+    if path.is_file():
+        if model_file is not None:
+            raise ValueError(f"{path} is a file: give a run folder with model_file, or the model file alone")
+        model_file = path.resolve()
+        candidates = [path.parent, path.parent.parent]
+        run_dir = next((d for d in candidates if (d / "config.yml").is_file() or _find_zoo_params_dir(d)), None)
+        if run_dir is None:
+            raise FileNotFoundError(f"{path} is not inside a training run folder (cj_envs' or rl_zoo3's)")
+    else:
+        run_dir = path
+    if (run_dir / "config.yml").is_file():
+        return _open_cj_run(run_dir, model_file, allow_incomplete)
+    params_dir = _find_zoo_params_dir(run_dir)
+    if params_dir is not None:
+        return _open_zoo_run(run_dir, params_dir, model_file, allow_incomplete)
+    below = _run_folders_below(run_dir)
+    hint = (f"; it holds run folders, e.g. {below[0]}" + (f" (and {len(below) - 1} more)" if len(below) > 1 else "")
+            if below else "")
+    raise FileNotFoundError(
+        f"{run_dir} is not a training run folder: no config.yml (cj_envs) and no <env>/config.yml with "
+        f"args.yml (rl_zoo3){hint}"
+    )
+
+
+def _model_file(run_dir: Path, model_file: str | Path) -> Path:
+    p = Path(model_file)
+    p = p if p.is_absolute() else run_dir / p
+    if not p.is_file():
+        raise FileNotFoundError(f"no model at {p}")
+    return p
+
+
+def _open_cj_run(run_dir: Path, model_file: str | Path | None, allow_incomplete: bool) -> RunFolder:
+    cfg = load_run_config(run_dir)
+    for key in ("algo", "env_id"):
+        if key not in cfg:
+            raise ValueError(f"{run_dir / 'config.yml'} is not a cj_envs run config (no {key!r})")
+    hyperparams = dict(cfg.get("hyperparams") or {})
+    note = None
+    if model_file is not None:
+        model = _model_file(run_dir, model_file)
+    elif (run_dir / "model.zip").is_file():
+        model = run_dir / "model.zip"
+    else:
+        point = find_resume_point(run_dir, normalize=_run_normalizes(cfg))
+        if point is None or not allow_incomplete:
+            interrupted = run_dir / "model_interrupted.zip"
+            hint = (f"; an interrupted run left {interrupted.name}" if interrupted.is_file()
+                    else f"; its newest valid model is {point.model_path.relative_to(run_dir)}" if point is not None
+                    else "")
+            raise FileNotFoundError(f"no model at {run_dir / 'model.zip'}{hint}")
+        model = point.model_path
+        how = "was interrupted" if model.name == "model_interrupted.zip" else "did not finish"
+        note = (f"{run_dir} {how} (step {point.num_timesteps} of {cfg.get('n_timesteps', '?')}): "
+                f"evaluating {model.relative_to(run_dir)}")
+    vn = vecnormalize_path_for(model)
+    return RunFolder(
+        path=run_dir, layout="cj_envs", algo=str(cfg["algo"]), env_id=str(cfg["env_id"]),
+        seed=None if cfg.get("seed") is None else int(cfg["seed"]), env_kwargs=dict(cfg.get("env_kwargs") or {}),
+        hyperparams=hyperparams, n_timesteps=cfg.get("n_timesteps"), model_path=model,
+        num_timesteps=_zip_steps(model), vecnormalize_path=vn if vn is not None and vn.is_file() else None,
+        config=cfg, note=note,
+    )
+
+
+def _open_zoo_run(run_dir: Path, params_dir: Path, model_file: str | Path | None, allow_incomplete: bool) -> RunFolder:
+    args = load_yaml(params_dir / "args.yml")
+    hyperparams = load_yaml(params_dir / "config.yml")
+    if not isinstance(args, dict) or not isinstance(hyperparams, dict) or "algo" not in args or "env" not in args:
+        raise ValueError(f"{params_dir} does not hold the args.yml and config.yml rl_zoo3 writes")
+    algo, env_id = str(args["algo"]), str(args["env"])
+    if algo not in ALGOS:
+        raise ValueError(f"{run_dir} is an rl_zoo3 run of {algo!r}, which cj_envs cannot load; "
+                         f"it loads {', '.join(sorted(ALGOS))}")
+    env_name = zoo_env_name(env_id)
+    # as rl_zoo3's enjoy: env kwargs of the config entry, replaced by the command line's when given
+    env_kwargs = dict(hyperparams.pop("env_kwargs", None) or {})
+    if args.get("env_kwargs") is not None:
+        env_kwargs = dict(args["env_kwargs"])
+    if hyperparams.get("frame_stack"):
+        raise ValueError(f"{run_dir} was trained with frame_stack, which cj_envs' evaluation does not apply")
+    budget = int(float(args["n_timesteps"])) if int(float(args.get("n_timesteps") or -1)) > 0 else (
+        int(float(hyperparams["n_timesteps"])) if "n_timesteps" in hyperparams else None)
+    note = None
+    if model_file is not None:
+        model = _model_file(run_dir, model_file)
+    elif (run_dir / f"{env_name}.zip").is_file():
+        model = run_dir / f"{env_name}.zip"
+    else:
+        found = [p for p in [run_dir / "best_model.zip", *sorted(
+            run_dir.glob("rl_model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[-2]), reverse=True)]
+            if p.is_file() and _zip_steps(p) is not None]
+        if not found or not allow_incomplete:
+            hint = f"; it has {found[0].name}" if found else ""
+            raise FileNotFoundError(f"no final model {run_dir / (env_name + '.zip')}{hint}")
+        model = found[0]
+        note = f"{run_dir} has no final model {env_name}.zip (did the run finish?): evaluating {model.name}"
+    vn = params_dir / "vecnormalize.pkl"
+    config = {"source": "rl_zoo3", "algo": algo, "env_id": env_id, "seed": args.get("seed"),
+              "n_timesteps": budget, "env_kwargs": env_kwargs, "hyperparams": hyperparams,
+              "conf_file": args.get("conf_file")}
+    return RunFolder(
+        path=run_dir, layout="rl_zoo3", algo=algo, env_id=env_id,
+        seed=None if args.get("seed") is None else int(args["seed"]), env_kwargs=env_kwargs,
+        hyperparams=hyperparams, n_timesteps=budget, model_path=model, num_timesteps=_zip_steps(model),
+        vecnormalize_path=vn if vn.is_file() else None, config=config, note=note,
+    )
+
+
+def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: str | Path | None = None,
+               allow_incomplete: bool = False) -> Any:
+    """An :class:`~cj_envs.evaluation.SB3Agent` from a run folder (cj_envs' or rl_zoo3's, see
+    :func:`open_run`, which ``model_file`` and ``allow_incomplete`` go to) or a :class:`RunFolder`.
+
+    ``model_file``: ``model.zip`` by default, or ``model_interrupted.zip``, or a periodic
+    checkpoint ``checkpoints/model_<N>_steps.zip``; the observation normalizer is the VecNormalize
+    statistics saved beside that file (see the module docstring; rl_zoo3: ``<env>/vecnormalize.pkl``).
+    A run that normalized but whose model file has no statistics beside it raises
     ``FileNotFoundError`` rather than evaluate its policy on raw observations.
     """
     import gymnasium as gym
@@ -861,32 +1129,28 @@ def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: s
     import cj_envs  # noqa: F401
     from cj_envs.evaluation import SB3Agent
 
-    run_dir = Path(run_dir)
-    cfg = load_run_config(run_dir)
-    path = run_dir / (model_file or "model.zip")
-    if not path.is_file():
-        interrupted = run_dir / "model_interrupted.zip"
-        hint = f"; an interrupted run left {interrupted.name}" if interrupted.is_file() else ""
-        raise FileNotFoundError(f"no model at {path}{hint}")
-    model = _algo_class(cfg["algo"]).load(path, device="cpu")
+    run = run_dir if isinstance(run_dir, RunFolder) else open_run(
+        run_dir, model_file=model_file, allow_incomplete=allow_incomplete)
+    model = _algo_class(run.algo).load(run.model_path, device="cpu")
     normalizer = None
-    vn = vecnormalize_path_for(path)
-    if vn is not None and vn.is_file():
-        dummy = DummyVecEnv([lambda: gym.make(cfg["env_id"], **cfg.get("env_kwargs", {}))])
-        normalizer = VecNormalize.load(str(vn), dummy)
+    if run.vecnormalize_path is not None:
+        dummy = DummyVecEnv([lambda: gym.make(run.env_id, **run.env_kwargs)])
+        normalizer = VecNormalize.load(str(run.vecnormalize_path), dummy)
         normalizer.training = False
         normalizer.norm_reward = False
-    elif _run_normalizes(cfg):
-        expected = vn.name if vn is not None else "vecnormalize.pkl-style statistics (unknown file name)"
+    elif run.normalizes:
+        vn = vecnormalize_path_for(run.model_path) if run.layout == "cj_envs" else None
+        expected = (vn.name if vn is not None else "vecnormalize.pkl-style statistics (unknown file name)"
+                    ) if run.layout == "cj_envs" else f"{zoo_env_name(run.env_id)}/vecnormalize.pkl"
         raise FileNotFoundError(
-            f"{run_dir} was trained on normalized observations, but {path.name} has no statistics beside it "
-            f"(expected {expected}); its policy cannot be evaluated on raw observations"
+            f"{run.path} was trained on normalized observations, but {run.model_path.name} has no statistics "
+            f"beside it (expected {expected}); its policy cannot be evaluated on raw observations"
         )
     # the wrappers the policy was trained under are part of the policy (e.g. a residual action)
     from cj_envs.wrappers import ResidualAction
 
-    wrappers = _parse_wrappers(cfg.get("hyperparams", {}).get("env_wrapper"), str(run_dir))
+    wrappers = _parse_wrappers(run.hyperparams.get("env_wrapper"), str(run.path))
     # by class, not by name: a path may be "module.Class" or "module:Class", or a subclass
     residual = any(issubclass(_import(path), ResidualAction) for path, _ in wrappers)
     return SB3Agent(model, obs_normalizer=normalizer, deterministic=deterministic,
-                    name=f"{cfg['algo']}-residual" if residual else cfg["algo"], env_wrapper=_wrapper_fn(wrappers))
+                    name=f"{run.algo}-residual" if residual else run.algo, env_wrapper=_wrapper_fn(wrappers))
