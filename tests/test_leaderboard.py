@@ -156,3 +156,26 @@ def test_a_failed_write_keeps_the_row_beside_the_run_and_it_can_be_stored_later(
     assert {k: stored[k] for k in row} == row
     with pytest.raises(ValueError, match="not a leaderboard row"):
         lb.add_kept_row(tmp_path / "lb.sqlite")
+
+
+def test_reading_creates_nothing_and_works_on_a_read_only_store(tmp_path):
+    import os
+    import stat
+
+    missing = Leaderboard(tmp_path / "a" / "b" / "lb.sqlite")
+    assert missing.rows() == [] and "no runs" in missing.markdown() and not missing.exists()
+    assert list(tmp_path.iterdir()) == []  # no folder, no file
+    lb = Leaderboard(tmp_path / "lb.sqlite")
+    lb.add(env_id=ENV, agent="cascade", metrics={"rmse_delta_deg": 0.6}, n_episodes=10)
+    before = (tmp_path / "lb.sqlite").read_bytes()
+    os.chmod(tmp_path / "lb.sqlite", stat.S_IRUSR)
+    try:
+        assert [r["agent"] for r in Leaderboard(tmp_path / "lb.sqlite").rows()] == ["cascade"]
+        assert "| cascade |" in Leaderboard(tmp_path / "lb.sqlite").markdown()
+    finally:
+        os.chmod(tmp_path / "lb.sqlite", stat.S_IRUSR | stat.S_IWUSR)
+    assert (tmp_path / "lb.sqlite").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lb.sqlite"]  # no journal left behind
+    empty = tmp_path / "empty.sqlite"
+    empty.touch()  # a file no row was written to yet reads as an empty store and stays as it is
+    assert Leaderboard(empty).rows() == [] and empty.read_bytes() == b""

@@ -110,6 +110,13 @@ def test_an_interrupted_run_keeps_what_it_learnt(tmp_path, monkeypatch):
     assert (tmp_path / "dies" / "model_interrupted.zip").is_file()
     with pytest.raises(FileNotFoundError, match="interrupted"):
         load_agent(tmp_path / "dies")
+    monkeypatch.undo()
+    from cj_envs.training import open_run
+
+    run = open_run(tmp_path / "dies", allow_incomplete=True)  # what `cj-envs evaluate` does
+    assert run.model_path.name == "model_interrupted.zip" and run.num_timesteps == 0
+    assert "was interrupted (step 0 of 100): evaluating model_interrupted.zip" in run.note
+    assert load_agent(tmp_path / "dies", allow_incomplete=True).name == "sac"
 
 
 def test_runs_started_together_get_their_own_directories(tmp_path):
@@ -132,3 +139,44 @@ def test_num_threads_is_set_and_checked(tmp_path):
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_config_paths_resolve_from_the_package_in_any_directory(tmp_path, monkeypatch):
+    from cj_envs.config_files import find_config
+
+    monkeypatch.chdir(tmp_path)
+    shipped = configs_dir() / "residual" / "sac.yml"
+    assert find_config("configs/residual/sac.yml") == shipped == find_config("residual/sac.yml")
+    hp = load_hyperparams("sac", "cj_envs/WristSutureForce-v0", "configs/residual/sac.yml")
+    assert hp.env_wrapper  # the residual entry, read from the package
+    (tmp_path / "configs").mkdir()
+    (tmp_path / "configs" / "sac.yml").write_text("cj_envs/WristSuture-v0:\n  n_timesteps: 1234\n")
+    assert find_config("configs/sac.yml") == Path("configs/sac.yml")  # a file here wins
+    assert load_hyperparams("sac", "cj_envs/WristSuture-v0", "configs/sac.yml").n_timesteps == 1234
+    with pytest.raises(FileNotFoundError, match=f"configs/nope.yml .*{tmp_path}.*shipped configs"):
+        find_config("configs/nope.yml")
+
+
+def test_rl_zoo3_run_yaml_is_read_without_building_objects(tmp_path):
+    from collections import OrderedDict
+
+    import yaml
+
+    p = tmp_path / "config.yml"
+    with open(p, "w") as f:
+        yaml.dump(OrderedDict([("n_timesteps", 1000), ("policy", "MlpPolicy"), ("train_freq", (1, "episode"))]), f)
+    assert load_yaml(p) == {"n_timesteps": 1000, "policy": "MlpPolicy", "train_freq": (1, "episode")}
+    p.write_text("!!python/object/apply:os.system [echo hi]\n")
+    with pytest.raises(ValueError, match="not a YAML file cj_envs can read"):
+        load_yaml(p)
+
+
+def test_steps_that_ran_progress_bar_and_zoo_statistics(tmp_path, capsys):
+    # PPO with 4 envs x 500-step rollouts at a budget of 1000 runs one rollout: 2000 steps
+    run = train("ppo", "cj_envs/HelicalReach-v0", n_timesteps=1000, log_dir=tmp_path, num_threads=1,
+                progress_bar=True, hyperparams={"n_envs": 4, "n_steps": 500, "batch_size": 500, "n_epochs": 1,
+                                                "policy_kwargs": "dict(net_arch=[8])"})
+    assert run.num_timesteps == 2000 and run.config["n_timesteps"] == 1000
+    err = capsys.readouterr().err
+    assert "ppo" in err and "2k/1k steps" in err
+    assert (run.run_dir / "cj_envs-HelicalReach-v0" / "vecnormalize.pkl").is_file()
