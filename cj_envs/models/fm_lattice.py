@@ -707,7 +707,7 @@ def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int, channel: bool = F
 
 def _length(th: np.ndarray, omx: np.ndarray, c: _Consts) -> np.ndarray:
     """(B,) tendon length from the total crease angles (B, 3)."""
-    return _crease(th, omx, c.a, c.h, 0, c.channel)[0].sum(axis=-1) + _RIGID_SPANS * _flat(c.a)
+    return _sum3(_crease(th, omx, c.a, c.h, 0, c.channel)[0]) + _RIGID_SPANS * _flat(c.a)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1025,11 +1025,22 @@ class _Results:
         )
 
 
-def _per_joint(x, J: np.ndarray, B: int):
-    """A row quantity (scalar, (B,) or (B, 1)) at the flat joint indices J of (B, 3)."""
+def _sum3(x: np.ndarray) -> np.ndarray:
+    """Sum over a last axis of 3, by columns (numpy's reduction over a short last axis costs
+    ~30x the three additions on large batches)."""
+    return x[..., 0] + x[..., 1] + x[..., 2]
+
+
+def _max3(x: np.ndarray) -> np.ndarray:
+    """Maximum over a last axis of 3, by columns (see :func:`_sum3`)."""
+    return np.maximum(np.maximum(x[..., 0], x[..., 1]), x[..., 2])
+
+
+def _per_joint(x, rows: np.ndarray):
+    """A row quantity (scalar, (B,) or (B, 1)) at the joints of ``rows`` (their row indices)."""
     if not (isinstance(x, np.ndarray) and x.ndim):
         return x
-    return np.broadcast_to(x.reshape(B, -1), (B, N_SEGMENTS)).reshape(-1)[J]
+    return x.reshape(-1)[rows]
 
 
 def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, channel: bool = False):
@@ -1040,7 +1051,8 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, chann
     own 1-D problem: each one iterates until |φ'| ≤ ``tol`` (N·mm) with its own mask and warm
     start. The curvature is floored at 0.1 k (a descent step where φ is concave), steps are
     capped at 0.5 rad (the tendon geometry is strongly nonlinear). Returns q, |φ'|, iterations,
-    ℓ' and ℓ'' at q; a joint whose line search stalls keeps its last finite iterate.
+    ℓ' and ℓ'' at q; a joint whose line search stalls keeps its last finite iterate. The
+    working set is compacted only when a joint drops out (the batch of one never indexes).
     """
     q = q.copy()
     ln, d1, d2 = _crease(b + q, omx, a, h, 2, channel)
@@ -1051,15 +1063,33 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, chann
     for _ in range(max_iter):
         if act.size == 0:
             break
-        fa, ka, ra, ba, oa, aa, ha = (_rows(x, act) for x in (f, k, rest, b, omx, a, h))
-        qa, ga, la = q[act], g[act], ln[act]
-        Hs = np.maximum(ka + fa * d2[act], 0.1 * ka)
+        full = act.size == n
+        if full:
+            fa, ka, ra, ba, oa, aa, ha = f, k, rest, b, omx, a, h
+            qa, ga, la, d2a = q, g, ln, d2
+        else:
+            fa, ka, ra, ba, oa, aa, ha = (_rows(x, act) for x in (f, k, rest, b, omx, a, h))
+            qa, ga, la, d2a = q[act], g[act], ln[act], d2[act]
+        Hs = np.maximum(ka + fa * d2a, 0.1 * ka)
         dq = np.clip(-ga / Hs, -0.5, 0.5)
         u0 = 0.5 * ka * (qa - ra) ** 2 + fa * la
         slope = 1e-4 * ga * dq
-        t = np.ones(act.size)
-        pend = np.arange(act.size)
-        moved = np.zeros(act.size, dtype=bool)
+        # the full step for every joint first; the line search backtracks only where it fails
+        qn = qa + dq
+        lnn, d1n, d2n = _crease(ba + qn, oa, aa, ha, 2, channel)
+        un = 0.5 * ka * (qn - ra) ** 2 + fa * lnn
+        gn = ka * (qn - ra) + fa * d1n
+        ok = _armijo(un, u0, slope, gn, ga)
+        if full and ok.all():
+            q, ln, d1, d2, g = qn, lnn, d1n, d2n, gn
+            iters += 1
+            act = np.flatnonzero(np.abs(g) > tol)
+            continue
+        rows = act[ok]
+        q[rows], ln[rows], d1[rows], d2[rows], g[rows] = qn[ok], lnn[ok], d1n[ok], d2n[ok], gn[ok]
+        moved = ok.copy()
+        t = np.full(act.size, 0.5)
+        pend = np.flatnonzero(~ok)
         while pend.size:
             fp, kp, rp = _rows(fa, pend), _rows(ka, pend), _rows(ra, pend)
             qn = qa[pend] + t[pend] * dq[pend]
@@ -1067,11 +1097,7 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, chann
                                      channel)
             un = 0.5 * kp * (qn - rp) ** 2 + fp * lnn
             gn = kp * (qn - rp) + fp * d1n
-            u0p = u0[pend]
-            # next to the minimum the energy decrease drowns in round-off: a step that shrinks
-            # the gradient is then accepted instead
-            ok = (un <= u0p + t[pend] * slope[pend]) | (
-                (np.abs(un - u0p) <= 1e-12 * np.maximum(1.0, np.abs(u0p))) & (np.abs(gn) < np.abs(ga[pend])))
+            ok = _armijo(un, u0[pend], t[pend] * slope[pend], gn, ga[pend])
             if ok.any():
                 rows = act[pend[ok]]
                 q[rows], ln[rows], d1[rows], d2[rows], g[rows] = qn[ok], lnn[ok], d1n[ok], d2n[ok], gn[ok]
@@ -1085,6 +1111,12 @@ def _newton_joints(f, k, rest, b, omx, a, h, q, tol: float, max_iter: int, chann
     return q, np.abs(g), iters, d1, d2
 
 
+def _armijo(un, u0, slope, gn, g0):
+    """Sufficient decrease; next to the minimum the energy decrease drowns in round-off, so a
+    step that shrinks the gradient is then accepted instead."""
+    return (un <= u0 + slope) | ((np.abs(un - u0) <= 1e-12 * np.maximum(1.0, np.abs(u0))) & (np.abs(gn) < np.abs(g0)))
+
+
 def _tension_rows(pb: _Problem, f, tol: float, max_iter: int):
     """Equilibrium ``k (q − q_rest) = −f ∂L/∂q`` of every row at tension f ((B,) or scalar).
 
@@ -1094,24 +1126,22 @@ def _tension_rows(pb: _Problem, f, tol: float, max_iter: int):
     B = pb.on.shape[0]
     c = pb.c
     q = pb.q.copy()
-    res = np.zeros(B)
-    iters = np.zeros(B, dtype=np.int64)
-    d1 = np.zeros((B, N_SEGMENTS))
-    d2 = np.zeros((B, N_SEGMENTS))
+    gabs = np.zeros(B * N_SEGMENTS)
+    it = np.zeros(B * N_SEGMENTS, dtype=np.int64)
+    d1 = np.zeros(B * N_SEGMENTS)
+    d2 = np.zeros(B * N_SEGMENTS)
     J = np.flatnonzero(pb.on.reshape(-1))
     if J.size:
         rows = J // N_SEGMENTS
-        qj, gj, itj, d1j, d2j = _newton_joints(
-            _per_joint(f, J, B), _per_joint(c.k, J, B), pb.rest.reshape(-1)[J], pb.bends.reshape(-1)[J],
-            pb.omx.reshape(-1)[J], _per_joint(c.a, J, B), _per_joint(c.h, J, B), q.reshape(-1)[J], tol, max_iter,
-            c.channel,
+        qf = q.reshape(-1)
+        qj, gabs[J], it[J], d1[J], d2[J] = _newton_joints(
+            _per_joint(f, rows), _per_joint(c.k, rows), pb.rest.reshape(-1)[J], pb.bends.reshape(-1)[J],
+            pb.omx.reshape(-1)[J], _per_joint(c.a, rows), _per_joint(c.h, rows), qf[J], tol, max_iter, c.channel,
         )
-        q.reshape(-1)[J] = qj
-        d1.reshape(-1)[J] = d1j
-        d2.reshape(-1)[J] = d2j
-        np.maximum.at(res, rows, gj)
-        np.maximum.at(iters, rows, itj)
-    return q, res, iters, d1, d2, _length(pb.bends + q, pb.omx, c)
+        qf[J] = qj
+    gabs, it = gabs.reshape(B, N_SEGMENTS), it.reshape(B, N_SEGMENTS)
+    return (q, _max3(gabs), _max3(it), d1.reshape(B, N_SEGMENTS), d2.reshape(B, N_SEGMENTS),
+            _length(pb.bends + q, pb.omx, c))
 
 
 def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter: int, f_stop):
@@ -1123,6 +1153,8 @@ def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter
     succeeds, else (status, q, f, |∂U/∂q|∞, |L − L_free|, iterations, L) per row with status
     1 (a tendon-loaded minimum, f > 0), 2 (f ran above ``f_stop``: the caller checks the
     stall) or 0 (no convergence: the caller falls back on the safeguarded search over f).
+    The working arrays are compacted only when a row leaves (converged, above ``f_stop`` or
+    not finite), so the batch of one runs on its own arrays without indexing.
     """
     B = pb.on.shape[0]
     c = pb.c
@@ -1130,43 +1162,48 @@ def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter
     q_out, f_out = pb.q.copy(), np.array(f, dtype=float, copy=True).reshape(B)
     res_out, lres_out, L_out = np.zeros(B), np.zeros(B), np.zeros(B)
     it_out = np.zeros(B, dtype=np.int64)
-    q, fv = q_out.copy(), f_out.copy()
     act = np.arange(B)
+    on, bends, omx, rest = pb.on, pb.bends, pb.omx, pb.rest
+    onf = on.astype(float)
+    q, fv = q_out.copy(), f_out.copy()
+    k, a, h = c.k, c.a, c.h
     Lc = _RIGID_SPANS * _flat(c.a)
+    Lf = np.asarray(L_free, dtype=float)
+    fs = np.broadcast_to(np.asarray(f_stop, dtype=float), (B,))
     for it in range(max_iter + 1):
-        if act.size == 0:
-            break
-        on, qa, fa = pb.on[act], q[act], fv[act]
-        ka, aa, ha = _rows(c.k, act), _rows(c.a, act), _rows(c.h, act)
-        ln, d1, d2 = _crease(pb.bends[act] + qa, pb.omx[act], aa, ha, 2, c.channel)
-        L = ln.sum(axis=1) + _rows(Lc, act)
-        g = np.where(on, d1, 0.0)
-        r1 = np.where(on, ka * (qa - pb.rest[act]) + fa[:, None] * d1, 0.0)
-        r2 = L - L_free[act]
-        res = np.abs(r1).max(axis=1)
-        H = ka + fa[:, None] * d2
+        ln, d1, d2 = _crease(bends + q, omx, a, h, 2, c.channel)
+        L = _sum3(ln) + Lc
+        g = d1 * onf
+        r1 = (k * (q - rest) + fv[:, None] * d1) * onf
+        r2 = L - Lf
+        res = _max3(np.abs(r1))
+        H = k + fv[:, None] * d2
         conv = (res <= tol) & (np.abs(r2) <= length_tol)
-        if conv.any():
-            good = conv & (fa > 0.0) & (np.where(on, H, np.inf).min(axis=1) > 0.0)
+        n_conv = np.count_nonzero(conv)
+        if n_conv:
+            good = conv & (fv > 0.0) & (_min_on(H, on) > 0.0)
             rows = act[good]
             status[rows] = 1
-            q_out[rows], f_out[rows], res_out[rows] = qa[good], fa[good], res[good]
+            q_out[rows], f_out[rows], res_out[rows] = q[good], fv[good], res[good]
             lres_out[rows], it_out[rows], L_out[rows] = np.abs(r2[good]), it, L[good]
-        if it == max_iter:
+        if it == max_iter or n_conv == act.size:
             break
-        keep = ~conv
-        act, on, qa, fa, g, r1, r2, H = act[keep], on[keep], qa[keep], fa[keep], g[keep], r1[keep], r2[keep], H[keep]
+        if n_conv:
+            keep = ~conv
+            act, on, onf, bends, omx, rest = act[keep], on[keep], onf[keep], bends[keep], omx[keep], rest[keep]
+            q, fv, g, r1, r2, H, Lf, fs = q[keep], fv[keep], g[keep], r1[keep], r2[keep], H[keep], Lf[keep], fs[keep]
+            k, a, h, Lc = _rows(k, keep), _rows(a, keep), _rows(h, keep), _rows(Lc, keep)
         Hs = np.where(on, H, 1.0)
         gh = g / Hs
-        df = (r2 - np.sum(r1 * gh, axis=1)) / np.sum(g * gh, axis=1)
+        df = (r2 - _sum3(r1 * gh)) / _sum3(g * gh)
         dq = -(r1 + g * df[:, None]) / Hs
-        step = np.abs(dq).max(axis=1)
+        step = _max3(np.abs(dq))
         scale = np.minimum(1.0, 0.3 / np.where(step > 0.0, step, 1.0))  # rad; keep the steps local
-        qn = qa + scale[:, None] * dq
-        fn = fa + scale * df
+        qn = q + scale[:, None] * dq
+        fn = fv + scale * df
         # (a negative f on the way is fine: only the end point must have f > 0)
-        finite = np.isfinite(fn) & np.all(np.isfinite(qn), axis=1)
-        above = finite & (fn > _rows(f_stop, act))
+        finite = np.isfinite(fn) & np.isfinite(_sum3(qn))
+        above = finite & (fn > fs)
         if above.any():
             rows = act[above]
             sub = pb.take(rows, q=qn[above])
@@ -1175,11 +1212,23 @@ def _newton_kkt(pb: _Problem, f, L_free, tol: float, length_tol: float, max_iter
             q_out[rows], f_out[rows], res_out[rows] = qn[above], fn[above], np.inf
             lres_out[rows], it_out[rows], L_out[rows] = np.abs(L - L_free[rows]), it + 1, L
         cont = finite & ~above
-        act = act[cont]
-        q[act], fv[act] = qn[cont], fn[cont]
+        if cont.all():
+            q, fv = qn, fn
+            continue
+        act, on, onf, bends, omx, rest = act[cont], on[cont], onf[cont], bends[cont], omx[cont], rest[cont]
+        q, fv, Lf, fs = qn[cont], fn[cont], Lf[cont], fs[cont]
+        k, a, h, Lc = _rows(k, cont), _rows(a, cont), _rows(h, cont), _rows(Lc, cont)
+        if act.size == 0:
+            break
     if not status.any():
         return None
     return status, q_out, f_out, res_out, lres_out, it_out, L_out
+
+
+def _min_on(H: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """Smallest entry of H over the melted joints of each row (+inf for none)."""
+    Hm = np.where(on, H, np.inf)
+    return np.minimum(np.minimum(Hm[:, 0], Hm[:, 1]), Hm[:, 2])
 
 
 def _tension_core(pb: _Problem, f, tol: float, max_iter: int) -> _Results:
@@ -1194,24 +1243,35 @@ def _tension_core(pb: _Problem, f, tol: float, max_iter: int) -> _Results:
 def _displacement_core(pb: _Problem, d: np.ndarray, tension0: np.ndarray, tol: float, length_tol: float,
                        max_iter: int) -> _Results:
     """:func:`solve_displacement` on rows (B,): commands d (B,) mm, warm-start tensions (B,)
-    (NaN: none). Every branch of the single solve runs on the rows that take it."""
+    (NaN: none). Every branch of the single solve runs on the rows that take it (a branch
+    that all rows take runs on the arrays themselves, without gathering)."""
     c = pb.c
-    L_free = np.broadcast_to((N_EYELETS - 1) * _flat(c.a) - d, d.shape).copy()
-    fmax = np.broadcast_to(_flat(c.fmax), d.shape)
+    B = d.shape[0]
+    L_free = (N_EYELETS - 1) * _flat(c.a) - d
+    fmax = _flat(c.fmax)
+    fmax = fmax if isinstance(fmax, np.ndarray) else np.full(B, float(fmax))
     L_rest = _length(pb.bends + pb.rest, pb.omx, c)
     out = _Results(pb, L_rest)
-    out.slack = L_rest <= L_free + length_tol
-    any_on = pb.on.any(axis=1)
-    stall0 = ~out.slack & ~any_on  # all solid and the tendon is taut: the actuator stalls at once
-    out.tension[stall0] = fmax[stall0]
-    out.saturated[stall0] = True
-    out.length_residual[stall0] = (L_rest - L_free)[stall0]
-    taut = np.flatnonzero(~out.slack & any_on)
-    if taut.size == 0:
+    out.slack = slack = L_rest <= L_free + length_tol
+    any_on = pb.on[:, 0] | pb.on[:, 1] | pb.on[:, 2]
+    stall0 = ~slack & ~any_on  # all solid and the tendon is taut: the actuator stalls at once
+    if stall0.any():
+        out.tension[stall0] = fmax[stall0]
+        out.saturated[stall0] = True
+        out.length_residual[stall0] = (L_rest - L_free)[stall0]
+    taut_mask = ~slack & any_on
+    n_taut = np.count_nonzero(taut_mask)
+    if n_taut == 0:
         return out
-    sub = pb.take(taut)
-    Lf, fm, t0 = L_free[taut], fmax[taut], tension0[taut]
-    done = np.zeros(taut.size, dtype=bool)
+    if n_taut == B:
+        taut, sub = np.arange(B), pb
+        Lf, fm, t0 = L_free, fmax, tension0
+    else:
+        taut = np.flatnonzero(taut_mask)
+        sub = pb.take(taut)
+        Lf, fm, t0 = L_free[taut], fmax[taut], tension0[taut]
+    n = taut.size
+    done = np.zeros(n, dtype=bool)
 
     def stall_check(local, q, prev_iters):
         """Rows ``local`` at the stall force from ``q``: finish those still short of the command."""
@@ -1224,22 +1284,28 @@ def _displacement_core(pb: _Problem, d: np.ndarray, tension0: np.ndarray, tol: f
         done[rows] = True
         return local[~short]
 
-    before = np.flatnonzero(np.isfinite(t0) & (t0 >= fm))  # stalled before: still short?
+    known = np.isfinite(t0)
+    before = np.flatnonzero(known & (t0 >= fm))  # stalled before: still short?
     if before.size:
         stall_check(before, sub.q[before], 0)
-    warm = np.isfinite(t0) & (t0 > 0.0) & (t0 < fm)
-    # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
-    l0, g0, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 1, c.channel)
-    g0 = np.where(sub.on, g0, 0.0)
-    L0 = l0.sum(axis=1) + _RIGID_SPANS * _flat(sub.c.a)
-    gk = np.sum(g0 * g0, axis=1) / _flat(sub.c.k)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f_lin = np.where(gk > 0.0, (L0 + np.sum(g0 * (sub.rest - sub.q), axis=1) - Lf) / np.where(gk > 0, gk, 1.0), fm)
-    f = np.where(warm, t0, np.minimum(np.maximum(f_lin, 1e-3), fm))
-    pend = np.flatnonzero(~done)
-    fallback = np.zeros(taut.size, dtype=bool)
-    if pend.size:
-        kkt = _newton_kkt(sub.take(pend), f[pend], Lf[pend], tol, length_tol, min(max_iter, 15), 1.5 * fm[pend])
+    warm = known & (t0 > 0.0) & (t0 < fm)
+    f = t0.copy()
+    cold = ~warm & ~done
+    if cold.any():
+        # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
+        l0, g0, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 1, c.channel)
+        g0 = g0 * sub.on
+        L0 = _sum3(l0) + _RIGID_SPANS * _flat(sub.c.a)
+        gk = _sum3(g0 * g0) / _flat(sub.c.k)
+        pos = gk > 0.0
+        f_lin = np.where(pos, (L0 + _sum3(g0 * (sub.rest - sub.q)) - Lf) / np.where(pos, gk, 1.0), fm)
+        f = np.where(warm, t0, np.minimum(np.maximum(f_lin, 1e-3), fm))
+    fallback = np.zeros(n, dtype=bool)
+    n_pend = n - np.count_nonzero(done)
+    if n_pend:
+        pend = np.arange(n) if n_pend == n else np.flatnonzero(~done)
+        kkt = (_newton_kkt(sub, f, Lf, tol, length_tol, min(max_iter, 15), 1.5 * fm) if n_pend == n else
+               _newton_kkt(sub.take(pend), f[pend], Lf[pend], tol, length_tol, min(max_iter, 15), 1.5 * fm[pend]))
         if kkt is None:
             fallback[pend] = True
         else:
@@ -1300,7 +1366,7 @@ def _search_tension(pb: _Problem, f, L_free, fmax, tol, length_tol, max_iter, ou
         k = _rows(sub.c.k, cont)
         fa = f[a]
         Hd = np.where(on, k + fa[:, None] * d2[cont], 1.0)
-        slope = -np.sum(np.where(on, d1[cont] ** 2 / Hd, 0.0), axis=1)  # dL/df, mm/N
+        slope = -_sum3(np.where(on, d1[cont] ** 2 / Hd, 0.0))  # dL/df, mm/N
         fn = np.where(slope < 0, fa - err[cont] / np.where(slope < 0, slope, -1.0), np.nan)
         upper = np.minimum(hi[a], fmax[a])
         bad = ~(np.isfinite(fn) & (lo[a] < fn) & (fn < upper))
