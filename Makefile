@@ -8,7 +8,15 @@ STAMP := $(VENV)/.cj_envs-installed
 
 # torch first, pinned: it is the CPU wheel on these machines; an unpinned torch would pull a
 # multi-GB CUDA build. `.[all]` then finds its torch requirement satisfied.
+# A venv whose cj_envs is installed (editable) from another checkout is refused, not re-pointed
+# here: `make demo VENV=../main/.venv` from a clone would otherwise move that checkout's install.
 $(STAMP): pyproject.toml
+	@if [ -x $(BIN)/python ]; then \
+	  from=$$(cd / && $(abspath $(BIN))/python -c "import pathlib, cj_envs; print(pathlib.Path(cj_envs.__file__).resolve().parents[1])" 2>/dev/null); \
+	  if [ -n "$$from" ] && [ "$$from" != "$(CURDIR)" ]; then \
+	    echo "make: $(VENV) has cj_envs installed from $$from, not from $(CURDIR); use a venv of this checkout (VENV=.venv)" >&2; exit 1; \
+	  fi; \
+	fi
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install torch==2.13.0
 	$(BIN)/pip install -e ".[all]"
