@@ -264,8 +264,9 @@ def test_warm_starts_from_a_cosserat_or_a_pcc_state():
     for s in (warm, from_pcc):
         assert s.converged and s.iterations < ref.iterations
         assert np.allclose(s.tip_position, ref.tip_position, atol=1e-6)
-    loads = solve_statics_cosserat(nearby, p, wrist=wrist, guess=cold.internal_loads, tol=1e-9)
-    assert np.allclose(loads.tip_position, ref.tip_position, atol=1e-6)
+    for guess in (cold.internal_loads, cold.curvatures):  # loads, or PCC-style curvatures
+        s = solve_statics_cosserat(nearby, p, wrist=wrist, guess=guess, tol=1e-9)
+        assert s.converged and np.allclose(s.tip_position, ref.tip_position, atol=1e-6)
 
 
 def test_failures_are_reported_per_element_and_never_nan():

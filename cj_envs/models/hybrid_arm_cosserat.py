@@ -86,7 +86,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
-from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, wrist_kinematics
+from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, forward_kinematics, wrist_kinematics
 
 __all__ = [
     "CosseratArmState",
@@ -822,6 +822,11 @@ def _initial(
         p = _per_element(frames[..., :3, 3] - frames[..., :1, :3, 3], B, (n + 1, 3), lead)
         return rod.loads_from_shape(R, p), jac, have
     loads = np.asarray(guess, dtype=float)
+    if loads.shape[-2:] == (n, 2):  # PCC curvatures (rad/mm): the loads that balance that PCC shape
+        if not np.all(np.isfinite(loads)):
+            raise ValueError("guess curvatures are not finite")
+        frames = forward_kinematics(_per_element(loads, B, (n, 2), lead), params)["disk_frames"]
+        return rod.loads_from_shape(frames[..., :3, :3], frames[..., :3, 3]), jac, have
     if loads.shape[-2:] != (n, 6):
         raise ValueError(f"guess internal loads must have shape (..., {n}, 6) (N, N·mm), got {loads.shape}")
     if not np.all(np.isfinite(loads)):
@@ -909,9 +914,10 @@ def solve_statics_cosserat(
     Parameters as for :func:`cj_envs.models.hybrid_arm.solve_statics`, batched over leading axes:
     tensions (..., m) N at the arm's base; tip_load (..., 3 | 6) N / N·mm in the world frame at
     the jaw tip; insertion (...,) mm; wrist (..., 3) rad; params a :class:`HybridArmParams` or a
-    ``stack_params`` of them (leading axis (N,)). ``guess``: a previous :class:`CosseratArmState`
-    (its internal loads and Jacobian), a PCC :class:`HybridArmState` (the loads balancing its
-    shape), or internal loads (..., n, 6); default: the loads balancing the straight arm.
+    ``stack_params`` of them (leading axis (N,)). ``guess``: a previous state of either model
+    (the loads that balance its shape under this actuation; a Cosserat state's inverse Jacobian
+    too), PCC curvatures (..., n, 2) rad/mm (the loads that balance that PCC shape), or internal
+    loads (..., n, 6) N, N·mm; default: the loads balancing the straight arm.
     ``tol``: max |jump condition|, N·mm. ``steps_per_unit``: RK4 steps per unit.
 
     Returns a :class:`CosseratArmState` with the call's leading axes (scalars ``converged``,
