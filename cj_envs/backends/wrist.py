@@ -15,8 +15,8 @@ from typing import Protocol
 
 import numpy as np
 
-from cj_envs.backends import Backend
-from cj_envs.models.pneumatic_wrist import WristParams, WristSimulator, WristState, param_rows
+from cj_envs.backends import Backend, BackendError
+from cj_envs.models.pneumatic_wrist import WristParams, WristSimulator, WristState, param_rows, resolve_engine
 
 __all__ = ["WristBackend", "AnalyticWristBackend"]
 
@@ -59,13 +59,19 @@ class WristBackend(Backend, Protocol):
 class AnalyticWristBackend:
     """The wrist model of :mod:`cj_envs.models.pneumatic_wrist`, integrated at ``sim_dt``.
 
-    ``control_dt`` must be a whole number of internal steps.
+    ``control_dt`` must be a whole number of internal steps. ``engine`` picks how the
+    simulator's control step runs (``backend_kwargs={"engine": ...}`` of the envs): ``"numpy"``
+    (the reference implementation), ``"numba"`` (the same step compiled, several times faster;
+    needs ``pip install 'cj_envs[fast]'``) or ``"auto"`` (default: numba when installed, else
+    numpy). The two agree to 1e-9 (``tests/test_wrist_numba.py``). The state is updated in place
+    (:meth:`WristSimulator.advance_in_place`): :attr:`state` is a live view, not a snapshot.
     """
 
     system = "wrist"
     name = "analytic"
 
-    def __init__(self, params: WristParams, *, control_dt: float = 0.02, sim_dt: float = 1e-3) -> None:
+    def __init__(self, params: WristParams, *, control_dt: float = 0.02, sim_dt: float = 1e-3,
+                 engine: str = "auto") -> None:
         n = round(control_dt / sim_dt)
         if n < 1 or abs(n * sim_dt - control_dt) > 1e-9:
             raise ValueError(
@@ -74,7 +80,11 @@ class AnalyticWristBackend:
         self.control_dt = float(control_dt)
         self.sim_dt = float(sim_dt)
         self.n_substeps = int(n)
-        self._sim = WristSimulator(params, dt=sim_dt)
+        try:
+            self.engine = resolve_engine(engine)
+            self._sim = WristSimulator(params, dt=sim_dt, engine=self.engine)
+        except ImportError as exc:
+            raise BackendError(f"backend 'analytic' of 'wrist': {exc}") from exc
         self._state: WristState = self._sim.rest_state()
 
     # --- Backend ------------------------------------------------------------------------
@@ -85,7 +95,7 @@ class AnalyticWristBackend:
     def set_params(self, params: WristParams) -> None:
         if not isinstance(params, WristParams):
             raise TypeError(f"expected WristParams, got {type(params).__name__}")
-        self._sim = WristSimulator(params, dt=self.sim_dt)
+        self._sim = WristSimulator(params, dt=self.sim_dt, engine=self.engine)
 
     def reset(self, *, q: np.ndarray, rows: np.ndarray | None = None) -> None:
         q = np.asarray(q, dtype=float)
@@ -98,17 +108,18 @@ class AnalyticWristBackend:
             raise ValueError(f"reset(rows=...) needs a state of shape (n,) and q of shape ({rows.size}, 2); "
                              f"got a state of shape {batch} and q of shape {q.shape}")
         sub = WristSimulator(param_rows(self.params, rows), dt=self.sim_dt).rest_state(q)
-        # the state's arrays belong to this backend (advance returns fresh ones): write in place
+        # the state's arrays belong to this backend: write in place
         for name in ("b", "b_dot", "pressure", "spool", "force_integral", "force_ref_prev"):
             getattr(self._state, name)[rows] = getattr(sub, name)
 
     def step(self, command: np.ndarray, *, mode: str = "valve") -> None:
-        self._state = self._sim.advance(self._state, command, self.n_substeps, mode=mode)
+        self._sim.advance_in_place(self._state, command, self.n_substeps, mode=mode)
 
     # --- named quantities ---------------------------------------------------------------
     @property
     def state(self) -> WristState:
-        """The raw simulator state (read only; the env never edits it)."""
+        """The raw simulator state (read only; the env never edits it), updated in place by
+        :meth:`step`: copy its arrays to keep a snapshot."""
         return self._state
 
     def wire_positions(self) -> np.ndarray:

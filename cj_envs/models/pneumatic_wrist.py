@@ -57,6 +57,8 @@ Units: mm, N, N·mm, rad, s, MPa (pressures gauge unless named ``_abs``), kg for
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import importlib.util
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -89,6 +91,7 @@ __all__ = [
 P_ATM = 0.101325  # MPa, absolute pressure of the atmosphere
 R_AIR = 287.0  # J/(kg K)
 RHO_ANR = 1.185  # kg/m^3, density of air at the ISO 8778 reference atmosphere
+_P_FLOOR = 1e-3  # MPa absolute: a chamber never empties below it
 
 
 @dataclass(frozen=True)
@@ -404,11 +407,26 @@ class WristSimulator:
     the port it is connected to within one step (a step that would overshoot lands on the port
     pressure): near equal pressures the valve flow is stiff (time constants of a few ms), and
     this keeps the pressure monotone and bounded at any step.
+
+    *Engines.* ``engine="numpy"`` (default) is the reference implementation: :meth:`_step` and
+    :meth:`_force_command` below, batched numpy on preallocated arrays. ``engine="numba"`` runs
+    the same control step as one compiled kernel over the batch
+    (:mod:`cj_envs.models._wrist_kernels`, needs ``pip install 'cj_envs[fast]'``), a scalar-loop
+    mirror of those two methods that is several times faster on one env and on large batches;
+    ``"auto"`` picks numba when it is importable, else numpy. The kernel is kept equal to the
+    numpy code by ``tests/test_wrist_numba.py`` (the two agree to 1e-9 over random command
+    sequences, stacked randomized params, both modes and the hard stop): a change to the
+    physics here must be made there too, and that test is what shows it was.
     """
 
-    def __init__(self, params: WristParams = WristParams(), dt: float = 1e-3) -> None:
+    ENGINES: ClassVar[tuple[str, ...]] = ("auto", "numpy", "numba")
+
+    def __init__(self, params: WristParams = WristParams(), dt: float = 1e-3, *, engine: str = "numpy") -> None:
         if not (0.0 < dt <= 2e-3):
             raise ValueError(f"internal step dt = {dt} s must be in (0, 2e-3]")
+        self.engine = resolve_engine(engine)
+        self._kernels = None if self.engine == "numpy" else _numba_kernels()
+        self._kernel_consts: dict[int, np.ndarray] = {}
         self.params = p = params
         self.dt = dt = float(dt)
         # Everything constant is folded into small matrices here: a numpy call on arrays of
@@ -461,7 +479,7 @@ class WristSimulator:
         self._p_supply = c(np.asarray(p.supply_pressure) + P_ATM)
         self._p_atm = c(P_ATM)
         self._p_feed = c(p.supply_pressure)  # supply − atmosphere
-        self._p_floor = c(1e-3)  # MPa absolute: a chamber never empties below it
+        self._p_floor = c(_P_FLOOR)
         self._one = c(1.0)
         self._dt = c(dt)
         # ṁ = cond·|s|·p_up·ψ (kg/s, p in MPa); one step of dP = n R T ṁ dt / V (R T: J/kg → ×1e3 N·mm)
@@ -698,29 +716,103 @@ class WristSimulator:
         ``mode="valve"``: command = spool commands in [-1, 1]. ``mode="force"``: command = force
         references (N) tracked by :meth:`force_loop`; the reference ramps linearly from the
         previous one over the control step, so its feed-forward sees a finite dF/dt.
-        The given state is not modified.
+        Non-finite command entries count as 0. The given state is not modified (see
+        :meth:`advance_in_place` for the form that updates it).
         """
+        work = _Work(state)  # copies of the state's arrays, updated in place below
+        new = work.state(work.integral, np.array(np.broadcast_to(state.force_ref_prev, work.spool.shape), dtype=float))
+        self.advance_in_place(new, command, n_substeps, mode=mode, work=work)
+        if mode == "valve":  # the force loop's state stays the one given (not copies of it)
+            return new.replace(force_integral=state.force_integral, force_ref_prev=state.force_ref_prev)
+        return new
+
+    def advance_in_place(
+        self, state: WristState, command: np.ndarray, n_substeps: int, *, mode: str = "valve",
+        work: _Work | None = None,
+    ) -> None:
+        """:meth:`advance` writing the new state into ``state``'s own arrays (the backends' hot
+        path: no copies). Every field must be a writable, C-contiguous float64 array of the full
+        shape (as :meth:`rest_state` makes them). ``work`` (internal) reuses a numpy work set."""
         if mode not in ("valve", "force"):
             raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
+        force = mode == "force"
+        if self._kernels is not None:
+            self._advance_numba(state, command, int(n_substeps), force)
+            return
         command = np.nan_to_num(np.asarray(command, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        w = _Work(state)
+        w = _Work(state, copy=False) if work is None else work
         command = np.broadcast_to(command, w.spool.shape)
         step = self._step
-        if mode == "valve":
+        if not force:
             command = np.minimum(np.maximum(command, -1.0), 1.0)
             for _ in range(n_substeps):
                 step(w, command)
-            return w.state(state.force_integral, state.force_ref_prev)
-        start = state.force_ref_prev
-        ramp = (command - start) / n_substeps
-        ref, new_ref = start, np.empty_like(w.spool)
-        for k in range(1, n_substeps + 1):
-            # the reference ramps from the last one: F_ref,k = start + k · ramp
-            np.multiply(ramp, k, out=new_ref)
-            new_ref += start
-            step(w, self._force_command(w, ref, new_ref))
-            ref, new_ref = new_ref, (np.empty_like(new_ref) if ref is start else ref)
-        return w.state(w.integral, ref)
+        else:
+            start = np.array(state.force_ref_prev)
+            ramp = (command - start) / n_substeps
+            ref, new_ref = start, np.empty_like(w.spool)
+            for k in range(1, n_substeps + 1):
+                # the reference ramps from the last one: F_ref,k = start + k · ramp
+                np.multiply(ramp, k, out=new_ref)
+                new_ref += start
+                step(w, self._force_command(w, ref, new_ref))
+                ref, new_ref = new_ref, (np.empty_like(new_ref) if ref is start else ref)
+            state.force_ref_prev[...] = ref
+
+    # --- the numba engine ---------------------------------------------------------------
+    def _kernel_constants(self, n: int) -> np.ndarray:
+        """The per-env scalar constants of this simulator as rows for the kernel, in the
+        columns of ``_wrist_kernels.CONST_NAMES`` then the 8 chamber volumes at X = 0: shape
+        ``(n, k)`` with per-env params, ``(1, k)`` (shared by every row) without."""
+        consts = self._kernel_consts.get(n)
+        if consts is not None:
+            return consts
+        rows = n if _is_per_env(self.params) else 1
+        p = self.params
+        attrs = {"r": p.r, "L": p.L, "A_u": p.A_u, "A_l": p.A_l, "n_dt": np.asarray(p.polytropic_n) * self.dt}
+        cols = [attrs[name] if name in attrs else getattr(self, "_" + name) for name in self._kernels.CONST_NAMES]
+        cols = [np.broadcast_to(np.asarray(c, dtype=float).reshape(-1), (rows,)) for c in cols]
+        v0 = np.broadcast_to(np.asarray(self._v0, dtype=float).reshape(-1, 8), (rows, 8))
+        consts = np.ascontiguousarray(np.column_stack(cols + [v0]))
+        if consts.shape[1] != self._kernels.N_CONSTS:
+            raise RuntimeError("the wrist kernel's constant layout does not match the simulator")
+        self._kernel_consts[n] = consts
+        return consts
+
+    def _advance_numba(self, state: WristState, command: np.ndarray, n_substeps: int, force: bool) -> None:
+        b = state.b
+        n = b.size // 2
+        rows = (state.b, state.b_dot, state.pressure, state.spool, state.force_integral, state.force_ref_prev)
+        if b.ndim != 2:  # one env (or several batch axes): 2-D views of the same memory
+            rows = tuple(a.reshape(n, -1) for a in rows)
+        cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=float)
+        if cmd.shape != state.spool.shape or cmd.dtype != np.float64 or not cmd.flags.c_contiguous:
+            cmd = np.array(np.broadcast_to(np.asarray(cmd, dtype=float), state.spool.shape))
+        self._kernels.advance_rows(self._kernel_constants(n), *rows, cmd.reshape(n, 4), n_substeps, force,
+                                   self.dt, P_ATM, _P_FLOOR)
+
+
+def resolve_engine(engine: str) -> str:
+    """``"numpy"`` or ``"numba"`` for an ``engine`` argument (``"auto"``: numba when importable)."""
+    if engine not in WristSimulator.ENGINES:
+        raise ValueError(f"unknown engine {engine!r}; expected one of {WristSimulator.ENGINES}")
+    if engine == "auto":
+        return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+    return engine
+
+
+def _numba_kernels():
+    """The compiled kernels module (imports numba; its first use in a process loads the cached
+    machine code, or compiles it once)."""
+    try:
+        return importlib.import_module("cj_envs.models._wrist_kernels")
+    except ImportError as exc:
+        if exc.name not in ("numba", "llvmlite"):
+            raise
+        raise ImportError(
+            "the wrist simulator's engine='numba' needs numba, which is not installed: "
+            "pip install 'cj_envs[fast]' (or use engine='numpy' / 'auto')", name=exc.name
+        ) from exc
 
 
 class _Work:
@@ -730,13 +822,17 @@ class _Work:
     __slots__ = ("b", "b_dot", "pressure", "spool", "integral", "theta2", "t2", "t2b", "t4", "t4b", "col",
                  "col2", "c8", "err", "u")
 
-    def __init__(self, state: WristState) -> None:
+    def __init__(self, state: WristState, *, copy: bool = True) -> None:
         shape = state.b.shape[:-1]
-        self.b = np.array(state.b, dtype=float)
-        self.b_dot = np.array(np.broadcast_to(state.b_dot, self.b.shape), dtype=float)
-        self.pressure = np.array(np.broadcast_to(state.pressure, shape + (8,)), dtype=float)
-        self.spool = np.array(np.broadcast_to(state.spool, shape + (4,)), dtype=float)
-        self.integral = np.array(np.broadcast_to(state.force_integral, shape + (4,)), dtype=float)
+        if copy:
+            self.b = np.array(state.b, dtype=float)
+            self.b_dot = np.array(np.broadcast_to(state.b_dot, self.b.shape), dtype=float)
+            self.pressure = np.array(np.broadcast_to(state.pressure, shape + (8,)), dtype=float)
+            self.spool = np.array(np.broadcast_to(state.spool, shape + (4,)), dtype=float)
+            self.integral = np.array(np.broadcast_to(state.force_integral, shape + (4,)), dtype=float)
+        else:  # advance_in_place: the state's own arrays are the work arrays
+            self.b, self.b_dot, self.pressure = state.b, state.b_dot, state.pressure
+            self.spool, self.integral = state.spool, state.force_integral
         self.theta2 = (self.b * self.b) @ np.ones((2, 1))
         self.t2, self.t2b = np.empty(shape + (2,)), np.empty(shape + (2,))
         self.t4, self.t4b, self.err, self.u = (np.empty(shape + (4,)) for _ in range(4))
