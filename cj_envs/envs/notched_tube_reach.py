@@ -6,15 +6,17 @@ moves the pulls instead of setting them).
 ## Description
 
 The two-DOF notched NiTi continuum of MODELS.md §N: a 142 mm tube (Ø 10 mm) whose distal
-72 mm carry 12 notched flexible beams bending in alternating planes, driven by four wires at
-±x and ±y that are pulled at the base. Each step the commanded pulls are applied and the tube
-settles in its quasi-static equilibrium: large-deflection beams (the CEIS of the paper) and
-Coulomb friction between the wires and the rings (eq. 8), with memory. Pulling, the wire's
-tension falls from the base to the tip; releasing, the rings first hold it (the tip does not
-move), then it slides back and the tension rises toward the tip — so **the same pull gives a
-different tip position on the way back** (up to ≈ 2.3 mm apart in the paper's 0 → 1.5 kg loop
-with its μ = 0.3117), and the internal friction state is not observed. See
-:mod:`cj_envs.models.notched_tube`.
+72 mm carry 12 notched flexible beams (0.5 mm thick) bending in alternating planes, driven by
+four wires at ±x and ±y that are pulled at the base. Each step the commanded pulls are applied
+and the tube settles in its quasi-static equilibrium: large-deflection beams (the CEIS of the
+paper; at the full pull two beams deflect by more than 10 % of their length, as the paper
+says) and Coulomb friction between the wires and the rings (eq. 8), with memory, under the
+tube's own weight (horizontal, gravity along −y: 0.86 mm of droop at rest) and an optional
+payload or tip force. Pulling, the wire's tension falls from the base to the tip; releasing,
+the rings first hold it (the tip does not move), then it slides back and the tension rises
+toward the tip — so **the same pull gives a different tip position on the way back** (up to
+≈ 4.6 mm apart in the paper's 0 → 1.5 kg loop with its μ = 0.3117), and the internal friction
+state is not observed. See :mod:`cj_envs.models.notched_tube`.
 
 The task is a sequence of set-points: every ``steps_per_target`` steps a new target is drawn on
 the tube's reachable surface and must be reached from wherever the tube is, in either
@@ -81,7 +83,8 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
 * ``dist_weight`` (0.1 per mm), ``ctrl_weight`` (0.05), ``success_bonus`` (0 per step),
   ``tip_noise_mm`` (0: std of Gaussian
   noise on the observed tip position).
-* ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``tol``, ``max_iter``),
+* ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``tol``, ``max_iter``,
+  ``tip_force``: a constant (3,) N force at the tip in the base frame),
   ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array").
 
 Reset options: ``history`` (``"random"`` or ``"rest"``), ``targets`` (a sequence of (x, y, z)
@@ -90,7 +93,11 @@ mm used in order before random ones are drawn).
 ## Version History
 
 * v0: initial version (``NotchedTubeReach-v0``: absolute pulls; ``NotchedTubeReachDelta-v0``:
-  pull increments).
+  pull increments). Changed before release (v0 is unreleased, so no bump; issue 13): beams
+  0.5 mm thick instead of 0.6 mm (the full pull bends the tube by 1.18 rad instead of 0.73 rad,
+  into the paper's large-deflection regime), the tube's weight acts (gravity along −y), a
+  ``tip_force`` backend kwarg, and the randomization presets draw the NiTi density and a payload
+  mass (``moderate``: 0–10 g, ``wide``: 0–30 g). Same spaces.
 """
 
 from __future__ import annotations

@@ -15,13 +15,15 @@ while it is released (the beams *return*), eq. (8): the tip position is hysteret
 Public API
 ----------
 * :func:`section_inertia` — eq. (1), I_z of a flexible beam (mm⁴), closed form, batched.
+* :func:`section_area` — area of that section (mm²), for the beams' weight.
 * :func:`large_deflection_cantilever` — tip ``(x, y, angle)`` of a cantilever under an end force
   and moment, ``method="ceis"`` (elliptic integrals), ``"elastica"`` (ODE shooting) or
   ``"linear"`` (Euler–Bernoulli, small deflection, for comparison); batched.
 * :func:`corner_ratio`, :func:`tension_transfer` — eq. (8) for one corner and for the paper's
   pair of corners, both branches.
 * :func:`beam_transform` — eq. (5) embedded in 3D in the beam's bending plane (eq. 4).
-* :func:`solve_statics` — the whole tube: wire pulls (N) → segment tensions, beam deflections,
+* :func:`solve_statics` — the whole tube: wire pulls (N), a tip force and gravity → segment
+  tensions, beam deflections,
   ring frames and the tip pose of eq. (11); hysteretic through the state it returns.
 * :func:`friction_coefficient` — eq. (12), μ from the paper's friction experiment.
 * :func:`hysteresis_loop` — the paper's loading protocol (0 → m_max → 0 by steps of mass).
@@ -60,38 +62,100 @@ Geometry and conventions (the paper's figures are lost; MODELS.md defaults and o
   up from rest gives exactly the paper's *deforming* branch; releasing first sticks (the tip
   does not move), then slides on the *returning* branch. ``branch="deforming"`` or
   ``"returning"`` in :func:`solve_statics` gives the paper's two branches directly.
-* No gravity and no external tip load (the paper neglects the tube's weight).
+* Notch layout (assumption; the paper gives neither the depth nor the spacing, its figures are
+  lost): 12 beams of length 3.0 mm and thickness h = 0.5 mm (each notch 4.75 mm deep from
+  either side of the Ø 10 tube), rigid rings of 3.0 mm between them. MODELS.md's first guess,
+  h = 0.6 mm, kept every beam below 6.7 % of its length at the paper's largest load (1.5 kg), so
+  the model never reached the regime the paper builds its method on (§3: "the deflection of
+  some flexible beams exceeds 10 % of the beam length"); at h = 0.5 mm two beams pass 10 %
+  (next section). The beam length and the rings are MODELS.md's; ``beam_thickness`` stays a
+  randomized param.
+* Loads besides the wires: a tip force (``tip_force`` of :func:`solve_statics`, N, base frame,
+  at the distal face of ring 1) and gravity (``gravity_accel`` along ``gravity_direction``,
+  default 9.81 m/s² along −y: the tube held horizontally, an assumption) acting on each ring
+  (NiTi 6.45 g/cm³; the 0.34 g ring with the 0.012 g beam it holds, at the ring's centre) and on
+  ``payload_mass`` at the tip. Each beam carries everything distal to it, moved to its tip and
+  expressed in its base frame (so the weight turns with the proximal beams); what acts across
+  its plane is carried rigidly, as for the wires. The weight matters: the 4.3 g distal part
+  droops the horizontal tube by 0.86 mm at rest, more than the paper's mean model error
+  (0.597 mm; the paper names "the gravity of the manipulator" as an error source and neglects
+  it). ``gravity_accel = 0`` is the paper's model.
+
+What the model reproduces from the paper
+----------------------------------------
+Checked by ``tests/test_notched_tube_model.py`` (``test_paper_*`` and the eq. tests); "paper's
+model" = ``gravity_accel = 0``, the +x wire loaded from rest as in §4.2.
+
+==============================================  ==========================  ==============================
+quantity                                        paper                       model
+==============================================  ==========================  ==============================
+tube length; outer / inner Ø                    142 mm; 10 / 8.8 mm         same (params)
+friction coefficient μ (eq. 12, Fig. 10)        0.3117 (mean of 18 tests)   0.3117; eq. (12) inverts eq. (8)
+load protocol (§4.2)                            0 → 1.5 kg by 0.1 kg        ``hysteresis_loop``: 31 loads
+largest beam deflection b/L at 1.5 kg (§3)      "some beams" > 10 %         11.4 % (beam 11), 10.6 % (beam 9);
+                                                                            MODELS.md's h = 0.6 mm: 6.7 %
+linear theory vs CEIS on that beam              "large deflection"          linear misses b by 6.7 % (4.0 % at
+                                                                            h = 0.6 mm)
+bending of the x–z beams at 1.5 kg              (Fig. 8, lost)              1.18 rad (1.42 rad with μ = 0),
+                                                                            surface strain 1.9 % (elastic)
+Fig. 1(c) arrangement (alternating planes)      adopted                     the only arrangement modelled
+tube's own weight                               neglected (an error source) 0.86 mm droop at rest when on
+==============================================  ==========================  ==============================
+
+Nothing the paper states contradicts its equations here; the layout is what it leaves open.
+The paper's tip errors (mean 0.597 ± 0.556 mm, max 1.153 mm) compare its model with its
+prototype (Fig. 12, lost) and cannot be reproduced without the measurements.
 
 Units: mm, N, N·mm, rad; moduli MPa (= N/mm²); stiffness EI in N·mm²; masses in kg only in
 :func:`hysteresis_loop` and :func:`friction_coefficient` (ratios).
 
-Batching and cost
------------------
-:func:`solve_statics` solves every beam of every element of a batch at once (one CEIS Newton
-step per beam and sweep, each element leaving the batch when it converges, per-element params
-from :func:`~cj_envs.models._params.stack_params`); the single env is the batch of one. A warm
-solve (an env step) takes 7–13 sweeps at ``tol`` 1e-9: the error falls ≈ 10× per sweep, set by
-the friction coupling (a beam's bending changes the cones of eq. 8 and so the tension of every
-segment distal to it). Measured with ``scripts/bench_vector_notched_tube.py --scaling`` (one
-warm solve, random pulls; shared 2-core machine, so read the trends):
+Solver and cost
+---------------
+:func:`solve_statics` solves every beam of every element of a batch at once (per-element params
+from :func:`~cj_envs.models._params.stack_params`, each element leaving the batch when it
+converges); the single env is the batch of one. A sweep evaluates each beam's CEIS once at its
+current base curvature, together with the Newton slope dκ_L/dκ_s and the tip's tangent
+d(a, b, θ)/dκ_s in closed form from the same elliptic quantities (implicit differentiation of
+the amplitude equation F(γ1|m) = F(γ0|m) + kL; the 1/m terms cancel, the separatrix and the
+straight beam have their own limits), takes one Newton step per beam and moves the shape along
+the tangent; then the tensions follow from the new shape. The sweep map over the dimensionless
+iterate (κ_s·L, a/L, b/L, θ) is accelerated by a quasi-Newton step across the coupled
+tension/friction chain (Anderson's multisecant update from the last 3 sweeps, per element,
+falling back to the plain sweep where a step is not finite or the residual grew). Before:
+two CEIS evaluations per beam and sweep (a finite-difference slope) and plain sweeps.
+
+A warm solve (an env step) at ``tol`` 1e-9 takes 8.2 sweeps on average over 60 random pulls
+(the plain sweeps: 10.5; the finite-difference solver it replaced: 10.1, each sweep with twice
+the elliptic work; max 9 vs 14 over a batch of 256), and agrees with that solver to 1e-8 mm on
+the paper's hysteresis loop and on random pulls. Per solve that is ≈ 1.4× faster for a batch;
+for one tube, where numpy's call overhead rules, the extra arithmetic of the secant step eats
+the saved sweeps (equal times). The error falls only
+≈ 10× per plain sweep because a beam's bending changes the cones of eq. (8) and with them the
+tension of every segment distal to it, and the weight couples all beams through their frames;
+the secant step removes part of that coupling but the iteration stays one where the hysteretic
+clamps of eq. (8) switch. Measured with ``scripts/bench_vector_notched_tube.py --scaling`` (one
+warm solve from an equilibrium under random pulls to new ones, default params, weight on;
+shared, loaded 2-core machine, so read the trends):
 
 ===========  ===============  ==========================  ============================
 beams        one tube (ms)    1024 tubes (ms, µs/tube)    sweeps (one / batch max)
 ===========  ===============  ==========================  ============================
-2            1.9              21 (21)                     9 / 10
-4            2.2              40 (39)                     10 / 11
-8            2.3              78 (77)                     9 / 12
-12           2.1              116 (113)                   7 / 13
-16           2.1              158 (154)                   7 / 13
-22           3.1              227 (222)                   10 / 14
+2            7.4              66 (65)                     7 / 8
+4            8.1              125 (122)                   8 / 10
+8            11.9             207 (202)                   9 / 11
+12           7.7              327 (319)                   7 / 11
+16           9.3              429 (419)                   9 / 11
+22           9.3              602 (588)                   9 / 12
 ===========  ===============  ==========================  ============================
 
-One tube costs the same whatever its beams: numpy's per-call overhead (≈ 200 array operations
-per sweep) dominates. A batch costs ≈ 10 µs per tube and beam: per element, the elliptic
-functions of the CEIS (scipy's ``ellipj`` and ``elliprd``, ≈ 0.2 µs each per evaluation, two
-evaluations per beam and sweep for the finite-difference Newton slope). It grows slightly
-faster than linearly in the beam count because the sweeps do (the slowest element's chain of
-friction cones is longer), and the batch's iterations are those of its slowest elements.
+One tube costs about the same whatever its beams, ≈ 1 ms a sweep: numpy's per-call overhead
+(≈ 600 Python-level calls per sweep in the profile; the tension scan along the tube and the
+chain of ring frames for the weight are loops over the beams) dominates. A batch costs
+≈ 27 µs per tube and beam here (≈ 2.4 µs per tube, beam and sweep): elementwise arithmetic on
+(tubes, wires, beams) arrays and the elliptic functions (scipy's ``ellipj`` and ``elliprd``,
+one evaluation per beam and sweep). Growth is slightly
+faster than linear in the beam count because the sweeps grow (a longer chain of friction cones)
+and the batch runs as many sweeps as its slowest element.
 """
 
 from __future__ import annotations
@@ -135,9 +199,11 @@ class NotchedTubeParams:
     """Geometry, material and friction of the notched tube. Defaults: paper, then MODELS.md.
 
     Given by the paper: tube length 142 mm, outer Ø 10 and inner Ø 8.8 mm (radii of eq. 1),
-    μ = 0.3117 (mean of 18 tests, Fig. 10). The notch layout, NiTi modulus and wire placement
-    are not given: MODELS.md's defaults (12 beams of 3.0 × 0.6 mm, rings of 3.0 mm, E = 60 GPa,
-    wires at r = 4.0 mm) and the wire layout of the module docstring are assumptions.
+    μ = 0.3117 (mean of 18 tests, Fig. 10). The notch layout, NiTi modulus and density, wire
+    placement and the tube's orientation are not given: 12 beams of 3.0 × 0.5 mm (MODELS.md
+    said 0.6 mm, too stiff for the paper's stated regime: module docstring), rings of 3.0 mm,
+    E = 60 GPa, wires at r = 4.0 mm, gravity along −y, and the wire layout of the module
+    docstring are assumptions.
     """
 
     tube_length: float = param(142.0, "mm", "length of the NiTi tube (paper)", positive=True)
@@ -879,7 +945,7 @@ class NotchedTubeState:
     * ``beam_deflection`` (..., n, 3) — (a_i, b_i, θ_oi) of each beam (mm, mm, rad), eq. (5);
     * ``base_curvature`` (..., n) 1/mm and ``inflection_points`` (..., n) of each beam's CEIS;
     * ``beam_loads`` (..., n, 3) — the in-plane end load (f_axial N, f_transverse N, M N·mm) of
-      each beam in its base frame, eqs. (9)–(10);
+      each beam in its base frame, eqs. (9)–(10), plus the tip force and weights distal to it;
     * ``ring_frames`` (..., n, 4, 4) — pose of the proximal face of ring i (index i−1) in the
       base frame; ``tip_pose`` (..., 4, 4) — distal face of ring 1, eq. (11);
     * ``backbone`` (..., 2n+2, 3) mm — centre line points from the base to the tip (base,
@@ -1064,6 +1130,13 @@ def _external_loads_setup(params, lead, B, n, tip_force):
     return tip, weights
 
 
+def _cross(a, b):
+    """a × b over the last axis (np.cross's axis handling costs more than the arithmetic here)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _external_end_loads(defl, ext, ring_length, base_length, odd):
     """In-plane end loads (f_axial, f_transverse, M) of every beam (B, n) from the tip force and
     the ring weights ``ext`` (:func:`_external_loads_setup`) at the shape ``defl``: everything
@@ -1075,8 +1148,8 @@ def _external_end_loads(defl, ext, ring_length, base_length, odd):
     centres = frames[..., :3, 3] + (0.5 * ring_length)[:, None, None] * axis  # (B, n, 3)
     beam_tips = frames[..., :3, 3]
     F = tip_force[:, None, :] + np.cumsum(weights, axis=1)  # (B, n, 3): load on the body distal to beam g
-    C = np.cross(pose[:, None, :3, 3], tip_force[:, None, :]) + np.cumsum(np.cross(centres, weights), axis=1)
-    M = C - np.cross(beam_tips, F)  # about each beam's tip
+    C = _cross(pose[:, None, :3, 3], tip_force[:, None, :]) + np.cumsum(_cross(centres, weights), axis=1)
+    M = C - _cross(beam_tips, F)  # about each beam's tip
     R = np.empty(frames.shape[:2] + (3, 3))
     R[:, :-1] = frames[:, 1:, :3, :3]  # beam g's base: ring g+2 (index g+1) ...
     R[:, -1] = np.eye(3)  # ... and for the proximal beam the rigid base tube
