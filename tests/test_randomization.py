@@ -100,8 +100,8 @@ def _uniform(low, high, **kw):
     # each key is fine with the other at its centre; only their corner is not
     ({"inner_radius": _uniform(4.0, 4.8), "outer_radius": _uniform(4.6, 5.4)},
      r"\['inner_radius', 'outer_radius'\].*: the corner inner_radius = 4.8, outer_radius = 4.6"),
-    # a relative factor: the beams must stay thinner than the inner diameter (8.8 mm; 0.6 mm × 16)
-    ({"beam_thickness": _uniform(1.0, 16.0, relative=True)}, r"\['beam_thickness'\].*inner diameter"),
+    # a relative factor: the beams must stay thinner than the inner diameter (8.8 mm; the nominal 0.5 mm × 20)
+    ({"beam_thickness": _uniform(1.0, 20.0, relative=True)}, r"\['beam_thickness'\].*inner diameter"),
 ])
 def test_cross_field_constraints_are_checked_on_the_ranges(spec, match):
     with pytest.raises(ValueError, match=match):
