@@ -211,3 +211,71 @@ def test_sb3_smoke_training(tmp_path):
     agent = load_agent(run.run_dir)
     res = evaluate(ONE, agent, n_episodes=1)
     assert np.isfinite(res.summary["final_error_mm"])
+
+
+# ------------------------------------------------------------------------------------------
+# cable friction and the tip load (issue 13): the defaults keep the paper's model
+# ------------------------------------------------------------------------------------------
+
+def _rollout(env_id, **kwargs):
+    env = gym.make(env_id, **kwargs)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(1)
+    rewards = []
+    for _ in range(12):
+        obs, r, *_ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        rewards.append(r)
+    return obs, rewards
+
+
+def test_defaults_reproduce_the_frictionless_unloaded_results():
+    """Values recorded before cable friction and tip loads existed (μ = 0 and no load is that model)."""
+    c = hj.JointCoefficients.of(hj.HelicalJointParams())
+    f = np.array([[3.0, -7.5], [0.0, 0.0], [-12.0, 20.0], [25.0, 1e-9]])
+    assert np.allclose(hj.joint_statics(f, c).tip_position, [
+        [2.548263502740927, -6.370658756852318, 42.03042441088614], [0.0, 0.0, 43.15],
+        [-9.383305848372556, 15.638843080620928, 36.1500415939193],
+        [19.450148858348445, 7.780059543339378e-10, 35.53363364174981]], rtol=1e-14, atol=1e-14)
+    f4 = np.array([[3.0, -7.5, 4.0, 2.0], [-10.0, 5.0, -6.0, 9.0]])
+    assert np.allclose(hj.series_statics(f4, hj.SeriesCoefficients.of(hj.HelicalSeriesParams())).tip_position, [
+        [9.767325308514756, -2.6729762248676723, 84.81826710086665],
+        [-43.83326504689579, 13.850442594139249, 66.38106226789716]], rtol=1e-14, atol=1e-14)
+    obs, rewards = _rollout(TWO)
+    assert np.allclose(obs[:6], [29.78496551513672, 5.132054328918457, 78.60918426513672, 0.5437523126602173,
+                                 0.0058151609264314175, 0.8392255902290344], rtol=1e-7)
+    assert rewards[-1] == pytest.approx(-8.6660565311599, rel=1e-12)
+    obs, rewards = _rollout(ONE, action_mode="displacement")
+    assert np.allclose(obs[:6], [-3.042731523513794, -7.1469926834106445, 41.7612419128418, -0.14084741473197937,
+                                 -0.3308328092098236, 0.9331192970275879], rtol=1e-7)
+    assert rewards[-1] == pytest.approx(-0.2598743203407077, rel=1e-12)
+
+
+def test_hung_weight_through_the_env_and_its_checks():
+    """A 20 g weight on the horizontal TC4 joint (gravity along −x): the tip drops as the model's
+    loaded chain says, targets are drawn under the load, and a reset option changes it per episode."""
+    w = [-0.02 * 9.80665, 0.0, 0.0, 0.0, 0.0, 0.0]
+    env = gym.make(ONE, tip_load=w, init_noise=0.0)
+    obs, info = env.reset(seed=0, options={"target_forces": [0.0, 0.0]})
+    expected = hj.loaded_statics(np.zeros((1, 2)), hj.HelicalJointParams(), np.array([w]))
+    assert np.allclose(obs[:3], expected.tip_position[0], atol=1e-5)
+    assert obs[0] < -2.5 and info["tip_error_mm"] < 1e-9  # the target is the loaded pose
+    assert np.allclose(env.unwrapped.backend.tip_load(), w)
+    obs, _ = env.reset(seed=0, options={"target_forces": [0.0, 0.0], "tip_load": np.zeros(6)})
+    assert np.allclose(obs[:3], [0.0, 0.0, 43.15], atol=1e-6)
+    obs, _ = env.reset(seed=0, options={"target_forces": [0.0, 0.0]})  # back to the kwarg's load
+    assert obs[0] < -2.5
+    with pytest.raises(ValueError, match="tip_load"):
+        gym.make(ONE, tip_load=[1.0, 2.0])
+    with pytest.raises(ValueError, match="action_mode='force'"):
+        gym.make(ONE, tip_load=w, action_mode="displacement")
+
+
+def test_randomized_cable_friction_reaches_the_backend():
+    env = gym.make(ONE, randomization={"cable_mu": {"dist": "uniform", "low": 0.1, "high": 0.2}})
+    _, info = env.reset(seed=0)
+    mu = info["randomized"]["cable_mu"]
+    assert 0.1 <= mu <= 0.2 and env.unwrapped.params.cable_mu == mu
+    _hold(env, [20.0, 0.0])
+    p = env.unwrapped.params
+    assert np.allclose(env.unwrapped.backend.tip_position(), hj.tip_pose(20.0, 0.0, p)[:3, 3], atol=1e-9)
+    assert env.unwrapped.backend.bending_angles()[0] < hj.bending_angle(20.0, 0.0, dataclasses.replace(p, cable_mu=0.0))

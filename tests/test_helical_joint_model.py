@@ -608,3 +608,213 @@ def test_joint_configuration_is_the_separate_functions():
     assert np.allclose(cfg.cable_displacements, hj.cable_displacements(fx, fy, p))
     assert np.allclose(cfg.yield_ratio, hj.yield_ratio(fx, fy, p))
     assert np.allclose(cfg.max_stress, hj.max_stress(fx, fy, p))
+
+
+# ------------------------------------------------------------------------------------------
+# cable friction (capstan over the wrap) and the external tip load (issue 13, H)
+# ------------------------------------------------------------------------------------------
+
+G_ACC = 9.80665  # m/s², the paper's g in its stiffness g/k
+
+
+def _frictional(p, mu: float):
+    return dataclasses.replace(p, cable_mu=mu)
+
+
+def test_frictionless_default_reproduces_the_paper_model_bit_for_bit():
+    """μ = 0 is the paper's model: the friction path at μ = 0 gives the same bits as the
+    frictionless one (the default path), for one joint and for the series."""
+    assert HelicalJointParams().cable_mu == 0.0 and HelicalSeriesParams().cable_mu == 0.0
+    f2 = RNG.uniform(-30, 30, (300, 2))
+    f2[0] = 0.0
+    c = hj.JointCoefficients.of(HelicalJointParams())
+    plain, path = hj.joint_statics(f2, c, friction=False), hj.joint_statics(f2, c, friction=True)
+    for a, b in zip(plain, path, strict=True):
+        assert np.array_equal(a, b)
+    f4 = RNG.uniform(-20, 20, (300, 4))
+    cs = hj.SeriesCoefficients.of(HelicalSeriesParams())
+    zero_mu = dataclasses.replace(cs, proximal=dataclasses.replace(cs.proximal, cable_mu=np.zeros(300)),
+                                  distal=dataclasses.replace(cs.distal, cable_mu=np.zeros(300)))
+    assert zero_mu.proximal.has_friction is False  # all zeros: still the plain path ...
+    tiny = np.r_[1e-300, np.zeros(299)]
+    forced = dataclasses.replace(zero_mu, proximal=dataclasses.replace(zero_mu.proximal, cable_mu=tiny))
+    plain, path = hj.series_statics(f4, cs), hj.series_statics(f4, forced)  # ... one tiny μ takes the other
+    for a, b in zip(plain, path, strict=True):
+        assert np.array_equal(a[1:], b[1:])
+    # and the pull inversions
+    u = np.abs(RNG.uniform(0, 3, (50, 2)))
+    assert np.array_equal(hj.forces_from_cable_pulls(u[:, 0], u[:, 1], c),
+                          hj.forces_from_cable_pulls(u[:, 0], u[:, 1], _frictional(HelicalJointParams(), 0.0)))
+
+
+def test_friction_closed_form_equals_the_integrated_capstan_rod():
+    """θ = ln(1 + μθ₀)/μ and the tip of :meth:`_Arc.with_friction` against an independent ODE
+    integration of the rod whose cable tensions fall as e^{−μφ} over the wrap φ."""
+    from scipy.integrate import solve_ivp
+
+    p = _frictional(HelicalJointParams(), 0.15)
+    for fx, fy in ((18.0, -9.0), (0.5, 0.2), (-25.0, 24.0)):
+        st = hj.joint_statics(np.array([[fx, fy]]), hj.JointCoefficients.of(p))
+        c_t, c_y, mu = p.bending_compliance, p.axial_compliance, p.cable_mu
+        f_xy, f_ax = math.hypot(fx, fy), abs(fx) + abs(fy)
+
+        def rhs(s, u, f_xy=f_xy, f_ax=f_ax, c_t=c_t, c_y=c_y, mu=mu):
+            d = math.exp(-mu * u[0])
+            strain = 1.0 - c_y * f_ax * d / p.l_0
+            return [c_t * f_xy / p.l_0 * d, strain * math.sin(u[0]), strain * math.cos(u[0]), c_y * f_ax * d / p.l_0]
+
+        phi, lateral, axial, y = solve_ivp(rhs, [0, p.l_0], [0, 0, 0, 0], rtol=1e-12, atol=1e-12).y[:, -1]
+        beta = math.atan2(fy, fx)
+        assert st.theta[0] == pytest.approx(phi, rel=1e-9)
+        assert st.compression[0] == pytest.approx(y, rel=1e-8)
+        assert np.allclose(st.tip_position[0], [lateral * math.cos(beta), lateral * math.sin(beta), axial], atol=1e-8)
+        assert np.allclose(hj.tip_pose(fx, fy, p)[:3, 3], st.tip_position[0], atol=1e-12)
+        # the tip axis is the arc's at the reduced θ, and the bend stays in the plane β
+        assert np.allclose(st.tip_axis[0], [math.sin(phi) * math.cos(beta), math.sin(phi) * math.sin(beta),
+                                            math.cos(phi)], atol=1e-12)
+
+
+def test_friction_bends_less_and_the_gap_grows_with_the_bend_fig_12():
+    """Fig. 12: the model's error is small at small bends and grows at large ones, which the paper
+    puts down to cable friction growing with the tension. The frictionless model (the paper's)
+    against the frictional joint (standing in for the print) at the same measured tension: the
+    tip gap grows monotonically, about quadratically (μθ₀²/2 in θ), and stays below 0.1 mm under 15°."""
+    p0 = HelicalJointParams.from_material("18Ni300")
+    p = _frictional(p0, 0.1)
+    F = np.linspace(0.0, 30.0, 13)
+    gap = np.linalg.norm(hj.tip_pose(F, 0 * F, p)[..., :3, 3] - hj.tip_pose(F, 0 * F, p0)[..., :3, 3], axis=-1)
+    theta0 = hj.bending_angle(F, 0 * F, p0)
+    assert np.all(np.diff(gap) > 0)
+    assert np.all(gap[np.degrees(theta0) < 15] < 0.1)
+    assert gap[-1] > 0.5  # at 55° the gap is 0.6 mm
+    # the angle lost to friction: θ₀ − θ ≈ μθ₀²/2 for small μθ₀
+    lost = theta0 - hj.bending_angle(F, 0 * F, p)
+    assert np.allclose(lost[1:4], 0.5 * 0.1 * theta0[1:4] ** 2, rtol=0.1)
+    ratio = gap[1:] / theta0[1:] ** 2
+    assert ratio.max() / ratio.min() < 1.6  # about quadratic in the bend
+
+
+def test_friction_keeps_the_pull_kinematics_and_costs_tension():
+    """Friction scales θ, y and the cable shortenings by one ratio: a commanded pull gives the
+    frictionless bend (eq. 1 holds as before) and needs larger tensions at the motor."""
+    p0, p = HelicalJointParams(), _frictional(HelicalJointParams(), 0.2)
+    fx0, fy0 = hj.forces_from_cable_pulls(2.0, -1.0, p0)
+    fx, fy = hj.forces_from_cable_pulls(2.0, -1.0, p)
+    assert abs(fx) > abs(fx0) and abs(fy) > abs(fy0) and np.sign(fx) == np.sign(fx0)
+    assert hj.bending_angle(fx, fy, p) == pytest.approx(float(hj.bending_angle(fx0, fy0, p0)), rel=1e-12)
+    d = hj.cable_displacements(fx, fy, p)
+    assert d[0] == pytest.approx(2.0, rel=1e-12) and -d[3] == pytest.approx(-1.0, rel=1e-12)
+
+
+def test_series_friction_round_trips_and_loses_tension_over_the_proximal_wrap():
+    s = _frictional(HelicalSeriesParams(), 0.12)
+    c = hj.SeriesCoefficients.of(s)
+    f = np.array([[3.0, -7.5, 4.0, 2.0], [-10.0, 5.0, -6.0, 9.0], [0.0, 0.0, 12.0, -3.0]])
+    st = hj.series_statics(f, c)
+    back, ok = hj.series_forces_from_cable_pulls(st.pulled, c)
+    assert ok.all() and np.allclose(back, f, atol=1e-9)
+    cfg = hj.series_configuration(f, s)
+    assert np.allclose(cfg.tip[:, :3, 3], st.tip_position, atol=1e-12)
+    plain = hj.series_statics(f, hj.SeriesCoefficients.of(HelicalSeriesParams()))
+    assert np.all(st.theta < plain.theta)
+    # the distal joint sees its cables' tension after the proximal wrap: 1/(1 + μ θ₁₀)
+    entry = 1.0 / (1.0 + 0.12 * plain.theta[:, 0])
+    assert np.allclose(cfg.bending_force[:, 1], np.hypot(f[:, 2], f[:, 3]) * entry)
+    # the loaded chain (an independent integration) agrees without load, to its 1/n² error
+    chain = hj.loaded_statics(f, c, np.zeros((3, 6)), segments=24)
+    assert np.allclose(chain.tip_position, st.tip_position, atol=2e-3)
+    assert np.allclose(chain.pulled, st.pulled, atol=5e-5)
+
+
+def test_loaded_chain_without_load_or_friction_is_the_arc():
+    c = hj.JointCoefficients.of(HelicalJointParams())
+    f = RNG.uniform(-30, 30, (5, 2))
+    chain, arc = hj.loaded_statics(f, c, np.zeros((5, 6))), hj.joint_statics(f, c)
+    assert chain.converged.all()
+    for name in ("tip_position", "tip_axis", "pulled"):
+        assert np.allclose(getattr(chain, name), getattr(arc, name), atol=1e-12)
+    assert np.allclose(chain.theta[:, 0], arc.theta, atol=1e-12)
+    assert np.allclose(chain.yield_ratio[:, 0], arc.yield_ratio, atol=1e-12)
+
+
+def test_small_tip_force_is_the_cantilever_and_a_tip_moment_the_arc():
+    p = HelicalJointParams()
+    c = hj.JointCoefficients.of(p)
+    EI = p.l_0 * p.D / (2.0 * p.bending_compliance)  # N·mm², eq. (18) with M = D F_xy/2
+    W = 0.005
+    chain = hj.loaded_statics(np.zeros((1, 2)), c, np.array([[W, 0, 0, 0, 0, 0]]))
+    assert chain.tip_position[0, 0] == pytest.approx(W * p.l_0**3 / (3 * EI), rel=3e-3)  # F L³/(3 EI)
+    assert chain.theta[0, 0] == pytest.approx(W * p.l_0**2 / (2 * EI), rel=3e-3)  # F L²/(2 EI)
+    # a pure tip moment M about +y bends like a cable of tension 2M/D at +x (but compresses nothing)
+    M = 20.0
+    moment = hj.loaded_statics(np.zeros((1, 2)), c, np.array([[0, 0, 0, 0, M, 0]]))
+    assert moment.theta[0, 0] == pytest.approx(p.bending_compliance * 2 * M / p.D, rel=1e-12)
+    assert moment.compression[0, 0] == pytest.approx(0.0, abs=1e-12)
+    # an axial pull stretches (negative compression) by the axial compliance of eq. (19)
+    pull = hj.loaded_statics(np.zeros((1, 2)), c, np.array([[0, 0, 2.0, 0, 0, 0]]))
+    assert pull.compression[0, 0] == pytest.approx(-2.0 * p.axial_compliance, rel=1e-12)
+
+
+def _hung_weights(p, grams):
+    """Fig. 13's test: no cable force, weights hung at the tip of the horizontal joint (gravity
+    along −x of the base frame, whose z is the joint axis): tip drop (mm), tip angle (°), yield ratio."""
+    w = np.asarray(grams, dtype=float) * 1e-3 * G_ACC
+    load = np.zeros((len(w), 6))
+    load[:, 0] = -w
+    st = hj.loaded_statics(np.zeros((len(w), 2)), hj.JointCoefficients.of(p), load)
+    assert st.converged.all()
+    return -st.tip_position[:, 0], np.degrees(st.theta[:, 0]), st.yield_ratio[:, 0]
+
+
+def test_stiffness_test_fig_14():
+    """Fig. 14(b), (c) for the printed joints of Fig. 10: under the same weight the joints of
+    stiffer metals deflect less, in displacement and angle; displacement is linear in the weight
+    (the paper fits k by least squares, stiffness g/k); 316L (D_o = 6 mm, p = 1.3 mm, §III-A)
+    leaves the elastic phase at large weights (its "phase 2")."""
+    grams = np.array([5.0, 10.0, 20.0, 30.0, 40.0, 50.0])
+    stiffness, angle = {}, {}
+    for name in ("TC4", "18Ni300", "18Ni300-HT"):
+        drop, ang, ratio = _hung_weights(HelicalJointParams.from_material(name), grams)
+        k, c0 = np.polyfit(grams * 1e-3, drop, 1)  # mm/kg
+        fit = np.polyval([k, c0], grams * 1e-3)
+        assert np.max(np.abs(fit - drop)) < 0.02 * drop[-1]  # linear within 2 % over 5-50 g
+        stiffness[name], angle[name] = G_ACC / k, ang[-1]  # N/mm
+    by_modulus = sorted(stiffness, key=lambda n: MATERIALS[n].E)
+    assert [stiffness[n] for n in by_modulus] == sorted(stiffness.values())
+    assert [angle[n] for n in by_modulus] == sorted(angle.values(), reverse=True)
+    assert stiffness["TC4"] == pytest.approx(0.0652, rel=0.02)  # 3 EI/L³ of eq. (18)'s EI = l_0 D/(2 dθ/dF_xy)
+    # 316L, the paper's larger section: elastic at small weights, plastic ("phase 2") before 100 g,
+    # while the heat-treated maraging steel stays elastic beyond 200 g
+    p316 = HelicalJointParams.from_material("316L", D_o=6.0, pitch=1.3)
+    _, _, ratio = _hung_weights(p316, [20.0, 50.0, 100.0])
+    assert ratio[0] < 1.0 and ratio[-1] > 1.0
+    _, _, ratio_ht = _hung_weights(HelicalJointParams.from_material("18Ni300-HT"), [200.0])
+    assert ratio_ht[0] < 1.0
+
+
+def test_loaded_statics_batches_and_series_loads():
+    """Per-row results do not depend on the batch (rows stop iterating when they converge), and a
+    weight on the series' tip bends both joints, the softer distal one more."""
+    c = hj.JointCoefficients.of(HelicalJointParams())
+    f = RNG.uniform(-20, 20, (4, 2))
+    load = np.array([[0.3, 0, 0, 0, 0, 0], [0, -0.5, 0.2, 0, 0, 0], [0, 0, 0, 5.0, 0, 0], [0.1, 0.1, 0, 0, 0, 3.0]])
+    batch = hj.loaded_statics(f, c, load)
+    for i in range(4):
+        one = hj.loaded_statics(f[i:i + 1], c, load[i:i + 1])
+        for a, b in zip(batch, one, strict=True):
+            assert np.array_equal(a[i], b[0])
+    s = hj.SeriesCoefficients.of(HelicalSeriesParams())
+    st = hj.loaded_statics(np.zeros((1, 4)), s, np.array([[-0.3, 0, 0, 0, 0, 0]]))
+    assert st.converged.all() and st.tip_position[0, 0] < st.proximal_end[0, 0] < 0.0
+    assert st.theta[0, 1] > 0.0 and st.theta[0, 0] > 0.0
+
+
+def test_bending_radius_of_metallic_joints_exceeds_20_mm():
+    """§III-D.1: "the bending radius of all metallic flexible joints is greater than 20 mm", over
+    the workspace of Fig. 8 (F_x, F_y ∈ [−30, 30] N, AlSi10Mg [−10, 10] N)."""
+    F = np.linspace(-30, 30, 25)
+    fx, fy = np.meshgrid(F, F)
+    for name in MATERIALS:
+        scale = 1.0 / 3.0 if name == "AlSi10Mg" else 1.0
+        r = hj.bending_radius(fx * scale, fy * scale, HelicalJointParams.from_material(name))
+        assert r.min() > 20.0

@@ -30,6 +30,10 @@ RNG = np.random.default_rng(11)
     (TWO, {"action_mode": "force", "target": "pose", "randomization": "wide"}),
     (TWO, {"action_mode": "displacement", "target": "position", "randomization": "moderate"}),
     (TWO, {"action_mode": "displacement", "target": "pose", "distal_material": "AlSi10Mg"}),
+    # cable friction (per-env μ through the presets above) and a tip load (the loaded chain)
+    (ONE, {"action_mode": "force", "target": "position", "tip_load": [0.2, -0.3, 0.1, 2.0, 0.0, -1.0],
+           "randomization": "moderate"}),
+    (TWO, {"action_mode": "force", "target": "pose", "tip_load": [0.0, -0.25, 0.0, 0.0, 0.0, 0.0]}),
 ])
 def test_matches_sync(env_id, kwargs, autoreset_mode):
     assert_matches_sync(env_id, num_envs=4, steps=40, autoreset_mode=autoreset_mode, max_episode_steps=12,

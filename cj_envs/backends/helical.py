@@ -18,6 +18,12 @@ envs step ``backend.batched(num_envs)``, so a single env and a vector env run th
 Sign convention of both modes (as the model's): per pair of opposite cables one value, its sign
 picks the cable (+x or −x, +y or −y), its magnitude is that cable's tension (N) or pull (mm); the
 other cable of the pair is slack.
+
+Two inputs beyond the paper's model: cable friction (the params' ``cable_mu``, closed form) and
+an external load at the tip (:meth:`HelicalBackend.set_tip_load`, per env in the batch: force
+and moment in the base frame), which the envs with a load solve by the model's loaded chain
+(:func:`~cj_envs.models.helical_joint.loaded_statics`, warm-started from their last tip) — in
+force mode only. ``joint_frames`` and ``bending_planes`` (rendering) are the unloaded arcs.
 """
 
 from __future__ import annotations
@@ -95,7 +101,10 @@ class HelicalBackend(Backend, Protocol):
         """Peak stress / yield strength of each joint, (n_joints,); > 1 is plastic."""
 
     def solver_failed(self) -> bool:
-        """True when the last step's pull → tension solve failed (the state was kept)."""
+        """True when the last step's pull → tension solve (or loaded solve) failed (the state was kept)."""
+
+    def set_tip_load(self, load: np.ndarray) -> None:
+        """External tip load (6,): force (N) and moment (N·mm) in the base frame; force mode only."""
 
 
 def _check_rate(name: str, value: float) -> float:
@@ -163,7 +172,11 @@ class _CableDriveBatch:
         self._never_failed.flags.writeable = False
         self.forces = np.zeros((n, k))
         self.failed = self._never_failed
-        self._set_statics(self._statics(self.forces, self.coefficients))
+        #: (n, 6) external load at each tip, base frame: F_x, F_y, F_z (N), M_x, M_y, M_z (N·mm)
+        self.tip_load = np.zeros((n, 6))
+        self._loaded = np.zeros(n, dtype=bool)  # rows with a non-zero tip load (the loaded chain)
+        self._friction = self.coefficients_have_friction()
+        self._set_statics(self._statics(self.forces, self.coefficients, self._friction))
         self.pulls = self._pulled
 
     # --- params and state -------------------------------------------------------------------
@@ -178,25 +191,43 @@ class _CableDriveBatch:
             if not isinstance(p, self._params_class):
                 raise TypeError(f"expected {self._params_class.__name__}, got {type(p).__name__}")
         _write_rows(self.coefficients, idx, self._coefficients_class.of(stack_params(params)))
-        self._write_statics(idx, self._statics(self.forces[idx], _take_rows(self.coefficients, idx)))
+        self._friction = self.coefficients_have_friction()
+        self._write_statics(idx, self._solve(self.forces[idx], idx))
+
+    def set_tip_load(self, load: np.ndarray, idx: np.ndarray) -> None:
+        """Give envs ``idx`` the tip loads ``load`` (len(idx), 6) (N, N·mm, base frame); their
+        equilibrium under the kept tensions is re-evaluated. Force mode only (see :meth:`step`)."""
+        idx = np.asarray(idx, dtype=np.intp)
+        load = np.asarray(load, dtype=float)
+        if load.shape != (len(idx), 6) or not np.all(np.isfinite(load)):
+            raise ValueError(f"tip_load must be {len(idx)} rows of 6 finite values (N, N·mm), got shape {load.shape}")
+        self.tip_load[idx] = load
+        self._loaded[idx] = np.any(load != 0.0, axis=1)
+        self._write_statics(idx, self._solve(self.forces[idx], idx))
+
+    def coefficients_have_friction(self) -> bool:
+        """True when any env has cable friction (its statics take the friction path)."""
+        c = self.coefficients
+        joints = (c.proximal, c.distal) if hasattr(c, "proximal") else (c,)
+        return any(bool(np.any(j.cable_mu)) for j in joints)
 
     def reset(self, idx: np.ndarray, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
         """Put envs ``idx`` at equilibrium under ``forces`` (len(idx), n_cables) N or ``pulls`` mm."""
         if (forces is None) == (pulls is None):
             raise ValueError("reset needs exactly one of forces= (N) or pulls= (mm)")
         idx = np.asarray(idx, dtype=np.intp)
-        coefficients = _take_rows(self.coefficients, idx)
         if forces is not None:
             forces = self._rows("forces", forces, len(idx))
-            statics = self._statics(forces, coefficients)
+            statics = self._solve(forces, idx)
             pulls = statics.pulled
         else:
+            self._check_unloaded(idx)
             pulls = self._rows("pulls", pulls, len(idx))
-            forces, ok = self._forces_of(pulls, coefficients, None)
+            forces, ok = self._forces_of(pulls, _take_rows(self.coefficients, idx), None)
             if not np.all(ok):
                 bad = idx[~ok].tolist()
                 raise RuntimeError(f"no equilibrium found for the initial pulls of envs {bad}: {pulls[~ok]} mm")
-            statics = self._statics(forces, coefficients)
+            statics = self._solve(forces, idx)
         self._write_statics(idx, statics)
         self.forces[idx], self.pulls[idx] = forces, pulls
         if self.failed[idx].any():
@@ -207,11 +238,22 @@ class _CableDriveBatch:
         """One control step of every env: ``command`` (num_envs, n_cables), tensions (N) or pulls (mm)."""
         if mode == "force":
             limit = self._force_step
-            self.forces = self.forces + np.minimum(np.maximum(command - self.forces, -limit), limit)
-            self.failed = self._never_failed
-            self._set_statics(self._statics(self.forces, self.coefficients))
+            forces = self.forces + np.minimum(np.maximum(command - self.forces, -limit), limit)
+            self._unconverged = None
+            statics = self._solve(forces, None, warm=True, strict=False)
+            if self._unconverged is None:
+                self.forces, self.failed = forces, self._never_failed
+                self._set_statics(statics)
+            else:  # a loaded solve that failed keeps that env's previous equilibrium (and says so)
+                self.failed = np.zeros(self.num_envs, dtype=bool)
+                self.failed[self._unconverged] = True
+                keep = self.failed[:, None]
+                self.forces = np.where(keep, self.forces, forces)
+                self._set_statics(type(statics)(*(np.where(keep if old.ndim == 2 else self.failed, old, new)
+                                                  for old, new in zip(self.statics, statics, strict=True))))
             self.pulls = self._pulled
         elif mode == "displacement":
+            self._check_unloaded(None)
             limit = self._pull_step
             pulls = self.pulls + np.minimum(np.maximum(command - self.pulls, -limit), limit)
             forces, ok = self._forces_of(pulls, self.coefficients, self.forces != 0.0)
@@ -219,17 +261,51 @@ class _CableDriveBatch:
             keep = self.failed[:, None]  # a failed solve keeps the previous equilibrium (and says so)
             self.pulls = np.where(keep, self.pulls, pulls)
             self.forces = np.where(keep, self.forces, forces)
-            self._set_statics(self._statics(self.forces, self.coefficients))
+            self._set_statics(self._statics(self.forces, self.coefficients, self._friction))
         else:
             raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
 
     def pose_of_forces(self, forces: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tip position (len(idx), 3) mm and axis of envs ``idx`` under ``forces`` (their params)."""
         idx = np.asarray(idx, dtype=np.intp)
-        statics = self._statics(self._rows("forces", forces, len(idx)), _take_rows(self.coefficients, idx))
+        statics = self._solve(self._rows("forces", forces, len(idx)), idx)
         return statics.tip_position, statics.tip_axis
 
     # --- helpers ----------------------------------------------------------------------------
+    def _solve(self, forces: np.ndarray, idx: np.ndarray | None, *, warm: bool = False, strict: bool = True) -> Any:
+        """The statics of envs ``idx`` (None: all) under ``forces``: closed form, and the loaded
+        chain (:func:`~cj_envs.models.helical_joint.loaded_statics`) for the envs with a tip load,
+        warm-started from their current tips (``warm``: the steps) or from the unloaded ones (resets:
+        then a vector env's row and a single env give the same bits whatever came before). A loaded
+        solve that does not converge raises (``strict``) or is listed in ``_unconverged``."""
+        all_rows = idx is None
+        coefficients = self.coefficients if all_rows else _take_rows(self.coefficients, idx)
+        statics = self._statics(forces, coefficients, self._friction)
+        loaded = self._loaded if all_rows else self._loaded[idx]
+        if not loaded.any():
+            return statics
+        rows = np.flatnonzero(loaded)
+        env_rows = rows if all_rows else idx[rows]
+        guess = self.statics.tip_position[env_rows] if warm else None
+        solved = hj.loaded_statics(forces[rows], _take_rows(coefficients, rows), self.tip_load[env_rows],
+                                   guess=guess)
+        statics = type(statics)(*(np.array(v, copy=True) for v in statics))
+        for name in statics._fields:
+            value = getattr(solved, name)
+            target = getattr(statics, name)
+            target[rows] = value[:, 0] if target.ndim == 1 else value
+        if not np.all(solved.converged):
+            bad = env_rows[~solved.converged]
+            if strict:
+                raise RuntimeError(f"the loaded statics of envs {bad.tolist()} did not converge (tip load too large?)")
+            self._unconverged = bad
+        return statics
+
+    def _check_unloaded(self, idx: np.ndarray | None) -> None:
+        if (self._loaded if idx is None else self._loaded[idx]).any():
+            raise ValueError("a tip load is supported in force mode only (the pull → tension solve of the "
+                             "displacement mode is the unloaded model's)")
+
     def _rows(self, name: str, value: Any, n: int) -> np.ndarray:
         v = np.asarray(value, dtype=float)
         if v.shape != (n, self.n_cables) or not np.all(np.isfinite(v)):
@@ -264,8 +340,8 @@ class AnalyticHelicalBatch(_CableDriveBatch):
     _coefficients_class = JointCoefficients
 
     @staticmethod
-    def _statics(forces: np.ndarray, coefficients: JointCoefficients) -> hj.JointStatics:
-        return hj.joint_statics(forces, coefficients)
+    def _statics(forces: np.ndarray, coefficients: JointCoefficients, friction: bool) -> hj.JointStatics:
+        return hj.joint_statics(forces, coefficients, friction=friction)
 
     @property
     def theta(self) -> np.ndarray:
@@ -295,7 +371,7 @@ class AnalyticHelicalSeriesBatch(_CableDriveBatch):
     _coefficients_class = SeriesCoefficients
 
     @staticmethod
-    def _statics(forces: np.ndarray, coefficients: SeriesCoefficients) -> hj.SeriesStatics:
+    def _statics(forces: np.ndarray, coefficients: SeriesCoefficients, friction: bool) -> hj.SeriesStatics:
         return hj.series_statics(forces, coefficients)
 
     @property
@@ -364,6 +440,18 @@ class _SlewedCableDrive:
         self._check_params(params)
         self._params = params
         self.batch.set_params([params], _ROW0)
+
+    def set_tip_load(self, load: np.ndarray | Sequence[float]) -> None:
+        """External load at the tip, base frame: (F_x, F_y, F_z) N and (M_x, M_y, M_z) N·mm (zeros:
+        none). The joint is re-balanced under its tensions; force mode only."""
+        v = np.asarray(load, dtype=float).reshape(-1)
+        if v.shape != (6,) or not np.isfinite(v).all():
+            raise ValueError(f"tip_load must be 6 finite values (N, N·mm), got {load!r}")
+        self.batch.set_tip_load(v[None], _ROW0)
+
+    def tip_load(self) -> np.ndarray:
+        """The tip load (6,) (N, N·mm, base frame)."""
+        return self.batch.tip_load[0].copy()
 
     def reset(self, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
         if (forces is None) == (pulls is None):

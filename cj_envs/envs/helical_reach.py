@@ -95,13 +95,21 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   ``control_frequency`` (20 Hz), ``target_force_fraction`` (0.9), ``init_noise`` (0.05).
 * ``success_threshold_mm`` (1.0), ``success_threshold_deg`` (2.0), ``distance_weight`` (0.1 per
   mm or degree), ``ctrl_weight`` (0.01), ``yield_penalty`` (100).
+* ``tip_load`` (None): an external load on the tip for every episode, 6 values in the base frame,
+  F_x, F_y, F_z (N) and M_x, M_y, M_z (N·mm) — e.g. ``[-0.196, 0, 0, 0, 0, 0]`` for a 20 g weight
+  on the horizontal joint as in the paper's stiffness test (Fig. 13/14); ``reset(options=
+  {"tip_load": …})`` sets it for one episode. The targets are drawn under it. Force mode only.
+  Loaded steps solve the model's loaded chain (Newton, ~10 ms per step) instead of the closed form.
 * ``params``, ``backend`` (``"analytic"``), ``backend_kwargs``, ``randomization`` (preset name or
-  spec: ``modulus``, ``lambda``, ``material`` …; see ``configs/randomization/HelicalReach*.yml``),
-  ``render_mode`` (``"rgb_array"``).
+  spec: ``modulus``, ``lambda``, ``friction`` (a factor on ``cable_mu``), ``cable_mu``,
+  ``material`` …; see ``configs/randomization/HelicalReach*.yml``), ``render_mode`` (``"rgb_array"``).
+  The params' ``cable_mu`` (default 0, the paper's frictionless cables) adds capstan friction.
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version. Later, without a change at the defaults: cable friction (``cable_mu``,
+  default 0) and ``tip_load`` (default none); the ``moderate`` and ``wide`` presets now also draw
+  ``cable_mu`` (so their draws differ from before).
 """
 
 from __future__ import annotations
@@ -129,6 +137,7 @@ _DEG_PER_RAD = 180.0 / math.pi
 _ONES3 = np.ones(3)
 _DEG_PER_HALF_RAD = 360.0 / math.pi
 _INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed"})
+_RESET_OPTIONS = ("target_forces", "tip_load")
 
 
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
@@ -165,6 +174,7 @@ class _HelicalReachBase(CJEnv):
         distance_weight: float,
         ctrl_weight: float,
         yield_penalty: float,
+        tip_load: Sequence[float] | None,
         backend: str,
         backend_kwargs: Mapping[str, Any] | None,
         randomization: str | Mapping[str, Any] | None,
@@ -217,6 +227,9 @@ class _HelicalReachBase(CJEnv):
         low_arr = np.asarray(low, dtype=np.float32)
         self.observation_space = spaces.Box(low_arr, -low_arr, dtype=np.float32)
 
+        #: the tip load of every episode (6,): force (N) and moment (N·mm) in the base frame
+        self.tip_load = self._checked_tip_load(np.zeros(6) if tip_load is None else tip_load, 1)[0]
+        self._episode_tip_load = np.zeros(6)  # what the backend holds
         self._action_scale = self.max_force if action_mode == "force" else self.max_pull
         self._ones_per_cable = np.ones(n)
         # the episode's target and last action, as rows of a batch of one (the vector env's layout)
@@ -313,8 +326,13 @@ class _HelicalReachBase(CJEnv):
         randomized = self._begin_episode()
         options = dict(options or {})
         target_forces = options.pop("target_forces", None)
+        tip_load = options.pop("tip_load", None)
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; known: ['target_forces']")
+            raise ValueError(f"unknown reset options {sorted(options)}; known: {list(_RESET_OPTIONS)}")
+        load = self.tip_load if tip_load is None else self._checked_tip_load(tip_load, 1)[0]
+        if np.any(load != self._episode_tip_load):
+            self.backend.set_tip_load(load)
+            self._episode_tip_load = load
         if target_forces is None:
             self._target_forces = self._sample_target_forces(self.np_random, self.params)
         else:
@@ -333,6 +351,17 @@ class _HelicalReachBase(CJEnv):
         info["randomized"] = randomized
         info["target_forces_n"] = self._target_forces.copy()
         return obs[0], info
+
+    def _checked_tip_load(self, value: Any, n: int) -> np.ndarray:
+        """A tip load (kwarg or ``options["tip_load"]``) as (n, 6): one row for all, or one per env."""
+        load = np.asarray(value, dtype=float)
+        if load.size == 6:
+            load = np.broadcast_to(load.reshape(6), (n, 6))
+        if load.shape != (n, 6) or not np.all(np.isfinite(load)):
+            raise ValueError(f"tip_load must be 6 finite values (F_x, F_y, F_z N, M_x, M_y, M_z N·mm), got {value!r}")
+        if self.action_mode != "force" and np.any(load != 0.0):
+            raise ValueError("tip_load needs action_mode='force' (the displacement mode's tension solve is unloaded)")
+        return load.copy()
 
     def _checked_target_forces(self, value: Any, n: int) -> np.ndarray:
         """``options["target_forces"]`` as (n, n_cables) N: one row for all, or one per env."""
@@ -457,6 +486,7 @@ class HelicalReachEnv(_HelicalReachBase):
         distance_weight: float = 0.1,
         ctrl_weight: float = 0.01,
         yield_penalty: float = 100.0,
+        tip_load: Sequence[float] | None = None,
         params: HelicalJointParams | None = None,
         backend: str = "analytic",
         backend_kwargs: Mapping[str, Any] | None = None,
@@ -475,7 +505,8 @@ class HelicalReachEnv(_HelicalReachBase):
             target_force_fraction=target_force_fraction, init_noise=init_noise,
             success_threshold_mm=success_threshold_mm, success_threshold_deg=success_threshold_deg,
             distance_weight=distance_weight, ctrl_weight=ctrl_weight, yield_penalty=yield_penalty,
-            backend=backend, backend_kwargs=backend_kwargs, randomization=randomization, render_mode=render_mode,
+            tip_load=tip_load, backend=backend, backend_kwargs=backend_kwargs, randomization=randomization,
+            render_mode=render_mode,
         )
 
     def _total_length(self) -> float:
@@ -539,6 +570,7 @@ class HelicalReach2Env(_HelicalReachBase):
         distance_weight: float = 0.1,
         ctrl_weight: float = 0.01,
         yield_penalty: float = 100.0,
+        tip_load: Sequence[float] | None = None,
         params: HelicalSeriesParams | None = None,
         backend: str = "analytic",
         backend_kwargs: Mapping[str, Any] | None = None,
@@ -562,7 +594,8 @@ class HelicalReach2Env(_HelicalReachBase):
             target_force_fraction=target_force_fraction, init_noise=init_noise,
             success_threshold_mm=success_threshold_mm, success_threshold_deg=success_threshold_deg,
             distance_weight=distance_weight, ctrl_weight=ctrl_weight, yield_penalty=yield_penalty,
-            backend=backend, backend_kwargs=backend_kwargs, randomization=randomization, render_mode=render_mode,
+            tip_load=tip_load, backend=backend, backend_kwargs=backend_kwargs, randomization=randomization,
+            render_mode=render_mode,
         )
 
     def _total_length(self) -> float:
@@ -639,9 +672,14 @@ class _HelicalReachVectorBase(CJVectorEnv):
         t = self.template
         options = dict(options)
         given = options.pop("target_forces", None)
+        tip_load = options.pop("tip_load", None)
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; known: ['target_forces']")
+            raise ValueError(f"unknown reset options {sorted(options)}; known: {list(_RESET_OPTIONS)}")
         given = None if given is None else t._checked_target_forces(given, len(idx))
+        loads = (np.broadcast_to(t.tip_load, (len(idx), 6)) if tip_load is None
+                 else t._checked_tip_load(tip_load, len(idx)))
+        if np.any(loads != self.batch.tip_load[idx]):
+            self.batch.set_tip_load(loads, idx)
         params, draws = [], []
         targets = np.empty((len(idx), t.n_cables))
         noise = np.empty((len(idx), t.n_cables))

@@ -29,6 +29,7 @@ Closed form, batched over leading axes (inputs broadcast like numpy):
   :func:`bending_radius_from_cable` (eq. 2); :func:`forces_from_cable_pulls` inverts the model
   (force ← commanded pulls, closed form, slack cables handled);
 * :func:`max_bending_angle` — eq. (3);
+* :func:`friction_ratio` (cable friction) and :func:`loaded_statics` (external tip load);
 * :func:`bending_strain_energy`, :func:`axial_strain_energy` — eqs. (4)–(8) and (13), whose
   derivatives give (18) and (19) (Castigliano; the tests check it by finite differences);
 * the two-joint series of Fig. 16: :class:`HelicalSeriesParams`,
@@ -65,6 +66,59 @@ Assumptions (the paper is silent; MODELS.md defaults unless stated):
   diameter, at holes rotated by ``cable_offset`` = π/4 from the proximal joint's own (eight
   holes, evenly spaced), and the distal joint is mounted rotated by the same angle so its
   cables run straight; a rigid spacer of length ``spacer_length`` = 0 mm joins the joints.
+
+Beyond the paper's model (issue 13; both off by default, which is the paper's model bit for bit):
+
+* **cable friction** ``cable_mu`` = μ (default 0, the paper's assumption 1 of smooth cables): a
+  capstan over each cable's wrap. The tensions fall as T(s) = T_b e^{−μφ(s)} along the joint, φ
+  the bend accumulated from the base (every cable turns with the joint), and the local curvature
+  follows the local moment, so θ = ln(1 + μθ₀)/μ with θ₀ the angle of eq. (18) for the base
+  tensions (:func:`friction_ratio`); the compression falls by the same ratio, the curvature
+  falls from base to tip (no longer constant: the tip is the closed form of
+  :meth:`_Arc.with_friction`), the peak stress stays that of the base section. A pull still
+  gives the frictionless bend (the shortenings scale with θ and y) at a larger motor tension.
+  In the series the distal cables reach the distal joint with 1/(1 + μ₁θ₁₀) of their tension.
+  Only the loading branch (tensions rising, friction against the motor) is modelled: releasing
+  a cable reverses the friction (hysteresis), which the quasi-static model does not keep;
+* **external tip load** (:func:`loaded_statics`): force (N) and moment (N·mm) at the tip in the
+  base frame, e.g. the hung weights of Fig. 13/14 or a tool's reaction. Each joint is then a rod
+  with the paper's compliances per unit length, integrated from the base with the large-
+  deflection lever arm of the load (``LOAD_SEGMENTS`` = 12 midpoint arcs per joint, 0.2 % from
+  the cantilever's F L³/(3EI) at small loads; Newton on the tip position). Torsion about the
+  axis and the coil's shear are rigid (the paper models neither). Used by the backends for envs
+  with a load (force mode only).
+
+What the model reproduces from the paper (tests in tests/test_helical_joint_model.py):
+
+==================================  ==============================  ==========================================
+quantity                            paper                           model
+==================================  ==============================  ==========================================
+correction factors λ_θ, λ_y         Table 3 per material            the same (``from_material``)
+AlSi10Mg elastic limit (§II-D)      10 N (FEA)                      10.0 N (``stress_concentration`` fit)
+18Ni300 at yield, FEA of Fig. 5     38.7 N                          38.9 N (independent of that fit)
+workspace vs modulus (Fig. 8)       higher E, smaller workspace     yes, ordered by E
+bending radius, metals (§III-D.1)   > 20 mm                         ≥ 24.1 mm over Fig. 8 (TC4 at 30/30 N)
+θ, y vs tension (Fig. 6)            proportional                    proportional (μ = 0); sub-linear (μ > 0)
+model error vs bend (Fig. 12)       small at small bends, grows     μ = 0.1, 18Ni300: 0.02 mm at 9°, 0.16 mm
+                                    (cable friction)                at 28°, 0.62 mm at 55° (θ₀ − θ ≈ μθ₀²/2)
+hung weights (Fig. 14 b, c)         higher E deflects less          yes: TC4 > 18Ni300 > 18Ni300-HT (mm, °)
+weight vs displacement (Fig. 14 b)  "strong linear relationship"    linear within 2 % over 5-50 g
+stiffness g/k (Fig. 14 a)           per material (figure only)      TC4 0.065, 18Ni300 0.080, 18Ni300-HT
+                                                                    0.085, 316L (D_o 6, p 1.3) 0.108 N/mm
+316L, large weights (Fig. 14 a)     plastic ("phase 2")             yields at 94 g (18Ni300-HT: 258 g)
+==================================  ==============================  ==========================================
+
+Where the paper's statements and its equations cannot both hold:
+
+* assumption 1 (friction negligible) and the explanation of Fig. 12 (friction grows with the
+  tension and bends the joint less than the model): the model keeps the choice as ``cable_mu``,
+  0 by default; the paper gives no μ (the presets draw μ ∈ [0, 0.1], wide [0, 0.2]);
+* Fig. 14's linear weight-displacement law holds in the model only while the deflection is
+  small: with eq. (18)'s stiffness a TC4 joint drops 7.6 mm (18 % of l_0) under 50 g and 14.0 mm
+  under 100 g, 11 % below the line through the small weights (large-deflection lever arm). The
+  paper's weights are not given in its text; the model keeps the geometric non-linearity;
+* the numbers of Figs. 12 and 14 are only in the figures, so the model is checked on their
+  stated trends and orderings, not on values.
 
 Units: mm, N, N·mm, rad, MPa (= N/mm²); energies in N·mm (= mJ).
 """
@@ -109,6 +163,10 @@ __all__ = [
     "is_elastic",
     "max_elastic_force",
     "max_bending_angle",
+    "friction_ratio",
+    "LOAD_SEGMENTS",
+    "LoadedStatics",
+    "loaded_statics",
     "cable_displacements",
     "bending_angle_from_cable",
     "bending_radius_from_cable",
@@ -209,12 +267,17 @@ class HelicalJointParams:
         3.53, "-", "peak/nominal bending stress at the threading holes (assumption: calibrated so that "
         "AlSi10Mg yields at 10 N, the paper's FEA)", low=1.0,
     )
+    cable_mu: float = param(
+        0.0, "-", "friction coefficient of the cables in the threading holes: capstan over each cable's wrap "
+        "(0 = the paper's assumption 1, frictionless)", low=0.0,
+    )
     material: str = param(_DEFAULT_MATERIAL.name, "", "name of the MATERIALS entry the material fields "
                           "came from (a label: replacing E or G does not change it)")
 
     RANDOMIZATION_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "modulus": ("E", "G"),
         "lambda": ("lambda_theta", "lambda_y"),
+        "friction": ("cable_mu",),
     }
     #: ``{"material": {"dist": "choice", "values": [...]}}`` swaps the material (cj_envs.randomization)
     RANDOMIZATION_CHOICES: ClassVar[dict[str, str]] = {"material": "with_material"}
@@ -324,18 +387,42 @@ def _forces(fx: np.ndarray | float, fy: np.ndarray | float) -> tuple[np.ndarray,
 # ------------------------------------------------------------------------------------------
 
 
+def friction_ratio(mu: np.ndarray | float, theta_frictionless: np.ndarray | float) -> np.ndarray:
+    """θ/θ₀ = ln(1 + μθ₀)/(μθ₀) of a joint whose cables lose tension over their wrap (capstan).
+
+    The cable tensions at a section s fall as T(s) = T_b e^{−μφ(s)}, φ(s) the bend accumulated from
+    the base (each cable turns with the joint); the local curvature is proportional to the local
+    moment, dφ/ds = (θ₀/l_0) e^{−μφ}, so e^{μθ} = 1 + μθ₀ at the tip: θ = ln(1 + μθ₀)/μ, with
+    θ₀ = dθ/dF_xy · F_xy the frictionless angle of eq. (18) for the tensions at the base. The
+    compression (19) falls by the same ratio (y = ∫ c_y F(s)/l_0 ds = y₀ θ/θ₀). 1 where μθ₀ = 0.
+    """
+    x = mu * theta_frictionless + 1e-300  # log1p(x)/x = 1 at x = 1e-300: no 0/0 at μθ₀ = 0
+    return np.log1p(x) / x
+
+
 def bending_angle(fx: np.ndarray | float, fy: np.ndarray | float,
                   params: HelicalJointParams = HelicalJointParams()) -> np.ndarray:
-    """Eq. (18): θ = π λ_θ N F_xy D²/4 · (1/(EI) + 1/(GK)) (rad), F_xy = √(fx² + fy²) (N)."""
+    """Eq. (18): θ = π λ_θ N F_xy D²/4 · (1/(EI) + 1/(GK)) (rad), F_xy = √(fx² + fy²) (N).
+
+    With cable friction (``params.cable_mu`` = μ > 0) the tensions fall over the wrap and the
+    joint bends by θ = ln(1 + μθ₀)/μ (:func:`friction_ratio`), θ₀ the value of eq. (18).
+    """
     fx, fy = _forces(fx, fy)
-    return params.bending_compliance * np.hypot(fx, fy)
+    theta = params.bending_compliance * np.hypot(fx, fy)
+    if np.any(params.cable_mu):
+        theta = theta * friction_ratio(params.cable_mu, theta)
+    return theta
 
 
 def axial_compression(fx: np.ndarray | float, fy: np.ndarray | float,
                       params: HelicalJointParams = HelicalJointParams()) -> np.ndarray:
-    """Eq. (19): y = π λ_y N F D (D²/(4GK) + 1/(AG)) (mm), F = |fx| + |fy| (N), eq. (17)."""
+    """Eq. (19): y = π λ_y N F D (D²/(4GK) + 1/(AG)) (mm), F = |fx| + |fy| (N), eq. (17);
+    with cable friction times :func:`friction_ratio` (the axial load falls like the moment)."""
     fx, fy = _forces(fx, fy)
-    return params.axial_compliance * (np.abs(fx) + np.abs(fy))
+    y = params.axial_compliance * (np.abs(fx) + np.abs(fy))
+    if np.any(params.cable_mu):
+        y = y * friction_ratio(params.cable_mu, params.bending_compliance * np.hypot(fx, fy))
+    return y
 
 
 def bending_plane(fx: np.ndarray | float, fy: np.ndarray | float) -> np.ndarray:
@@ -409,6 +496,35 @@ class _Arc(NamedTuple):
         k2 = 0.5 * s * s
         return cls(kx=kx, ky=ky, g=length * k2, axial=length * m, m=m, ct=np.cos(theta), k2=k2)
 
+    @classmethod
+    def with_friction(cls, kx: np.ndarray, ky: np.ndarray, theta: np.ndarray, l_0: np.ndarray,
+                      y: np.ndarray, mu: np.ndarray) -> _Arc:
+        """The end of a joint bent by θ = |κ| (rad) and compressed by y (mm) whose cable tensions
+        fall as e^{−μφ} along it (:func:`friction_ratio`): the curvature falls from base to tip.
+
+        With s the undeformed arc length, ds = (l_0/θ₀) e^{μφ} dφ and the local compression
+        strain y₀ e^{−μφ}/l_0, so the end is p = ∫₀^θ [(l_0/θ₀) e^{μφ} − y₀/θ₀] (sin φ, cos φ) dφ in
+        the bending plane. With w = (μ + i) θ/2 = a + ib, ∫₀^θ e^{(μ+i)φ} dφ = θ e^w sinh(w)/w,
+        which is written with sinh(a)/a and sin(b)/b: no 0/0 at θ → 0 or μ → 0, and at μ = 0
+        every term below reduces, bit for bit, to :meth:`of` (g = (l_0 − y) k₂, axial = (l_0 − y) m).
+        The end frame is that of a constant-curvature arc with the same θ (the bend is planar).
+        """
+        half = 0.5 * theta + 1e-300
+        sin_b, cos_b = np.sin(half), np.cos(half)
+        s = sin_b / half
+        m = s * cos_b
+        k2 = 0.5 * s * s
+        a = mu * half + 1e-300
+        sinhc = np.sinh(a) / a
+        cosh_a = np.cosh(a)
+        q = 1.0 + mu * mu
+        re_h = (mu * mu * (sinhc * cos_b - s) + (cosh_a - 1.0) * s) / q  # Re(sinh w / w) − s
+        im_h = mu * (cosh_a * s - sinhc * cos_b) / q  # Im(sinh w / w)
+        scale = l_0 / sinhc
+        g = (scale - y) * k2 + scale * (0.5 * s * re_h + cos_b * im_h / (2.0 * half))
+        axial = (scale - y) * m + scale * (cos_b * re_h - sin_b * im_h)
+        return cls(kx=kx, ky=ky, g=g, axial=axial, m=m, ct=np.cos(theta), k2=k2)
+
     def position(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """End position (mm), as components."""
         return self.g * self.kx, self.g * self.ky, self.axial
@@ -456,8 +572,11 @@ def tip_pose(fx: np.ndarray | float, fy: np.ndarray | float,
     """Tip frame (…, 4, 4) in the base frame under cable forces fx, fy (N).
 
     Constant curvature with θ of eq. (18), β of eq. (20) and the compressed arc length
-    l_0 − y of eqs. (12), (19); position in mm.
+    l_0 − y of eqs. (12), (19); position in mm. With cable friction the curvature falls from base
+    to tip (:meth:`_Arc.with_friction`).
     """
+    if np.any(params.cable_mu):  # the tensions fall along the joint: not one arc
+        return joint_configuration(fx, fy, params).tip
     theta = bending_angle(fx, fy, params)
     return arc_transform(theta, bending_plane(fx, fy), params.l_0 - axial_compression(fx, fy, params))
 
@@ -480,6 +599,7 @@ class JointCoefficients:
     yield_strength: np.ndarray | float  # MPa
     lever: np.ndarray | float  # mm/N, (D/2)·dθ/dF_xy: a cable's path shortening per newton of bending load
     yield_per_newton: np.ndarray | float  # 1/N, peak stress / yield strength per newton of F_xy
+    cable_mu: np.ndarray | float = 0.0  # -, cable/hole friction coefficient (capstan)
 
     @classmethod
     def of(cls, params: HelicalJointParams | JointCoefficients) -> JointCoefficients:
@@ -492,7 +612,13 @@ class JointCoefficients:
             bending_compliance=compliance, axial_compliance=params.axial_compliance, D=D, l_0=params.l_0,
             stress_per_newton=stress_per_newton, yield_strength=params.yield_strength,
             lever=0.5 * D * compliance, yield_per_newton=stress_per_newton / params.yield_strength,
+            cable_mu=params.cable_mu,
         )
+
+    @property
+    def has_friction(self) -> bool:
+        """True when any joint of the batch has cable friction (the statics then take its path)."""
+        return bool(np.any(self.cable_mu))
 
 
 class JointStatics(NamedTuple):
@@ -506,7 +632,8 @@ class JointStatics(NamedTuple):
     pulled: np.ndarray  # (…, 2) mm, signed path shortening of the cable each force's sign selects
 
 
-def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoefficients) -> JointStatics:
+def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoefficients, *,
+                  friction: bool | None = None) -> JointStatics:
     """The joint's equilibrium under cable forces (…, 2) = (fx, fy) (N), batched over leading axes.
 
     The same statics as :func:`joint_configuration` without the 4×4 frame, the bending-plane
@@ -515,15 +642,27 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
     batched for a batch of joints). ``pulled[..., k]``: the +x (+y) cable's shortening where
     ``f_k ≥ 0`` and minus the −x (−y) cable's where ``f_k < 0`` — of
     ΔL = y + (D/2)(κ_x cos ψ + κ_y sin ψ), κ = θ (cos β, sin β), at ψ = 0 or π, that is
-    ``copysign(y, f_k) + (D/2) dθ/dF_xy · f_k``.
+    ``copysign(y, f_k) + (D/2) dθ/dF_xy · f_k``. With cable friction θ, y and these shortenings
+    take :func:`friction_ratio` (the tip from :meth:`_Arc.with_friction`); the peak stress stays that
+    of the base section, which carries the full tensions. ``friction`` (default: whether any
+    ``cable_mu`` is non-zero) picks the path; the friction path at μ = 0 gives the same bits.
     """
     c = JointCoefficients.of(params)
     fx, fy = forces[..., 0], forces[..., 1]
     f_xy = np.hypot(fx, fy)
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
-    arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
-    pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * forces
+    if friction is None:
+        friction = c.has_friction
+    if not friction:
+        arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
+        pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * forces
+    else:  # every factor below is 1.0 where μ = 0: the same bits as the frictionless path
+        ratio = friction_ratio(c.cable_mu, theta)
+        theta, y = theta * ratio, y * ratio
+        arc = _Arc.with_friction((c.bending_compliance * fx) * ratio, (c.bending_compliance * fy) * ratio, theta,
+                                 c.l_0, y, c.cable_mu)
+        pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * (forces * ratio[..., None])
     return JointStatics(theta=theta, compression=y, yield_ratio=c.yield_per_newton * f_xy,
                         tip_position=_stack_last(*arc.position()), tip_axis=_stack_last(*arc.axis()), pulled=pulled)
 
@@ -551,11 +690,17 @@ def joint_configuration(fx: np.ndarray | float, fy: np.ndarray | float,
     f_xy = np.hypot(fx, fy)
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
-    arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
+    bx, by = fx, fy
+    if not c.has_friction:
+        arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
+    else:
+        ratio = friction_ratio(c.cable_mu, theta)
+        theta, y, bx, by = theta * ratio, y * ratio, fx * ratio, fy * ratio
+        arc = _Arc.with_friction(c.bending_compliance * bx, c.bending_compliance * by, theta, c.l_0, y, c.cable_mu)
     stress = c.stress_per_newton * f_xy
     return JointConfiguration(
         theta=theta, beta=np.arctan2(fy, fx), compression=y, tip=arc.frame(),
-        cable_displacements=_hole_shortening(y, c.lever, fx, fy, CABLE_ANGLES),
+        cable_displacements=_hole_shortening(y, c.lever, bx, by, CABLE_ANGLES),
         max_stress=stress, yield_ratio=stress / c.yield_strength,
     )
 
@@ -641,6 +786,9 @@ def cable_displacements(fx: np.ndarray | float, fy: np.ndarray | float,
     """
     fx, fy = _forces(fx, fy)
     y = axial_compression(fx, fy, params)
+    if np.any(params.cable_mu):  # the bend falls with the tensions (friction_ratio)
+        ratio = friction_ratio(params.cable_mu, params.bending_compliance * np.hypot(fx, fy))
+        fx, fy = fx * ratio, fy * ratio
     return _hole_shortening(y, 0.5 * params.D * params.bending_compliance, fx, fy, CABLE_ANGLES)
 
 
@@ -673,7 +821,10 @@ def forces_from_cable_pulls(
     (c_θ, c_y the compliances of eqs. 18, 19). Cables cannot push: where the 2×2 solution asks
     for a negative tension (a pull smaller than the compression the other cable causes), that
     cable is slack (zero force) and the other axis is solved alone — the exact non-negative
-    solution, closed form. The slack cable's path then shortens by more than its pull.
+    solution, closed form. The slack cable's path then shortens by more than its pull. With cable
+    friction (``cable_mu`` > 0) the taut set and the bend are those of the frictionless joint and
+    the tensions are larger by expm1(μθ)/(μθ) (:func:`friction_ratio` inverted): closed form too.
+    ``params`` may be :class:`JointCoefficients`.
     """
     px, py = np.broadcast_arrays(_as_finite("pull_x", pull_x), _as_finite("pull_y", pull_y))
     ux, uy = np.abs(px), np.abs(py)
@@ -686,6 +837,13 @@ def forces_from_cable_pulls(
     slack_y = fy_abs < 0.0
     fx_abs = np.where(slack_x, 0.0, np.where(slack_y, ux / d, fx_abs))
     fy_abs = np.where(slack_y, 0.0, np.where(slack_x, uy / d, fy_abs))
+    mu = getattr(params, "cable_mu", 0.0)
+    if np.any(mu):
+        # friction scales θ, y and the shortenings by one ratio, so the pulls give the frictionless
+        # bend θ̂ and the base tensions follow from e^{μθ̂} = 1 + μθ₀: x = x̂ · expm1(μθ̂)/(μθ̂)
+        v = mu * params.bending_compliance * np.hypot(fx_abs, fy_abs) + 1e-300
+        gain = np.expm1(v) / v
+        fx_abs, fy_abs = fx_abs * gain, fy_abs * gain
     return np.copysign(fx_abs, px), np.copysign(fy_abs, py)
 
 
@@ -744,10 +902,15 @@ class HelicalSeriesParams:
     modulus_factor: float = param(1.0, "-", "multiplies E and G of both joints", positive=True)
     lambda_theta_factor: float = param(1.0, "-", "multiplies λ_θ of both joints", positive=True)
     lambda_y_factor: float = param(1.0, "-", "multiplies λ_y of both joints", positive=True)
+    cable_mu: float = param(
+        0.0, "-", "friction coefficient of the cables in every threading hole of both joints, added to each "
+        "joint's own cable_mu (one set of cables runs through both)", low=0.0,
+    )
 
     RANDOMIZATION_GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "modulus": ("modulus_factor",),
         "lambda": ("lambda_theta_factor", "lambda_y_factor"),
+        "friction": ("cable_mu",),
     }
     RANDOMIZATION_CHOICES: ClassVar[dict[str, str]] = {
         "proximal_material": "with_proximal_material",
@@ -770,14 +933,17 @@ class HelicalSeriesParams:
 
     def _effective(self, joint: HelicalJointParams) -> HelicalJointParams:
         factors = (self.modulus_factor, self.lambda_theta_factor, self.lambda_y_factor)
-        if not any(isinstance(v, np.ndarray) for v in factors) and all(v == 1.0 for v in factors):
+        mu = self.cable_mu
+        if (not any(isinstance(v, np.ndarray) for v in factors) and all(v == 1.0 for v in factors)
+                and not isinstance(mu, np.ndarray) and mu == 0.0):
             return joint  # the joint as given (stacked or not)
-        stacked = any(isinstance(v, np.ndarray) for v in factors) or any(
+        stacked = any(isinstance(v, np.ndarray) for v in (*factors, mu)) or any(
             isinstance(getattr(joint, f.name), np.ndarray) for f in dataclasses.fields(joint)
         )
         changes = {"E": joint.E * self.modulus_factor, "G": joint.G * self.modulus_factor,
                    "lambda_theta": joint.lambda_theta * self.lambda_theta_factor,
-                   "lambda_y": joint.lambda_y * self.lambda_y_factor}
+                   "lambda_y": joint.lambda_y * self.lambda_y_factor,
+                   "cable_mu": joint.cable_mu + mu}
         if not stacked:
             return dataclasses.replace(joint, **changes)
         # stacked params (stack_params): every element was validated when it was made and the
@@ -844,28 +1010,56 @@ class SeriesCoefficients:
 
 
 class _SeriesLoads(NamedTuple):
-    bx: np.ndarray  # N, the proximal joint's bending load (own + distal cables) in its frame
+    bx: np.ndarray  # N, the proximal joint's bending load (own + distal cables) in its frame, at its base
     by: np.ndarray  # N
-    fx2: np.ndarray  # N, the distal joint's own cable forces
+    fx2: np.ndarray  # N, the distal joint's own cable forces (at the motors)
     fy2: np.ndarray  # N
-    axial: np.ndarray  # (…, 2) N, axial loads, eq. (17)
-    bending: np.ndarray  # (…, 2) N, F_xy of each joint, eq. (16)
-    theta: np.ndarray  # (…, 2) rad, eq. (18)
-    compression: np.ndarray  # (…, 2) mm, eq. (19)
+    axial: np.ndarray  # (…, 2) N, axial loads at each joint's base, eq. (17)
+    bending: np.ndarray  # (…, 2) N, F_xy at each joint's base, eq. (16)
+    theta: np.ndarray  # (…, 2) rad, eq. (18) (with cable friction: friction_ratio)
+    compression: np.ndarray  # (…, 2) mm, eq. (19) (with cable friction: friction_ratio)
+    # the loads whose compliance gives each joint's bending vector κ = dθ/dF_xy · (b_x, b_y): the
+    # base loads without friction (the same arrays), with it times friction_ratio (and, for the
+    # distal joint, times the tension left after the proximal joint's wrap)
+    b1x: np.ndarray
+    b1y: np.ndarray
+    b2x: np.ndarray
+    b2y: np.ndarray
+    friction: bool
 
 
 def _series_loads(f: np.ndarray, c: SeriesCoefficients) -> _SeriesLoads:
-    """What each joint of the series carries under forces f (…, 4) (see :func:`series_configuration`)."""
+    """What each joint of the series carries under forces f (…, 4) (see :func:`series_configuration`).
+
+    With cable friction every tension falls by the same factor e^{−μ₁φ} over the proximal joint
+    (all cables wrap its bend), so its bend stays planar and :func:`friction_ratio` holds for it;
+    the distal cables enter the distal joint with e^{−μ₁θ₁} = 1/(1 + μ₁θ₁₀) of their tension.
+    At μ = 0 every factor is 1.0 and the values are those of the frictionless path, bit for bit.
+    """
     fx2, fy2 = f[..., 2], f[..., 3]
     bx = f[..., 0] + c.cos_offset * fx2 - c.sin_offset * fy2
     by = f[..., 1] + c.sin_offset * fx2 + c.cos_offset * fy2
     axial2 = np.abs(fx2) + np.abs(fy2)
     axial1 = np.abs(f[..., 0]) + np.abs(f[..., 1]) + axial2
     fxy1, fxy2 = np.hypot(bx, by), np.hypot(fx2, fy2)
+    th1, th2 = c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2
+    y1, y2 = c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2
+    if not (c.proximal.has_friction or c.distal.has_friction):
+        return _SeriesLoads(
+            bx=bx, by=by, fx2=fx2, fy2=fy2, axial=_stack_last(axial1, axial2), bending=_stack_last(fxy1, fxy2),
+            theta=_stack_last(th1, th2), compression=_stack_last(y1, y2), b1x=bx, b1y=by, b2x=fx2, b2y=fy2,
+            friction=False,
+        )
+    mu1 = c.proximal.cable_mu
+    r1 = friction_ratio(mu1, th1)
+    entry = 1.0 / (1.0 + mu1 * th1)  # e^{−μ₁θ₁}: the tension left after the proximal wrap
+    axial2, fxy2, th2, y2 = axial2 * entry, fxy2 * entry, th2 * entry, y2 * entry
+    r2 = friction_ratio(c.distal.cable_mu, th2)
+    s2 = entry * r2
     return _SeriesLoads(
         bx=bx, by=by, fx2=fx2, fy2=fy2, axial=_stack_last(axial1, axial2), bending=_stack_last(fxy1, fxy2),
-        theta=_stack_last(c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2),
-        compression=_stack_last(c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2),
+        theta=_stack_last(th1 * r1, th2 * r2), compression=_stack_last(y1 * r1, y2 * r2),
+        b1x=bx * r1, b1y=by * r1, b2x=fx2 * s2, b2y=fy2 * s2, friction=True,
     )
 
 
@@ -878,8 +1072,13 @@ def _series_arcs(loads: _SeriesLoads, c: SeriesCoefficients) -> tuple[_Arc, _Arc
     """The proximal arc (bent by its own and the distal cables) and the distal one (in its frame)."""
     prox, dist = c.proximal.bending_compliance, c.distal.bending_compliance
     th, y = loads.theta, loads.compression
-    return (_Arc.of(prox * loads.bx, prox * loads.by, th[..., 0], c.proximal.l_0 - y[..., 0]),
-            _Arc.of(dist * loads.fx2, dist * loads.fy2, th[..., 1], c.distal.l_0 - y[..., 1]))
+    if not loads.friction:
+        return (_Arc.of(prox * loads.b1x, prox * loads.b1y, th[..., 0], c.proximal.l_0 - y[..., 0]),
+                _Arc.of(dist * loads.b2x, dist * loads.b2y, th[..., 1], c.distal.l_0 - y[..., 1]))
+    return (_Arc.with_friction(prox * loads.b1x, prox * loads.b1y, th[..., 0], c.proximal.l_0, y[..., 0],
+                               c.proximal.cable_mu),
+            _Arc.with_friction(dist * loads.b2x, dist * loads.b2y, th[..., 1], c.distal.l_0, y[..., 1],
+                               c.distal.cable_mu))
 
 
 def _series_forces(forces: np.ndarray | list[float]) -> np.ndarray:
@@ -952,14 +1151,14 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
     a0, a1, a2 = arc2.axis()
     position = arc1.rotate(co * p0 - so * p1, so * p0 + co * p1, p2 + c.spacer_length)
     end = arc1.position()
-    bx, by, fx2, fy2 = loads.bx, loads.by, loads.fx2, loads.fy2
+    bx, by, fx2, fy2 = loads.b1x, loads.b1y, loads.b2x, loads.b2y
     y1, y_both = y[..., 0], y[..., 0] + y[..., 1]
     lever1, lever2 = c.proximal.lever, c.distal.lever
     pulled = _stack_last(
         np.copysign(y1, forces[..., 0]) + lever1 * bx,
         np.copysign(y1, forces[..., 1]) + lever1 * by,
-        np.copysign(y_both, fx2) + lever1 * (bx * co + by * so) + lever2 * fx2,
-        np.copysign(y_both, fy2) + lever1 * (by * co - bx * so) + lever2 * fy2,
+        np.copysign(y_both, forces[..., 2]) + lever1 * (bx * co + by * so) + lever2 * fx2,
+        np.copysign(y_both, forces[..., 3]) + lever1 * (by * co - bx * so) + lever2 * fy2,
     )
     return SeriesStatics(
         theta=loads.theta, compression=y, yield_ratio=_series_yield_ratio(loads, c),
@@ -989,10 +1188,10 @@ def series_cable_displacements(forces: np.ndarray | list[float],
     loads = _series_loads(f, c)
     y = loads.compression
     lever1, lever2 = c.proximal.lever, c.distal.lever
-    own = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by, CABLE_ANGLES)
-    through = _hole_shortening(y[..., 0], lever1, loads.bx, loads.by,
+    own = _hole_shortening(y[..., 0], lever1, loads.b1x, loads.b1y, CABLE_ANGLES)
+    through = _hole_shortening(y[..., 0], lever1, loads.b1x, loads.b1y,
                                np.expand_dims(c.cable_offset, -1) + CABLE_ANGLES)
-    in_distal = _hole_shortening(y[..., 1], lever2, loads.fx2, loads.fy2, CABLE_ANGLES)
+    in_distal = _hole_shortening(y[..., 1], lever2, loads.b2x, loads.b2y, CABLE_ANGLES)
     return np.concatenate([own, through + in_distal], axis=-1)
 
 
@@ -1002,13 +1201,16 @@ _TAUT_SETS = np.array(
 )
 
 
-def _series_pull_matrix(s: np.ndarray, c: SeriesCoefficients, batch: tuple[int, ...]) -> np.ndarray:
+def _series_pull_matrix(s: np.ndarray, c: SeriesCoefficients, batch: tuple[int, ...],
+                        scale1: np.ndarray | None = None, scale2: np.ndarray | None = None) -> np.ndarray:
     """A (n, 4, 4) of ΔL = A x: the pulled cables' path shortenings per newton of tension.
 
     A = a₁ 11ᵀ + h₁ WᵀW + [0, 0; 0, a₂ 11ᵀ + h₂ I] with a the axial and h = (D/2) dθ/dF_xy the
     bending compliances, W (2 × 4) the pulled cables' force directions in the proximal frame:
     (s₀, 0), (0, s₁), s₂ (cos φ, sin φ), s₃ (−sin φ, cos φ), so WᵀW is the identity plus the
-    cross terms between the proximal and the distal cables.
+    cross terms between the proximal and the distal cables. With cable friction the proximal
+    terms scale by ``scale1`` (n,) (its friction ratio) and the distal ones by ``scale2`` (n,)
+    (the tension left after the proximal wrap times the distal friction ratio).
     """
     def rows(x):
         return np.broadcast_to(np.asarray(x, dtype=float), batch).reshape(-1)
@@ -1016,6 +1218,8 @@ def _series_pull_matrix(s: np.ndarray, c: SeriesCoefficients, batch: tuple[int, 
     prox, dist = c.proximal, c.distal
     a1, a2 = rows(prox.axial_compliance), rows(dist.axial_compliance)
     h1, h2 = rows(prox.lever), rows(dist.lever)
+    if scale1 is not None:
+        a1, h1, a2, h2 = a1 * scale1, h1 * scale1, a2 * scale2, h2 * scale2
     co, so = rows(c.cos_offset), rows(c.sin_offset)
     n = s.shape[0]
     A = np.broadcast_to(a1[:, None, None], (n, 4, 4)).copy()
@@ -1052,6 +1256,85 @@ def _solve_taut(A: np.ndarray, u: np.ndarray, taut: np.ndarray) -> tuple[np.ndar
     return np.where(solved[:, None], x, 0.0), solved
 
 
+def _series_lcp(A: np.ndarray, u: np.ndarray, first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tensions x ≥ 0 (n, 4) of the LCP x ≥ 0, A x − u ≥ 0, xᵀ(A x − u) = 0 and ok (n,): each row
+    tries its set ``first`` then the 16 sets, most taut first, and leaves once one is feasible."""
+    n = u.shape[0]
+    x = np.zeros((n, 4))
+    ok = np.zeros(n, dtype=bool)
+    scale = np.maximum(np.max(u, axis=1), 1e-12)
+    todo = np.arange(n)
+    for attempt in range(1 + len(_TAUT_SETS)):
+        if todo.size == 0:
+            break
+        sets = first[todo] if attempt == 0 else np.broadcast_to(_TAUT_SETS[attempt - 1], (todo.size, 4))
+        A_t, u_t, scale_t = A[todo], u[todo], scale[todo]
+        trial, solved = _solve_taut(A_t, u_t, sets)
+        w = np.einsum("nij,nj->ni", A_t, trial) - u_t
+        feasible = solved & np.all(
+            ~sets | (trial * A_t[:, 0, 0, None] >= -1e-9 * scale_t[:, None]), axis=1
+        ) & np.all(sets | (w >= -1e-9 * scale_t[:, None]), axis=1)
+        done = todo[feasible]
+        x[done] = np.maximum(trial[feasible], 0.0)
+        ok[done] = True
+        todo = todo[~feasible]
+    return x, ok
+
+
+def _series_friction_scales(x: np.ndarray, s: np.ndarray, c: SeriesCoefficients, rows) -> tuple[np.ndarray, np.ndarray]:
+    """The pull matrix's scales (n,) of :func:`_series_pull_matrix` at tensions x (n, 4), signs s."""
+    f = s * x
+    co, so = rows(c.cos_offset), rows(c.sin_offset)
+    bx = f[:, 0] + co * f[:, 2] - so * f[:, 3]
+    by = f[:, 1] + so * f[:, 2] + co * f[:, 3]
+    mu1 = rows(c.proximal.cable_mu)
+    th1 = rows(c.proximal.bending_compliance) * np.hypot(bx, by)
+    entry = 1.0 / (1.0 + mu1 * th1)
+    th2 = rows(c.distal.bending_compliance) * np.hypot(f[:, 2], f[:, 3]) * entry
+    return friction_ratio(mu1, th1), entry * friction_ratio(rows(c.distal.cable_mu), th2)
+
+
+def _series_friction_fixed_point(x: np.ndarray, ok: np.ndarray, s: np.ndarray, u: np.ndarray,
+                                 c: SeriesCoefficients, batch: tuple[int, ...], *, max_iter: int = 60,
+                                 tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+    """With cable friction the pulled shortenings are A(x) x, A scaled by the friction ratios at
+    the tensions x: iterate x ← LCP(A(x), u) from the frictionless solution, each row until its
+    tensions change by less than ``tol`` × (1 + max x) (then frozen, so a row's result does not
+    depend on the rest of the batch); rows that do not settle in ``max_iter`` are not ok."""
+    def rows(v):
+        return np.broadcast_to(np.asarray(v, dtype=float), batch).reshape(-1)
+
+    x, ok = x.copy(), ok.copy()
+    todo = np.flatnonzero(ok)
+    ok[todo] = False
+    for _ in range(max_iter):
+        if todo.size == 0:
+            break
+        sub = _take_series_rows(c, batch, todo)
+        scale1, scale2 = _series_friction_scales(x[todo], s[todo], sub, lambda v: v)
+        A = _series_pull_matrix(s[todo], sub, (todo.size,), scale1, scale2)
+        trial, solved = _series_lcp(A, u[todo], x[todo] > 0.0)
+        change = np.max(np.abs(trial - x[todo]), axis=1)
+        settled = solved & (change <= tol * (1.0 + np.max(trial, axis=1)))
+        x[todo] = np.where(solved[:, None], trial, x[todo])
+        ok[todo[settled]] = True
+        todo = todo[solved & ~settled]
+    return x, ok
+
+
+def _take_series_rows(c: SeriesCoefficients, batch: tuple[int, ...], idx: np.ndarray) -> SeriesCoefficients:
+    """The coefficients of the flattened batch's rows ``idx`` (every field an (len(idx),) array)."""
+    def take(v):
+        return np.broadcast_to(np.asarray(v, dtype=float), batch).reshape(-1)[idx]
+
+    def joint(j: JointCoefficients) -> JointCoefficients:
+        return JointCoefficients(**{f.name: take(getattr(j, f.name)) for f in dataclasses.fields(j)})
+
+    return SeriesCoefficients(proximal=joint(c.proximal), distal=joint(c.distal), cable_offset=take(c.cable_offset),
+                              cos_offset=take(c.cos_offset), sin_offset=take(c.sin_offset),
+                              spacer_length=take(c.spacer_length))
+
+
 def series_forces_from_cable_pulls(
     pulls: np.ndarray | list[float], params: HelicalSeriesParams = HelicalSeriesParams(), *,
     taut: np.ndarray | None = None,
@@ -1071,8 +1354,10 @@ def series_forces_from_cable_pulls(
     element tries its own set, and leaves the batch once that set satisfies the conditions.
     ``taut`` (…, 4) bool is a warm start, the set each element tries first (the simulator passes
     the taut cables of its previous step, so a step usually takes one round); then come the 16
-    sets, most taut first. ``params`` may be batched (stacked) params or
-    :class:`SeriesCoefficients`. Returns (forces, ok); ``ok`` is False where no set satisfied
+    sets, most taut first. With cable friction the matrix depends on the tensions (the friction
+    ratios), and the LCP is re-solved at the tensions found until they settle (a fixed point that
+    contracts like μθ; :func:`_series_friction_fixed_point`). ``params`` may be batched (stacked)
+    params or :class:`SeriesCoefficients`. Returns (forces, ok); ``ok`` is False where no set satisfied
     the conditions to 1e-9 (numerically degenerate A), and the forces there are zero: one
     element's failure leaves the others' solutions as they are.
     """
@@ -1081,7 +1366,7 @@ def series_forces_from_cable_pulls(
         raise ValueError(f"pulls must have 4 entries on its last axis (px1, py1, px2, py2), got {u_signed.shape}")
     c = SeriesCoefficients.of(params)
     per_joint = [np.shape(getattr(j, name)) for j in (c.proximal, c.distal)
-                 for name in ("axial_compliance", "bending_compliance", "D")]
+                 for name in ("axial_compliance", "bending_compliance", "D", "cable_mu")]
     batch = np.broadcast_shapes(u_signed.shape[:-1], np.shape(c.cos_offset), *per_joint)
     u_signed = np.broadcast_to(u_signed, batch + (4,))
     u = np.abs(u_signed).reshape(-1, 4)
@@ -1090,25 +1375,232 @@ def series_forces_from_cable_pulls(
     n = u.shape[0]
     first = np.ones((n, 4), dtype=bool) if taut is None else np.broadcast_to(
         np.asarray(taut, dtype=bool), batch + (4,)).reshape(-1, 4)
-    x = np.zeros((n, 4))
-    ok = np.zeros(n, dtype=bool)
-    scale = np.maximum(np.max(u, axis=1), 1e-12)
-    todo = np.arange(n)
-    for attempt in range(1 + len(_TAUT_SETS)):
+    x, ok = _series_lcp(A, u, first)
+    if c.proximal.has_friction or c.distal.has_friction:
+        x, ok = _series_friction_fixed_point(x, ok, s, u, c, batch)
+    return (s * x).reshape(batch + (4,)), ok.reshape(batch)
+
+
+# ------------------------------------------------------------------------------------------
+# external tip load (a hung weight, a tool's reaction): the loaded chain
+# ------------------------------------------------------------------------------------------
+
+#: segments per joint of the loaded chain (the midpoint rule's error falls as 1/n²: 0.1 % of the
+#: tip deflection of a cantilever at 12, see tests/test_helical_joint_model.py)
+LOAD_SEGMENTS = 12
+
+
+class LoadedStatics(NamedTuple):
+    """The equilibrium under cable forces and a tip load (see :func:`loaded_statics`)."""
+
+    theta: np.ndarray  # (B, n_joints) rad, angle between each joint's base and end axes
+    compression: np.ndarray  # (B, n_joints) mm, shortening of each joint's centre line (< 0: stretched)
+    yield_ratio: np.ndarray  # (B, n_joints) -, largest peak stress / yield strength along each joint
+    proximal_end: np.ndarray  # (B, 3) mm, end of the first joint
+    tip_position: np.ndarray  # (B, 3) mm
+    tip_axis: np.ndarray  # (B, 3) unit vector
+    pulled: np.ndarray  # (B, n_cables) mm, signed shortening of the cable each force's sign selects
+    converged: np.ndarray  # (B,) bool
+
+
+class _Stage(NamedTuple):
+    bend: np.ndarray  # (B,) 1/(N·mm²), curvature per N·mm of moment: 2 dθ/dF_xy/(D l_0)
+    axial: np.ndarray  # (B,) 1/N, compression strain per N of axial load: dy/dF / l_0
+    half_D: np.ndarray  # (B,) mm
+    h: np.ndarray  # (B,) mm, segment length
+    mu: np.ndarray  # (B,) -, cable friction
+    yield_per_moment: np.ndarray  # (B,) 1/(N·mm), peak stress / yield strength per N·mm of moment
+    holes: tuple[tuple[int, np.ndarray, np.ndarray], ...]  # (cable k, cos ψ, sin ψ) in the stage's frame
+    pre_length: np.ndarray | None  # (B,) mm of rigid spacer before the stage (None: first stage)
+    pre_cos: np.ndarray | None  # (B,) the stage's mounting rotation about z before it
+    pre_sin: np.ndarray | None
+
+
+def _joint_stage(j: JointCoefficients, n: int, holes, pre=(None, None, None)) -> _Stage:
+    def col(v):
+        return np.broadcast_to(np.asarray(v, dtype=float), (n,))
+
+    D, l_0 = col(j.D), col(j.l_0)
+    return _Stage(bend=2.0 * col(j.bending_compliance) / (D * l_0), axial=col(j.axial_compliance) / l_0,
+                  half_D=0.5 * D, h=l_0, mu=col(j.cable_mu), yield_per_moment=2.0 * col(j.yield_per_newton) / D,
+                  holes=holes, pre_length=pre[0], pre_cos=pre[1], pre_sin=pre[2])
+
+
+def _chain_stages(c: JointCoefficients | SeriesCoefficients, n: int) -> list[_Stage]:
+    ones, zeros = np.ones(n), np.zeros(n)
+    if isinstance(c, JointCoefficients):
+        return [_joint_stage(c, n, ((0, ones, zeros), (1, zeros, ones)))]
+    co, so = (np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (c.cos_offset, c.sin_offset))
+    spacer = np.broadcast_to(np.asarray(c.spacer_length, dtype=float), (n,))
+    return [
+        _joint_stage(c.proximal, n, ((0, ones, zeros), (1, zeros, ones), (2, co, so), (3, -so, co))),
+        _joint_stage(c.distal, n, ((2, ones, zeros), (3, zeros, ones)), (spacer, co, so)),
+    ]
+
+
+def _tile_stage(st: _Stage, reps: int) -> _Stage:
+    def t(v):
+        return None if v is None else np.tile(v, reps)
+
+    return _Stage(*(t(v) for v in st[:6]), tuple((k, t(a), t(b)) for k, a, b in st.holes), t(st.pre_length),
+                  t(st.pre_cos), t(st.pre_sin))
+
+
+def _advance(R: np.ndarray, p: np.ndarray, wx: np.ndarray, wy: np.ndarray, strain: np.ndarray,
+             length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, p) moved along an arc of ``length`` (undeformed, mm) with rotation rates (wx, wy) about
+    the local x, y axes (1/mm) and axial strain ``strain``: bending towards +x is a rotation about +y."""
+    kx, ky = wy * length, -wx * length
+    arc = _Arc.of(kx, ky, np.hypot(kx, ky), length * (1.0 + strain))
+    d = _stack_last(*arc.position())
+    local = np.empty(kx.shape + (3, 3))
+    local[:, 0, 0] = 1.0 - arc.k2 * kx * kx
+    local[:, 0, 1] = local[:, 1, 0] = -arc.k2 * kx * ky
+    local[:, 1, 1] = 1.0 - arc.k2 * ky * ky
+    local[:, 0, 2], local[:, 1, 2], local[:, 2, 2] = arc.m * kx, arc.m * ky, arc.ct
+    local[:, 2, 0], local[:, 2, 1] = -arc.m * kx, -arc.m * ky
+    return R @ local, p + (R @ d[:, :, None])[:, :, 0]
+
+
+def _integrate_chain(stages: list[_Stage], forces: np.ndarray, load: np.ndarray, tip: np.ndarray,
+                     n_seg: int) -> dict[str, np.ndarray]:
+    """One pass from the base to the tip with the internal moment taken about a guessed ``tip``
+    (B, 3): M(s) = M_ext + (tip − p(s)) × F_ext plus the cables' (D/2) T(s) at their holes, the
+    tensions T(s) = |f| e^{−Σμφ} falling over the wrap φ. Midpoint rule per segment."""
+    B = forces.shape[0]
+    F, M = load[:, :3], load[:, 3:]
+    R = np.broadcast_to(np.eye(3), (B, 3, 3)).copy()
+    p = np.zeros((B, 3))
+    log_decay = np.zeros(B)
+    tension = np.abs(forces)
+    out_theta, out_y, out_ratio, end = [], [], [], None
+    shortening = np.zeros_like(forces)  # per cable: the bending part, and below the compression part
+    compression_seen = np.zeros_like(forces)
+    for k_stage, st in enumerate(stages):
+        if st.pre_length is not None:  # rigid spacer along z, then the mounting rotation
+            p = p + R[:, :, 2] * st.pre_length[:, None]
+            Rz = np.zeros((B, 3, 3))
+            Rz[:, 0, 0], Rz[:, 0, 1], Rz[:, 1, 0], Rz[:, 1, 1], Rz[:, 2, 2] = (
+                st.pre_cos, -st.pre_sin, st.pre_sin, st.pre_cos, 1.0)
+            R = R @ Rz
+        bx = sum(forces[:, k] * cs for k, cs, _ in st.holes)  # the cables' bending load in the local frame
+        by = sum(forces[:, k] * sn for k, _, sn in st.holes)
+        t_sum = sum(tension[:, k] for k, _, _ in st.holes)
+        h = st.h / n_seg
+        z0 = R[:, :, 2].copy()
+        y = np.zeros(B)
+        wx_sum, wy_sum = np.zeros(B), np.zeros(B)
+        ratio = np.zeros(B)
+
+        def rates(R_, p_, log_decay_, st=st, bx=bx, by=by, t_sum=t_sum):
+            decay = np.exp(-log_decay_)
+            m_ext = M + np.cross(tip - p_, F)
+            mx = np.einsum("bi,bi->b", R_[:, :, 0], m_ext) - st.half_D * decay * by
+            my = np.einsum("bi,bi->b", R_[:, :, 1], m_ext) + st.half_D * decay * bx
+            strain = st.axial * (np.einsum("bi,bi->b", R_[:, :, 2], F) - decay * t_sum)
+            return st.bend * mx, st.bend * my, strain, st.yield_per_moment * np.hypot(mx, my)
+
+        for _ in range(n_seg):
+            wx, wy, eps, r_a = rates(R, p, log_decay)
+            R_h, p_h = _advance(R, p, wx, wy, eps, 0.5 * h)
+            wx, wy, eps, r_m = rates(R_h, p_h, log_decay + st.mu * np.hypot(wx, wy) * 0.5 * h)
+            R, p = _advance(R, p, wx, wy, eps, h)
+            log_decay = log_decay + st.mu * np.hypot(wx, wy) * h
+            y = y - eps * h
+            wx_sum, wy_sum = wx_sum + wx * h, wy_sum + wy * h
+            ratio = np.maximum(ratio, np.maximum(r_a, r_m))
+        wx_end, wy_end, _, r_end = rates(R, p, log_decay)
+        ratio = np.maximum(ratio, r_end)
+        for k, cs, sn in st.holes:
+            shortening[:, k] += st.half_D * (wy_sum * cs - wx_sum * sn)
+            compression_seen[:, k] += y
+        chord = np.sqrt(np.einsum("bi,bi->b", R[:, :, 2] - z0, R[:, :, 2] - z0))
+        out_theta.append(2.0 * np.arcsin(np.minimum(0.5 * chord, 1.0)))
+        out_y.append(y)
+        out_ratio.append(ratio)
+        if k_stage == 0:
+            end = p.copy()
+    sign = np.where(np.signbit(forces), -1.0, 1.0)
+    return {"theta": np.stack(out_theta, -1), "compression": np.stack(out_y, -1),
+            "yield_ratio": np.stack(out_ratio, -1), "proximal_end": end, "tip_position": p,
+            "tip_axis": R[:, :, 2].copy(), "pulled": sign * compression_seen + shortening}
+
+
+def loaded_statics(forces: np.ndarray, params, tip_load: np.ndarray, *, guess: np.ndarray | None = None,
+                   segments: int = LOAD_SEGMENTS, tol_mm: float = 1e-9, max_iter: int = 30) -> LoadedStatics:
+    """Equilibrium of one joint or the series under cable forces (B, 2 or 4) (N) and an external
+    load at the tip ``tip_load`` (B, 6) = (F_x, F_y, F_z (N), M_x, M_y, M_z (N·mm)) in the base frame.
+
+    The paper's model has no external load (its Fig. 14 hangs weights on the unactuated joint).
+    Here each joint is a rod with the paper's compliances per unit length — curvature
+    2 (dθ/dF_xy)/(D l_0) per N·mm of bending moment (eq. 18 with M = D F_xy/2, eq. 16) and
+    compression strain (dy/dF)/l_0 per N of axial load (eq. 19) — loaded by the cables (the
+    moment (D/2) T at each pulled cable's hole and the axial load T, with the tensions falling over
+    the wrap when ``cable_mu`` > 0) and by the tip load, whose moment about a section is
+    M_ext + (p_tip − p(s)) × F_ext (large deflections: the lever arm follows the deformed shape).
+    Torsion about the joint's axis and the coil's shear are taken as rigid (the paper models
+    neither). The shape is integrated from the base, ``segments`` arcs per joint with the moment
+    at each midpoint; the unknown tip position in the moment is found by Newton iterations
+    (finite-difference Jacobian), from ``guess`` (B, 3) (the previous step's tip: a warm start)
+    or the unloaded tip. A row stops iterating once its residual is below ``tol_mm``, so a row's
+    result does not depend on the rest of the batch; ``converged`` is False where it never was.
+    Without load and friction the chain is the constant-curvature arc exactly (each segment is one).
+    ``params``: params or coefficients of one joint (:class:`JointCoefficients`) or of the series.
+    """
+    if isinstance(params, (HelicalJointParams, JointCoefficients)):
+        c = JointCoefficients.of(params)
+    else:
+        c = SeriesCoefficients.of(params)
+    forces = np.asarray(forces, dtype=float)
+    load = np.asarray(tip_load, dtype=float)
+    B = forces.shape[0]
+    stages = _chain_stages(c, B)
+    if guess is None:
+        unloaded = joint_statics(forces, c) if isinstance(c, JointCoefficients) else series_statics(forces, c)
+        guess = unloaded.tip_position
+    tip = np.array(guess, dtype=float, copy=True)
+    result: dict[str, np.ndarray] | None = None
+    converged = np.zeros(B, dtype=bool)
+    todo = np.arange(B)
+    step = 1e-6  # mm, the finite-difference step of the Jacobian
+    for _ in range(max_iter):
         if todo.size == 0:
             break
-        sets = first[todo] if attempt == 0 else np.broadcast_to(_TAUT_SETS[attempt - 1], (todo.size, 4))
-        A_t, u_t, scale_t = A[todo], u[todo], scale[todo]
-        trial, solved = _solve_taut(A_t, u_t, sets)
-        w = np.einsum("nij,nj->ni", A_t, trial) - u_t
-        feasible = solved & np.all(
-            ~sets | (trial * A_t[:, 0, 0, None] >= -1e-9 * scale_t[:, None]), axis=1
-        ) & np.all(sets | (w >= -1e-9 * scale_t[:, None]), axis=1)
-        done = todo[feasible]
-        x[done] = np.maximum(trial[feasible], 0.0)
-        ok[done] = True
-        todo = todo[~feasible]
-    return (s * x).reshape(batch + (4,)), ok.reshape(batch)
+        n = todo.size
+        sub = [_Stage(*(None if v is None else v[todo] for v in st[:6]),
+                      tuple((k, a[todo], b[todo]) for k, a, b in st.holes),
+                      *(None if v is None else v[todo] for v in st[7:])) for st in stages]
+        probes = np.concatenate([tip[todo]] + [tip[todo] + step * e for e in np.eye(3)])
+        out = _integrate_chain([_tile_stage(st, 4) for st in sub], np.tile(forces[todo], (4, 1)),
+                               np.tile(load[todo], (4, 1)), probes, segments)
+        P = out["tip_position"].reshape(4, n, 3)
+        residual = P[0] - tip[todo]
+        if result is None:
+            result = {k: np.zeros((B,) + v.shape[1:]) for k, v in out.items()}
+        done = np.sqrt(np.einsum("bi,bi->b", residual, residual)) <= tol_mm
+        for k, v in out.items():
+            result[k][todo[done]] = v[:n][done]
+        converged[todo[done]] = True
+        # Newton on g(tip) = P(tip) − tip: J = dP/dtip − I
+        J = np.stack([(P[1 + i] - P[0]) / step for i in range(3)], axis=-1) - np.eye(3)
+        delta, solvable = _solve3(J, -residual)
+        keep = ~done & solvable
+        tip[todo[keep]] = tip[todo[keep]] + delta[keep]
+        for k, v in out.items():  # the last evaluation stands for rows that never converge
+            result[k][todo[~done]] = v[:n][~done]
+        todo = todo[keep]
+    return LoadedStatics(converged=converged, **result)
+
+
+def _solve3(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """x with J x = r for (n, 3, 3) J by Cramer's rule, and whether each J is invertible."""
+    c0, c1, c2 = J[:, :, 0], J[:, :, 1], J[:, :, 2]
+    det = np.einsum("bi,bi->b", c0, np.cross(c1, c2))
+    ok = np.abs(det) > 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    x = np.stack([np.einsum("bi,bi->b", r, np.cross(c1, c2)), np.einsum("bi,bi->b", c0, np.cross(r, c2)),
+                  np.einsum("bi,bi->b", c0, np.cross(c1, r))], axis=-1) * inv[:, None]
+    return x, ok
 
 
 # ------------------------------------------------------------------------------------------
