@@ -217,3 +217,44 @@ def test_batched_transition_equals_one_by_one():
             assert tuple(batch.ref_axes[i]) == s.reference.axes
             np.testing.assert_allclose(batch.ref_bends[i], s.reference.bends, atol=1e-12)
     assert np.any(batch.ref_axes > 0)
+
+
+@pytest.mark.parametrize("mode, hi", [("displacement", 8.0), ("tension", 6.0)])
+@pytest.mark.parametrize("held", [1.0, 0.5, 0.1])
+def test_unchanged_statics_inputs_reuse_the_solution(mode, hi, held):
+    """A lattice whose axes, reference and command did not change keeps its last solution (no
+    solve, 0 iterations); the result equals a fresh warm-started solve of every lattice, whether
+    all, half or a few of the batch hold (the three paths of step_batch)."""
+    import dataclasses
+
+    from cj_envs.backends.lattice import AnalyticLatticeBatch
+
+    rng = np.random.default_rng(11)
+    n = 24
+    s = fl.initial_batch_state(P, n)
+    cmd = np.zeros(n)
+    reused = 0
+    for t in range(80):
+        if t % 20 == 0:
+            zones = rng.random((n, 6)) < 0.5
+        heat = (zones & ((t % 40) < 20)).astype(float)
+        cmd = np.where(rng.random(n) < 1.0 - held, rng.uniform(0, hi, n), cmd) if t % 7 else rng.uniform(0, hi, n)
+        new = fl.step_batch(s, heat, cmd, 1.0, P, mode)
+        fresh = fl.step_batch(dataclasses.replace(s, command=None), heat, cmd, 1.0, P, mode)
+        for name in ("angles", "tension", "tendon_length", "saturated", "slack", "converged"):
+            np.testing.assert_allclose(getattr(new.statics, name), getattr(fresh.statics, name), rtol=0, atol=1e-12,
+                                       err_msg=f"{name} at step {t}")
+        if s.statics is not None:
+            same = np.all(new.axes == s.axes, axis=1) & (cmd == s.command) & s.statics.converged
+            np.testing.assert_array_equal(new.statics.iterations[same], 0)
+            reused += int(same.sum())
+        s = new
+    assert reused > 0.3 * n * 80 * held
+    # a reset lattice is solved afresh (its command is forgotten), others keep theirs
+    b = AnalyticLatticeBatch(P, 3, mode=mode)
+    for _ in range(12):
+        b.step(np.tile([1.0, 1, 0, 0, 0, 0], (3, 1)), np.full(3, 1.0))
+    b.reset([1])
+    assert np.isnan(b.state.command[1]) and np.all(b.state.command[[0, 2]] == 1.0)
+    b.set_params(dataclasses.replace(P, joint_stiffness=6.0))
+    assert b.state.command is None

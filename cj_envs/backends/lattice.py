@@ -129,6 +129,7 @@ class AnalyticLatticeBatch:
             raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
         self._params = params
         self._fields = {name: getattr(params, name) for name in _FIELDS}
+        self._forget_statics()
 
     def set_env_params(self, idx: Sequence[int] | np.ndarray, params_seq: Sequence[LatticeParams]) -> None:
         """The params of lattices ``idx`` (each validated when it was made)."""
@@ -152,6 +153,14 @@ class AnalyticLatticeBatch:
             for name, value in self._fields.items():
                 object.__setattr__(stacked, name, value)
             self._params = stacked
+            self._forget_statics()
+
+    def _forget_statics(self) -> None:
+        """New params: the next step solves every lattice's statics afresh (no reuse of a
+        solution whose inputs only look unchanged)."""
+        s = getattr(self, "_state", None)
+        if s is not None and s.command is not None:
+            self._state = dataclasses.replace(s, command=None)
 
     # --- physics ------------------------------------------------------------------------
     def reset(self, idx: Sequence[int] | np.ndarray | None = None, *,
@@ -168,7 +177,11 @@ class AnalyticLatticeBatch:
             arr[idx] = getattr(fresh, name)[idx]
             rows[name] = arr
         rows["ref_axes"][idx], rows["ref_bends"][idx] = ra, rb
-        self._state = LatticeBatchState(**rows, statics=s.statics)
+        command = None
+        if s.command is not None:  # NaN: those lattices' statics are solved afresh
+            command = s.command.copy()
+            command[idx] = np.nan
+        self._state = LatticeBatchState(**rows, statics=s.statics, command=command, mode=s.mode)
         c = fl._Consts.of(self._params)
         L = fl._length(rows["ref_bends"][idx], fl._OMEGA_X[rows["ref_axes"][idx]], c.take(idx))
         self._displacement = self._displacement.copy()
@@ -197,7 +210,7 @@ class AnalyticLatticeBatch:
             for name in ("temperature", "melted", "axes", "angles", "ref_axes", "ref_bends", "tension"):
                 a, b = getattr(new, name), getattr(old, name)
                 rows[name] = np.where(keep.reshape(-1, *([1] * (a.ndim - 1))), b, a)
-            self._state = LatticeBatchState(**rows, statics=st, time=new.time)
+            self._state = LatticeBatchState(**rows, statics=st, time=new.time, command=new.command, mode=new.mode)
             self._displacement = np.where(keep, self._displacement, st.tendon_displacement)
             self._saturated = np.where(keep, self._saturated, st.saturated)
         self._converged = np.asarray(ok, dtype=bool)

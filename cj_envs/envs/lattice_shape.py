@@ -138,6 +138,9 @@ _SCALE_MM = 60.0  # positions in the observation are divided by the lattice leng
 _SELECTIONS = np.array([c for c in itertools.product(range(4), repeat=3) if any(c)])  # 63 selections
 #: grid lines of the lattice (row neighbours, then column neighbours), vertex index pairs
 _ONE_HOT = np.vstack([np.zeros(3), np.eye(3)])  # compliant axis 0..3 → one-hot over ω_i,1..3
+_VERTEX_MEAN = np.full(fl.N_VERTICES, 1.0 / fl.N_VERTICES)
+_HEATER_MEAN = np.full(fl.N_HEATERS, 1.0 / fl.N_HEATERS)
+_ONES_HEATERS = np.ones(fl.N_HEATERS, dtype=np.int64)
 GRID_BARS = [(v, v + 1) for v in range(fl.N_VERTICES) if v % 3 != 2] + [(v, v + 3) for v in range(18)]
 
 
@@ -476,8 +479,8 @@ class LatticeShapeEnv(CJEnv):
                                             np.concatenate(hi).astype(np.float32), dtype=np.float32)
         self.target_reference = LatticeReference()
         self.target_cycles: list[dict[str, Any]] = []
-        self._obs_low = self.observation_space.low.astype(float)
-        self._obs_high = self.observation_space.high.astype(float)
+        self._obs_low = self.observation_space.low.copy()
+        self._obs_high = self.observation_space.high.copy()
         self._set_target(LatticeReference(), [])
         self._command_mm = 0.0
         self._t = 0.0
@@ -503,31 +506,54 @@ class LatticeShapeEnv(CJEnv):
 
     def _observe(self, temperature, melted, axes, command_mm, displacement, tension, bends, vertices, tip,
                  goal_scaled) -> np.ndarray:
-        """(B, n) float32 observations from batched quantities (see the Observation Space)."""
+        """(B, n) float32 observations from batched quantities (see the Observation Space).
+
+        Each piece is written once into its slice of a float32 array and clipped there (the
+        bounds are float32 numbers, so clipping after the cast gives the same values)."""
         p = self.nominal_params
         B = temperature.shape[0]
+        sl = self.obs_slices
+        obs = np.empty((B, self.observation_space.shape[0]), dtype=np.float32)
+        obs[:, sl["temperature"]] = (temperature - p.T_ambient) * (1.0 / (p.T_full - p.T_ambient))
+        obs[:, sl["melted"]] = melted
+        obs[:, sl["axes"]] = _ONE_HOT[axes].reshape(B, 9)
+        t0 = sl["tendon"].start
+        obs[:, t0] = command_mm / self.max_tendon_mm
+        obs[:, t0 + 1] = displacement / self.max_tendon_mm
+        obs[:, t0 + 2] = tension / p.tendon_force_max
+        obs[:, sl["bends"]] = bends / math.pi
+        shape = obs[:, sl["shape"]]
         if self.observe == "vertices":
-            shape = vertices.reshape(B, -1) / _SCALE_MM
+            shape[...] = vertices.reshape(B, -1)
+            shape *= np.float32(1.0 / _SCALE_MM)
         else:
-            shape = np.concatenate([tip[:, :3, 3] / _SCALE_MM, tip[:, :3, 2]], axis=1)
-        tendon = np.stack([command_mm / self.max_tendon_mm, displacement / self.max_tendon_mm,
-                           tension / p.tendon_force_max], axis=1)
-        temp = (temperature - p.T_ambient) / (p.T_full - p.T_ambient)
-        obs = np.concatenate([temp, melted, _ONE_HOT[axes].reshape(B, 9), tendon, bends / math.pi, shape, goal_scaled],
-                             axis=1)
-        return np.minimum(np.maximum(obs, self._obs_low), self._obs_high).astype(np.float32)
+            shape[:, :3] = tip[:, :3, 3] / _SCALE_MM
+            shape[:, 3:] = tip[:, :3, 2]
+        obs[:, sl["goal"]] = goal_scaled
+        np.maximum(obs, self._obs_low, out=obs)
+        return np.minimum(obs, self._obs_high, out=obs)
 
     def _errors_batch(self, vertices, tip, target_vertices, target_tip, melted) -> dict[str, np.ndarray]:
-        """The error terms of the info, (B,) arrays, from batched shapes and targets."""
-        c = np.clip(np.sum(tip[:, :3, 2] * target_tip[:, :3, 2], axis=1), -1.0, 1.0)
+        """The error terms of the info, (B,) arrays, from batched shapes and targets (sums over
+        the 3 coordinates by columns, over the 21 vertices as products with a weight vector:
+        numpy's reductions over short rows are slow on large batches)."""
+        n, nt = tip[:, :3, 2], target_tip[:, :3, 2]
+        c = np.clip(n[:, 0] * nt[:, 0] + n[:, 1] * nt[:, 1] + n[:, 2] * nt[:, 2], -1.0, 1.0)
         d = vertices - target_vertices
-        dv2 = np.sum(d * d, axis=-1)
+        d *= d
+        dv2 = d[..., 0] + d[..., 1] + d[..., 2]
         dt = tip[:, :3, 3] - target_tip[:, :3, 3]
+        if dv2.shape[0] < 256:
+            vmax = dv2.max(axis=1)
+        else:  # by columns: a reduction over rows of 21 costs ~5x the 20 maxima on large batches
+            vmax = dv2[:, 0].copy()
+            for v in range(1, fl.N_VERTICES):
+                np.maximum(vmax, dv2[:, v], out=vmax)
         out = {
-            "tip_error_mm": np.sqrt(np.sum(dt * dt, axis=1)),
+            "tip_error_mm": np.sqrt(dt[:, 0] * dt[:, 0] + dt[:, 1] * dt[:, 1] + dt[:, 2] * dt[:, 2]),
             "normal_error_deg": np.degrees(np.arccos(c)),
-            "vertex_rms_error_mm": np.sqrt(np.mean(dv2, axis=1)),
-            "vertex_max_error_mm": np.sqrt(dv2.max(axis=1)),
+            "vertex_rms_error_mm": np.sqrt(dv2 @ _VERTEX_MEAN),
+            "vertex_max_error_mm": np.sqrt(vmax),
         }
         if self.goal == "vertices":
             err = out["vertex_rms_error_mm"]
@@ -539,7 +565,7 @@ class LatticeShapeEnv(CJEnv):
             err = out["tip_error_mm"] + self.normal_weight_mm * np.radians(out["normal_error_deg"])
             within = (out["tip_error_mm"] <= self.position_tolerance_mm) & \
                 (out["normal_error_deg"] <= self.normal_tolerance_deg)
-        frozen = ~melted.any(axis=1)
+        frozen = (melted @ _ONES_HEATERS) == 0
         out.update(error_mm=err, within_tolerance=within, shape_frozen=frozen, is_success=within & frozen)
         return out
 
@@ -548,7 +574,7 @@ class LatticeShapeEnv(CJEnv):
         B = heaters.shape[0]
         return {
             "reward_error": -self.error_weight * errors["error_mm"],
-            "reward_energy": -self.energy_weight * heaters.mean(axis=1),
+            "reward_energy": -self.energy_weight * (heaters @ _HEATER_MEAN),
             "reward_time": np.full(B, -self.time_weight),
             "reward_success": np.where(errors["is_success"], self.success_bonus, 0.0),
         }
@@ -824,14 +850,14 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         b.step(heaters, tendon)
         self._command = tendon
         self._time = self._time + b.dt
-        self._heater_seconds = self._heater_seconds + heaters.sum(axis=1) * b.dt
+        self._heater_seconds = self._heater_seconds + (heaters @ _ONES_HEATERS.astype(float)) * b.dt
         info = self._errors(slice(None))
         terms = t._reward_terms(info, heaters)
         info.update(terms)
         info.update(
             tendon_command_mm=tendon, tendon_displacement_mm=b.tendon_displacement(),
             tension_N=b.tendon_tension(), tendon_saturated=b.tendon_saturated(),
-            solver_failed=~b.converged(), n_melted=b.melted().sum(axis=1),
+            solver_failed=~b.converged(), n_melted=b.melted() @ _ONES_HEATERS,
             compliant_axes=b.compliant_axes(), segment_bends_rad=b.segment_bends(), t_s=self._time,
             heater_seconds=self._heater_seconds,
         )

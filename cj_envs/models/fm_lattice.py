@@ -633,15 +633,25 @@ def _poses(A: np.ndarray, th: np.ndarray, a) -> tuple[np.ndarray, np.ndarray]:
     return Rl, pl
 
 
-def _place(Rl: np.ndarray, pl: np.ndarray, levels: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    """Points ``pts`` ((n, 3) or (B, n, 3)) moved by the prefix of their level (B, n)."""
+def _place(Rl: np.ndarray, pl: np.ndarray, levels: np.ndarray, pts: np.ndarray, *, in_plane: bool = False
+           ) -> np.ndarray:
+    """Points ``pts`` ((n, 3) or (B, n, 3)) moved by the prefix of their level (B, n);
+    ``in_plane``: the points lie in the sheet (z = 0), so the third rotation column is not needed."""
     B = Rl.shape[0]
-    # one gather of (R, p) rows by level (np.take on a flat table is the cheap gather)
-    Q = np.concatenate([Rl.reshape(B, N_SEGMENTS + 1, 9), pl], axis=-1).reshape(B * (N_SEGMENTS + 1), 12)
+    # one gather of (R columns, p) rows by level (np.take on a flat table is the cheap gather)
+    cols = (Rl[..., 0], Rl[..., 1], pl) if in_plane else (Rl[..., 0], Rl[..., 1], Rl[..., 2], pl)
+    w = 3 * len(cols)
+    Q = np.concatenate(cols, axis=-1).reshape(B * (N_SEGMENTS + 1), w)
     g = np.take(Q, (np.arange(B)[:, None] * (N_SEGMENTS + 1) + levels).reshape(-1), axis=0)
-    g = g.reshape(*levels.shape, 12)
-    x, y, z = pts[..., 0:1], pts[..., 1:2], pts[..., 2:3]
-    return g[..., 0:9:3] * x + g[..., 1:9:3] * y + g[..., 2:9:3] * z + g[..., 9:12]
+    g = g.reshape(*levels.shape, w)
+    out = g[..., 0:3] * pts[..., 0:1]
+    out += g[..., 3:6] * pts[..., 1:2]
+    if in_plane:
+        out += g[..., 6:9]
+    else:
+        out += g[..., 6:9] * pts[..., 2:3]
+        out += g[..., 9:12]
+    return out
 
 
 def _shape_core(A: np.ndarray, th: np.ndarray, c: _Consts, *, eyelets: bool = True) -> LatticeShape:
@@ -650,7 +660,7 @@ def _shape_core(A: np.ndarray, th: np.ndarray, c: _Consts, *, eyelets: bool = Tr
     Rl, pl = _poses(A, th, c.a)
     code = A[:, 0] * 16 + A[:, 1] * 4 + A[:, 2]
     a = c.a[:, :, None] if np.ndim(c.a) else c.a
-    verts = _place(Rl, pl, _LEVELS[code], _UNIT_GRID * a)
+    verts = _place(Rl, pl, _LEVELS[code], _UNIT_GRID * a, in_plane=True)
     frames = np.zeros((A.shape[0], N_SEGMENTS + 1, 4, 4))
     frames[..., :3, :3] = Rl
     o = _UNIT_FRAMES * a  # the frame origins lie in the sheet (z = 0)
@@ -1546,7 +1556,9 @@ class LatticeBatchState:
     ``temperature``, ``melted`` (B, 6); ``axes``, ``angles`` (B, 3); the references as
     ``ref_axes`` (B, 3) int and ``ref_bends`` (B, 3) rad (each lattice's successive melting
     commits at its own time); ``tension`` (B,) N; ``statics`` the last batched
-    :class:`TendonStatics` (None before the first step); ``time`` (B,) s.
+    :class:`TendonStatics` (None before the first step); ``time`` (B,) s; ``command`` (B,) the
+    last tendon command and ``mode`` its control mode (None before the first step; a NaN
+    command marks a lattice whose statics must be solved afresh, e.g. after a reset).
     """
 
     temperature: np.ndarray
@@ -1558,6 +1570,8 @@ class LatticeBatchState:
     tension: np.ndarray
     statics: TendonStatics | None = None
     time: np.ndarray | None = None
+    command: np.ndarray | None = None
+    mode: str | None = None
 
     @property
     def reference(self) -> ReferenceBatch:
@@ -1661,21 +1675,66 @@ def step_batch(
         raise ValueError(f"dt = {dt!r} must be > 0 (s)")
     if not np.all(np.isfinite(cmd)) or (mode == "tension" and np.any(cmd < 0.0)):
         raise ValueError(f"tendon = {tendon!r} must be finite (and >= 0 N in tension mode)")
+    return _step_core(state, u, cmd, dt, params, mode)
+
+
+def _step_core(state: LatticeBatchState, u: np.ndarray, cmd: np.ndarray, dt: float, params: LatticeParams,
+               mode: str) -> LatticeBatchState:
+    """:func:`step_batch` on checked inputs.
+
+    A lattice whose statics inputs did not change — no bend committed, the same compliant axes,
+    the same command in the same mode, and a converged last solve — keeps its last solution
+    (it is the equilibrium; a re-solve would stop at its warm start with 0 iterations): when
+    every lattice is such, no solve runs at all, and when a quarter or more are, only the
+    others are solved."""
+    B = cmd.shape[0]
     T, melted = _heater_core(state.temperature, state.melted, u, dt, params)
     raw = _heater_axes_core(melted)
     ra, rb, angles = state.ref_axes, state.ref_bends, state.angles
     commit = (state.axes > 0) & (raw != state.axes)
-    if commit.any():
+    committed = bool(commit.any())
+    if committed:
         ra, rb = _solidify_core(ra, rb, np.where(commit, state.axes, AXIS_SOLID), angles)
         angles = np.where(commit, 0.0, angles)
     axes = np.where((ra > 0) & (raw != ra), AXIS_SOLID, raw)
     c = _Consts.of(params)
-    pb = _problem(axes, ra, rb, angles, c)
+    prev = state.statics
+    n_same = 0
+    if prev is not None and state.command is not None and state.mode == mode:
+        eq = axes == state.axes
+        same = eq[:, 0] & eq[:, 1] & eq[:, 2] & (cmd == state.command) & prev.converged
+        if committed:
+            same &= ~(commit[:, 0] | commit[:, 1] | commit[:, 2])
+        n_same = int(np.count_nonzero(same))
+    if n_same == B:
+        st = TendonStatics(prev.angles, prev.tension, prev.tendon_length, prev.tendon_displacement, prev.slack,
+                           prev.saturated, prev.converged, prev.residual, prev.length_residual,
+                           np.zeros(B, dtype=np.int64))
+    elif 4 * n_same >= B:
+        rows = np.flatnonzero(~same)
+        sub = _solve_rows(axes[rows], ra[rows], rb[rows], angles[rows], state.tension[rows], cmd[rows],
+                          c.take(rows), mode)
+        fields = {}
+        for name in ("angles", "tension", "tendon_length", "tendon_displacement", "slack", "saturated",
+                     "converged", "residual", "length_residual"):
+            arr = getattr(prev, name).copy()
+            arr[rows] = getattr(sub, name)
+            fields[name] = arr
+        it = np.zeros(B, dtype=np.int64)
+        it[rows] = sub.iterations
+        st = TendonStatics(**fields, iterations=it)
+    else:
+        st = _solve_rows(axes, ra, rb, angles, state.tension, cmd, c, mode)
+    return LatticeBatchState(T, melted, axes, st.angles, ra, rb, st.tension, st, state.time + dt, cmd, mode)
+
+
+def _solve_rows(axes, ref_axes, ref_bends, angles, tension, cmd, c: _Consts, mode: str) -> TendonStatics:
+    """The statics of rows (B,) warm-started from their angles and tensions."""
+    pb = _problem(axes, ref_axes, ref_bends, angles, c)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if mode == "displacement":
-            t0 = np.where(state.tension > 0.0, state.tension, np.nan)
+            t0 = np.where(tension > 0.0, tension, np.nan)
             out = _displacement_core(pb, cmd, t0, 1e-9, 1e-8, 60)
         else:
             out = _tension_core(pb, cmd, 1e-9, 100)
-    st = out.statics((N_EYELETS - 1) * _flat(c.a), (B,))
-    return LatticeBatchState(T, melted, axes, st.angles, ra, rb, st.tension, st, state.time + dt)
+    return out.statics((N_EYELETS - 1) * _flat(c.a), (cmd.shape[0],))
