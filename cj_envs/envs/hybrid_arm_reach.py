@@ -552,7 +552,18 @@ class HybridArmReachEnv(CJEnv):
 
 
 class HybridArmReachGoalEnv(HybridArmReachEnv):
-    """The reach task as a goal env for HER (``Dict`` observation, vectorized ``compute_reward``)."""
+    """The reach task as a goal env for HER (``Dict`` observation, vectorized ``compute_reward``).
+
+    SB3's ``check_env`` on the env ``gym.make`` returns fails with ``AttributeError: 'TimeLimit'
+    object has no attribute 'compute_reward'`` (checked with stable-baselines3 2.9.2, gymnasium
+    1.4): it sees a goal env and calls ``compute_reward`` on the outermost wrapper, and Gymnasium
+    1.x wrappers no longer forward unknown attributes. Check the env itself::
+
+        from stable_baselines3.common.env_checker import check_env
+        check_env(gym.make("cj_envs/HybridArmReachGoal-v0").unwrapped)
+
+    ``HerReplayBuffer`` is not affected: it reaches ``compute_reward`` through ``env_method``.
+    """
 
     _OWN = ("tip", "approach", "command", "markers")
 
