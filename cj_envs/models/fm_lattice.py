@@ -715,6 +715,12 @@ def _crease(th: np.ndarray, omx: np.ndarray, a, h, order: int, channel: bool = F
     return ln, d1, (hh * c + ha * s - d1 * d1) / ln
 
 
+def _shortest_span(omx: np.ndarray, a, h) -> np.ndarray:
+    """The shortest span over a crease with eyelets (at tan θ = a ω_x / h), mm:
+    ``ℓ_min² = a² + 2h² − 2h √(h² + a² ω_x²)`` (the minimum of :func:`_crease`'s ℓ² over θ)."""
+    return np.sqrt(a * a + 2.0 * h * h - 2.0 * h * np.sqrt(h * h + (a * omx) ** 2))
+
+
 def _length(th: np.ndarray, omx: np.ndarray, c: _Consts) -> np.ndarray:
     """(B,) tendon length from the total crease angles (B, 3)."""
     return _sum3(_crease(th, omx, c.a, c.h, 0, c.channel)[0]) + _RIGID_SPANS * _flat(c.a)
@@ -1295,7 +1301,14 @@ def _displacement_core(pb: _Problem, d: np.ndarray, tension0: np.ndarray, tol: f
         return local[~short]
 
     known = np.isfinite(t0)
-    before = np.flatnonzero(known & (t0 >= fm))  # stalled before: still short?
+    before = known & (t0 >= fm)  # stalled before: still short?
+    if not c.channel:
+        # beyond the tendon's geometric reach (every melted crease at its shortest span) no
+        # force gets there: the actuator stalls, without a Newton run up to the stall force
+        ln, _, _ = _crease(sub.bends + sub.q, sub.omx, sub.c.a, sub.c.h, 0)
+        L_reach = _sum3(np.where(sub.on, _shortest_span(sub.omx, sub.c.a, sub.c.h), ln)) + _RIGID_SPANS * _flat(sub.c.a)
+        before |= Lf < L_reach - length_tol
+    before = np.flatnonzero(before)
     if before.size:
         stall_check(before, sub.q[before], 0)
     warm = known & (t0 > 0.0) & (t0 < fm)
