@@ -34,11 +34,11 @@ class WristBackend(Backend, Protocol):
         """Advance one control step: spool commands in [-1, 1] (``"valve"``) or force references
         in N tracked by the inner PI loop (``"force"``)."""
 
-    def wire_positions(self) -> np.ndarray:
-        """X (mm), (4,)."""
+    def wire_positions(self, out: np.ndarray | None = None) -> np.ndarray:
+        """X (mm), (4,); written into ``out`` when given."""
 
-    def wire_velocities(self) -> np.ndarray:
-        """Ẋ (mm/s), (4,)."""
+    def wire_velocities(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Ẋ (mm/s), (4,); written into ``out`` when given."""
 
     def joint_position(self) -> np.ndarray:
         """q = (δ, θ) (rad), (2,)."""
@@ -46,8 +46,8 @@ class WristBackend(Backend, Protocol):
     def bending_vector(self) -> np.ndarray:
         """θ·(cos δ, sin δ) (rad), (2,)."""
 
-    def gauge_pressures(self) -> np.ndarray:
-        """Chamber pressures (MPa gauge), (8,): upper chambers 1–4, then lower 1–4."""
+    def gauge_pressures(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Chamber pressures (MPa gauge), (8,): upper chambers 1–4, then lower 1–4; written into ``out`` when given."""
 
     def cylinder_forces(self) -> np.ndarray:
         """Pneumatic force of each cylinder, eq. (1) (N), (4,)."""
@@ -122,11 +122,11 @@ class AnalyticWristBackend:
         :meth:`step`: copy its arrays to keep a snapshot."""
         return self._state
 
-    def wire_positions(self) -> np.ndarray:
-        return self._sim.wire_positions(self._state)
+    def wire_positions(self, out: np.ndarray | None = None) -> np.ndarray:
+        return self._sim.wire_positions(self._state, out=out)
 
-    def wire_velocities(self) -> np.ndarray:
-        return self._sim.wire_velocities(self._state)
+    def wire_velocities(self, out: np.ndarray | None = None) -> np.ndarray:
+        return self._sim.wire_velocities(self._state, out=out)
 
     def joint_position(self) -> np.ndarray:
         return self._sim.joint_position(self._state)
@@ -134,8 +134,8 @@ class AnalyticWristBackend:
     def bending_vector(self) -> np.ndarray:
         return self._state.b.copy()
 
-    def gauge_pressures(self) -> np.ndarray:
-        return self._sim.gauge_pressures(self._state)
+    def gauge_pressures(self, out: np.ndarray | None = None) -> np.ndarray:
+        return self._sim.gauge_pressures(self._state, out=out)
 
     def cylinder_forces(self) -> np.ndarray:
         return self._sim.cylinder_forces(self._state)

@@ -106,7 +106,6 @@ from cj_envs.models.pneumatic_wrist import (
     bending_vector,
     joint_from_bending_vector,
     pair,
-    wire_displacements,
 )
 
 __all__ = ["WristSutureEnv", "WristSutureVectorEnv", "Reference"]
@@ -115,13 +114,51 @@ _DEG = math.pi / 180.0
 _DELTA_DEFINED_DEG = 5.0
 
 
-def _reference_q(suture, amplitude_deg, level_deg, frequency_hz, phase_rad, direction_deg, t) -> np.ndarray:
-    """q_ref(t) = (δ, θ) in rad of the suture (eq. 7) or bend (eq. 6) kind, shape [..., 2]: every
-    argument broadcasts against the others (one reference, or one per env of a batch)."""
-    wave = np.sin(2 * math.pi * frequency_hz * t + phase_rad)
-    delta = np.where(suture, (direction_deg + amplitude_deg * wave) * _DEG, direction_deg * _DEG)
-    theta = np.where(suture, level_deg * _DEG, amplitude_deg * _DEG * wave)
-    return pair(delta, theta)
+class _FloatMath:
+    """The few operations of the task code on Python floats: one env. A numpy call costs about a
+    microsecond whatever its size, a ``math`` call a tenth of that, so the single env's step
+    evaluates its observation, errors and rewards as floats (``_ArrayMath`` runs the same
+    functions over a batch)."""
+
+    sin, cos, hypot, atan2 = math.sin, math.cos, math.hypot, math.atan2
+
+    @staticmethod
+    def where(cond: bool, a: float, b: float) -> float:
+        return a if cond else b
+
+    @staticmethod
+    def pair(a: float, b: float) -> np.ndarray:
+        return np.array((a, b))
+
+    @staticmethod
+    def mean_square(v: np.ndarray) -> float:
+        """mean(v²) over the last axis of a (4,) action."""
+        return float(v @ v) * 0.25
+
+
+_QUARTERS = np.full(4, 0.25)
+
+
+class _ArrayMath:
+    """:class:`_FloatMath` over numpy arrays with a leading batch axis (the vector env)."""
+
+    sin, cos, hypot, atan2, where = np.sin, np.cos, np.hypot, np.arctan2, np.where
+    pair = staticmethod(pair)
+
+    @staticmethod
+    def mean_square(v: np.ndarray) -> np.ndarray:
+        """mean(v²) over the last axis of (n, 4) actions, as a product (short-axis reductions are slow)."""
+        return (v * v) @ _QUARTERS
+
+
+def _reference_angles(xp: Any, coeffs: Sequence[Any], t: Any) -> tuple[Any, Any]:
+    """q_ref(t) = (δ, θ) in rad at time(s) ``t`` for the coefficients of
+    :meth:`Reference.coefficients` (floats, or arrays broadcasting against ``t``):
+    δ = (c0 + c1·w)·deg, θ = (c2 + c3·w)·deg with w = sin(ω t + φ) — eq. (7) for the suture kind,
+    eq. (6) for the bend kind."""
+    omega, phase, c0, c1, c2, c3 = coeffs
+    wave = xp.sin(omega * t + phase)
+    return (c0 + c1 * wave) * _DEG, (c2 + c3 * wave) * _DEG
 
 
 @dataclass(frozen=True)
@@ -189,10 +226,17 @@ class Reference:
             direction_deg=float(rng.uniform(-180.0, 180.0)),
         )
 
+    def coefficients(self) -> tuple[float, float, float, float, float, float]:
+        """(ω, φ, c0, c1, c2, c3) of :func:`_reference_angles`: suture δ = direction + amplitude·w,
+        θ = level; bend δ = direction, θ = amplitude·w (degrees, w = sin(ω t + φ))."""
+        suture = self.kind == "suture"
+        return (2 * math.pi * self.frequency_hz, self.phase_rad, self.direction_deg,
+                self.amplitude_deg if suture else 0.0, self.level_deg if suture else 0.0,
+                0.0 if suture else self.amplitude_deg)
+
     def q(self, t: np.ndarray | float) -> np.ndarray:
         """q_ref(t) = (δ, θ) in rad, shape t.shape + (2,)."""
-        return _reference_q(self.kind == "suture", self.amplitude_deg, self.level_deg, self.frequency_hz,
-                            self.phase_rad, self.direction_deg, np.asarray(t, dtype=float))
+        return pair(*_reference_angles(np, self.coefficients(), np.asarray(t, dtype=float)))
 
     def bending_vector(self, t: np.ndarray | float) -> np.ndarray:
         """b_ref(t) = θ_ref·(cos δ_ref, sin δ_ref) in rad (signed θ gives the opposite side)."""
@@ -200,51 +244,46 @@ class Reference:
 
 
 class _References:
-    """The references of a batch of envs as arrays over the batch (shape ``(n,)``, or ``()`` for
-    the single env): the per-step reference of every env in one call of :func:`_reference_q`."""
+    """The references of a batch of envs: their :meth:`Reference.coefficients` as columns
+    ``(n, 1)`` (``coeffs``), so one call of :func:`_reference_angles` gives every env's reference
+    at its preview times ``(n, k)``."""
 
-    _FIELDS = ("amplitude_deg", "level_deg", "frequency_hz", "phase_rad", "direction_deg")
-
-    def __init__(self, refs: Sequence[Reference] | Reference) -> None:
-        single = isinstance(refs, Reference)
-        refs = [refs] if single else list(refs)
-        shape: tuple[int, ...] = () if single else (len(refs),)
-        self.suture = np.array([r.kind == "suture" for r in refs]).reshape(shape)
-        for name in self._FIELDS:
-            setattr(self, name, np.array([getattr(r, name) for r in refs], dtype=float).reshape(shape))
+    def __init__(self, refs: Sequence[Reference]) -> None:
+        self._table = np.array([r.coefficients() for r in refs], dtype=float)  # (n, 6)
+        self.coeffs = tuple(self._table[:, j:j + 1] for j in range(6))  # views: set_rows updates them
 
     def set_rows(self, rows: np.ndarray, refs: Sequence[Reference]) -> None:
-        self.suture[rows] = [r.kind == "suture" for r in refs]
-        for name in self._FIELDS:
-            getattr(self, name)[rows] = [getattr(r, name) for r in refs]
+        self._table[rows] = [r.coefficients() for r in refs]
 
     def q(self, t: np.ndarray) -> np.ndarray:
-        """q_ref (rad) at times ``t`` of shape batch + (k,): shape batch + (k, 2)."""
-        return _reference_q(*(np.asarray(getattr(self, n))[..., None] for n in ("suture", *self._FIELDS)), t)
+        """q_ref (rad) at times ``t`` of shape (n, k): shape (n, k, 2)."""
+        return pair(*_reference_angles(np, self.coeffs, t))
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+def _wrap(a: Any) -> Any:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
-def _tracking_errors(b: np.ndarray, q: np.ndarray, q_ref: np.ndarray) -> dict[str, np.ndarray]:
-    """The info terms comparing the joint (bending vector b, q = (δ, θ)) with the reference
-    q_ref (signed θ), batched over the leading axes (0-d arrays for one env)."""
-    b_ref = bending_vector(q_ref)
-    err = np.hypot(b[..., 0] - b_ref[..., 0], b[..., 1] - b_ref[..., 1]) / _DEG
-    d_ref, th_ref = q_ref[..., 0], q_ref[..., 1]
+def _tracking_errors(xp: Any, bx: Any, by: Any, d_ref: Any, th_ref: Any) -> dict[str, Any]:
+    """The info terms comparing the joint (bending vector (bx, by), rad) with the reference
+    (δ_ref, signed θ_ref): floats for one env (``xp = _FloatMath``), arrays over the envs of a
+    batch (``xp = _ArrayMath``)."""
+    c, s = xp.cos(d_ref), xp.sin(d_ref)
+    err = xp.hypot(bx - th_ref * c, by - th_ref * s) / _DEG
     # a negative bend is the positive bend of the opposite direction
-    d_ref = np.where(th_ref < 0, d_ref + math.pi, d_ref)
-    th_ref = np.abs(th_ref)
-    defined = th_ref >= _DELTA_DEFINED_DEG * _DEG
-    along = b[..., 0] * np.cos(d_ref) + b[..., 1] * np.sin(d_ref)
+    flip = th_ref < 0
+    d = xp.where(flip, d_ref + math.pi, d_ref)
+    th = abs(th_ref)
+    defined = th >= _DELTA_DEFINED_DEG * _DEG
+    along = xp.where(flip, -1.0, 1.0) * (bx * c + by * s)
+    delta = xp.atan2(by, bx)
     return {
         "tracking_error_deg": err,
-        "delta_error_deg": np.where(defined, _wrap(q[..., 0] - d_ref) / _DEG, 0.0),
+        "delta_error_deg": xp.where(defined, _wrap(delta - d) / _DEG, 0.0),
         "delta_defined": defined,
-        "theta_error_deg": (along - th_ref) / _DEG,
-        "q_deg": q / _DEG,
-        "q_ref_deg": pair(_wrap(d_ref), th_ref) / _DEG,
+        "theta_error_deg": (along - th) / _DEG,
+        "q_deg": xp.pair(delta / _DEG, xp.hypot(bx, by) / _DEG),
+        "q_ref_deg": xp.pair(_wrap(d) / _DEG, th / _DEG),
     }
 
 
@@ -257,15 +296,21 @@ def _start_pose(b_ref0: np.ndarray, noise: np.ndarray, theta_limit: np.ndarray |
     return joint_from_bending_vector(b0)
 
 
+def _obs_buffer(batch: tuple[int, ...], n_preview: int) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The float64 observation buffer of shape batch + (20 + 4·(n_preview + 1),) and its views,
+    in the order of the observation table: X, Ẋ, pressures, previous action, X_ref (flat), and
+    X_ref as batch + (n_preview + 1, 4)."""
+    buf = np.zeros(batch + (20 + 4 * (n_preview + 1),))
+    ref = buf[..., 20:]
+    ref_rows = ref.reshape(batch + (n_preview + 1, 4))  # a view: each env's trailing entries are contiguous
+    if not np.shares_memory(ref_rows, buf):
+        raise RuntimeError("the preview view of the observation buffer is a copy")
+    return buf, (buf[..., 0:4], buf[..., 4:8], buf[..., 8:16], buf[..., 16:20], ref, ref_rows)
+
+
 def _per_env(v: np.ndarray | float) -> np.ndarray | float:
     """A (possibly per-env) params value against per-env rows [n, k]."""
     return np.asarray(v)[..., None] if np.ndim(v) else v
-
-
-def _scalars(info: Mapping[str, Any]) -> dict[str, Any]:
-    """One env's info with 0-d arrays as Python floats and bools (vectors stay arrays)."""
-    return {k: v.item() if isinstance(v, np.generic) or (isinstance(v, np.ndarray) and v.ndim == 0) else v
-            for k, v in info.items()}
 
 
 class WristSutureEnv(CJEnv):
@@ -343,39 +388,51 @@ class WristSutureEnv(CJEnv):
         self._obs_low = self.observation_space.low.astype(float)
         self._obs_high = self.observation_space.high.astype(float)
         self._preview = self.dt * np.arange(self.n_preview + 1)  # s, the preview times after t
+        self._preview_times = tuple(float(tau) for tau in self._preview)
+        self._r_ref = float(self.nominal_params.r)  # X_ref = X(q_ref) of the nominal wrist (eq. 2)
+        # the observation is assembled in one float64 buffer, then clipped into a fresh float32 array
+        self._obs_buf, self._obs_views = _obs_buffer((), self.n_preview)
 
         self.reference: Reference = Reference() if self.reference_arg == "random" else self.reference_arg
-        self._refs = _References(self.reference)
+        self._coeffs = self.reference.coefficients()
         self._t = 0.0
         self._step = 0
         self._prev_action = np.zeros(4)
         self._max_force = self.params.max_force
         self._trace: list[np.ndarray] = []
 
-    # --- the task, batched (shared with WristSutureVectorEnv) ----------------------------------
-    def _observe(self, backend: Any, refs: _References, t: np.ndarray | float,
-                 prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
-        """Observation and tracking info terms of ``backend``'s wrists at time(s) ``t`` (s) for
-        the references ``refs``, batched over the backend's batch (none for one env)."""
-        q_ref = refs.q(np.asarray(t)[..., None] + self._preview)  # [..., n_preview + 1, 2]
-        x_ref = wire_displacements(q_ref, self.nominal_params)
-        obs = np.concatenate([backend.wire_positions(), backend.wire_velocities(), backend.gauge_pressures(),
-                              prev_action, x_ref.reshape(x_ref.shape[:-2] + (-1,))], axis=-1)
+    # --- the task (its formulas shared with WristSutureVectorEnv) --------------------------------
+    def _observe(self, t: float, prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
+        """Observation and tracking info terms of the wrist at time ``t`` (s), in Python floats
+        where numpy would spend a call per number (see :class:`_FloatMath`)."""
+        be = self.backend
+        x, x_dot, pressure, action, ref, _ = self._obs_views
+        be.wire_positions(out=x)
+        be.wire_velocities(out=x_dot)
+        be.gauge_pressures(out=pressure)
+        action[...] = prev_action
+        # X_ref = r θ (−cos δ, −sin δ, cos δ, sin δ), eq. (2) of the nominal wrist, at each preview time
+        r, coeffs, x_ref, now = self._r_ref, self._coeffs, [], None
+        for tau in self._preview_times:
+            delta, theta = _reference_angles(_FloatMath, coeffs, t + tau)
+            rc, rs = r * theta * math.cos(delta), r * theta * math.sin(delta)
+            x_ref += (-rc, -rs, rc, rs)
+            now = now or (delta, theta)  # the reference at t (tau = 0)
+        ref[...] = x_ref
         # a reference beyond the stroke (a user dict asking for it) is shown at the stroke
-        np.maximum(obs, self._obs_low, out=obs)
-        obs = np.minimum(obs, self._obs_high, out=obs).astype(np.float32)
-        info = _tracking_errors(backend.bending_vector(), backend.joint_position(), q_ref[..., 0, :])
+        np.maximum(self._obs_buf, self._obs_low, out=self._obs_buf)
+        obs = np.minimum(self._obs_buf, self._obs_high, out=np.empty(self._obs_buf.shape, np.float32))
+        bx, by = be.bending_vector().tolist()
+        info = _tracking_errors(_FloatMath, bx, by, *now)
         info["t"] = t
         return obs, info
 
-    def _reward_terms(self, tracking_error_deg: np.ndarray, a: np.ndarray, prev_action: np.ndarray) -> dict:
-        """The reward terms (see ## Rewards), batched over the leading axes of the actions."""
-        mean = np.full(a.shape[-1], 1.0 / a.shape[-1])  # means over the 4 cylinders as products (fast on batches)
-        da = a - prev_action
+    def _reward_terms(self, xp: Any, tracking_error_deg: Any, a: np.ndarray, prev_action: np.ndarray) -> dict:
+        """The reward terms (see ## Rewards): floats (``xp = _FloatMath``) or per-env arrays."""
         return {
             "reward_tracking": -self.tracking_weight * tracking_error_deg,
-            "reward_ctrl": -self.ctrl_weight * ((a * a) @ mean),
-            "reward_rate": -self.rate_weight * ((da * da) @ mean),
+            "reward_ctrl": -self.ctrl_weight * xp.mean_square(a),
+            "reward_rate": -self.rate_weight * xp.mean_square(a - prev_action),
         }
 
     def _command(self, a: np.ndarray, max_force: np.ndarray | float) -> np.ndarray:
@@ -384,7 +441,7 @@ class WristSutureEnv(CJEnv):
 
     def _errors(self) -> dict[str, Any]:
         """The tracking info terms now (as in the step info)."""
-        return _scalars(self._observe(self.backend, self._refs, self._t, self._prev_action)[1])
+        return self._observe(self._t, self._prev_action)[1]
 
     # --- gym API ----------------------------------------------------------------------------
     def _reference_for_episode(self, options: Mapping[str, Any] | None) -> Reference | str:
@@ -399,7 +456,7 @@ class WristSutureEnv(CJEnv):
         randomized = self._begin_episode()
         ref_arg = self._reference_for_episode(options)
         self.reference = Reference.sample(self.np_random) if ref_arg == "random" else ref_arg
-        self._refs = _References(self.reference)
+        self._coeffs = self.reference.coefficients()
         self._t, self._step = 0.0, 0
         self._prev_action = np.zeros(4)
         self._max_force = self.params.max_force
@@ -407,24 +464,21 @@ class WristSutureEnv(CJEnv):
         q0 = _start_pose(self.reference.bending_vector(0.0), noise, 0.98 * self.params.theta_max)
         self.backend.reset(q=q0)
         self._trace = []
-        obs, info = self._observe(self.backend, self._refs, self._t, self._prev_action)
-        info = _scalars(info)
+        obs, info = self._observe(self._t, self._prev_action)
         info["randomized"] = randomized
         info["reference"] = dict(self.reference.__dict__)
         return obs, info
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(4)
+        a = np.array(action, dtype=float).reshape(4)  # a copy: it is kept as the previous action
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
         self.backend.step(self._command(a, self._max_force), mode=self.action_mode)
         self._step += 1
         self._t = self._step * self.dt
-        obs, info = self._observe(self.backend, self._refs, self._t, a)
-        terms = self._reward_terms(info["tracking_error_deg"], a, self._prev_action)
-        info.update(terms)
-        info = _scalars(info)
+        obs, info = self._observe(self._t, a)
+        info.update(self._reward_terms(_FloatMath, info["tracking_error_deg"], a, self._prev_action))
         self._prev_action = a
         if self.render_mode is not None:
             self._trace.append(self._tip_points(self.backend.joint_position())[-1])
@@ -501,13 +555,16 @@ class WristSutureVectorEnv(CJVectorEnv):
     """``num_envs`` copies of :class:`WristSutureEnv` stepped in batched numpy.
 
     One :class:`~cj_envs.backends.wrist.AnalyticWristBackend` holds every wrist (a state of
-    batch shape ``(num_envs,)``); under randomization it integrates each env with its own
-    params (the :func:`~cj_envs.models._params.stack_params` of the envs' draws, restacked when
-    envs reset). Observation, reward and info come from the single env's own batched code
-    (``WristSutureEnv._observe`` / ``_reward_terms`` of the template env), so the two cannot
-    drift apart. Env ``i`` draws, at its reset and from its own generator, in the single env's
+    batch shape ``(num_envs,)``, on the engine of ``backend_kwargs``); under randomization it
+    integrates each env with its own params (the :func:`~cj_envs.models._params.stack_params` of
+    the envs' draws, restacked when envs reset). Observation, reward and info are the single
+    env's formulas (:func:`_reference_angles`, :func:`_tracking_errors` and
+    ``WristSutureEnv._reward_terms``) evaluated over the batch (``_ArrayMath`` instead of Python
+    floats) into preallocated buffers; ``tests/test_vector_wrist.py`` checks the two against
+    each other. Env ``i`` draws, at its reset and from its own generator, in the single env's
     order: its params, then its reference (``reference="random"``), then its start offset.
-    ``reset(options={"reference": ...})`` sets the reference of the envs being reset.
+    ``reset(options={"reference": ...})`` sets the reference of the envs being reset. Reset
+    infos are returned as columns.
     """
 
     single_env_class = WristSutureEnv
@@ -527,8 +584,34 @@ class WristSutureVectorEnv(CJVectorEnv):
         self._steps = np.zeros(n, dtype=np.int64)
         self._prev_action = np.zeros((n, 4))
         self._max_force: np.ndarray | float = env.nominal_params.max_force
+        self._obs_buf, self._obs_views = _obs_buffer((n,), env.n_preview)
+        self._obs32 = np.empty(self._obs_buf.shape, np.float32)  # the base class copies what step returns
 
-    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    def _observe(self, t: np.ndarray, prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Observations (float32, (n, obs)) and tracking info terms of every env at times ``t``
+        (s, (n,)): ``WristSutureEnv._observe`` over the batch."""
+        env: WristSutureEnv = self.template
+        be = self.backend
+        x, x_dot, pressure, action, _, ref = self._obs_views
+        be.wire_positions(out=x)
+        be.wire_velocities(out=x_dot)
+        be.gauge_pressures(out=pressure)
+        action[...] = prev_action
+        delta, theta = _reference_angles(_ArrayMath, self._refs.coeffs, t[:, None] + env._preview)  # (n, k)
+        # X_ref = r θ (−cos δ, −sin δ, cos δ, sin δ), eq. (2) of the nominal wrist
+        r_theta = theta * env._r_ref
+        np.multiply(r_theta, np.cos(delta), out=ref[..., 2])
+        np.multiply(r_theta, np.sin(delta), out=ref[..., 3])
+        np.negative(ref[..., 2], out=ref[..., 0])
+        np.negative(ref[..., 3], out=ref[..., 1])
+        np.maximum(self._obs_buf, env._obs_low, out=self._obs_buf)
+        obs = np.minimum(self._obs_buf, env._obs_high, out=self._obs32)
+        b = be.bending_vector()
+        info = _tracking_errors(_ArrayMath, b[:, 0], b[:, 1], delta[:, 0], theta[:, 0])
+        info["t"] = t
+        return obs, info
+
+    def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
         env: WristSutureEnv = self.template
         ref_arg = env._reference_for_episode(options)
         draws, refs, noise = [], [], np.empty((idx.size, 2))
@@ -555,24 +638,20 @@ class WristSutureVectorEnv(CJVectorEnv):
             self.backend.reset(q=q0, rows=idx)
         self._steps[idx] = 0
         self._prev_action[idx] = 0.0
-        t = self._steps * env.dt
-        obs, info = env._observe(self.backend, self._refs, t, self._prev_action)
-        infos = []
-        for j, i in enumerate(idx):
-            row = _scalars({k: v[i] for k, v in info.items()})
-            row["randomized"] = draws[j]
-            row["reference"] = dict(refs[j].__dict__)
-            infos.append(row)
-        return obs[idx], infos
+        obs, info = self._observe(self._steps * env.dt, self._prev_action)
+        columns: dict[str, Any] = {k: v[idx] for k, v in info.items()}
+        columns["randomized"] = draws
+        columns["reference"] = [dict(r.__dict__) for r in refs]
+        return obs[idx], columns
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         env: WristSutureEnv = self.template
-        a = np.minimum(np.maximum(actions, -1.0), 1.0)
+        a = np.clip(actions, -1.0, 1.0)
         # envs about to be reset step too (their result is dropped); nothing here draws
         self.backend.step(env._command(a, self._max_force), mode=env.action_mode)
         self._steps += 1
-        obs, info = env._observe(self.backend, self._refs, self._steps * env.dt, a)
-        terms = env._reward_terms(info["tracking_error_deg"], a, self._prev_action)
+        obs, info = self._observe(self._steps * env.dt, a)
+        terms = env._reward_terms(_ArrayMath, info["tracking_error_deg"], a, self._prev_action)
         info.update(terms)
         self._prev_action = a
         reward = terms["reward_tracking"] + terms["reward_ctrl"] + terms["reward_rate"]

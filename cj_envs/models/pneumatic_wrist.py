@@ -427,6 +427,7 @@ class WristSimulator:
         self.engine = resolve_engine(engine)
         self._kernels = None if self.engine == "numpy" else _numba_kernels()
         self._kernel_consts: dict[int, np.ndarray] = {}
+        self._kernel_rows: tuple | None = None  # (state, n, constants, 2-D views) of the last state stepped
         self.params = p = params
         self.dt = dt = float(dt)
         # Everything constant is folded into small matrices here: a numpy call on arrays of
@@ -525,21 +526,21 @@ class WristSimulator:
         )
 
     # --- named quantities ---------------------------------------------------------------
-    def wire_positions(self, state: WristState) -> np.ndarray:
-        """X (mm), [..., 4]."""
-        return _rowdot(state.b, self._Bt)
+    def wire_positions(self, state: WristState, out: np.ndarray | None = None) -> np.ndarray:
+        """X (mm), [..., 4] (into ``out`` when given)."""
+        return _rowdot(state.b, self._Bt, out=out)
 
-    def wire_velocities(self, state: WristState) -> np.ndarray:
-        """Ẋ (mm/s), [..., 4]."""
-        return _rowdot(state.b_dot, self._Bt)
+    def wire_velocities(self, state: WristState, out: np.ndarray | None = None) -> np.ndarray:
+        """Ẋ (mm/s), [..., 4] (into ``out`` when given)."""
+        return _rowdot(state.b_dot, self._Bt, out=out)
 
     def joint_position(self, state: WristState) -> np.ndarray:
         """q = (δ, θ) (rad), [..., 2]."""
         return joint_from_bending_vector(state.b)
 
-    def gauge_pressures(self, state: WristState) -> np.ndarray:
-        """Chamber pressures (MPa gauge), [..., 8]: upper 1–4 then lower 1–4."""
-        return state.pressure - P_ATM
+    def gauge_pressures(self, state: WristState, out: np.ndarray | None = None) -> np.ndarray:
+        """Chamber pressures (MPa gauge), [..., 8]: upper 1–4 then lower 1–4 (into ``out`` when given)."""
+        return np.subtract(state.pressure, P_ATM, out=out)
 
     def cylinder_forces(self, state: WristState) -> np.ndarray:
         """Pneumatic forces of eq. (1) (N), [..., 4], from the gauge pressures."""
@@ -780,16 +781,20 @@ class WristSimulator:
         return consts
 
     def _advance_numba(self, state: WristState, command: np.ndarray, n_substeps: int, force: bool) -> None:
-        b = state.b
-        n = b.size // 2
-        rows = (state.b, state.b_dot, state.pressure, state.spool, state.force_integral, state.force_ref_prev)
-        if b.ndim != 2:  # one env (or several batch axes): 2-D views of the same memory
-            rows = tuple(a.reshape(n, -1) for a in rows)
+        cached = self._kernel_rows
+        if cached is not None and cached[0] is state:  # the backends step the same state object
+            _, n, consts, rows = cached
+        else:
+            n = state.b.size // 2
+            rows = (state.b, state.b_dot, state.pressure, state.spool, state.force_integral, state.force_ref_prev)
+            if state.b.ndim != 2:  # one env (or several batch axes): 2-D views of the same memory
+                rows = tuple(a.reshape(n, -1) for a in rows)
+            consts = self._kernel_constants(n)
+            self._kernel_rows = (state, n, consts, rows)
         cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=float)
         if cmd.shape != state.spool.shape or cmd.dtype != np.float64 or not cmd.flags.c_contiguous:
             cmd = np.array(np.broadcast_to(np.asarray(cmd, dtype=float), state.spool.shape))
-        self._kernels.advance_rows(self._kernel_constants(n), *rows, cmd.reshape(n, 4), n_substeps, force,
-                                   self.dt, P_ATM, _P_FLOOR)
+        self._kernels.advance_rows(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM, _P_FLOOR)
 
 
 def resolve_engine(engine: str) -> str:
