@@ -6,13 +6,15 @@ ratios to the yardsticks measured in the same run are what to compare across mac
 
 Usage::
 
-    python scripts/bench_vector_wrist.py                       # both IDs, N = 1, 64, 1024, 4096
+    python scripts/bench_vector_wrist.py                       # both IDs, both engines, N = 1, 64, 1024, 4096
     python scripts/bench_vector_wrist.py --ids cj_envs/WristSuture-v0 --n 1 64 --seconds 1
-    PYTHONPATH=<dir with numba> python scripts/bench_vector_wrist.py --numba   # + compiled physics
+    python scripts/bench_vector_wrist.py --engines numpy       # the numpy reference only
 
-``--numba`` measures again with the simulator's internal steps compiled by numba
-(``scripts/_wrist_numba_probe.py``, checked against the numpy model first): an experiment to
-size what compiled code would give; numba is not a dependency of cj_envs.
+``--engines`` picks the simulator engines to measure (``backend_kwargs={"engine": ...}``):
+``numpy`` (the reference implementation) and ``numba`` (the compiled control step, needs
+``pip install 'cj_envs[fast]'``; skipped with a note when numba is missing). Each engine's rows
+have their own yardstick runs beside them. Before measuring, the script reports the kernel's
+compile cost in a fresh process (first call, and the call that loads it from numba's cache).
 
 ``measure(env_id, n_envs_list, seconds)`` returns the numbers as a dict (the table is printed
 from it), for the general ``cj-envs bench``.
@@ -21,8 +23,13 @@ from it), for the general ``cj-envs bench``.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -106,7 +113,9 @@ def table(results: Sequence[dict[str, Any]]) -> str:
     lines = ["| env | N | env-steps/s | yardstick | yardstick env-steps/s | ratio |",
              "|-----|---|-------------|-----------|-----------------------|-------|"]
     for r in results:
-        name = r["env_id"] + (f" {r['env_kwargs']}" if r["env_kwargs"] else "")
+        kw = {k: v for k, v in r["env_kwargs"].items() if k != "backend_kwargs"}
+        engine = r["env_kwargs"].get("backend_kwargs", {}).get("engine")
+        name = r["env_id"] + (f" [{engine}]" if engine else "") + (f" {kw}" if kw else "")
         s = r["single"]
         lines.append(f"| {name} | single (gym.make) | {s['steps_per_s']:,.0f} | Pendulum-v1 | "
                      f"{s['pendulum_steps_per_s']:,.0f} | {s['ratio_to_pendulum']:.4f} |")
@@ -116,32 +125,32 @@ def table(results: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def _measure_numba(args: argparse.Namespace, kw: dict[str, Any]) -> list[dict[str, Any]]:
-    import sys
-    from pathlib import Path
-    from unittest import mock
+_COMPILE_PROBE = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from cj_envs.models.pneumatic_wrist import WristSimulator
+sim = WristSimulator(engine="numba")
+t1 = time.perf_counter()
+sim.advance(sim.rest_state(), np.zeros(4), 20)
+t2 = time.perf_counter()
+print(t1 - t0, t2 - t1)
+"""
 
-    from cj_envs.models.pneumatic_wrist import WristSimulator
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    import _wrist_numba_probe as probe
-
-    t0 = time.perf_counter()
-    err = probe.check()  # compiles the kernel, then compares it with the numpy simulator
-    print(f"\nnumba kernel: compiled and checked in {time.perf_counter() - t0:.1f} s, "
-          f"largest relative difference to the numpy simulator {err:.1e}")
-    if err > 1e-9:
-        raise SystemExit("the numba kernel does not match the numpy simulator")
-
-    def advance(self, state, command, n_substeps, *, mode="valve"):
-        return probe.numba_advance(self, state, command, n_substeps, mode=mode)
-
-    with mock.patch.object(WristSimulator, "advance", advance):
-        results = [measure(i, args.n, args.seconds, repeats=args.repeats, **kw) for i in args.ids]
-    for r in results:
-        r["env_id"] += " (numba physics)"
-    print(table(results))
-    return results
+def compile_cost() -> dict[str, float]:
+    """Seconds a fresh process spends on the numba kernel: importing numba with the simulator,
+    then its first call, once with an empty numba cache (compiling) and once more (loading the
+    machine code the first process cached)."""
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("compile", "cached"):
+            run = subprocess.run([sys.executable, "-c", _COMPILE_PROBE], capture_output=True, text=True, env=env,
+                                 check=True)
+            imp, first = map(float, run.stdout.split())
+            out[f"import_s_{label}"], out[f"first_call_s_{label}"] = imp, first
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -152,18 +161,31 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--randomization", default=None, help="a preset (moderate, wide) for the wrist envs")
     ap.add_argument("--json", default=None, help="also write the numbers here")
-    ap.add_argument("--numba", action="store_true", help="also measure with numba-compiled internal steps")
+    ap.add_argument("--engines", nargs="+", default=["numpy", "numba"], choices=["numpy", "numba"],
+                    help="simulator engines to measure")
     args = ap.parse_args(argv)
     if args.repeats < 1 or args.seconds <= 0 or any(n < 1 for n in args.n):
         ap.error("--repeats and --n must be >= 1 and --seconds > 0")
+    engines = list(args.engines)
+    report: dict[str, Any] = {"results": []}
+    if "numba" in engines:
+        if importlib.util.find_spec("numba") is None:
+            print("numba is not installed (pip install 'cj_envs[fast]'): the numba engine is not measured")
+            engines.remove("numba")
+        else:
+            cost = report["numba_compile"] = compile_cost()
+            print(f"numba kernel in a fresh process: import {cost['import_s_compile']:.2f} s, first call "
+                  f"{cost['first_call_s_compile']:.2f} s compiling, {cost['first_call_s_cached']:.2f} s from the cache")
     kw = {"randomization": args.randomization} if args.randomization else {}
-    results = [measure(i, args.n, args.seconds, repeats=args.repeats, **kw) for i in args.ids]
-    print(table(results))
-    if args.numba:
-        results += _measure_numba(args, kw)
+    for engine in engines:
+        for i in args.ids:
+            res = measure(i, args.n, args.seconds, repeats=args.repeats, backend_kwargs={"engine": engine}, **kw)
+            res["engine"] = engine
+            report["results"].append(res)
+    print(table(report["results"]))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(results, f, indent=2)
+            json.dump(report, f, indent=2)
 
 
 if __name__ == "__main__":
