@@ -218,3 +218,18 @@ def test_vector_backend_keeps_failed_envs_and_steps_the_others(monkeypatch):
     assert not np.allclose(batch.forces[[0, 2]], before[[0, 2]])
     assert np.all(np.isfinite(obs)) and np.all(np.isfinite(reward))
     venv.close()
+
+
+def test_batched_reset_draws_are_the_uniform_calls_bit_for_bit():
+    """The reset draws one ``rng.random(k)`` per env and maps it as ``uniform`` does: the same
+    doubles as k separate ``rng.uniform(low, high)`` calls from the same generator."""
+    from cj_envs.envs.helical_reach import HelicalReachEnv
+
+    for seed in range(5):
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        unit = HelicalReachEnv._unit_draws([a], 6)[0]
+        expected = [b.uniform(), b.uniform(-np.pi, np.pi), *b.uniform(-0.05, 0.05, 4)]
+        got = [unit[0], HelicalReachEnv._uniform(unit[1], -np.pi, np.pi),
+               *HelicalReachEnv._uniform(unit[2:], -0.05, 0.05)]
+        assert [float(x).hex() for x in got] == [float(x).hex() for x in expected]
+        assert a.random() == b.random()  # and the generators are left in the same state

@@ -122,20 +122,22 @@ def _full_rows(coefficients: Any, n: int) -> Any:
     return type(coefficients)(**{f.name: full(getattr(coefficients, f.name)) for f in dataclasses.fields(coefficients)})
 
 
+# The row helpers below run at every reset of a vector env: they walk the instance's fields
+# directly (full-row coefficients hold only arrays and nested coefficients).
+
+
 def _write_rows(dst: Any, idx: np.ndarray, src: Any) -> None:
-    for f in dataclasses.fields(dst):
-        target, value = getattr(dst, f.name), getattr(src, f.name)
-        if dataclasses.is_dataclass(target):
-            _write_rows(target, idx, value)
-        else:
+    for name, target in vars(dst).items():
+        value = getattr(src, name)
+        if type(target) is np.ndarray:
             target[idx] = value
+        else:
+            _write_rows(target, idx, value)
 
 
 def _take_rows(coefficients: Any, idx: np.ndarray) -> Any:
-    def take(v: Any) -> Any:
-        return _take_rows(v, idx) if dataclasses.is_dataclass(v) else v[idx]
-
-    return type(coefficients)(**{f.name: take(getattr(coefficients, f.name)) for f in dataclasses.fields(coefficients)})
+    return type(coefficients)(**{name: v[idx] if type(v) is np.ndarray else _take_rows(v, idx)
+                                 for name, v in vars(coefficients).items()})
 
 
 class _CableDriveBatch:
@@ -175,6 +177,7 @@ class _CableDriveBatch:
         #: (n, 6) external load at each tip, base frame: F_x, F_y, F_z (N), M_x, M_y, M_z (N·mm)
         self.tip_load = np.zeros((n, 6))
         self._loaded = np.zeros(n, dtype=bool)  # rows with a non-zero tip load (the loaded chain)
+        self._any_loaded = False
         self._friction = self.coefficients_have_friction()
         self._set_statics(self._statics(self.forces, self.coefficients, self._friction))
         self.pulls = self._pulled
@@ -194,6 +197,10 @@ class _CableDriveBatch:
         self._friction = self.coefficients_have_friction()
         self._write_statics(idx, self._solve(self.forces[idx], idx))
 
+    def coefficients_of(self, idx: np.ndarray) -> Any:
+        """The model coefficients of envs ``idx`` (every field a (len(idx),) array)."""
+        return _take_rows(self.coefficients, np.asarray(idx, dtype=np.intp))
+
     def set_tip_load(self, load: np.ndarray, idx: np.ndarray) -> None:
         """Give envs ``idx`` the tip loads ``load`` (len(idx), 6) (N, N·mm, base frame); their
         equilibrium under the kept tensions is re-evaluated. Force mode only (see :meth:`step`)."""
@@ -203,6 +210,7 @@ class _CableDriveBatch:
             raise ValueError(f"tip_load must be {len(idx)} rows of 6 finite values (N, N·mm), got shape {load.shape}")
         self.tip_load[idx] = load
         self._loaded[idx] = np.any(load != 0.0, axis=1)
+        self._any_loaded = bool(self._loaded.any())
         self._write_statics(idx, self._solve(self.forces[idx], idx))
 
     def coefficients_have_friction(self) -> bool:
@@ -281,6 +289,8 @@ class _CableDriveBatch:
         all_rows = idx is None
         coefficients = self.coefficients if all_rows else _take_rows(self.coefficients, idx)
         statics = self._statics(forces, coefficients, self._friction)
+        if not self._any_loaded:
+            return statics
         loaded = self._loaded if all_rows else self._loaded[idx]
         if not loaded.any():
             return statics
@@ -302,7 +312,7 @@ class _CableDriveBatch:
         return statics
 
     def _check_unloaded(self, idx: np.ndarray | None) -> None:
-        if (self._loaded if idx is None else self._loaded[idx]).any():
+        if self._any_loaded and (self._loaded if idx is None else self._loaded[idx]).any():
             raise ValueError("a tip load is supported in force mode only (the pull → tension solve of the "
                              "displacement mode is the unloaded model's)")
 

@@ -140,6 +140,13 @@ _INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed"})
 _RESET_OPTIONS = ("target_forces", "tip_load")
 
 
+def _stack_columns(*columns: np.ndarray) -> np.ndarray:
+    out = np.empty(np.shape(columns[0]) + (len(columns),))
+    for k, column in enumerate(columns):
+        out[..., k] = column
+    return out
+
+
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
     """Row ``j`` of a batched info dict as the single env reports it (Python floats and bools, arrays)."""
     return {k: (v[j].copy() if v.ndim > 1 else bool(v[j]) if k in _INFO_FLAGS else float(v[j]))
@@ -246,16 +253,56 @@ class _HelicalReachBase(CJEnv):
     def _pull_per_newton(self) -> float:
         raise NotImplementedError
 
-    def _sample_target_forces(self, rng: np.random.Generator, params: Any) -> np.ndarray:
-        """Target cable forces (n_cables,) N drawn from ``rng`` for an episode with ``params``."""
+    def _sample_target_forces(self, rngs: Sequence[np.random.Generator], coefficients: Any) -> np.ndarray:
+        """Target cable forces (B, n_cables) N, one row drawn from each generator, for envs whose
+        params have the (batched) model ``coefficients``."""
         raise NotImplementedError
 
     # --- task: batched over a leading env axis, shared with the vector envs ------------------
     @staticmethod
-    def _disc(rng: np.random.Generator, radius: float) -> np.ndarray:
-        r = radius * math.sqrt(rng.uniform())
-        a = rng.uniform(-math.pi, math.pi)
-        return np.array([r * math.cos(a), r * math.sin(a)])
+    def _unit_draws(rngs: Sequence[np.random.Generator], k: int) -> np.ndarray:
+        """(B, k) doubles in [0, 1), ``rngs[j].random(k)`` in row j: one generator call per env.
+        ``rng.uniform(low, high)`` is ``low + (high − low) · rng.random()`` in numpy, so
+        :meth:`_uniform` of these rows gives the very doubles of k ``uniform`` calls."""
+        out = np.empty((len(rngs), k))
+        for j, rng in enumerate(rngs):
+            out[j] = rng.random(k)
+        return out
+
+    @staticmethod
+    def _uniform(unit: np.ndarray, low: float, high: float) -> np.ndarray:
+        return low + (high - low) * unit
+
+    @classmethod
+    def _disc(cls, unit_radius: np.ndarray, unit_angle: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """Points (B, 2) uniform over discs of ``radius`` (B,) from two unit draws per row."""
+        r = radius * np.sqrt(unit_radius)
+        a = cls._uniform(unit_angle, -math.pi, math.pi)
+        return _stack_columns(r * np.cos(a), r * np.sin(a))
+
+    @staticmethod
+    def _elastic_force(coefficients: hj.JointCoefficients) -> np.ndarray:
+        """:func:`~cj_envs.models.helical_joint.max_elastic_force` of batched coefficients (N)."""
+        return coefficients.yield_strength / coefficients.stress_per_newton
+
+    def _episode_start(self, rngs: Sequence[np.random.Generator], coefficients: Any,
+                       given: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """Target forces (B, n) N (drawn, or ``given``) and the initial command noise (B, n) in
+        [−init_noise, init_noise), drawn from each env's generator in the single env's order."""
+        n = self.n_cables
+        if given is None and self._target_draws:  # a fixed number of draws: one generator call per env
+            unit = self._unit_draws(rngs, self._target_draws + n)
+            targets = self._targets_of_draws(unit[:, :self._target_draws], coefficients)
+            return targets, self._uniform(unit[:, self._target_draws:], -self.init_noise, self.init_noise)
+        targets = self._sample_target_forces(rngs, coefficients) if given is None else given
+        noise = self._uniform(self._unit_draws(rngs, n), -self.init_noise, self.init_noise)
+        return targets, noise
+
+    #: doubles a target takes when that number is fixed (0: rejection sampling, :meth:`_sample_target_forces`)
+    _target_draws = 0
+
+    def _targets_of_draws(self, unit: np.ndarray, coefficients: Any) -> np.ndarray:
+        raise NotImplementedError
 
     def _measure(self, state: Any, target_position: np.ndarray, target_axis: np.ndarray,
                  prev_action: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -333,17 +380,15 @@ class _HelicalReachBase(CJEnv):
         if np.any(load != self._episode_tip_load):
             self.backend.set_tip_load(load)
             self._episode_tip_load = load
-        if target_forces is None:
-            self._target_forces = self._sample_target_forces(self.np_random, self.params)
-        else:
-            self._target_forces = self._checked_target_forces(target_forces, 1)[0]
+        given = None if target_forces is None else self._checked_target_forces(target_forces, 1)
         batch = self.backend.batch
-        self._target_position, self._target_axis = batch.pose_of_forces(self._target_forces[None], _ROW0)
-        noise = self.np_random.uniform(-self.init_noise, self.init_noise, self.n_cables)
+        targets, noise = self._episode_start([self.np_random], batch.coefficients, given)
+        self._target_forces = targets[0]
+        self._target_position, self._target_axis = batch.pose_of_forces(targets, _ROW0)
         if self.action_mode == "force":
-            self.backend.reset(forces=noise * self.max_force)
+            batch.reset(_ROW0, forces=noise * self.max_force)
         else:
-            self.backend.reset(pulls=noise * self.max_pull)
+            batch.reset(_ROW0, pulls=noise * self.max_pull)
         self._prev_action = np.zeros((1, self.n_cables))
         self._trace = []
         obs, info = self._measure(batch, self._target_position, self._target_axis, self._prev_action)
@@ -516,9 +561,15 @@ class HelicalReachEnv(_HelicalReachBase):
         p = self.nominal_params
         return p.axial_compliance + 0.5 * p.D * p.bending_compliance
 
-    def _sample_target_forces(self, rng: np.random.Generator, params: HelicalJointParams) -> np.ndarray:
-        radius = self.target_force_fraction * min(self.max_force, hj.max_elastic_force(params))
-        return self._disc(rng, radius)
+    _target_draws = 2  # a point of the disc
+
+    def _sample_target_forces(self, rngs: Sequence[np.random.Generator], coefficients: hj.JointCoefficients
+                              ) -> np.ndarray:
+        return self._targets_of_draws(self._unit_draws(rngs, 2), coefficients)
+
+    def _targets_of_draws(self, unit: np.ndarray, coefficients: hj.JointCoefficients) -> np.ndarray:
+        radius = self.target_force_fraction * np.minimum(self.max_force, self._elastic_force(coefficients))
+        return self._disc(unit[:, 0], unit[:, 1], radius)
 
     def _joint_points(self) -> list[tuple[np.ndarray, float]]:
         be = self.backend
@@ -605,22 +656,35 @@ class HelicalReach2Env(_HelicalReachBase):
     def _pull_per_newton(self) -> float:
         return float(hj.series_cable_displacements(np.array([0.0, 0.0, 1.0, 0.0]), self.nominal_params)[4])
 
-    def _sample_target_forces(self, rng: np.random.Generator, params: HelicalSeriesParams) -> np.ndarray:
+    def _sample_target_forces(self, rngs: Sequence[np.random.Generator], coefficients: hj.SeriesCoefficients
+                              ) -> np.ndarray:
         """Distal forces in a disc; the proximal joint's bending force (its own cables plus the
-        distal ones turned into its frame) in a disc, its own cable tensions within max_force."""
-        p = params
-        prox, dist = p.effective_proximal, p.effective_distal
+        distal ones turned into its frame) in a disc, its own cable tensions within max_force:
+        rejection sampling, each env drawing 4 doubles per try until one passes (at most 50, then
+        the last try clipped), in rounds over the envs still drawing."""
+        c = coefficients
         frac = self.target_force_fraction
-        r2 = frac * min(self.max_force, hj.max_elastic_force(dist))
-        r1 = frac * hj.max_elastic_force(prox)
-        c, s = math.cos(p.cable_offset), math.sin(p.cable_offset)
+        limit = frac * self.max_force
+        B = len(rngs)
+        rows = np.arange(B)
+        full = np.ones(B)
+        r2 = frac * np.minimum(self.max_force, self._elastic_force(c.distal)) * full
+        r1 = frac * self._elastic_force(c.proximal) * full
+        co, so = np.asarray(c.cos_offset) * full, np.asarray(c.sin_offset) * full
+        out = np.empty((B, 4))
+        todo = rows
         for _ in range(50):
-            f2 = self._disc(rng, r2)
-            b1 = self._disc(rng, r1)
-            f1 = b1 - np.array([c * f2[0] - s * f2[1], s * f2[0] + c * f2[1]])
-            if np.all(np.abs(f1) <= frac * self.max_force):
-                return np.concatenate([f1, f2])
-        return np.concatenate([np.clip(f1, -frac * self.max_force, frac * self.max_force), f2])
+            unit = self._unit_draws([rngs[j] for j in todo], 4)
+            f2 = self._disc(unit[:, 0], unit[:, 1], r2[todo])
+            b1 = self._disc(unit[:, 2], unit[:, 3], r1[todo])
+            c_t, s_t = co[todo], so[todo]
+            f1 = b1 - _stack_columns(c_t * f2[:, 0] - s_t * f2[:, 1], s_t * f2[:, 0] + c_t * f2[:, 1])
+            inside = np.all(np.abs(f1) <= limit, axis=1)
+            out[todo, :2], out[todo, 2:] = np.clip(f1, -limit, limit), f2  # the clipped try stands if none passes
+            todo = todo[~inside]
+            if todo.size == 0:
+                break
+        return out
 
     def _joint_points(self) -> list[tuple[np.ndarray, float]]:
         cfg = hj.series_configuration(self.backend.cable_forces(), self.params)
@@ -680,18 +744,17 @@ class _HelicalReachVectorBase(CJVectorEnv):
                  else t._checked_tip_load(tip_load, len(idx)))
         if np.any(loads != self.batch.tip_load[idx]):
             self.batch.set_tip_load(loads, idx)
-        params, draws = [], []
-        targets = np.empty((len(idx), t.n_cables))
-        noise = np.empty((len(idx), t.n_cables))
-        for j, i in enumerate(idx):
-            p, draw = self.draw_params(int(i))
-            params.append(p)
-            draws.append(draw)
-            rng = self.rngs[i]
-            targets[j] = t._sample_target_forces(rng, p) if given is None else given[j]
-            noise[j] = rng.uniform(-t.init_noise, t.init_noise, t.n_cables)
-        if self.randomizer.active:
+        rngs = [self.rngs[i] for i in idx]
+        if self.randomizer.active:  # per env: the params are drawn first, from its generator
+            params, draws = [], []
+            for i in idx:
+                p, draw = self.draw_params(int(i))
+                params.append(p)
+                draws.append(draw)
             self.batch.set_params(params, idx)
+        else:
+            draws = []
+        targets, noise = t._episode_start(rngs, self.batch.coefficients_of(idx), given)
         self.target_forces[idx] = targets
         self.target_position[idx], self.target_axis[idx] = self.batch.pose_of_forces(targets, idx)
         if t.action_mode == "force":
@@ -703,7 +766,8 @@ class _HelicalReachVectorBase(CJVectorEnv):
                                rows=idx)
         # one column per key (the base merges them without a per-env loop)
         columns: dict[str, Any] = dict(info)
-        columns["randomized"] = draws
+        # without randomization every draw is {}: one empty mapping merges as the per-env ones would
+        columns["randomized"] = draws if self.randomizer.active else {}
         columns["target_forces_n"] = targets.copy()
         return obs, columns
 
