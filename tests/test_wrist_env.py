@@ -194,3 +194,19 @@ def test_episode_metrics_of_perfect_and_biased_tracking():
              {"tracking_error_deg": 2.0, "theta_error_deg": 2.0, "delta_error_deg": 0.0, "delta_defined": False}]
     m = env.episode_metrics(infos)
     assert m["rmse_delta_deg"] == 3.0 and m["rmse_theta_deg"] == 2.0 and m["max_tracking_error_deg"] == 2.0
+
+
+@pytest.mark.parametrize("engine", ["numpy", "auto"])
+def test_step_results_are_not_overwritten_by_later_steps(engine):
+    # the env assembles observations in reused buffers and updates the backend state in place:
+    # what a step returned must stay as it was
+    env = gym.make(FORCE_ID, backend_kwargs={"engine": engine})
+    obs0, _ = env.reset(seed=1)
+    obs1, _, _, _, info1 = env.step(np.array([0.5, -0.5, 0.2, 0.0], np.float32))
+    kept = (obs0.copy(), obs1.copy(), info1["q_deg"].copy(), info1["q_ref_deg"].copy())
+    for _ in range(5):
+        env.step(np.array([-0.5, 0.5, 0.0, 0.3], np.float32))
+    for before, now in zip(kept, (obs0, obs1, info1["q_deg"], info1["q_ref_deg"]), strict=True):
+        np.testing.assert_array_equal(before, now)
+    assert obs1.dtype == np.float32 and not np.array_equal(obs0, obs1)
+    assert isinstance(info1["tracking_error_deg"], float) and isinstance(info1["delta_defined"], bool)

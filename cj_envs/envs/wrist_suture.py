@@ -80,6 +80,9 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
   ``init_noise_deg`` (2.0).
 * ``params``, ``backend`` ("analytic"), ``randomization`` (preset name or spec), ``render_mode``
   ("rgb_array").
+* ``backend_kwargs``: ``{"engine": "auto" | "numpy" | "numba"}`` picks how the simulator runs
+  its control step (default ``"auto"``: the compiled numba kernel when numba is installed,
+  ``pip install 'cj_envs[fast]'``, else the numpy reference; the two agree to 1e-9).
 
 ## Version History
 

@@ -51,6 +51,12 @@ The forces of eq. (1) use gauge pressures, as the paper's sensors measure them.
 *Inner force loop* (the paper's Fig. 6, :meth:`WristSimulator.force_loop`): PI on F_ref − F
 with feed-forward of dF_ref/dt, run at the internal rate, giving valve commands.
 
+*Engines.* The numpy code below is the reference implementation. With ``engine="numba"`` the
+simulator runs a control step (its internal steps and inner loop) as one compiled kernel over
+the batch, :mod:`cj_envs.models._wrist_kernels`, which mirrors ``WristSimulator._step`` and
+``_force_command`` line group by line group; ``tests/test_wrist_numba.py`` is what keeps the two
+the same (they agree to 1e-9). numba is optional (the ``fast`` extra).
+
 Units: mm, N, N·mm, rad, s, MPa (pressures gauge unless named ``_abs``), kg for masses.
 """
 
