@@ -219,11 +219,12 @@ class AnalyticLatticeBatch:
     def _update_shape(self) -> None:
         s = self._state
         A, theta = fl._combine(s.axes, s.angles, s.ref_axes, s.ref_bends)
-        changed = np.any(A != self._A, axis=1) | np.any(theta != self._theta, axis=1)
+        dA, dth = A != self._A, theta != self._theta
+        changed = dA[:, 0] | dA[:, 1] | dA[:, 2] | dth[:, 0] | dth[:, 1] | dth[:, 2]
         if not changed.any():
             return
         c = fl._Consts.of(self._params)
-        if changed.all():
+        if 2 * np.count_nonzero(changed) >= changed.size:  # recomputing all beats gathering and copying
             self._shape = fl._shape_core(A, theta, c, eyelets=False)
         else:  # only the lattices that moved
             idx = np.flatnonzero(changed)
