@@ -10,6 +10,11 @@ the friction state of — the previous one, so the tip is hysteretic in the pull
 env's backend): one batched :func:`~cj_envs.models.notched_tube.solve_statics` per step, each
 tube with its own params, convergence and failure. The single backend is that batch with
 N = 1, so both run the same code.
+
+``engine`` (``backend_kwargs={"engine": ...}`` of the envs) picks how the solve runs:
+``"numpy"``, the reference implementation; ``"numba"``, the same solve as one compiled kernel
+(``pip install 'cj_envs[fast]'``); ``"auto"`` (default), numba when it is installed. Both give
+the same equilibria to within the solver tolerance (``tests/test_notched_tube_numba.py``).
 """
 
 from __future__ import annotations
@@ -20,8 +25,15 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from cj_envs.backends import Backend
-from cj_envs.models.notched_tube import NotchedTubeParams, NotchedTubeState, solve_statics
+from cj_envs.backends import Backend, BackendError
+from cj_envs.models.notched_tube import (
+    NotchedTubeParams,
+    NotchedTubeState,
+    StaticsSetup,
+    prepare_statics,
+    resolve_engine,
+    solve_statics,
+)
 
 __all__ = ["NotchedTubeBackend", "AnalyticNotchedTubeBackend", "AnalyticNotchedTubeBatch", "select_state"]
 
@@ -96,14 +108,16 @@ class AnalyticNotchedTubeBatch:
     or a :func:`~cj_envs.models._params.stack_params` batch with per-tube fields of shape
     ``(n,)``; ``tip_force`` (3,) N (base frame) acts at every tube's tip. Every query returns
     arrays with a leading axis of ``n``. A tube whose solve does not converge keeps its previous
-    equilibrium (and pulls); :attr:`converged` says which.
+    equilibrium (and pulls); :attr:`converged` says which. ``engine``: module docstring.
     """
 
     system = "notched_tube"
     name = "analytic"
 
     def __init__(self, params: NotchedTubeParams, n: int, *, tol: float = 1e-9, max_iter: int = 100,
-                 tip_force=None) -> None:
+                 tip_force=None, engine: str = "auto") -> None:
+        #: "numpy" or "numba" (what ``engine`` resolved to)
+        self.engine = resolve_engine(engine)
         if not (tol > 0 and max_iter >= 1):
             raise ValueError(f"need tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
         if isinstance(n, bool) or int(n) != n or n < 1:
@@ -115,15 +129,44 @@ class AnalyticNotchedTubeBatch:
         if self.tip_force is not None and not np.all(np.isfinite(self.tip_force)):
             raise ValueError(f"tip_force must be finite (N), got {tip_force!r}")
         self.n = int(n)
+        self._setups: dict[tuple[int, int], tuple[NotchedTubeParams, StaticsSetup]] = {}
         self.params = params
         self.n_wires = params.n_wires
-        self.state = self._solve(np.zeros((self.n, self.n_wires)), params, None)
+        try:  # the first solve loads (or compiles) the numba kernel
+            self.state = self._solve(np.zeros((self.n, self.n_wires)), params, None)
+        except ImportError as exc:
+            raise BackendError(f"backend 'analytic' of 'notched_tube': {exc}") from exc
         #: per tube: whether its last solve converged, and that solve's residual
         self.converged = np.ones(self.n, dtype=bool)
         self.residual = np.zeros(self.n)
 
+    @property
+    def params(self) -> NotchedTubeParams:
+        """The params of the whole batch (nominal, or stacked per tube); the caller's to set."""
+        return self._params
+
+    @params.setter
+    def params(self, params: NotchedTubeParams) -> None:
+        self._params = params
+        self._setups.clear()
+
+    def _setup(self, params: NotchedTubeParams, rows: int) -> StaticsSetup:
+        """The solve's setup of ``params`` for ``rows`` tubes, prepared once per params object
+        (a step solves the same params every time; the entry keeps the object, so its id is
+        not reused while cached)."""
+        key = (id(params), rows)
+        hit = self._setups.get(key)
+        if hit is not None and hit[0] is params:
+            return hit[1]
+        if len(self._setups) >= 8:
+            self._setups.clear()
+        setup = prepare_statics(params, (rows,), self.tip_force)
+        self._setups[key] = (params, setup)
+        return setup
+
     def _solve(self, pulls, params, previous) -> NotchedTubeState:
-        return solve_statics(pulls, params, previous, tip_force=self.tip_force, tol=self.tol, max_iter=self.max_iter)
+        return solve_statics(pulls, params, previous, tol=self.tol, max_iter=self.max_iter, engine=self.engine,
+                             setup=self._setup(params, pulls.shape[0]))
 
     def _pulls(self, command, rows: int) -> np.ndarray:
         pulls = np.asarray(command, dtype=float)
@@ -166,8 +209,8 @@ class AnalyticNotchedTubeBatch:
 class AnalyticNotchedTubeBackend:
     """The model of :mod:`cj_envs.models.notched_tube`, one equilibrium per step.
 
-    ``tol``, ``max_iter`` and ``tip_force`` ((3,) N, base frame, at the tip; the tube's weight
-    and a payload come from the params) go to
+    ``tol``, ``max_iter``, ``tip_force`` ((3,) N, base frame, at the tip; the tube's weight
+    and a payload come from the params) and ``engine`` (module docstring) go to
     :func:`~cj_envs.models.notched_tube.solve_statics`. A solve that does not converge leaves
     the previous equilibrium in place (and the pulls with it); :meth:`converged` reports it. It
     is :class:`AnalyticNotchedTubeBatch` with one tube.
@@ -177,9 +220,10 @@ class AnalyticNotchedTubeBackend:
     name = "analytic"
 
     def __init__(self, params: NotchedTubeParams, *, tol: float = 1e-9, max_iter: int = 100,
-                 tip_force=None) -> None:
-        self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter, tip_force=tip_force)
-        self.tol, self.max_iter = self._batch.tol, self._batch.max_iter
+                 tip_force=None, engine: str = "auto") -> None:
+        self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter, tip_force=tip_force,
+                                               engine=engine)
+        self.tol, self.max_iter, self.engine = self._batch.tol, self._batch.max_iter, self._batch.engine
         self._params = params
         self._residual = 0.0
 

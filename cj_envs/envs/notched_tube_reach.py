@@ -84,7 +84,9 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
   ``tip_noise_mm`` (0: std of Gaussian
   noise on the observed tip position).
 * ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``tol``, ``max_iter``,
-  ``tip_force``: a constant (3,) N force at the tip in the base frame),
+  ``tip_force``: a constant (3,) N force at the tip in the base frame; ``engine``: ``"auto"``
+  (default: numba when installed), ``"numpy"`` or ``"numba"``, how the statics solve runs —
+  the same equilibria to within the solver tolerance),
   ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array").
 
 Reset options: ``history`` (``"random"`` or ``"rest"``), ``targets`` (a sequence of (x, y, z)

@@ -160,6 +160,8 @@ and the batch runs as many sweeps as its slowest element.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -184,6 +186,10 @@ __all__ = [
     "hysteresis_loop",
     "HysteresisLoop",
     "STANDARD_GRAVITY",
+    "ENGINES",
+    "resolve_engine",
+    "StaticsSetup",
+    "prepare_statics",
 ]
 
 STANDARD_GRAVITY = 9.81  # m/s², the weight of the paper's loads: T = m·g (N, with m in kg)
@@ -1098,7 +1104,7 @@ def _tension_profile(pull, memory, ratio, crosses, branch):
 def _slip(pull, memory, T, ratio, crosses, branch):
     """Slip state of each segment's proximal ring (+1 deforming, −1 returning, 0 stuck), int8."""
     if branch != "hysteretic":
-        return np.where(crosses, 1 if branch == "deforming" else -1, 0).astype(np.int8)
+        return np.broadcast_to(np.where(crosses, 1 if branch == "deforming" else -1, 0), T.shape).astype(np.int8)
     proximal = np.concatenate([T[..., 1:], pull[..., None]], axis=-1)
     slip = np.where(memory < proximal / ratio, 1, np.where(memory > proximal * ratio, -1, 0))
     return np.where(crosses, slip, 0).astype(np.int8)
@@ -1163,6 +1169,48 @@ def _external_end_loads(defl, ext, ring_length, base_length, odd):
 _AA_DEPTH = 3  # secant pairs kept by the quasi-Newton (Anderson) step across the chain
 
 
+@dataclass(frozen=True)
+class StaticsSetup:
+    """What :func:`solve_statics` derives from the params and the tip force for a batch of
+    leading shape ``lead`` before it iterates (:func:`prepare_statics`): the layout shared by
+    the batch and the per-element constants as flat (B,) arrays."""
+
+    lead: tuple[int, ...]
+    odd: np.ndarray  # (n,) beam in the x–z plane
+    unit_t: np.ndarray  # (W, n) hole coordinate along e_t per mm of wire radius
+    crosses: np.ndarray  # (W, n) the wire crosses the gap
+    L: np.ndarray  # beam length, mm
+    EI: np.ndarray  # N·mm²
+    mu: np.ndarray
+    wire_radius: np.ndarray  # mm
+    h_t: np.ndarray  # (B, W, n) hole coordinates, mm
+    ring_length: np.ndarray  # mm
+    base_length: np.ndarray  # mm
+    ext: tuple[np.ndarray, np.ndarray] | None  # tip force (B, 3) and ring weights (B, n, 3) N, or None
+
+
+def prepare_statics(params: NotchedTubeParams | None, lead: tuple[int, ...] = (), tip_force=None) -> StaticsSetup:
+    """The :class:`StaticsSetup` of ``params`` (scalars or a stacked batch) for wire pulls of
+    leading shape ``lead`` and the tip force ``tip_force`` ((..., 3) N or None), checked."""
+    params = NotchedTubeParams() if params is None else params
+    lead = tuple(int(v) for v in lead)
+    odd, unit_t, crosses = _tube_geometry(params)
+    n = unit_t.shape[1]
+    B = int(np.prod(lead, dtype=int))
+    wire_radius = _per_element(params.wire_radius, lead, B, "wire_radius")
+    return StaticsSetup(
+        lead=lead, odd=odd, unit_t=unit_t, crosses=crosses,
+        L=_per_element(params.beam_length, lead, B, "beam_length"),
+        EI=_per_element(params.EI, lead, B, "EI"),
+        mu=_per_element(params.mu, lead, B, "mu"),
+        wire_radius=wire_radius,
+        h_t=wire_radius[:, None, None] * unit_t,
+        ring_length=_per_element(params.ring_length, lead, B, "ring_length"),
+        base_length=_per_element(params.base_length, lead, B, "base_length"),
+        ext=_external_loads_setup(params, lead, B, n, tip_force),
+    )
+
+
 def solve_statics(
     wire_pull,
     params: NotchedTubeParams | None = None,
@@ -1173,6 +1221,8 @@ def solve_statics(
     tol: float = 1e-10,
     max_iter: int = 100,
     accelerate: bool = True,
+    engine: str = "numpy",
+    setup: StaticsSetup | None = None,
 ) -> NotchedTubeState:
     """Equilibrium of the tube under the base tensions ``wire_pull`` (..., n_wires) N.
 
@@ -1213,6 +1263,18 @@ def solve_statics(
     ``"returning"`` give eq. (8)'s two branches everywhere (no memory used). Non-convergence is
     reported per element in ``converged`` / ``residual`` (the last iterate is returned, finite),
     never as NaN; ``iterations`` is the most any element took.
+
+    ``engine``: ``"numpy"`` (default) is the reference implementation below; ``"numba"`` runs
+    the same solve compiled, one element at a time in scalar loops
+    (:mod:`cj_envs.models._notched_tube_kernels`, ``pip install 'cj_envs[fast]'``), a mirror of
+    this code with its own R_F, R_D and Jacobi amplitude in place of scipy's; ``"auto"`` picks
+    numba when it is importable. ``tests/test_notched_tube_numba.py`` keeps the two the same
+    (they agree to within the solver tolerance on a hysteresis loop, random pulls with stacked
+    randomized params and a failing element).
+
+    ``setup``: what the solve derives from ``params`` and ``tip_force`` before it iterates
+    (:func:`prepare_statics`); a caller that solves the same params every step (a backend)
+    prepares it once and passes it, and ``tip_force`` is then that setup's.
     """
     params = NotchedTubeParams() if params is None else params
     if branch not in _BRANCHES:
@@ -1221,20 +1283,21 @@ def solve_statics(
         raise ValueError(f"solve_statics needs tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
     max_iter = int(max_iter)
     pull = np.asarray(wire_pull, dtype=float)
-    odd, unit_t, crosses = _tube_geometry(params)
-    W, n = unit_t.shape
+    W = params.n_wires
     if pull.ndim == 0 or pull.shape[-1] != W:
         raise ValueError(f"wire_pull must have a last axis of {W} wires (N), got shape {pull.shape}")
-    if not np.all(np.isfinite(pull)) or np.any(pull < 0):
+    if not np.isfinite(pull).all() or (pull < 0).any():
         raise ValueError("wire_pull must be finite and >= 0 N (a wire cannot push)")
     lead = pull.shape[:-1]
-    B = int(np.prod(lead, dtype=int))
+    if setup is None:
+        setup = prepare_statics(params, lead, tip_force)
+    elif setup.lead != lead:
+        raise ValueError(f"setup was prepared for the leading shape {setup.lead}, wire_pull has {lead}")
+    odd, crosses = setup.odd, setup.crosses
+    n = odd.size
+    B = setup.L.size
     P = pull.reshape(B, W)
-    L = _per_element(params.beam_length, lead, B, "beam_length")
-    EI = _per_element(params.EI, lead, B, "EI")
-    mu = _per_element(params.mu, lead, B, "mu")
-    h_t = _per_element(params.wire_radius, lead, B, "wire_radius")[:, None, None] * unit_t  # (B, W, n) mm
-    ext = _external_loads_setup(params, lead, B, n, tip_force)
+    L, EI, mu, h_t, ext = setup.L, setup.EI, setup.mu, setup.h_t, setup.ext
 
     if previous is not None:
         if previous.segment_tension.shape != lead + (W, n):
@@ -1250,6 +1313,8 @@ def solve_statics(
         defl[..., 0] = L[:, None]
         kap = np.zeros((B, n))
         T0 = np.where(crosses, P[:, :, None], 0.0)
+    if resolve_engine(engine) == "numba":
+        return _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate)
 
     # the results, filled as elements converge (or at the end)
     out = {
@@ -1267,8 +1332,7 @@ def solve_statics(
             "mu": mu, "h_t": h_t, "tscale": np.maximum(P.max(axis=-1), 1e-3)}
     if ext is not None:
         work["tip_force"], work["weights"] = ext
-        work["ring_length"] = _per_element(params.ring_length, lead, B, "ring_length")
-        work["base_length"] = _per_element(params.base_length, lead, B, "base_length")
+        work["ring_length"], work["base_length"] = setup.ring_length, setup.base_length
     use_aa = bool(accelerate)
     m_hist = 0
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -1380,7 +1444,7 @@ def solve_statics(
     residual = out["residual"]
     converged = residual <= tol
     defl = out["defl"]
-    frames, tip, backbone = _chain(defl, params, odd, lead, B)
+    frames, tip, backbone = _chain_arrays(defl, setup.ring_length, setup.base_length)
     return NotchedTubeState(
         wire_pull=pull.copy(),
         segment_tension=T.reshape(lead + (W, n)),
@@ -1401,10 +1465,77 @@ def solve_statics(
     )
 
 
-def _chain(defl, params, odd, lead, B):
-    """Ring frames, tip pose and centre line from the beam deflections (eq. 11)."""
-    return _chain_arrays(defl, _per_element(params.ring_length, lead, B, "ring_length"),
-                         _per_element(params.base_length, lead, B, "base_length"))
+ENGINES = ("auto", "numpy", "numba")
+
+
+def resolve_engine(engine: str) -> str:
+    """``"numpy"`` or ``"numba"`` for an ``engine`` argument (``"auto"``: numba when importable)."""
+    if engine == "numpy" or engine == "numba":
+        return engine
+    if engine == "auto":
+        return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
+    raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")
+
+
+def _numba_kernels():
+    """The compiled kernels module (imports numba; its first use in a process loads the cached
+    machine code, or compiles it once)."""
+    try:
+        return importlib.import_module("cj_envs.models._notched_tube_kernels")
+    except ImportError as exc:
+        if exc.name not in ("numba", "llvmlite"):
+            raise
+        raise ImportError(
+            "the notched tube's engine='numba' needs numba, which is not installed: "
+            "pip install 'cj_envs[fast]' (or use engine='numpy' / 'auto')", name=exc.name
+        ) from exc
+
+
+def _kernel_array(a, dtype=None):
+    """``a`` as the kernel takes every array: C-contiguous and writable (numba compiles another
+    specialization for read-only or strided arrays)."""
+    if a.flags.c_contiguous and a.flags.writeable and (dtype is None or a.dtype == dtype):
+        return a
+    return np.array(a, dtype=dtype, order="C")
+
+
+def _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate) -> NotchedTubeState:
+    """:func:`solve_statics` from its checked inputs on the numba engine: the kernel solves
+    every element (the sweep loop above, mirrored) and returns the state's arrays."""
+    kern = _numba_kernels()
+    B, W = P.shape
+    n = setup.odd.size
+    lead = setup.lead
+    f64 = _kernel_array
+    ext = setup.ext
+    if ext is None:
+        tip_force, weights = np.zeros((0, 3)), np.zeros((0, n, 3))
+    else:
+        tip_force, weights = f64(ext[0]), f64(ext[1])
+    (T, slip, beam_defl, kap_out, n_infl, loads, frames, tip, backbone, shortening, residual, locked,
+     iters) = kern.solve_batch(
+        f64(P), f64(memory), f64(T0), f64(defl), f64(kap), f64(setup.L), f64(setup.EI), f64(setup.mu),
+        f64(setup.wire_radius), f64(setup.ring_length), f64(setup.base_length), f64(setup.unit_t),
+        f64(setup.crosses), f64(setup.odd), tip_force,
+        weights, kern.BRANCH_CODES[branch], float(tol), max_iter, bool(accelerate))
+    return NotchedTubeState(
+        wire_pull=pull.copy(),
+        segment_tension=T.reshape(lead + (W, n)),
+        slip=slip.reshape(lead + (W, n)),
+        beam_deflection=beam_defl.reshape(lead + (n, 3)),
+        base_curvature=kap_out.reshape(lead + (n,)),
+        inflection_points=n_infl.reshape(lead + (n,)),
+        beam_loads=loads.reshape(lead + (n, 3)),
+        ring_frames=frames.reshape(lead + (n, 4, 4)),
+        tip_pose=tip.reshape(lead + (4, 4)),
+        backbone=backbone.reshape(lead + (2 * n + 2, 3)),
+        wire_shortening=shortening.reshape(lead + (W,)),
+        converged=(residual <= tol).reshape(lead),
+        residual=residual.reshape(lead),
+        locked=locked.reshape(lead),
+        iterations=int(iters.max()) if B else 0,
+        branch=branch,
+    )
 
 
 def _chain_arrays(defl, ring_length, base_length):
