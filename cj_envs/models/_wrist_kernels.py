@@ -48,30 +48,31 @@ N_CONSTS = K_V0 + 8
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _force_command(k, pressure, integral, ref_prev, ref, u, dt):  # pragma: no cover (compiled)
-    """``WristSimulator._force_command`` for one env: PI on F_ref − F with feed-forward; writes
-    the valve commands into ``u`` and updates ``integral``."""
+def _force_command(k, e, pressure, integral, ref_prev, ref, u, dt):  # pragma: no cover (compiled)
+    """``WristSimulator._force_command`` for env (row) ``e``: PI on F_ref − F with feed-forward;
+    writes the valve commands into ``u`` and updates ``integral``. (Rows are indexed, not sliced:
+    a view per call costs more than the arithmetic.)"""
     cap = k[K_INTEGRAL_CAP]
     for j in range(4):
         # err = F_ref − F, F of eq. (1) from the gauge pressures
-        err = ref[j] - (k[K_A_U] * pressure[j] - k[K_A_L] * pressure[4 + j] - k[K_FORCE_OFFSET])
+        err = ref[j] - (k[K_A_U] * pressure[e, j] - k[K_A_L] * pressure[e, 4 + j] - k[K_FORCE_OFFSET])
         # integral ← clip(integral + dt err, ±cap)
-        integral[j] = min(max(integral[j] + err * dt, -cap), cap)
+        integral[e, j] = min(max(integral[e, j] + err * dt, -cap), cap)
         # u = clip(kp err + ki integral + (kff / dt)(F_ref − F_ref_prev), ±1)
-        raw = integral[j] * k[K_KI] + (err * k[K_KP] + (ref[j] - ref_prev[j]) * k[K_KFF_DT])
+        raw = integral[e, j] * k[K_KI] + (err * k[K_KP] + (ref[j] - ref_prev[e, j]) * k[K_KFF_DT])
         u[j] = min(max(raw, -1.0), 1.0)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _substep(k, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no cover (compiled)
-    """``WristSimulator._step`` for one env: one internal step with spool commands ``u``."""
+def _substep(k, e, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no cover (compiled)
+    """``WristSimulator._step`` for env (row) ``e``: one internal step with spool commands ``u``."""
     r = k[K_R]
     # spool lag: s ← s + α (u − s)
     for j in range(4):
-        spool[j] += (u[j] - spool[j]) * k[K_SPOOL_ALPHA]
+        spool[e, j] += (u[j] - spool[e, j]) * k[K_SPOOL_ALPHA]
 
     # --- mechanics on the bending vector; len_i = L + X_i, X = r·(−bx, −by, bx, by); inv_i = E_wI_w / len_i
-    bx, by = b[0], b[1]
+    bx, by = b[e, 0], b[e, 1]
     theta2 = bx * bx + by * by
     len0, len1, len2, len3 = k[K_L] + -r * bx, k[K_L] + -r * by, k[K_L] + r * bx, k[K_L] + r * by
     inv0, inv1, inv2, inv3 = k[K_EWIW] / len0, k[K_EWIW] / len1, k[K_EWIW] / len2, k[K_EWIW] / len3
@@ -83,10 +84,10 @@ def _substep(k, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no
     # free rate v = v_keep ḃ + v_gain (Bᵀ F_pneu − ∂E/∂b) (viscous term implicit);
     # Bᵀ F_pneu = r (F3 − F1, F4 − F2) with F = A_u p_u − A_l p_l (the gauge offset cancels)
     a_u, a_l = k[K_A_U], k[K_A_L]
-    gen_x = r * ((a_u * pressure[2] - a_l * pressure[6]) - (a_u * pressure[0] - a_l * pressure[4]))
-    gen_y = r * ((a_u * pressure[3] - a_l * pressure[7]) - (a_u * pressure[1] - a_l * pressure[5]))
-    vx = b_dot[0] * k[K_V_KEEP] + (gen_x - grad_x) * k[K_V_GAIN]
-    vy = b_dot[1] * k[K_V_KEEP] + (gen_y - grad_y) * k[K_V_GAIN]
+    gen_x = r * ((a_u * pressure[e, 2] - a_l * pressure[e, 6]) - (a_u * pressure[e, 0] - a_l * pressure[e, 4]))
+    gen_y = r * ((a_u * pressure[e, 3] - a_l * pressure[e, 7]) - (a_u * pressure[e, 1] - a_l * pressure[e, 5]))
+    vx = b_dot[e, 0] * k[K_V_KEEP] + (gen_x - grad_x) * k[K_V_GAIN]
+    vy = b_dot[e, 1] * k[K_V_KEEP] + (gen_y - grad_y) * k[K_V_GAIN]
     # implicit Coulomb friction per axis, v_stop = coulomb · e^{2 μ θ}: ḃ = v − clip(v, −v_stop, v_stop)
     v_stop = math.exp(math.sqrt(theta2) * k[K_TWO_MU]) * k[K_COULOMB]
     vx -= min(max(vx, -v_stop), v_stop)
@@ -103,17 +104,17 @@ def _substep(k, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no
             if radial > 0.0:
                 vx -= radial * nx
                 vy -= radial * ny
-    b[0], b[1], b_dot[0], b_dot[1] = bx, by, vx, vy
+    b[e, 0], b[e, 1], b_dot[e, 0], b_dot[e, 1] = bx, by, vx, vy
 
     # --- pneumatics, the 8 chambers: upper c = j (volume grows with X_j), lower c = 4 + j (shrinks)
     for c in range(8):
         j = c % 4
         if c < 4:
             area = a_u
-            spool_side = spool[j]
+            spool_side = spool[e, j]
         else:
             area = -a_l
-            spool_side = -spool[j]
+            spool_side = -spool[e, j]
         unit = 1.0 if j >= 2 else -1.0  # X_j = unit · r · b_axis
         axis = j % 2
         x_j = unit * r * (bx if axis == 0 else by)
@@ -123,7 +124,7 @@ def _substep(k, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no
         port = k[K_P_FEED] + p_atm if spool_side > 0.0 else p_atm
         # ISO 6358 with the laminar end: pr = p_low / p_high, x = (clip(pr, b, lam) − b)/(1 − b),
         # ψ = min(√(1 − x²), slope · (1 − pr))
-        pc = pressure[c]
+        pc = pressure[e, c]
         hi = max(pc, port)
         pr = min(pc, port) / hi
         x = (min(max(pr, k[K_VB]), k[K_LAM]) - k[K_VB]) * k[K_INV_1MVB]
@@ -134,7 +135,7 @@ def _substep(k, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma: no
         dp = min(max(port - pc, -reach), reach)
         # polytropic compression −n p (dV/dt) dt / V, then p ← max(p + dp − that, floor)
         compression = area * x_dot_j * k[K_N_DT] * pc * inv_v
-        pressure[c] = max(pc + dp - compression, p_floor)
+        pressure[e, c] = max(pc + dp - compression, p_floor)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -155,7 +156,7 @@ def advance_rows(consts, b, b_dot, pressure, spool, integral, ref_prev, command,
                 c = command[e, j]
                 u[j] = min(max(c, -1.0), 1.0) if math.isfinite(c) else 0.0
             for _ in range(n_substeps):
-                _substep(k, b[e], b_dot[e], pressure[e], spool[e], u, dt, p_atm, p_floor)
+                _substep(k, e, b, b_dot, pressure, spool, u, dt, p_atm, p_floor)
             continue
         # the reference ramps from the last one: F_ref,k = start + k · ramp
         for j in range(4):
@@ -165,7 +166,7 @@ def advance_rows(consts, b, b_dot, pressure, spool, integral, ref_prev, command,
         for step in range(1, n_substeps + 1):
             for j in range(4):
                 ref[j] = ramp[j] * step + start[j]
-            _force_command(k, pressure[e], integral[e], ref_prev[e], ref, u, dt)
+            _force_command(k, e, pressure, integral, ref_prev, ref, u, dt)
             for j in range(4):
                 ref_prev[e, j] = ref[j]
-            _substep(k, b[e], b_dot[e], pressure[e], spool[e], u, dt, p_atm, p_floor)
+            _substep(k, e, b, b_dot, pressure, spool, u, dt, p_atm, p_floor)
