@@ -295,3 +295,26 @@ def test_family_margin_equals_scoring_every_member(goal):
             err = np.linalg.norm(fam.vertices((c, j)) - shape.vertices, axis=-1).max(-1) if c.size else [4.5]
             brute = min(np.min(err) / 1.5, 3.0)
         assert fam.margin(shape, goal, (1.0, 3.0, 1.5)) == pytest.approx(brute, abs=1e-12)
+
+
+@pytest.mark.parametrize("goal", ["tip_pose", "tip_position", "vertices"])
+def test_family_margins_of_a_batch_equal_one_by_one(goal):
+    """margins() of several targets at once (and other tolerances) == margin() of each, and
+    == scoring every member for the pose goal."""
+    from cj_envs.envs.lattice_shape import sample_targets
+
+    fam = single_cycle_family(P)
+    rngs = [np.random.default_rng(s) for s in range(12)]
+    refs = [r for r, _ in sample_targets(rngs, [P] * 12, [1, 2, 3] * 4)]
+    shapes = [fl.lattice_shape((0, 0, 0), np.zeros(3), P, r) for r in refs]
+    tips = np.stack([s.tip for s in shapes])
+    verts = np.stack([s.vertices for s in shapes])
+    for tols in ((1.0, 3.0, 1.5), (2.5, 6.0, 3.0)):
+        batch = fam.margins(tips, verts, goal, tols)
+        one = [fam.margin(s, goal, tols) for s in shapes]
+        np.testing.assert_allclose(batch, one, rtol=0, atol=1e-12)
+        if goal == "tip_pose":
+            pos = np.linalg.norm(fam.tips[None, ..., :3, 3] - tips[:, None, None, :3, 3], axis=-1)
+            c = np.clip(np.einsum("smk,nk->nsm", fam.tips[..., :3, 2], tips[:, :3, 2]), -1, 1)
+            brute = np.maximum(pos / tols[0], np.degrees(np.arccos(c)) / tols[1]).min(axis=(1, 2))
+            np.testing.assert_allclose(batch, brute, rtol=0, atol=1e-9)

@@ -210,6 +210,7 @@ class SingleCycleFamily:
         self._level = level  # a vertex moves with the first `level` joints (the sets are nested)
         self._v0 = fl.grid_vertices(params)
         self._tree = None
+        self._pose_trees: dict[tuple[float, float], cKDTree] = {}
 
     def vertices(self, index: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """Vertices of the family, mm: (63, M, 21, 3), or (n, 21, 3) at ``index`` = (selection
@@ -224,41 +225,77 @@ class SingleCycleFamily:
     def margin(self, target: fl.LatticeShape, goal: str, tolerances: tuple[float, float, float]) -> float:
         """The smallest goal error of the family in units of its tolerance; <= 1 means one cycle
         can succeed. ``tolerances`` = (tip position mm, normal deg, largest vertex error mm);
-        for a pose goal the larger of the position and normal ratios counts.
+        for a pose goal the larger of the position and normal ratios counts. The batch of one
+        of :meth:`margins`."""
+        return float(self.margins(target.tip[None], target.vertices[None], goal, tolerances)[0])
 
-        Exact, but only the members near the target are scored: a k-d tree of the family's tip
-        positions gives the nearest one, whose score U bounds the answer, and then every member
-        within U position tolerances (no member farther away can score below U)."""
+    def margins(self, tips: np.ndarray, vertices: np.ndarray, goal: str,
+                tolerances: tuple[float, float, float]) -> np.ndarray:
+        """:meth:`margin` of n targets: tip frames (n, 4, 4) and vertices (n, 21, 3) mm.
+
+        Exact, but only the members near a target are scored: for a pose goal a k-d tree of the
+        family's tip poses scaled by the tolerances gives a near member, whose score U bounds the
+        answer, and then every member within √2·U there (no member farther away can score below
+        U); for the vertex goal the members whose tip is within 3 tolerances. The queries and
+        scores run for all targets at once (the candidates of all targets in one array)."""
         pos_tol, normal_tol_deg, vertex_tol = tolerances
-        tt = target.tip
-        p0 = tt[:3, 3]
+        p0 = np.ascontiguousarray(tips[:, :3, 3])
+        n = p0.shape[0]
         tree, positions, normals = self._tip_index()
         M = self.tips.shape[1]
+        if goal == "tip_position":
+            return tree.query(p0)[0] / pos_tol
         if goal == "vertices":
             # the tip centre is vertex 19, so the largest vertex error is at least its error:
             # only the members within 3 tolerances there need all their vertices
-            idx = np.array(tree.query_ball_point(p0, 3.0 * vertex_tol), dtype=np.int64)
-            if idx.size == 0:
-                return 3.0
-            err = np.linalg.norm(self.vertices((idx // M, idx % M)) - target.vertices, axis=-1).max(axis=-1)
-            return float(min(err.min() / vertex_tol, 3.0))
-        if goal == "tip_position":
-            return float(tree.query(p0)[0]) / pos_tol
+            idx, owner = _flatten(tree.query_ball_point(p0, 3.0 * vertex_tol))
+            out = np.full(n, 3.0)
+            if idx.size:
+                err = np.linalg.norm(self.vertices((idx // M, idx % M)) - vertices[owner], axis=-1).max(axis=-1)
+                np.minimum.at(out, owner, err / vertex_tol)
+            return out
+        tn = tips[:, :3, 2]
 
-        def score(idx: np.ndarray) -> np.ndarray:
-            pos = np.linalg.norm(positions[idx] - p0, axis=-1)
-            c = np.clip(normals[idx] @ tt[:3, 2], -1.0, 1.0)
+        def score(idx: np.ndarray, owner: np.ndarray) -> np.ndarray:
+            pos = np.linalg.norm(positions[idx] - p0[owner], axis=-1)
+            c = np.clip(np.einsum("ij,ij->i", normals[idx], tn[owner]), -1.0, 1.0)
             return np.maximum(pos / pos_tol, np.degrees(np.arccos(c)) / normal_tol_deg)
 
-        bound = float(score(np.array([tree.query(p0)[1]]))[0])
-        idx = np.array(tree.query_ball_point(p0, bound * pos_tol * (1.0 + 1e-9)), dtype=np.int64)
-        return float(min(bound, score(idx).min())) if idx.size else bound
+        # in (position / pos_tol, normal / normal_tol) a member scoring below U lies within
+        # √2·U (the chord between normals is shorter than their angle): the nearest member
+        # there bounds the answer, and the ball of √2 times its score holds every better one
+        pose_tree = self._pose_index(pos_tol, normal_tol_deg)
+        key = np.concatenate([p0 / pos_tol, tn / math.radians(normal_tol_deg)], axis=1)
+        bound = score(pose_tree.query(key)[1], np.arange(n))
+        idx, owner = _flatten(pose_tree.query_ball_point(key, bound * math.sqrt(2.0) * (1.0 + 1e-9)))
+        out = bound.copy()
+        if idx.size:
+            np.minimum.at(out, owner, score(idx, owner))
+        return out
+
+    def _pose_index(self, pos_tol: float, normal_tol_deg: float) -> cKDTree:
+        key = (float(pos_tol), float(normal_tol_deg))
+        if key not in self._pose_trees:
+            _, positions, normals = self._tip_index()
+            self._pose_trees[key] = cKDTree(np.concatenate(
+                [positions / pos_tol, normals / math.radians(normal_tol_deg)], axis=1))
+        return self._pose_trees[key]
 
     def _tip_index(self):
         if self._tree is None:
             positions = np.ascontiguousarray(self.tips[..., :3, 3].reshape(-1, 3))
             self._tree = (cKDTree(positions), positions, np.ascontiguousarray(self.tips[..., :3, 2].reshape(-1, 3)))
         return self._tree
+
+
+def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
+    """The indices of a k-d tree's ball queries (an object array of lists) as one array, and
+    the query each came from."""
+    sizes = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+    if sizes.sum() == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    idx = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])
+    return idx, np.repeat(np.arange(len(lists)), sizes)
 
 
 @functools.lru_cache(maxsize=2)
@@ -336,10 +373,16 @@ def sample_targets(
             pull = np.array([float(rngs[j].uniform(0.2, 1.0)) for j in active]) * room
             st = fl._displacement_core(pb, d[act] + pull, np.full(act.size, np.nan), 1e-9, 1e-8, 60)
         nxt, finished = [], []
+        melted = axes > 0
+        bent = np.all((np.abs(st.angles) >= min_bend_rad) | ~melted, axis=1)
+        good = st.converged & ~st.saturated & ~st.slack & bent
+        g = np.flatnonzero(good)
+        if g.size:  # the cycles that worked solidify, all at once
+            rows = act[g]
+            ra[rows], rb[rows] = fl._solidify_core(ra[rows], rb[rows], axes[g], st.angles[g])
+            d[rows] = L_flat[rows] - st.length[g]
         for r, j in enumerate(active):
-            segs = segs_of[r]
-            bent = np.all(np.abs(st.angles[r, segs]) >= min_bend_rad)
-            if not st.converged[r] or st.saturated[r] or st.slack[r] or not bent:
+            if not good[r]:
                 tries[j] += 1
                 if tries[j] >= max_tries:
                     raise RuntimeError(f"no feasible {n_cycles[j]}-cycle target in {max_tries} tries "
@@ -347,8 +390,7 @@ def sample_targets(
                 restart(j)
                 nxt.append(j)
                 continue
-            ra[j], rb[j] = fl._solidify_core(ra[j], rb[j], axes[r], st.angles[r])
-            d[j] = L_flat[j] - st.length[r]
+            segs = segs_of[r]
             cycles[j].append({"axes": tuple(int(a) for a in axes[r]),
                               "angles": tuple(float(a) for a in st.angles[r]), "displacement_mm": float(d[j])})
             free[j] = [s for s in free[j] if s not in segs]
@@ -643,15 +685,14 @@ class LatticeShapeEnv(CJEnv):
         tols = (self.position_tolerance_mm, self.normal_tolerance_deg, self.vertex_tolerance_mm)
         family = single_cycle_family(self.nominal_params)
 
+        consts = fl._Consts.of(stack_params(list(params)))
+
         def accept(js: list[int], ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
             ok = np.array([n_cycles[j] == 1 for j in js])
             multi = np.flatnonzero(~ok)
             if multi.size:
-                c = fl._Consts.of(stack_params([params[js[m]] for m in multi]))
-                shapes = fl._shape_core(ra[multi], rb[multi], c, eyelets=False)
-                for r, m in enumerate(multi):
-                    one = fl.LatticeShape(shapes.vertices[r], shapes.frames[r], None)
-                    ok[m] = family.margin(one, self.goal, tols) > self.single_cycle_margin
+                shapes = fl._shape_core(ra[multi], rb[multi], consts.take(np.asarray(js)[multi]), eyelets=False)
+                ok[multi] = family.margins(shapes.tip, shapes.vertices, self.goal, tols) > self.single_cycle_margin
             return ok
 
         return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept,
