@@ -207,3 +207,20 @@ def test_info_arrays_have_the_dtypes_of_sync():
             if key not in ("randomized", "reference"):
                 assert np.asarray(i1[key]).dtype == np.asarray(i2[key]).dtype, key
                 assert np.asarray(i1[key]).shape == np.asarray(i2[key]).shape, key
+
+
+def test_pickled_vector_env_continues_identically():
+    import pickle
+
+    env = gym.make_vec(FORCE_ID, num_envs=3, vectorization_mode="vector_entry_point", randomization="moderate")
+    env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        env.step(rng.uniform(-1, 1, (3, 4)).astype(np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(4):
+        a = rng.uniform(-1, 1, (3, 4)).astype(np.float32)
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = clone.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)

@@ -146,6 +146,23 @@ def test_envs_agree_across_engines(env_id, kwargs):
 
 
 @needs_numba
+@pytest.mark.parametrize("mode", ["valve", "force"])
+def test_a_pickled_numba_simulator_continues_identically(mode):
+    import pickle
+
+    sim = WristSimulator(WristParams(), engine="numba")
+    state = sim.rest_state(np.array([[0.3, 0.5], [-1.0, 0.9]]))
+    cmd = np.array([[0.5, -0.5, 0.2, 0.0], [-0.3, 0.4, 0.0, 0.6]]) * (1.0 if mode == "valve" else 20.0)
+    sim.advance_in_place(state, cmd, 20, mode=mode)
+    sim2, state2 = pickle.loads(pickle.dumps((sim, state)))
+    assert sim2.engine == "numba"
+    for _ in range(3):
+        sim.advance_in_place(state, cmd, 20, mode=mode)
+        sim2.advance_in_place(state2, cmd, 20, mode=mode)
+    assert _worst(state, state2) == 0.0
+
+
+@needs_numba
 def test_a_second_process_loads_the_compiled_kernel_from_disk():
     WristSimulator(WristParams(), engine="numba").advance(WristSimulator().rest_state(), np.zeros(4), 2)
     code = (

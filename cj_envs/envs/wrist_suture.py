@@ -404,6 +404,16 @@ class WristSutureEnv(CJEnv):
         self._max_force = self.params.max_force
         self._trace: list[np.ndarray] = []
 
+    def __getstate__(self) -> dict[str, Any]:
+        # pickle copies views as separate arrays: the observation buffer is made again on load
+        state = super().__getstate__()
+        del state["_obs_buf"], state["_obs_views"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._obs_buf, self._obs_views = _obs_buffer((), self.n_preview)
+
     # --- the task (its formulas shared with WristSutureVectorEnv) --------------------------------
     def _observe(self, t: float, prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, Any]]:
         """Observation and tracking info terms of the wrist at time ``t`` (s), in Python floats
@@ -589,6 +599,15 @@ class WristSutureVectorEnv(CJVectorEnv):
         self._max_force: np.ndarray | float = env.nominal_params.max_force
         self._obs_buf, self._obs_views = _obs_buffer((n,), env.n_preview)
         self._obs32 = np.empty(self._obs_buf.shape, np.float32)  # the base class copies what step returns
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()  # pickle copies views as separate arrays: the buffer is made again on load
+        del state["_obs_buf"], state["_obs_views"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._obs_buf, self._obs_views = _obs_buffer((self.num_envs,), self.template.n_preview)
 
     def _observe(self, t: np.ndarray, prev_action: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Observations (float32, (n, obs)) and tracking info terms of every env at times ``t``

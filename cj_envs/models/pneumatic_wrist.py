@@ -767,6 +767,17 @@ class WristSimulator:
             state.force_ref_prev[...] = ref
 
     # --- the numba engine ---------------------------------------------------------------
+    def __getstate__(self) -> dict:
+        # the kernels module does not pickle; it is imported again (from numba's cache) on load
+        state = self.__dict__.copy()
+        state.update(_kernels=None, _kernel_consts={}, _kernel_rows=None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.engine == "numba":
+            self._kernels = _numba_kernels()
+
     def _kernel_constants(self, n: int) -> np.ndarray:
         """The per-env scalar constants of this simulator as rows for the kernel, in the
         columns of ``_wrist_kernels.CONST_NAMES`` then the 8 chamber volumes at X = 0: shape
