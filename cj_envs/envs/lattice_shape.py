@@ -288,6 +288,13 @@ class SingleCycleFamily:
         return self._tree
 
 
+def _stacked(params: Sequence[LatticeParams]) -> LatticeParams:
+    """:func:`stack_params` of a batch's params; the one object itself when every env has it
+    (the nominal batch: no field-by-field comparison of thousands of copies)."""
+    first = params[0]
+    return first if all(p is first for p in params) else stack_params(list(params))
+
+
 def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
     """The indices of a k-d tree's ball queries (an object array of lists) as one array, and
     the query each came from."""
@@ -341,7 +348,7 @@ def sample_targets(
         if n not in (1, 2, 3):
             raise ValueError(f"n_cycles must be 1, 2 or 3, got {n!r}")
     B = len(rngs)
-    c = fl._Consts.of(stack_params(list(params)))
+    c = fl._Consts.of(_stacked(params))
     L_flat = np.broadcast_to((fl.N_EYELETS - 1) * fl._flat(c.a), (B,))
     f_pull = np.broadcast_to(0.9 * fl._flat(c.fmax), (B,))
     ra = np.zeros((B, 3), dtype=np.int64)
@@ -685,7 +692,7 @@ class LatticeShapeEnv(CJEnv):
         tols = (self.position_tolerance_mm, self.normal_tolerance_deg, self.vertex_tolerance_mm)
         family = single_cycle_family(self.nominal_params)
 
-        consts = fl._Consts.of(stack_params(list(params)))
+        consts = fl._Consts.of(_stacked(params))
 
         def accept(js: list[int], ra: np.ndarray, rb: np.ndarray) -> np.ndarray:
             ok = np.array([n_cycles[j] == 1 for j in js])
