@@ -98,7 +98,10 @@ fixes the target shape; ``{"n_cycles": k}`` the number of cycles of the drawn ta
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version. Later, with the same dynamics: faster steps and resets; drawn targets
+  never need more than ``max_tendon_mm`` of tendon (a cap that binds only for params whose
+  creases shorten the tendon by more, e.g. ``tendon_routing="channel"`` or extreme
+  randomization draws: such targets were unreachable); ``params.tendon_routing`` selectable.
 """
 
 from __future__ import annotations

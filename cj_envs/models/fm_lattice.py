@@ -133,6 +133,15 @@ on a :class:`LatticeState` is its batch of one.
 :func:`distal_mask` and :func:`reference_geometry` are memoized with ``functools.lru_cache``:
 pure functions of frozen, hashable values, returned read only.
 
+What a step costs, and what it skips: a lattice whose statics inputs did not change (no bend
+committed, the same compliant axes, the same command, a converged last solve) keeps its
+solution (:func:`_step_core`); a displacement beyond the tendon's geometric reach (every
+melted crease at its shortest eyelet span, a closed form) goes straight to the stall
+equilibrium; the solvers compact their working arrays only when a row leaves, and sums and
+maxima over the three joints are taken by columns (numpy's reductions over a short last axis
+cost ~30x on large batches). ``scripts/bench_fm_lattice.py --numba`` measures the statics
+compiled by numba against this numpy code (an experiment; numba is not a dependency).
+
 Units: mm, N, N·mm, rad, s; temperatures in °C.
 """
 
