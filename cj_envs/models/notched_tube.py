@@ -133,29 +133,62 @@ the saved sweeps (equal times). The error falls only
 ≈ 10× per plain sweep because a beam's bending changes the cones of eq. (8) and with them the
 tension of every segment distal to it, and the weight couples all beams through their frames;
 the secant step removes part of that coupling but the iteration stays one where the hysteretic
-clamps of eq. (8) switch. Measured with ``scripts/bench_vector_notched_tube.py --scaling`` (one
-warm solve from an equilibrium under random pulls to new ones, default params, weight on;
-shared, loaded 2-core machine, so read the trends):
+clamps of eq. (8) switch.
 
-===========  ===============  ==========================  ============================
-beams        one tube (ms)    1024 tubes (ms, µs/tube)    sweeps (one / batch max)
-===========  ===============  ==========================  ============================
-2            7.4              66 (65)                     7 / 8
-4            8.1              125 (122)                   8 / 10
-8            11.9             207 (202)                   9 / 11
-12           7.7              327 (319)                   7 / 11
-16           9.3              429 (419)                   9 / 11
-22           9.3              602 (588)                   9 / 12
-===========  ===============  ==========================  ============================
+Two engines run this solve (``solve_statics(engine=...)``, the envs' ``backend_kwargs={"engine":
+...}``, default ``"auto"``): ``"numpy"``, the reference, batched over the elements as above; and
+``"numba"`` (the ``fast`` extra), a compiled kernel (:mod:`cj_envs.models._notched_tube_kernels`)
+that mirrors it function by function but solves one element at a time in scalar loops, with
+its own Carlson R_F, R_D (duplication) and Jacobi amplitude (AGM) in place of scipy's; the two
+agree to within the solver tolerance (``tests/test_notched_tube_numba.py``). Measured with
+``scripts/bench_vector_notched_tube.py --scaling --compile`` (one warm solve from an equilibrium
+under random pulls to new ones, default params, weight on; shared, loaded 2-core machine, both
+engines in one run, so read the ratios and trends; "one tube" includes the per-call setup,
+which the backend prepares once):
 
-One tube costs about the same whatever its beams, ≈ 1 ms a sweep: numpy's per-call overhead
-(≈ 600 Python-level calls per sweep in the profile; the tension scan along the tube and the
-chain of ring frames for the weight are loops over the beams) dominates. A batch costs
-≈ 27 µs per tube and beam here (≈ 2.4 µs per tube, beam and sweep): elementwise arithmetic on
-(tubes, wires, beams) arrays and the elliptic functions (scipy's ``ellipj`` and ``elliprd``,
-one evaluation per beam and sweep). Growth is slightly
-faster than linear in the beam count because the sweeps grow (a longer chain of friction cones)
-and the batch runs as many sweeps as its slowest element.
+===========  ========================  ===============================  ======================
+beams        one tube (ms)             1024 tubes (ms, µs/tube)         sweeps (one / batch
+             numpy / numba             numpy / numba                    max)
+===========  ========================  ===============================  ======================
+2            2.96 / 0.14               41 (40) / 13 (13)                7 / 8
+4            7.57 / 0.15               73 (71) / 27 (26)                8 / 10
+8            8.21 / 0.18               138 (135) / 82 (81)              9 / 11
+12           3.74 / 0.18               208 (203) / 83 (82)              7 / 11
+16           8.69 / 0.19               297 (290) / 116 (114)            9 / 11
+22           8.22 / 0.23               487 (475) / 224 (219)            9 / 12
+===========  ========================  ===============================  ======================
+
+On numpy one tube costs about the same whatever its beams, ≈ 1 ms a sweep: numpy's per-call
+overhead (≈ 600 Python-level calls per sweep in the profile; the tension scan along the tube
+and the chain of ring frames for the weight are loops over the beams) dominates. A numpy batch
+costs ≈ 17 µs per tube and beam (≈ 2 µs per tube, beam and sweep): elementwise arithmetic on
+(tubes, wires, beams) arrays and scipy's ``ellipj`` and ``elliprd``, one evaluation per beam and
+sweep. The numba kernel has no per-call overhead to speak of (one tube: 0.14–0.23 ms, most of
+it the Python around the call) and costs ≈ 0.8 µs per beam and sweep in a batch, 2.5–3× less
+than numpy's batch: the CEIS of each beam (the AGM amplitude, R_D, three atan2) is most of it,
+then the segments, cones and ring frames. Growth is slightly faster than linear in the beam
+count on both engines because the sweeps grow (a longer chain of friction cones; numpy's batch
+also runs as many sweeps as its slowest element, the kernel stops each tube at its own).
+
+What that gives the envs (same run; Pendulum-v1 and CartPole-v1's vector env as yardsticks):
+
+=================================  ======================  ===================
+env, steps/s                       numpy                   numba
+=================================  ======================  ===================
+single env through ``gym.make``    99 (0.0020× Pendulum)   4,333 (0.087×)
+vector env, N = 1 (env-steps/s)    169 (0.0067× CartPole)  3,651 (0.14×)
+N = 64                             2,203 (0.0021×)         8,758 (0.0085×)
+N = 1024                           3,547 (0.00045×)        11,050 (0.0014×)
+N = 4096                           4,291 (0.00038×)        12,165 (0.0011×)
+=================================  ======================  ===================
+
+The first numba solve in a fresh process compiles the kernel (17 s here, once; numba caches it
+on disk) or loads it from that cache (1.15 s, import included; numpy's first solve: 0.76 s).
+With numba the single env spends a third to a half of its ≈ 0.23 ms step in the kernel (cProfile:
+0.32 of 0.87 s over 2,000 steps, which inflates the Python part) and the rest in Python (the
+solve's wrapper and state, the env's observation, reward and info); the vector env spends
+nearly all of it in the kernel (≈ 80 µs per tube and step at N = 1024): the env layer is not
+what limits it.
 """
 
 from __future__ import annotations
