@@ -221,7 +221,7 @@ class CJVectorEnv(VectorEnv):
             self._elapsed[active] += 1
             truncated = self._truncations(active) & ~terminated
             infos = self._masked(step_infos, active)
-            self._write(self._obs, np.arange(n), obs)
+            self._write(self._obs, slice(None), obs)
             if pending.any():
                 idx = np.flatnonzero(pending)
                 rows, env_infos = self._reset_envs(idx, {})
@@ -238,7 +238,7 @@ class CJVectorEnv(VectorEnv):
         self._elapsed += 1
         truncated = self._truncations(active) & ~terminated
         done = terminated | truncated
-        self._write(self._obs, np.arange(n), obs)
+        self._write(self._obs, slice(None), obs)
         infos = self._masked(step_infos, ~done)
         if done.any():
             idx = np.flatnonzero(done)
@@ -350,7 +350,7 @@ class CJVectorEnv(VectorEnv):
         return np.zeros((self.num_envs, *rows.shape[1:]), dtype=rows.dtype)
 
     @staticmethod
-    def _write(buffer: Any, idx: np.ndarray, rows: Any) -> None:
+    def _write(buffer: Any, idx: np.ndarray | slice, rows: Any) -> None:
         if isinstance(buffer, dict):
             for k in buffer:
                 buffer[k][idx] = rows[k]
