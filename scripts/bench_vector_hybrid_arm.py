@@ -7,7 +7,8 @@ noisy, so the ratios to the yardsticks measured in the same run are what to comp
 2. the native vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``) at
    each N vs CartPole-v1's own vector env at the same N, in env-steps/s (N × steps/s);
 3. the statics solve time against the number of disks (units per segment varied in the
-   params), one problem and a batch of 1024 (warm-started steps of an env-like walk).
+   params), one problem and a batch of 1024 (warm-started steps of an env-like walk whose
+   tensions scale with 10 / disks, without gravity, see ``_time_walk``).
 
 Every figure is the median of ``--repeats`` timed runs of ``--seconds`` each.
 
@@ -89,21 +90,29 @@ def measure(env_id: str, n_envs_list: Sequence[int], seconds: float, repeats: in
     return out
 
 
-def _time_walk(params: HybridArmParams, size: int, seconds: float, seed: int) -> float:
+def _time_walk(params: HybridArmParams, size: int, seconds: float, seed: int, gravity: bool = False) -> float:
     """Median seconds per warm-started solve of ``size`` problems along a random walk of the
-    tensions (±0.5 N a step) and the pitch (±0.05 rad), like an env's delta actions."""
+    tensions and the pitch (±0.05 rad), like an env's delta actions. The tensions (6 N start,
+    ±0.5 N steps, within [2, 20] N) are scaled by 10 / disks, so that every arm bends about as
+    far as the 10-disk one (at full tension a 40-disk arm coils past 2π and finds no nearby
+    equilibrium: that would time the fallback, not the solver). Without ``gravity`` by default:
+    a 40-disk arm sags under its own weight (~1 N of disks on a 500 mm cantilever) into the same
+    coiled regime, whatever the tensions."""
     rng = np.random.default_rng(seed)
     m = params.n_shafts
-    t = rng.uniform(2.0, 12.0, (size, m))
+    scale = 10.0 / params.n_units
+    t = np.full((size, m), 6.0 * scale)
     wrist = np.zeros((size, 3))
-    state = solve_statics_batch(t, params, wrist=wrist)
+    one = solve_statics_batch(t[:1], params, wrist=wrist[:1], gravity=gravity)  # one cold solve, copied to the batch
+    state = dataclasses.replace(one, curvatures=np.repeat(one.curvatures, size, axis=0),
+                                inverse_jacobian=np.repeat(one.inverse_jacobian, size, axis=0))
     times: list[float] = []
     start = time.perf_counter()
     while time.perf_counter() - start < seconds or len(times) < 3:
-        t = np.clip(t + rng.uniform(-0.5, 0.5, (size, m)), 2.0, 20.0)
+        t = np.clip(t + rng.uniform(-0.5, 0.5, (size, m)) * scale, 2.0 * scale, 20.0 * scale)
         wrist[:, 0] = np.clip(wrist[:, 0] + rng.uniform(-0.05, 0.05, size), -1.5, 1.5)
         t0 = time.perf_counter()
-        state = solve_statics_batch(t, params, wrist=wrist, guess=state)
+        state = solve_statics_batch(t, params, wrist=wrist, guess=state, gravity=gravity)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
@@ -129,8 +138,22 @@ def main(argv: Sequence[str] | None = None) -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--disks", type=int, nargs="+", default=[5, 10, 20, 30, 40])
     ap.add_argument("--no-scaling", action="store_true", help="skip table 3")
+    ap.add_argument("--only-scaling", action="store_true", help="table 3 only")
     args = ap.parse_args(argv)
+    if not args.only_scaling:
+        env_tables(args)
+    if not args.no_scaling:
+        batch = 1024
+        scaling = solve_scaling(args.disks, batch, min(args.seconds, 1.0), args.repeats)
+        print("\nwarm-started statics solve vs disks (two equal segments, no gravity), median time per call\n")
+        print(f"| disks | 1 problem (ms) | batch of {batch} (ms) | per problem in the batch (us) |")
+        print("|------:|---------------:|-------------------:|------------------------------:|")
+        for total, row in scaling.items():
+            one, many = row["N=1"], row[f"N={batch}"]
+            print(f"| {total:5d} | {one * 1e3:14.3f} | {many * 1e3:18.2f} | {many / batch * 1e6:29.2f} |")
 
+
+def env_tables(args: argparse.Namespace) -> None:
     res = measure(args.env_id, args.n_envs, args.seconds, args.repeats)
     print(f"single env ({args.env_id} through gym.make, random actions), medians of {args.repeats} x "
           f"{args.seconds:g} s\n")
@@ -144,15 +167,6 @@ def main(argv: Sequence[str] | None = None) -> None:
     for n in args.n_envs:
         ours, cart = res["vector"][n], res["cartpole"][n]
         print(f"| {n:4d} | {ours:21.0f} | {cart:20.0f} | {ours / cart:6.4f} |")
-    if not args.no_scaling:
-        batch = 1024
-        scaling = solve_scaling(args.disks, batch, min(args.seconds, 1.0), args.repeats)
-        print("\nwarm-started statics solve vs number of disks (two equal segments), median time per call\n")
-        print(f"| disks | 1 problem (ms) | batch of {batch} (ms) | per problem in the batch (us) |")
-        print("|------:|---------------:|-------------------:|------------------------------:|")
-        for total, row in scaling.items():
-            one, many = row["N=1"], row[f"N={batch}"]
-            print(f"| {total:5d} | {one * 1e3:14.3f} | {many * 1e3:18.2f} | {many / batch * 1e6:29.2f} |")
 
 
 if __name__ == "__main__":

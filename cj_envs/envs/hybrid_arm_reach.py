@@ -684,6 +684,11 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         (converged, residual) of every row."""
         self._converged[rows] = sol.converged
         self._residual[rows] = sol.residual
+        if len(rows) == self.num_envs and keep.all():  # the usual step: adopt the new arrays, no copies
+            self._curvatures, self._inverse_jacobian = sol.curvatures, sol.inverse_jacobian
+            self._arm = {"tip": sol.tip_position, "approach": sol.approach_direction,
+                         "markers": sol.disk_positions[:, self._markers]}
+            return
         r = rows[keep]
         self._curvatures[r] = sol.curvatures[keep]
         self._inverse_jacobian[r] = sol.inverse_jacobian[keep]

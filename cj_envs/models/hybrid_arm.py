@@ -61,9 +61,44 @@ the gradient of the total potential energy -- elastic + ``Σ T_s L_s`` + gravity
 where ``F_{j−1}`` and ``M_{j−1}`` are the resultant force and moment (about disk j−1's centre,
 in its frame) of every load distal to disk j−1, and ``(v_a, ω_a)`` is the twist of disk j's
 frame per unit change of ``φ_{j,a}``. For a short unit (*) is the moment balance at the unit's
-midpoint; it is the consistent (Ritz) form of the paper's per-unit moment balance. (*) is solved
-by Newton's method with a finite-difference Jacobian and a backtracking line search, warm
-started from ``guess``; non-convergence is reported (``converged``, ``residual``), never hidden.
+midpoint; it is the consistent (Ritz) form of the paper's per-unit moment balance.
+
+A frictionless shaft crosses the cut between disks j−1 and j as one force ``−T d_j`` along its
+chord there (its kink forces at the distal disks telescope), so the shafts' part of (*) for unit
+j is ``T ∂L_j/∂φ_j`` and depends on φ_j alone; only the weights and the tip load need the
+kinematic chain (see :class:`_PCCStatics`).
+
+Solver
+------
+:func:`solve_statics_batch` solves N problems at once (per-problem params via
+:func:`cj_envs.models._params.stack_params`); :func:`solve_statics` is its batch of one, so a
+single env and a vector env compute the same shapes. Per problem, with its own convergence
+mask: a quasi-Newton step with the estimated inverse Jacobian (the previous solve's when warm
+started) is kept when it halves |r|, and the estimate gets Broyden's update (Sherman-Morrison,
+on the inverse, so a step costs a matrix-vector product and no factorization); otherwise a
+finite-difference Jacobian (all columns in one batched residual call) is inverted and its step
+damped by a backtracking line search. A problem left unconverged gets MINPACK's hybrid method
+on its own; non-convergence is reported (``converged``, ``residual``), never hidden, never NaN.
+
+Cost (``scripts/bench_vector_hybrid_arm.py``; warm-started steps of an env-like walk, two equal
+segments; one shared 2-core machine under load, so read the ratios):
+
+======  =================  ===================  =========================
+disks   1 problem (ms)     batch of 1024 (ms)   per problem in batch (µs)
+======  =================  ===================  =========================
+5       0.95               9.8                  9.6
+10      0.82               15.4                 15.1
+20      0.84               45.4                 44.3
+30      0.89               119.7                116.9
+40      0.94               200.2                195.5
+======  =================  ===================  =========================
+
+(no gravity; tensions scaled by 10 / disks so that every arm bends about as far.) One problem
+costs about the same at any size: numpy's per-call overhead. In a batch the cost per problem
+grows like n^1.8, not n: the dense 2n × 2n inverse Jacobian (its matrix-vector products and
+rank-one Broyden updates, O(n²) per iteration) outgrows the residual (O(n), one chain).
+With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where warm-started
+steps stop converging and fall back, which costs ~25× more.
 
 Units: mm, N, N·mm, rad, MPa (= N/mm²); masses in g (weight = m · 1e-3 · g_accel N).
 Pure numpy/scipy, deterministic, no RNG and no gymnasium import.
@@ -626,7 +661,9 @@ def _as_tensions(tensions: Any, params: HybridArmParams) -> np.ndarray:
 
 def _per_problem(value: Any, size: int) -> np.ndarray:
     """A params field (a scalar, or an (N,) array of batched params) as an array of shape (size,)."""
-    return np.broadcast_to(np.asarray(value, dtype=float), (size,))
+    if isinstance(value, np.ndarray) and value.shape == (size,):
+        return value
+    return np.full(size, value, dtype=float)
 
 
 def _check_structure(params: HybridArmParams) -> None:
@@ -683,7 +720,10 @@ class _PCCStatics:
         self.params = params
         self.ell = _per_problem(params.disk_spacing, B)[:, None]  # (B, 1) mm
         self.radius = _per_problem(params.wiring_radius, B)[:, None, None]  # (B, 1, 1) mm
-        self.stiffness = np.broadcast_to(params.unit_EI, (B, n))[..., None] / self.ell[..., None]  # N·mm/rad
+        EI = params.unit_EI
+        self.stiffness = (EI if EI.ndim == 2 else EI[None])[..., None] / self.ell[..., None]  # (B|1, n, 1) N·mm/rad
+        if self.stiffness.shape[0] != B:
+            self.stiffness = np.repeat(self.stiffness, B, axis=0)
         # tension of each shaft in each unit it passes, (B, n, m) N
         self.unit_tensions = tensions[:, None, :] * params.shaft_in_unit.T
         self._sum_coef, self._w_coef = _shaft_coefficients(tuple(params.shaft_angles))
@@ -692,7 +732,7 @@ class _PCCStatics:
         self.tip_local = local["tip_frame"][:, :3, 3]  # (B, 3)
         self.centroid_local = local["wrist_centroid"]  # (B, 3)
         g = 1e-3 * _per_problem(params.gravity_accel, B) * float(bool(gravity))  # N per g
-        disk_weight = g[:, None] * np.broadcast_to(params.disk_point_masses, (B, n + 1))[:, 1:]  # (B, n) N
+        disk_weight = g[:, None] * params.disk_point_masses[..., 1:]  # (B, n) N
         wrist_weight = g * _per_problem(params.wrist_mass, B)
         load = np.zeros((B, 6)) if tip_load is None else np.array(np.broadcast_to(tip_load, (B, 6)))
         load[:, 1] -= g * _per_problem(params.payload_mass, B)  # the payload: one more tip force
@@ -775,23 +815,7 @@ class _PCCStatics:
     def _external(self, S, A, Bc, px, py, t, pux, puy, puz):
         """Resultant force and moment of the weights and the tip load distal to each unit, in the
         unit's base disk frame: two triples of (B, n) arrays."""
-        B, n = px.shape
-        U = np.empty((B, n, 4, 4))  # homogeneous transform of each unit
-        U[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
-        Apx, Apy = A * px, A * py
-        U[..., 0, 0] = 1.0 - Apy * py
-        U[..., 0, 1] = U[..., 1, 0] = Apx * py
-        U[..., 0, 2] = S * py
-        U[..., 1, 1] = 1.0 - Apx * px
-        U[..., 1, 2] = -S * px
-        U[..., 2, 0] = -S * py
-        U[..., 2, 1] = S * px
-        U[..., 2, 2] = 1.0 - A * t
-        U[..., 0, 3], U[..., 1, 3], U[..., 2, 3] = pux, puy, puz
-        T = np.empty((B, n + 1, 4, 4))
-        T[:, 0] = np.eye(4)
-        for j in range(n):
-            T[:, j + 1] = T[:, j] @ U[:, j]
+        T = _chain4(_unit_transforms(S, A, px, py, t, pux, puy, puz))
         R, p = T[..., :3, :3], T[..., :3, 3]
         w = self.disk_weight
         Mx = np.cumsum((w * p[:, 1:, 2])[:, ::-1], axis=1)[:, ::-1]  # Σ_{i≥j} p_i × (0, −w_i, 0)
@@ -817,16 +841,15 @@ class _PCCStatics:
         return F, M
 
     def frames(self, phi: np.ndarray, insertion: np.ndarray) -> dict[str, np.ndarray]:
-        """Disk rotations and centres and the wrist's world frames of shapes φ (B, n, 2)."""
-        R_unit, p_unit = _arc(phi, self.ell)
-        R, p = _chain_from_units(R_unit, p_unit)
-        p[..., 2] += insertion[:, None]
-        D = _to_frames(R[:, -1], p[:, -1])
+        """Disk frames (B, n+1, 4, 4) and the wrist's world frames of shapes φ (B, n, 2)."""
+        T = _chain_from_units(phi, self.ell)
+        T[..., 2, 3] += insertion[:, None]
+        R, p = T[..., :3, :3], T[..., :3, 3]
+        D = T[:, -1]
         local = self.wrist_local
         jaws = (R[:, -1, None] @ local["jaw_points"][..., None])[..., 0] + p[:, -1, None]
         return {
-            "disk_rotations": R,
-            "disk_positions": p,
+            "disk_frames": T,
             "tip_frame": D @ local["tip_frame"],
             "pitch_frame": D @ local["pitch_frame"],
             "roll_frame": D @ local["roll_frame"],
@@ -837,8 +860,8 @@ class _PCCStatics:
         """Total potential energy (B,) N·mm, from the shafts' hole-to-hole lengths (an independent
         computation: the check of :meth:`residual`)."""
         p_ = self.params
-        R_unit, p_unit = _arc(phi, self.ell)
-        R, p = _chain_from_units(R_unit, p_unit)
+        T = _chain_from_units(phi, self.ell)
+        R, p = T[..., :3, :3], T[..., :3, 3]
         holes_local = np.broadcast_to(p_.hole_offsets, (self.size, p_.n_shafts, 3))
         holes = p[:, :, None, :] + np.einsum("bnij,bmj->bnmi", R, holes_local)  # (B, n+1, m, 3)
         lengths = np.linalg.norm(holes[:, 1:] - holes[:, :-1], axis=-1)  # (B, n, m)
@@ -851,17 +874,40 @@ class _PCCStatics:
         return elastic + shaft + grav - work
 
 
-def _chain_from_units(R_unit: np.ndarray, p_unit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Disk rotations (B, n+1, 3, 3) and centres (B, n+1, 3) from the unit transforms (B, n, ...)."""
-    B, n = R_unit.shape[:2]
-    R = np.empty((B, n + 1, 3, 3))
-    p = np.empty((B, n + 1, 3))
-    R[:, 0] = np.eye(3)
-    p[:, 0] = 0.0
+def _unit_transforms(S, A, px, py, t, pux, puy, puz) -> np.ndarray:
+    """Homogeneous transforms (B, n, 4, 4) of the unit arcs from their components (B, n): the
+    rotation ``exp(φ^) = I + S φ^ + A φ^²`` and the end point (pux, puy, puz)."""
+    U = np.empty(px.shape + (4, 4))
+    U[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+    Apx, Apy = A * px, A * py
+    U[..., 0, 0] = 1.0 - Apy * py
+    U[..., 0, 1] = U[..., 1, 0] = Apx * py
+    U[..., 0, 2] = S * py
+    U[..., 1, 1] = 1.0 - Apx * px
+    U[..., 1, 2] = -S * px
+    U[..., 2, 0] = -S * py
+    U[..., 2, 1] = S * px
+    U[..., 2, 2] = 1.0 - A * t
+    U[..., 0, 3], U[..., 1, 3], U[..., 2, 3] = pux, puy, puz
+    return U
+
+
+def _chain4(U: np.ndarray) -> np.ndarray:
+    """Disk frames (B, n+1, 4, 4) in the base frame from the unit transforms (B, n, 4, 4)."""
+    B, n = U.shape[:2]
+    T = np.empty((B, n + 1, 4, 4))
+    T[:, 0] = np.eye(4)
     for j in range(n):
-        p[:, j + 1] = p[:, j] + (R[:, j] @ p_unit[:, j, :, None])[..., 0]
-        R[:, j + 1] = R[:, j] @ R_unit[:, j]
-    return R, p
+        T[:, j + 1] = T[:, j] @ U[:, j]
+    return T
+
+
+def _chain_from_units(phi: np.ndarray, ell: np.ndarray) -> np.ndarray:
+    """Disk frames (B, n+1, 4, 4) of unit rotation vectors φ (B, n, 2) rad, units of ``ell`` mm (B, 1)."""
+    px, py = phi[..., 0], phi[..., 1]
+    t = px * px + py * py
+    S, A, Bc, _, _ = _arc_coefficients(t)
+    return _chain4(_unit_transforms(S, A, px, py, t, ell * A * py, -ell * A * px, ell * (1.0 - Bc * t)))
 
 
 def _flat_problem(
@@ -972,8 +1018,7 @@ class HybridArmStateBatch:
     of :class:`HybridArmState` with a leading axis N (disk frames as rotations and centres)."""
 
     curvatures: np.ndarray  # (N, n, 2) rad/mm
-    disk_rotations: np.ndarray  # (N, n+1, 3, 3)
-    disk_positions: np.ndarray  # (N, n+1, 3) mm
+    disk_frames: np.ndarray  # (N, n+1, 4, 4): disk 0 = base plate (moved by the insertion)
     tip_frame: np.ndarray  # (N, 4, 4)
     jaw_points: np.ndarray  # (N, 2, 3) mm
     pitch_frame: np.ndarray  # (N, 4, 4)
@@ -991,9 +1036,9 @@ class HybridArmStateBatch:
         return len(self.converged)
 
     @property
-    def disk_frames(self) -> np.ndarray:
-        """(N, n+1, 4, 4)."""
-        return _to_frames(self.disk_rotations, self.disk_positions)
+    def disk_positions(self) -> np.ndarray:
+        """(N, n+1, 3) disk centres, mm."""
+        return self.disk_frames[..., :3, 3]
 
     @property
     def tip_position(self) -> np.ndarray:
@@ -1010,7 +1055,7 @@ class HybridArmStateBatch:
         H = self.inverse_jacobian[i]
         return HybridArmState(
             curvatures=self.curvatures[i],
-            disk_frames=_to_frames(self.disk_rotations[i], self.disk_positions[i]),
+            disk_frames=self.disk_frames[i],
             tip_frame=self.tip_frame[i],
             jaw_points=self.jaw_points[i],
             pitch_frame=self.pitch_frame[i],
