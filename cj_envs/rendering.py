@@ -1,19 +1,41 @@
 """Offscreen matplotlib drawing for ``render_mode="rgb_array"`` (no pyplot, no global state).
 
-Each env keeps one :class:`Canvas` and redraws its axes every frame; the figure is made once,
-so a frame costs the drawing only. The canvas is not pickled (envs drop it in ``__getstate__``
-and make it again on the next render).
+Each env keeps one :class:`Canvas`; the figure is made once. Two ways to draw on it:
+
+* **redraw** (:meth:`Canvas.to_rgb`): the env clears and redraws its axes every frame
+  (``canvas.ax.cla()``, then plot). Simple; a 3D frame costs 70-250 ms, most of it the axes,
+  panes, grid and tick labels, drawn again each time.
+* **scene** (:meth:`Canvas.frame`): the env makes its artists once, on the first frame
+  (:meth:`Canvas.animate` registers those that change: the manipulator, the target, the trail,
+  the texts), and afterwards only updates their data. The figure is drawn once without the
+  animated artists and kept as a background bitmap; a frame restores that bitmap and draws the
+  animated artists over it (matplotlib's blitting). Axes limits, ticks and legends belong to the
+  background and so must not change between frames; :meth:`Canvas.invalidate` redraws it when
+  they do (e.g. a time axis that grows). A 3D frame then costs a few milliseconds.
+
+Text is the dear part of a frame (matplotlib renders it glyph by glyph, ~0.1 ms a character):
+:class:`TextFields` draws a caption's fixed words with the background and only its numbers each
+frame.
+
+A 3D artist that changes should be a line (``ax.plot``, with markers for points): a
+``Line3D`` projects itself when drawn, while 3D collections (``scatter``) are projected by the
+axes' own ``draw`` and would not move. The canvas, its artists and its background are not pickled
+(envs drop the canvas in ``__getstate__`` and make it again on the next render).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import Any
+
 import numpy as np
 
-__all__ = ["Canvas", "constant_curvature_arc"]
+__all__ = ["Canvas", "TextFields", "constant_curvature_arc", "set_line_3d"]
 
 
 class Canvas:
-    """A matplotlib figure on an Agg canvas, ``width`` × ``height`` pixels."""
+    """A matplotlib figure on an Agg canvas, ``width`` × ``height`` pixels, with one axes
+    (``ax``, filling the figure as ``add_subplot(1, 1, 1)`` does); more with :meth:`add_axes`."""
 
     def __init__(self, width: int = 480, height: int = 480, *, projection: str | None = None, dpi: int = 80):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -22,11 +44,143 @@ class Canvas:
         self.figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
         self._agg = FigureCanvasAgg(self.figure)
         self.ax = self.figure.add_subplot(1, 1, 1, projection=projection)
+        #: the scene's changing artists by name (empty until the env has made its scene)
+        self.artists: dict[str, Any] = {}
+        #: further axes by name (:meth:`add_axes`)
+        self.axes: dict[str, Any] = {}
+        #: captions by name (:class:`TextFields`)
+        self.texts: dict[str, TextFields] = {}
+        self._background: Any = None
+
+    @property
+    def has_scene(self) -> bool:
+        """True once artists were registered with :meth:`animate` (the scene is made)."""
+        return bool(self.artists)
+
+    def add_axes(self, name: str, rect: Sequence[float], *, projection: str | None = None) -> Any:
+        """A further axes at ``rect`` = (left, bottom, width, height) in figure fractions, kept
+        as ``axes[name]``."""
+        if name in self.axes:
+            raise ValueError(f"an axes named {name!r} exists")
+        self._background = None
+        self.axes[name] = self.figure.add_axes(rect, projection=projection)
+        return self.axes[name]
+
+    def animate(self, name: str, artist: Any) -> Any:
+        """Register ``artist`` as changing from frame to frame (drawn over the background by
+        :meth:`frame`, in registration order); returns it. ``name`` is its key in :attr:`artists`."""
+        if name in self.artists:
+            raise ValueError(f"an artist named {name!r} is already registered")
+        artist.set_animated(True)
+        self.artists[name] = artist
+        return artist
+
+    def invalidate(self) -> None:
+        """Draw the background again on the next :meth:`frame` (limits, ticks or legends changed)."""
+        self._background = None
+
+    def frame(self) -> np.ndarray:
+        """The scene as an (height, width, 3) uint8 array: the kept background with the animated
+        artists drawn over it in their current state."""
+        agg = self._agg
+        if self._background is None:
+            agg.draw()  # everything but the animated artists, which matplotlib leaves out of a full draw
+            self._background = agg.copy_from_bbox(self.figure.bbox)
+        else:
+            agg.restore_region(self._background)
+        renderer = agg.get_renderer()
+        for artist in self.artists.values():
+            if artist.get_visible():
+                artist.draw(renderer)
+        return np.asarray(agg.buffer_rgba())[..., :3].copy()
 
     def to_rgb(self) -> np.ndarray:
-        """The current drawing as an (height, width, 3) uint8 array."""
+        """The current drawing (a full draw) as an (height, width, 3) uint8 array."""
         self._agg.draw()
+        self._background = None  # a redraw may have changed what a kept background shows
         return np.asarray(self._agg.buffer_rgba())[..., :3].copy()
+
+
+class TextFields:
+    """Lines of monospaced text on a :class:`Canvas` whose fixed words are part of the background
+    and whose fields are drawn each frame (see the module docstring on the cost of text).
+
+    ``template`` is a format string whose fields all give a width, e.g.
+    ``"step {step:3d}: error {err:6.2f} mm\\nforce {f:5.1f} N"``; each field is its own small
+    animated text at its column, so a value wider than its field runs into the words after it.
+    ``x``, ``y``: the anchor in figure fractions, at the top of the first line; ``ha``: how the
+    block sits on it (``"center"`` or ``"left"``).
+    """
+
+    def __init__(self, canvas: Canvas, name: str, template: str, *, x: float = 0.5, y: float = 0.985,
+                 fontsize: float = 10.0, ha: str = "center", color: str = "black") -> None:
+        import re
+        from string import Formatter
+
+        from matplotlib.font_manager import FontProperties
+        from matplotlib.transforms import offset_copy
+
+        if ha not in ("center", "left"):
+            raise ValueError(f"ha must be 'center' or 'left', got {ha!r}")
+        if name in canvas.texts:
+            raise ValueError(f"a caption named {name!r} exists")
+        fig = canvas.figure
+        prop = FontProperties(family="monospace", size=fontsize)
+        probe = "0" * 20
+        width_px = canvas._agg.get_renderer().get_text_width_height_descent(probe, prop, ismath=False)[0]
+        char_pt = width_px / len(probe) * 72.0 / fig.dpi  # monospaced: every character this wide
+        line_pt = 1.3 * fontsize
+        lines = []
+        for line in template.split("\n"):
+            fixed, fields, col = [], [], 0
+            for literal, field, spec, conversion in Formatter().parse(line):
+                fixed.append(literal)
+                col += len(literal)
+                if field is None:
+                    continue
+                width = re.match(r"^(?:.?[<>=^])?[-+ ]?[z#]?0?(\d*)", spec or "").group(1)
+                if not width or conversion:
+                    raise ValueError(f"field {{{field}}} of {template!r} needs a width in its format, e.g. "
+                                     f"{{{field}:6.2f}} (and no !conversion)")
+                fields.append((field, spec, col))
+                fixed.append(" " * int(width))
+                col += int(width)
+            lines.append(("".join(fixed), fields))
+        left = -0.5 * max(len(fixed) for fixed, _ in lines) * char_pt if ha == "center" else 0.0
+        self._fields: list[tuple[Any, str, str]] = []
+        for i, (fixed, fields) in enumerate(lines):
+            # baselines, not tops, line the pieces up: a top depends on the glyphs of each piece
+            def at(col: int, i: int = i) -> Any:
+                return offset_copy(fig.transFigure, fig=fig, x=left + col * char_pt,
+                                   y=-(i + 1) * line_pt + 0.25 * fontsize, units="points")
+
+            fig.text(x, y, fixed, transform=at(0), fontproperties=prop, va="baseline", ha="left", color=color)
+            for field, spec, col in fields:
+                text = fig.text(x, y, "", transform=at(col), fontproperties=prop, va="baseline", ha="left",
+                                color=color)
+                self._fields.append((canvas.animate(f"{name}[{len(self._fields)}].{field}", text), field, spec))
+        canvas.texts[name] = self
+        canvas.invalidate()
+
+    @property
+    def names(self) -> set[str]:
+        """The template's field names."""
+        return {field for _, field, _ in self._fields}
+
+    def set(self, **values: Any) -> None:
+        """Give every field its value (formatted by the template's spec)."""
+        missing = self.names - set(values)
+        if missing:
+            raise KeyError(f"no value for the fields {sorted(missing)}")
+        for text, field, spec in self._fields:
+            text.set_text(format(values[field], spec))
+
+
+def set_line_3d(line: Any, points: np.ndarray) -> None:
+    """Give a 3D line (``Line3D``) the points (k, 3); an empty array hides it."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    line.set_visible(len(pts) > 0)
+    line.set_data_3d(pts[:, 0], pts[:, 1], pts[:, 2])
 
 
 def constant_curvature_arc(length: float, theta: float, delta: float, n: int = 30) -> np.ndarray:

@@ -181,7 +181,7 @@ def test_render_shows_the_pose():
     for _ in range(20):
         env.step(np.array([1.0, 0.0, -1.0, 0.0], np.float32))
     f1 = env.render()
-    assert f0.shape == (480, 480, 3)
+    assert f0.shape == (480, 720, 3)  # the 3D view and the angle traces
     assert np.mean(np.abs(f0.astype(int) - f1.astype(int))) > 0.5
 
 

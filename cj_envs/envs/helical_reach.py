@@ -390,7 +390,7 @@ class _HelicalReachBase(CJEnv):
         else:
             batch.reset(_ROW0, pulls=noise * self.max_pull)
         self._prev_action = np.zeros((1, self.n_cables))
-        self._trace = []
+        self._trace = [self.backend.tip_position()] if self.render_mode is not None else []
         obs, info = self._measure(batch, self._target_position, self._target_axis, self._prev_action)
         info = _info_row(info, 0)
         info["randomized"] = randomized
@@ -454,26 +454,25 @@ class _HelicalReachBase(CJEnv):
         }
 
     # --- rendering ----------------------------------------------------------------------
+    #: colours of the joints by their peak stress (σ/σ_y): healthy (proximal, distal), near yield, yielded
+    _HEALTHY = ("tab:blue", "tab:cyan")
+    _NEAR_YIELD, _YIELDED = "tab:orange", "tab:red"
+
     def _joint_points(self) -> list[tuple[np.ndarray, float]]:
         """Centre-line points (k, 3) of each joint with its yield ratio."""
         raise NotImplementedError
 
-    def _render_frame(self) -> np.ndarray:
-        canvas = self._get_canvas(projection="3d")
-        ax = canvas.ax
-        ax.cla()
-        for k, (pts, ratio) in enumerate(self._joint_points()):
-            healthy = ("tab:blue", "tab:cyan")[k % 2]  # proximal, distal
-            color = "tab:red" if ratio > 1.0 else ("tab:orange" if ratio > 0.8 else healthy)
-            ax.plot(*pts.T, color=color, lw=6, solid_capstyle="butt")
-        tip, axis = self.backend.tip_position(), self.backend.tip_axis()
-        ax.plot(*np.stack([tip, tip + 8.0 * axis]).T, color="dimgray", lw=3)  # the distal functional part
-        tgt, tgt_axis = self._target_position[0], self._target_axis[0]
-        ax.scatter(*tgt, color="tab:green", s=60, depthshade=False)
-        ax.plot(*np.stack([tgt, tgt + 8.0 * tgt_axis]).T, "--", color="tab:green", lw=2)
-        if len(self._trace) > 1:
-            ax.plot(*np.array(self._trace).T, color="tab:blue", lw=1, alpha=0.4)
-        ax.plot([0, 0], [0, 0], [-10, 0], color="k", lw=8)  # the assembly part
+    def _joint_colour(self, k: int, ratio: float) -> str:
+        return self._YIELDED if ratio > 1.0 else self._NEAR_YIELD if ratio > 0.8 else self._HEALTHY[k % 2]
+
+    def _make_scene(self, canvas: Any) -> None:
+        """The figure's artists, made on the first frame; later frames update their data."""
+        from matplotlib.lines import Line2D
+
+        from cj_envs.rendering import TextFields
+
+        ax, fig = canvas.ax, canvas.figure
+        ax.set_position([0.0, 0.13, 1.0, 0.78])
         L = self._total_length()
         side = 0.75 * L  # the tip stays within ~0.7 L sideways at the largest bends
         ax.set_xlim(-side, side)
@@ -482,14 +481,50 @@ class _HelicalReachBase(CJEnv):
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
+        ax.plot([0, 0], [0, 0], [-10, 0], color="k", lw=8)  # the assembly part
+        empty = np.zeros((0, 3))
+        canvas.animate("trail", ax.plot(*empty.T, color="tab:blue", lw=1, alpha=0.4)[0])
+        for k in range(self.n_cables // 2):
+            canvas.animate(f"joint{k}", ax.plot(*empty.T, lw=6, solid_capstyle="butt")[0])
+        canvas.animate("tool", ax.plot(*empty.T, color="dimgray", lw=3)[0])
+        canvas.animate("target_axis", ax.plot(*empty.T, "--", color="tab:green", lw=2)[0])
+        canvas.animate("target", ax.plot(*empty.T, "o", color="tab:green", ms=8)[0])
+        n = self.n_cables
+        longest = max(len(m) for m in MATERIALS) * (n // 2) + 3 * (n // 2 - 1)  # "proximal + distal"
+        TextFields(canvas, "title", "tip error {tip:6.2f} mm   axis error {axis:5.1f}°   peak σ/σ_y = {ratio:4.2f}\n"
+                   f"cable tensions [{{forces:{6 * n - 1}s}}] N   {{material:<{longest}s}}", fontsize=9)
+        names = ("joint",) if self.n_cables == 2 else ("proximal joint", "distal joint")
+        handles = [Line2D([], [], color=self._HEALTHY[k], lw=5, label=f"{name}, σ/σ_y ≤ 0.8")
+                   for k, name in enumerate(names)]
+        handles += [
+            Line2D([], [], color=self._NEAR_YIELD, lw=5, label="0.8 < σ/σ_y ≤ 1 (near yield)"),
+            Line2D([], [], color=self._YIELDED, lw=5, label="σ/σ_y > 1 (yielded: episode ends)"),
+            Line2D([], [], color="dimgray", lw=3, label="tip axis (8 mm)"),
+            Line2D([], [], color="tab:green", marker="o", ls="--", lw=2, label="target position, axis"),
+            Line2D([], [], color="tab:blue", lw=1, alpha=0.5, label="tip trail"),
+        ]
+        fig.legend(handles=handles, loc="lower center", ncol=2, fontsize=7.5, frameon=False)
+
+    def _render_frame(self) -> np.ndarray:
+        from cj_envs.rendering import set_line_3d
+
+        canvas = self._get_canvas(projection="3d")
+        if not canvas.has_scene:
+            self._make_scene(canvas)
+        art = canvas.artists
+        for k, (pts, ratio) in enumerate(self._joint_points()):
+            set_line_3d(art[f"joint{k}"], pts)
+            art[f"joint{k}"].set_color(self._joint_colour(k, ratio))
+        tip, axis = self.backend.tip_position(), self.backend.tip_axis()
+        set_line_3d(art["tool"], np.stack([tip, tip + 8.0 * axis]))  # the distal functional part
+        tgt, tgt_axis = self._target_position[0], self._target_axis[0]
+        set_line_3d(art["target"], tgt)
+        set_line_3d(art["target_axis"], np.stack([tgt, tgt + 8.0 * tgt_axis]))
+        set_line_3d(art["trail"], np.array(self._trace) if len(self._trace) > 1 else np.zeros((0, 3)))
         e = self._errors()
-        forces = ", ".join(f"{f:5.1f}" for f in e["cable_forces_n"])
-        ax.set_title(
-            f"{self._title()}  error {e['tip_error_mm']:5.2f} mm / {e['axis_error_deg']:4.1f}°\n"
-            f"tensions [{forces}] N   σ/σ_y = {e['yield_ratio']:.2f}",
-            fontsize=9,
-        )
-        return canvas.to_rgb()
+        canvas.texts["title"].set(tip=e["tip_error_mm"], axis=e["axis_error_deg"], ratio=e["yield_ratio"],
+                                  forces=" ".join(f"{f:5.1f}" for f in e["cable_forces_n"]), material=self._title())
+        return canvas.frame()
 
     def _title(self) -> str:
         return ""

@@ -253,7 +253,10 @@ class NotchedTubeReachEnv(CJEnv):
         self._step = 0
         self._target_index = 0
         self._tip_seen = self._target.copy()
+        # for the frames: tips (mm) and commands of the steps, the episode's set-points (mm)
         self._trail: list[np.ndarray] = []
+        self._command_trail: list[np.ndarray] = []
+        self._set_points: list[np.ndarray] = []
 
     # --- the task's arithmetic, batched over a leading axis ---------------------------------
     def wire_pulls(self, command: np.ndarray) -> np.ndarray:
@@ -337,7 +340,9 @@ class NotchedTubeReachEnv(CJEnv):
         self._target_index = 0
         self._target = self._draw_target()
         self._tip_seen = self._observe_tip()
-        self._trail = [self.backend.tip_position()]
+        self._trail, self._command_trail, self._set_points = [], [], [self._target.copy()]
+        if self.render_mode is not None:
+            self._record_frame_data()
         info = self._info(0.0, False)
         info["randomized"] = randomized
         return self._obs(), info
@@ -381,9 +386,10 @@ class NotchedTubeReachEnv(CJEnv):
             info["hold_end"] = True
             self._target_index += 1
             self._target = self._draw_target()
+            self._set_points.append(self._target.copy())
         self._tip_seen = self._observe_tip()
         if self.render_mode is not None:
-            self._trail.append(tip.copy())
+            self._record_frame_data()
         return self._obs(), info["reward_dist"] + info["reward_ctrl"] + info["reward_success"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
@@ -405,33 +411,88 @@ class NotchedTubeReachEnv(CJEnv):
         }
 
     # --- rendering ----------------------------------------------------------------------
-    def _render_frame(self) -> np.ndarray:
-        canvas = self._get_canvas(projection="3d")
+    _FRAME_SIZE = (720, 480)  # px: the 3D view (left) and the hysteresis panel (right)
+
+    def _record_frame_data(self) -> None:
+        """What the frames draw of the episode so far: the tip (mm) and the command of each step."""
+        self._trail.append(self.backend.tip_position())
+        self._command_trail.append(self._command.copy())
+
+    def _make_scene(self, canvas: Any) -> None:
+        """The figure's artists, made on the first frame; later frames update their data."""
+        from matplotlib.lines import Line2D
+
+        from cj_envs.rendering import TextFields
+
         ax = canvas.ax
-        ax.cla()
-        p = self.params
-        bb = self.backend.backbone()
+        ax.set_position([-0.03, 0.08, 0.68, 0.82])
+        p = self.nominal_params
         reach = p.tube_length - p.base_length
-        shaft = np.array([[0.0, 0.0, p.base_length - 5.0], bb[1]])  # the end of the rigid tube
-        ax.plot(*shaft.T, color="dimgray", lw=7, solid_capstyle="butt")
-        ax.plot(*bb[1:].T, color="tab:blue", lw=5)
-        ax.scatter(*bb[3::2].T, color="navy", s=12, depthshade=False)  # rings
-        ax.scatter(*self._target, color="tab:orange", marker="*", s=160, depthshade=False, label="target")
-        trail = np.array(self._trail)
-        if len(trail) > 1:
-            ax.plot(*trail.T, color="tab:blue", lw=1, alpha=0.5)
-        ax.set_xlim(-0.6 * reach, 0.6 * reach)
-        ax.set_ylim(-0.6 * reach, 0.6 * reach)
+        side = 0.6 * reach
+        ax.set_xlim(-side, side)
+        ax.set_ylim(-side, side)
         ax.set_zlim(p.base_length - 5, p.tube_length + 5)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
-        pulls = self.backend.wire_pulls()
-        err = float(_tip_error(self.backend.tip_position(), self._target))
-        ax.set_title(f"step {self._step}, target {self._target_index}: error {err:5.2f} mm\n"
-                     f"wire pulls (N): {np.array2string(pulls, precision=1, suppress_small=True)}", fontsize=10)
-        ax.legend(loc="upper left", fontsize=8)
-        return canvas.to_rgb()
+        empty = np.zeros((0, 3))
+        canvas.animate("trail", ax.plot(*empty.T, color="tab:blue", lw=1, alpha=0.5)[0])
+        canvas.animate("shaft", ax.plot(*empty.T, color="dimgray", lw=7, solid_capstyle="butt")[0])
+        canvas.animate("tube", ax.plot(*empty.T, color="tab:blue", lw=5)[0])
+        canvas.animate("rings", ax.plot(*empty.T, "o", color="navy", ms=3.5)[0])
+        canvas.animate("set_points", ax.plot(*empty.T, "*", color="tab:orange", mfc="none", ms=11)[0])
+        canvas.animate("target", ax.plot(*empty.T, "*", color="tab:orange", ms=15)[0])
+        ax.legend(handles=[
+            Line2D([], [], color="tab:blue", lw=5, marker="o", mfc="navy", mec="navy", ms=3.5,
+                   label=f"notched part ({reach:.0f} mm), rings"),
+            Line2D([], [], color="tab:orange", marker="*", ls="none", ms=12, label="target (this set-point)"),
+            Line2D([], [], color="tab:orange", marker="*", mfc="none", ls="none", ms=10, label="earlier set-points"),
+            Line2D([], [], color="tab:blue", lw=1, alpha=0.6, label="tip trail"),
+        ], loc="upper left", fontsize=7.5, frameon=False)
+        # hysteresis: the tip against the command of its axis; the same pull gives another tip on the way back
+        panel = canvas.add_axes("hysteresis", [0.71, 0.12, 0.27, 0.7])
+        panel.set_xlim(-1.05, 1.05)
+        panel.set_ylim(-side, side)
+        panel.set_xlabel("command u (fraction of max_pull)", fontsize=9)
+        panel.set_ylabel("tip x, y (mm)")
+        panel.grid(alpha=0.3)
+        panel.tick_params(labelsize=8)
+        for axis, colour in (("x", "tab:blue"), ("y", "tab:red")):
+            canvas.animate(f"loop_{axis}", panel.plot([], [], color=colour, lw=1.5, label=f"tip {axis} vs u_{axis}")[0])
+            canvas.animate(f"now_{axis}", panel.plot([], [], "o", color=colour, ms=5)[0])
+            canvas.animate(f"target_{axis}", panel.axhline(0.0, color=colour, ls="--", lw=1, label=f"target {axis}"))
+        panel.legend(handles=[canvas.artists[k] for k in ("loop_x", "target_x", "loop_y", "target_y")],
+                     loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, fontsize=7.5, frameon=False,
+                     handlelength=1.5, columnspacing=0.8)
+        TextFields(canvas, "title", "step {step:3d}, set-point {set_point:1d}: tip error {error:6.2f} mm\n"
+                   "wire pulls (N): +x {px:4.1f}  −x {mx:4.1f}  +y {py:4.1f}  −y {my:4.1f}   "
+                   "command u = ({ux:+5.2f}, {uy:+5.2f})", fontsize=9.5)
+
+    def _render_frame(self) -> np.ndarray:
+        from cj_envs.rendering import set_line_3d
+
+        canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
+        if not canvas.has_scene:
+            self._make_scene(canvas)
+        art = canvas.artists
+        bb = self.backend.backbone()
+        set_line_3d(art["shaft"], np.array([[0.0, 0.0, self.params.base_length - 5.0], bb[1]]))  # the rigid tube
+        set_line_3d(art["tube"], bb[1:])
+        set_line_3d(art["rings"], bb[3::2])
+        set_line_3d(art["target"], self._target)
+        set_line_3d(art["set_points"], np.array(self._set_points[:-1]).reshape(-1, 3))
+        trail = np.array(self._trail).reshape(-1, 3)
+        set_line_3d(art["trail"], trail if len(trail) > 1 else np.zeros((0, 3)))
+        commands = np.array(self._command_trail).reshape(-1, 2)
+        for k, axis in enumerate("xy"):
+            art[f"loop_{axis}"].set_data(commands[:, k], trail[:, k])
+            art[f"now_{axis}"].set_data(commands[-1:, k], trail[-1:, k])
+            art[f"target_{axis}"].set_ydata([self._target[k]] * 2)
+        px, mx, py, my = self.backend.wire_pulls()[self._wires]
+        canvas.texts["title"].set(step=self._step, set_point=self._target_index + 1,
+                                  error=float(_tip_error(self.backend.tip_position(), self._target)),
+                                  px=px, mx=mx, py=py, my=my, ux=self._command[0], uy=self._command[1])
+        return canvas.frame()
 
 
 class NotchedTubeReachVectorEnv(CJVectorEnv):

@@ -402,7 +402,8 @@ class WristSutureEnv(CJEnv):
         self._step = 0
         self._prev_action = np.zeros(4)
         self._max_force = self.params.max_force
-        self._trace: list[np.ndarray] = []
+        self._trace: list[np.ndarray] = []  # tip positions (mm) and angles (deg) for the frames
+        self._angle_trace: list[tuple[float, ...]] = []
 
     def __getstate__(self) -> dict[str, Any]:
         # pickle copies views as separate arrays: the observation buffer is made again on load
@@ -476,8 +477,10 @@ class WristSutureEnv(CJEnv):
         noise = self.np_random.uniform(-self.init_noise, self.init_noise, 2)
         q0 = _start_pose(self.reference.bending_vector(0.0), noise, 0.98 * self.params.theta_max)
         self.backend.reset(q=q0)
-        self._trace = []
         obs, info = self._observe(self._t, self._prev_action)
+        self._trace, self._angle_trace = [], []
+        if self.render_mode is not None:
+            self._record_frame_data(info)
         info["randomized"] = randomized
         info["reference"] = dict(self.reference.__dict__)
         return obs, info
@@ -494,7 +497,7 @@ class WristSutureEnv(CJEnv):
         info.update(self._reward_terms(_FloatMath, info["tracking_error_deg"], a, self._prev_action))
         self._prev_action = a
         if self.render_mode is not None:
-            self._trace.append(self._tip_points(self.backend.joint_position())[-1])
+            self._record_frame_data(info)
         return obs, info["reward_tracking"] + info["reward_ctrl"] + info["reward_rate"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
@@ -515,6 +518,8 @@ class WristSutureEnv(CJEnv):
         return out
 
     # --- rendering ----------------------------------------------------------------------
+    _FRAME_SIZE = (720, 480)  # px: the 3D view (left) and the angle traces (right)
+
     def _tip_points(self, q: np.ndarray) -> np.ndarray:
         from cj_envs.rendering import constant_curvature_arc
 
@@ -523,45 +528,108 @@ class WristSutureEnv(CJEnv):
             delta, theta = delta + math.pi, -theta
         return constant_curvature_arc(self.params.L, theta, delta)
 
-    def _render_frame(self) -> np.ndarray:
-        canvas = self._get_canvas(projection="3d")
+    def _record_frame_data(self, info: Mapping[str, Any]) -> None:
+        """What the frames draw of the episode so far: the tip trail and the angles (deg)."""
+        self._trace.append(self._tip_points(self.backend.joint_position())[-1])
+        self._angle_trace.append((info["t"], *info["q_deg"], *info["q_ref_deg"]))
+
+    def _trace_horizon(self) -> float:
+        """The time axis of the angle traces (s): the episode's length, doubled when it is passed."""
+        steps = getattr(self.spec, "max_episode_steps", None) or 500
+        horizon = steps * self.dt
+        while horizon < self._t:
+            horizon *= 2
+        return horizon
+
+    def _make_scene(self, canvas: Any) -> None:
+        """The figure's artists, made on the first frame; later frames update their data."""
+        from matplotlib.lines import Line2D
+
+        from cj_envs.rendering import TextFields
+
         ax = canvas.ax
-        ax.cla()
-        L = self.params.L
-        q = self.backend.joint_position()
-        arc = self._tip_points(q)
-        ref = self._tip_points(self.reference.q(self._t))
-        ax.plot(*ref.T, "--", color="tab:orange", lw=2, label="reference")
-        ax.plot(*arc.T, color="tab:blue", lw=5, label="wrist")
-        ax.scatter(*ref[-1], color="tab:orange", s=60, depthshade=False, zorder=5)
-        # gripper jaw and needle along the tip tangent
-        tangent = arc[-1] - arc[-2]
-        tangent /= np.linalg.norm(tangent)
-        jaw = np.stack([arc[-1], arc[-1] + 6.0 * tangent])
-        ax.plot(*jaw.T, color="dimgray", lw=4)
-        side = np.cross(tangent, [0.0, 0.0, 1.0])
-        side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
-        ang = np.linspace(0, np.pi, 20)
-        centre = jaw[1] + 4.0 * side
-        needle = centre + 4.0 * (-np.cos(ang)[:, None] * side + np.sin(ang)[:, None] * tangent)
-        ax.plot(*needle.T, color="silver", lw=2)
-        ax.plot([0, 0], [0, 0], [-12, 0], color="k", lw=8)  # the 10 mm shaft
-        if len(self._trace) > 1:
-            ax.plot(*np.array(self._trace).T, color="tab:blue", lw=1, alpha=0.4)
+        ax.set_position([-0.03, 0.1, 0.68, 0.8])
+        L = self.nominal_params.L
         ax.set_xlim(-L, L)
         ax.set_ylim(-L, L)
         ax.set_zlim(-12, L + 8)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
+        ax.plot([0, 0], [0, 0], [-12, 0], color="k", lw=8)  # the 10 mm shaft
+        empty = np.zeros((0, 3))
+        canvas.animate("trail", ax.plot(*empty.T, color="tab:blue", lw=1, alpha=0.4)[0])
+        canvas.animate("reference", ax.plot(*empty.T, "--", color="tab:orange", lw=2)[0])
+        canvas.animate("reference_tip", ax.plot(*empty.T, "o", color="tab:orange", ms=8)[0])
+        canvas.animate("wrist", ax.plot(*empty.T, color="tab:blue", lw=5)[0])
+        canvas.animate("jaw", ax.plot(*empty.T, color="dimgray", lw=4)[0])
+        canvas.animate("needle", ax.plot(*empty.T, color="silver", lw=2)[0])
+        ax.legend(handles=[
+            Line2D([], [], color="tab:blue", lw=5, label="wrist (L = 20 mm)"),
+            Line2D([], [], color="tab:orange", ls="--", marker="o", lw=2, label="reference pose q_ref(t)"),
+            Line2D([], [], color="dimgray", lw=4, label="gripper jaw"),
+            Line2D([], [], color="silver", lw=2, label="needle"),
+            Line2D([], [], color="tab:blue", lw=1, alpha=0.5, label="tip trail"),
+        ], loc="upper left", fontsize=7.5, frameon=False)
+        # the angles against their references over the episode
+        panel = canvas.add_axes("angles", [0.7, 0.13, 0.28, 0.7])
+        panel.set_xlim(0.0, self._trace_horizon())
+        panel.set_ylim(-185.0, 185.0)
+        panel.set_yticks([-180, -90, 0, 90, 180])
+        panel.set_xlabel("t (s)")
+        panel.set_ylabel("angle (deg)")
+        panel.grid(alpha=0.3)
+        panel.tick_params(labelsize=8)
+        # the references dashed in a darker shade, over the wider joint angles
+        for name, colour, style, lw, label in (
+                ("delta", "tab:purple", "-", 2.5, "δ"), ("theta", "tab:green", "-", 2.5, "θ"),
+                ("delta_ref", "indigo", "--", 1.2, "δ_ref"), ("theta_ref", "darkgreen", "--", 1.2, "θ_ref")):
+            canvas.animate(name, panel.plot([], [], style, color=colour, lw=lw, label=label)[0])
+        panel.legend(handles=[canvas.artists[k] for k in ("delta", "delta_ref", "theta", "theta_ref")],
+                     loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=7.5, frameon=False,
+                     handlelength=1.5, columnspacing=0.8)
+        TextFields(canvas, "title", "t = {t:5.2f} s   δ = {delta:6.1f}° (ref {delta_ref:6.1f}°)   "
+                   "θ = {theta:5.1f}° (ref {theta_ref:5.1f}°)\n"
+                   f"tracking error |b − b_ref| = {{error:5.1f}}°   ({self.action_mode} commands)", fontsize=9.5)
+
+    def _render_frame(self) -> np.ndarray:
+        from cj_envs.rendering import set_line_3d
+
+        canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
+        if not canvas.has_scene:
+            self._make_scene(canvas)
+        art = canvas.artists
+        arc = self._tip_points(self.backend.joint_position())
+        ref = self._tip_points(self.reference.q(self._t))
+        set_line_3d(art["reference"], ref)
+        set_line_3d(art["reference_tip"], ref[-1])
+        set_line_3d(art["wrist"], arc)
+        # gripper jaw and needle along the tip tangent
+        tangent = arc[-1] - arc[-2]
+        tangent /= np.linalg.norm(tangent)
+        jaw = np.stack([arc[-1], arc[-1] + 6.0 * tangent])
+        set_line_3d(art["jaw"], jaw)
+        side = np.cross(tangent, [0.0, 0.0, 1.0])
+        side = side / np.linalg.norm(side) if np.linalg.norm(side) > 1e-6 else np.array([1.0, 0.0, 0.0])
+        ang = np.linspace(0, np.pi, 20)
+        centre = jaw[1] + 4.0 * side
+        set_line_3d(art["needle"], centre + 4.0 * (-np.cos(ang)[:, None] * side + np.sin(ang)[:, None] * tangent))
+        set_line_3d(art["trail"], np.array(self._trace) if len(self._trace) > 1 else np.zeros((0, 3)))
+        horizon = self._trace_horizon()
+        if canvas.axes["angles"].get_xlim()[1] < horizon:
+            canvas.axes["angles"].set_xlim(0.0, horizon)
+            canvas.invalidate()
+        trace = np.array(self._angle_trace).reshape(-1, 5)
+        t = trace[:, 0]
+        for k, name in enumerate(("delta", "theta", "delta_ref", "theta_ref"), start=1):
+            y = trace[:, k].copy()
+            if name.startswith("delta"):
+                y[1:][np.abs(np.diff(y)) > 180.0] = np.nan  # no line across the ±180° wrap
+            art[name].set_data(t, y)
         e = self._errors()
-        ax.set_title(
-            f"t = {self._t:5.2f} s   δ = {e['q_deg'][0]:6.1f}° (ref {e['q_ref_deg'][0]:6.1f}°)\n"
-            f"θ = {e['q_deg'][1]:5.1f}° (ref {e['q_ref_deg'][1]:5.1f}°)   error {e['tracking_error_deg']:4.1f}°",
-            fontsize=10,
-        )
-        ax.legend(loc="upper left", fontsize=8)
-        return canvas.to_rgb()
+        canvas.texts["title"].set(t=self._t, delta=e["q_deg"][0], delta_ref=e["q_ref_deg"][0], theta=e["q_deg"][1],
+                                  theta_ref=e["q_ref_deg"][1], error=e["tracking_error_deg"])
+        return canvas.frame()
 
 
 class WristSutureVectorEnv(CJVectorEnv):
