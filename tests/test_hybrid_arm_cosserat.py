@@ -296,3 +296,59 @@ def test_rejects_bad_inputs():
         solve_statics_cosserat(np.ones(6), p, guess=np.zeros((3, 6)))
     with pytest.raises(ValueError, match="backbone_GJ"):
         torsional_stiffness(dataclasses.replace(p, backbone_GJ=-1.0))
+
+
+# --- selecting the model: solve_statics(kinematics=), the backend and the envs ------------------
+def test_solve_statics_dispatches_on_kinematics():
+
+    from cj_envs.models.hybrid_arm import KINEMATICS, solve_statics, solve_statics_batch
+
+    assert KINEMATICS == ("pcc", "cosserat")
+    p = HybridArmParams()
+    t = np.array([6.0, 2.0, 2.0, 4.0, 2.0, 2.0])
+    rod = solve_statics(t, p, kinematics="cosserat")
+    direct = solve_statics_cosserat(t, p)
+    assert isinstance(rod, CosseratArmState) and rod.converged
+    np.testing.assert_allclose(rod.tip_frame, direct.tip_frame, atol=1e-12)
+    pcc = solve_statics(t, p)
+    assert not isinstance(pcc, CosseratArmState)
+    assert np.linalg.norm(rod.tip_position - pcc.tip_position) > 0.1  # gravity twists the rod: not PCC
+    batch = solve_statics_batch(np.stack([t, t[::-1]]), p, kinematics="cosserat")
+    np.testing.assert_allclose(batch.tip_frame[0], rod.tip_frame, atol=1e-8)
+    with pytest.raises(ValueError, match="kinematics"):
+        solve_statics(t, p, kinematics="kirchhoff")
+    # the new params: GJ derived from E and ν unless given; a stiffer GJ twists less
+    stiff = dataclasses.replace(p, backbone_GJ=1e3 * torsional_stiffness(p))
+    assert abs(solve_statics(t, stiff, kinematics="cosserat").total_twist) < abs(rod.total_twist)
+    with pytest.raises(ValueError, match="backbone_GJ"):
+        dataclasses.replace(p, backbone_GJ=-1.0)
+    with pytest.raises(ValueError, match="backbone_poisson"):
+        dataclasses.replace(p, backbone_poisson=0.7)
+
+
+def test_envs_select_cosserat_through_backend_kwargs():
+    import gymnasium as gym
+
+    import cj_envs  # noqa: F401
+    from cj_envs.randomization import Randomizer
+
+    env = gym.make("cj_envs/HybridArmReach-v0", backend_kwargs={"kinematics": "cosserat"}, randomization="moderate")
+    obs, info = env.reset(seed=1)
+    assert env.unwrapped.backend.kinematics == "cosserat"
+    assert isinstance(env.unwrapped.backend.state, CosseratArmState)
+    for _ in range(3):
+        obs, reward, *_ = env.step(env.action_space.sample())
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+    with pytest.raises(ValueError, match="kinematics"):
+        gym.make("cj_envs/HybridArmReach-v0", backend_kwargs={"kinematics": "beam"})
+    # ν is randomizable as the "torsion" group
+    r = Randomizer({"torsion": {"dist": "uniform", "low": 0.8, "high": 1.2}}, HybridArmParams())
+    params, draw = r.sample(np.random.default_rng(0))
+    assert 0.8 * 0.33 <= params.backbone_poisson <= 1.2 * 0.33 and "torsion" in draw
+
+
+def test_native_vector_env_with_cosserat_matches_sync():
+    from vector_check import assert_matches_sync
+
+    assert_matches_sync("cj_envs/HybridArmReach-v0", num_envs=3, steps=8, max_episode_steps=4,
+                        randomization="moderate", backend_kwargs={"kinematics": "cosserat"}, reset_some_at=2)

@@ -104,7 +104,8 @@ def test_params_tuple_lengths_must_agree():
 def test_randomization_groups_name_scalar_fields():
     scalars = set(scalar_fields(DUAL))
     for group, names in HybridArmParams.RANDOMIZATION_GROUPS.items():
-        assert group in {"friction", "modulus", "lambda", "mass", "thermal"}
+        # the shared names of MODELS.md, and "torsion" (ν of the backbone: GJ apart from E, Cosserat only)
+        assert group in {"friction", "modulus", "lambda", "mass", "thermal", "torsion"}
         assert names and set(names) <= scalars, group
     # a group scales like randomization will: every field by one factor, and stays valid
     scaled = dataclasses.replace(

@@ -20,6 +20,7 @@ import numpy as np
 from cj_envs.backends import Backend
 from cj_envs.models.hybrid_arm import (
     DEFAULT_TOL,
+    KINEMATICS,
     HybridArmParams,
     HybridArmState,
     backbone_points,
@@ -102,19 +103,23 @@ class AnalyticHybridArmBackend:
     """:func:`cj_envs.models.hybrid_arm.solve_statics` as a backend.
 
     Keyword arguments: ``gravity`` (True), ``tip_load`` (None: a force (3,) N or force and
-    couple (6,) in the world frame, at the jaw tip), ``tol`` (the solver's, N·mm) and
-    ``max_iter``.
+    couple (6,) in the world frame, at the jaw tip), ``tol`` (the solver's, N·mm),
+    ``max_iter`` and ``kinematics`` (``"pcc"``, the paper's model, default; or ``"cosserat"``,
+    the rod that bends and twists: ``gym.make(ID, backend_kwargs={"kinematics": "cosserat"})``).
     """
 
     system = "hybrid_arm"
     name = "analytic"
 
     def __init__(self, params: HybridArmParams, *, gravity: bool = True, tip_load: Any = None,
-                 tol: float = DEFAULT_TOL, max_iter: int = 50) -> None:
+                 tol: float = DEFAULT_TOL, max_iter: int = 50, kinematics: str = "pcc") -> None:
         if not isinstance(params, HybridArmParams):
             raise TypeError(f"expected HybridArmParams, got {type(params).__name__}")
         if not tol > 0:
             raise ValueError(f"tol must be > 0 (N·mm), got {tol!r}")
+        if kinematics not in KINEMATICS:
+            raise ValueError(f"backend_kwargs kinematics must be one of {KINEMATICS}, got {kinematics!r}")
+        self.kinematics = kinematics
         self._params = params
         self.gravity = bool(gravity)
         self.tip_load = None if tip_load is None else np.asarray(tip_load, dtype=float)
@@ -153,7 +158,7 @@ class AnalyticHybridArmBackend:
         return solve_statics(
             transmitted_tension(actuation.tensions, self._params), self._params, tip_load=self.tip_load,
             gravity=self.gravity, insertion=actuation.insertion, wrist=actuation.wrist, guess=guess, tol=self.tol,
-            max_iter=self.max_iter,
+            max_iter=self.max_iter, kinematics=self.kinematics,
         )
 
     # --- named quantities ---------------------------------------------------------------

@@ -113,6 +113,7 @@ solver fails on a step, the arm keeps its previous state and set point and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -622,6 +623,14 @@ class HybridArmReachGoalEnv(HybridArmReachEnv):
 # =============================================================================================
 
 
+@dataclasses.dataclass(frozen=True)
+class _Shapes:
+    """Previous shapes as a warm start of the Cosserat solver: it balances their disk frames
+    under the new actuation, as it does with the single env's previous state."""
+
+    disk_frames: np.ndarray
+
+
 class HybridArmReachVectorEnv(CJVectorEnv):
     """``num_envs`` copies of :class:`HybridArmReachEnv` stepped as one batch.
 
@@ -643,7 +652,10 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         be = t.backend
         if not isinstance(be, AnalyticHybridArmBackend):
             raise ValueError(f"{type(self).__name__} batches the analytic backend only, got {type(be).__name__}")
-        self._solver = {"gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter}
+        self._solver = {"gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter,
+                        "kinematics": be.kinematics}
+        #: the Cosserat solver is warm-started from the previous shape (disk frames), as the backend does
+        self._cosserat = be.kinematics == "cosserat"
         p = t.nominal_params
         N, n, m = self.num_envs, p.n_units, p.n_shafts
         self._markers = list(t.marker_disks)
@@ -661,7 +673,9 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         #: the set point each env's target was sampled from (NaN for a given target)
         self.target_commands = np.full((N, m + 3), np.nan)
         self._curvatures = np.zeros((N, n, 2))
-        self._inverse_jacobian = np.full((N, 2 * n, 2 * n), np.nan)
+        self._frames = np.tile(np.eye(4), (N, n + 1, 1, 1))
+        k = (6 if self._cosserat else 2) * n
+        self._inverse_jacobian = np.full((N, k, k), np.nan)
         self._arm = {"tip": np.zeros((N, 3)), "approach": np.zeros((N, 3)),
                      "markers": np.zeros((N, len(self._markers), 3))}
         self._converged = np.ones(N, dtype=bool)
@@ -677,6 +691,7 @@ class HybridArmReachVectorEnv(CJVectorEnv):
             transmitted_tension(commands[:, :m], params), params, tip_load=self._solver["tip_load"],
             gravity=self._solver["gravity"], insertion=commands[:, m + 2], wrist=wrist, guess=guess,
             inverse_jacobian=inverse_jacobian, tol=self._solver["tol"], max_iter=self._solver["max_iter"],
+            kinematics=self._solver["kinematics"],
         )
 
     def _store(self, rows: np.ndarray, sol: Any, keep: np.ndarray) -> None:
@@ -686,11 +701,13 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         self._residual[rows] = sol.residual
         if len(rows) == self.num_envs and keep.all():  # the usual step: adopt the new arrays, no copies
             self._curvatures, self._inverse_jacobian = sol.curvatures, sol.inverse_jacobian
+            self._frames = sol.disk_frames
             self._arm = {"tip": sol.tip_position, "approach": sol.approach_direction,
                          "markers": sol.disk_positions[:, self._markers]}
             return
         r = rows[keep]
         self._curvatures[r] = sol.curvatures[keep]
+        self._frames[r] = sol.disk_frames[keep]
         self._inverse_jacobian[r] = sol.inverse_jacobian[keep]
         self._arm["tip"][r] = sol.tip_position[keep]
         self._arm["approach"][r] = sol.approach_direction[keep]
@@ -763,8 +780,8 @@ class HybridArmReachVectorEnv(CJVectorEnv):
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, dict]:
         t = self.template
         command = t.command_of_action(actions, self._command)
-        sol = self._solve(command, self._batched_params, guess=self._curvatures,
-                          inverse_jacobian=self._inverse_jacobian)
+        guess = _Shapes(self._frames) if self._cosserat else self._curvatures
+        sol = self._solve(command, self._batched_params, guess=guess, inverse_jacobian=self._inverse_jacobian)
         ok = sol.converged
         self._store(np.arange(self.num_envs), sol, ok)
         self._command[ok] = command[ok]  # on failure an arm keeps its previous set point and shape

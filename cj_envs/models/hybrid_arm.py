@@ -100,6 +100,26 @@ rank-one Broyden updates, O(n²) per iteration) outgrows the residual (O(n), one
 With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where warm-started
 steps stop converging and fall back, which costs ~25× more.
 
+Bending and torsion: ``kinematics="cosserat"``
+------------------------------------------------
+:func:`solve_statics` and :func:`solve_statics_batch` take ``kinematics="pcc"`` (default, the
+paper's model above) or ``"cosserat"``: the same arm as a Kirchhoff rod that also twists
+(:mod:`cj_envs.models.hybrid_arm_cosserat`; GJ from ``backbone_E`` and ``backbone_poisson``, or
+``backbone_GJ``), selected in the envs with ``backend_kwargs={"kinematics": "cosserat"}``.
+PCC arcs cannot twist, so they behave as if torsion were infinitely stiff. Tip of the dual arm
+with its wrist (143 mm), Cosserat − PCC over 200 env-like actuations
+(``scripts/bench_hybrid_arm_cosserat.py``)::
+
+    loads                 median / p95 / max (% of length)      twist median / max
+    gravity off           0.35 / 0.81 / 1.21 mm (0.25/0.57/0.85)   0° / 0°
+    gravity on            2.47 / 8.23 / 10.9 mm (1.7/5.8/7.6)      2.8° / 8.6°
+    gravity + 20 g tip    6.15 / 25.2 / 31.6 mm (4.3/17.6/22)      8.5° / 25.7°
+
+PCC is good enough (< 1 % of the length) when nothing twists the backbone: gravity along the
+arm's axis, bends in the vertical plane, tip loads in the bending plane. Lying horizontally and
+bent sideways, gravity twists the backbone and the arm sags up to 8 % (22 % with 20 g) more than
+PCC says: use the Cosserat model there (cost: a solve ~3-8× the PCC one).
+
 Units: mm, N, N·mm, rad, MPa (= N/mm²); masses in g (weight = m · 1e-3 · g_accel N).
 Pure numpy/scipy, deterministic, no RNG and no gymnasium import.
 """
@@ -122,6 +142,7 @@ __all__ = [
     "HybridArmState",
     "HybridArmStateBatch",
     "solve_statics",
+    "KINEMATICS",
     "solve_statics_batch",
     "equilibrium_residual",
     "potential_energy",
@@ -160,6 +181,9 @@ class HybridArmParams:
         "friction": ("guide_tube_mu",),
         "modulus": ("backbone_E", "shaft_E"),
         "mass": ("disk_mass", "wrist_mass", "backbone_density"),
+        # the backbone's torsional stiffness GJ = E/(2(1+ν))·J moves with ν apart from the modulus
+        # (the "modulus" factor moves GJ through backbone_E); Cosserat kinematics only
+        "torsion": ("backbone_poisson",),
     }
 
     # --- geometry -------------------------------------------------------------------------
@@ -189,6 +213,14 @@ class HybridArmParams:
     backbone_E: float = param(60e3, "MPa", "NiTi backbone Young's modulus (assumption)", positive=True)
     backbone_diameter: float = param(1.0, "mm", "NiTi backbone diameter (assumption)", positive=True)
     backbone_density: float = param(6.45e-3, "g/mm^3", "NiTi density (handbook value)", positive=True)
+    backbone_poisson: float = param(
+        0.33, "-", "NiTi backbone Poisson's ratio, G = E / (2 (1 + ν)) (assumption; Cosserat kinematics only)",
+        low=0.0, high=0.5,
+    )
+    backbone_GJ: float | None = param(
+        None, "N·mm^2", "backbone torsional stiffness; None: G π d⁴/32 from backbone_E and backbone_poisson "
+        "(Cosserat kinematics only; the paper gives none)", positive=True,
+    )
     shaft_E: float = param(193e3, "MPa", "304 steel modulus of the shaft wire (assumption)", positive=True)
     shaft_diameter: float = param(0.6, "mm", "effective flexible-shaft diameter (assumption)", positive=True)
     shaft_stiffness_factor: float = param(
@@ -1070,6 +1102,16 @@ class HybridArmStateBatch:
         )
 
 
+#: the statics models :func:`solve_statics` offers (``kinematics=``)
+KINEMATICS = ("pcc", "cosserat")
+
+
+def _check_kinematics(kinematics: str) -> str:
+    if kinematics not in KINEMATICS:
+        raise ValueError(f"kinematics must be one of {KINEMATICS}, got {kinematics!r}")
+    return kinematics
+
+
 def solve_statics(
     tensions: Any,
     params: HybridArmParams | None = None,
@@ -1081,6 +1123,7 @@ def solve_statics(
     guess: HybridArmState | np.ndarray | None = None,
     tol: float = DEFAULT_TOL,
     max_iter: int = 50,
+    kinematics: str = "pcc",
 ) -> HybridArmState:
     """Equilibrium shape of the arm for shaft tensions at its base.
 
@@ -1097,12 +1140,25 @@ def solve_statics(
         or curvatures (n, 2) rad/mm to start from; default: straight.
     tol: convergence threshold on max |residual of (*)|, N·mm.
     max_iter: Newton iterations before the fallback (MINPACK hybrid method) is tried.
+    kinematics: ``"pcc"`` (default, the paper's piecewise-constant-curvature model) or
+        ``"cosserat"`` (a Kirchhoff rod that bends and twists:
+        :func:`cj_envs.models.hybrid_arm_cosserat.solve_statics_cosserat`, which returns a
+        :class:`~cj_envs.models.hybrid_arm_cosserat.CosseratArmState` with the same fields plus
+        the twist; see "When the PCC model is good enough" in that module).
 
     Returns a :class:`HybridArmState`. When the root finders fail (``converged`` False), the
     state holds the finite iterate with the smallest residual and that residual -- never NaN.
     This is :func:`solve_statics_batch` for a batch of one.
     """
     params = HybridArmParams() if params is None else params
+    if _check_kinematics(kinematics) == "cosserat":
+        from cj_envs.models.hybrid_arm_cosserat import solve_statics_cosserat
+
+        t = _as_tensions(tensions, params)
+        if t.ndim != 1:
+            raise ValueError(f"solve_statics solves one shape: tensions must be 1-D, got shape {t.shape}")
+        return solve_statics_cosserat(t, params, tip_load=tip_load, gravity=gravity, insertion=insertion,
+                                      wrist=tuple(wrist), guess=guess, tol=tol, max_iter=max_iter)
     t = _as_tensions(tensions, params)
     if t.ndim != 1:
         raise ValueError(f"solve_statics solves one shape: tensions must be 1-D, got shape {t.shape}")
@@ -1139,6 +1195,7 @@ def solve_statics_batch(
     inverse_jacobian: np.ndarray | None = None,
     tol: float = DEFAULT_TOL,
     max_iter: int = 50,
+    kinematics: str = "pcc",
 ) -> HybridArmStateBatch:
     """Equilibrium shapes of N problems at once (vectorized Newton, one convergence mask per
     problem); :func:`solve_statics` is this function for N = 1, so both give the same shapes.
@@ -1159,8 +1216,25 @@ def solve_statics_batch(
     Each problem that the Newton iteration leaves unconverged gets the fallback (MINPACK's
     hybrid method) on its own; ``converged`` says which ones failed, and their state is the
     finite iterate with the smallest residual -- never NaN.
+
+    ``kinematics="cosserat"`` solves the batch with the Cosserat rod model instead
+    (:func:`cj_envs.models.hybrid_arm_cosserat.solve_statics_cosserat`, batched the same way);
+    its ``guess`` may be a previous state of either model, PCC curvatures (N, n, 2) or internal
+    loads (N, n, 6), and its ``inverse_jacobian`` is (N, 6n, 6n) (another shape is ignored).
     """
     params = HybridArmParams() if params is None else params
+    if _check_kinematics(kinematics) == "cosserat":
+        from cj_envs.models.hybrid_arm_cosserat import solve_statics_cosserat
+
+        t = _as_tensions(tensions, params)
+        if t.ndim != 2:
+            raise ValueError(f"solve_statics_batch takes tensions of shape (N, {params.n_shafts}), got {t.shape}")
+        k = 6 * params.n_units
+        H = inverse_jacobian if inverse_jacobian is not None and np.shape(inverse_jacobian)[-2:] == (k, k) else None
+        return solve_statics_cosserat(t, params, tip_load=tip_load, gravity=gravity,
+                                      insertion=np.broadcast_to(np.asarray(insertion, dtype=float), t.shape[:1]),
+                                      wrist=np.broadcast_to(np.asarray(wrist, dtype=float), (t.shape[0], 3)),
+                                      guess=guess, tol=tol, max_iter=max_iter, inverse_jacobian=H)
     _check_structure(params)
     t = _as_tensions(tensions, params)
     if t.ndim != 2:

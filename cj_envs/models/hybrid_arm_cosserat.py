@@ -800,14 +800,16 @@ def _check_inputs(
 
 
 def _initial(
-    rod: _Rod, guess: Any, lead: tuple[int, ...], params: HybridArmParams
+    rod: _Rod, guess: Any, lead: tuple[int, ...], params: HybridArmParams, inverse_jacobian: Any = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     B, n, N = rod.ell.shape[0], rod.n, 6 * rod.n
     jac = np.zeros((B, N, N))
     have = np.zeros(B, dtype=bool)
     if guess is None:
         return rod.loads_from_shape(*rod.straight()), jac, have
-    H = getattr(guess, "inverse_jacobian", None) if isinstance(guess, CosseratArmState) else None
+    H = inverse_jacobian
+    if H is None and isinstance(guess, CosseratArmState):
+        H = guess.inverse_jacobian
     if H is not None and np.shape(H)[-2:] == (N, N):
         try:
             jac = _per_element(H, B, (N, N), lead)
@@ -908,6 +910,7 @@ def solve_statics_cosserat(
     tol: float = DEFAULT_TOL,
     max_iter: int = 50,
     steps_per_unit: int = DEFAULT_STEPS_PER_UNIT,
+    inverse_jacobian: Any = None,
 ) -> CosseratArmState:
     """Equilibrium shape of the arm as a Kirchhoff rod that bends and twists (module docstring).
 
@@ -919,6 +922,8 @@ def solve_statics_cosserat(
     too), PCC curvatures (..., n, 2) rad/mm (the loads that balance that PCC shape), or internal
     loads (..., n, 6) N, N·mm; default: the loads balancing the straight arm.
     ``tol``: max |jump condition|, N·mm. ``steps_per_unit``: RK4 steps per unit.
+    ``inverse_jacobian``: (..., 6n, 6n) estimates to start from (elements with non-finite or
+    all-zero entries: none), instead of a Cosserat guess's own.
 
     Returns a :class:`CosseratArmState` with the call's leading axes (scalars ``converged``,
     ``residual``, ``iterations`` for a single solve). Elements that do not converge hold the
@@ -932,7 +937,7 @@ def solve_statics_cosserat(
     t, load, ins, w, lead = _check_inputs(tensions, params, tip_load, insertion, wrist)
     rod = _Rod(params, lead, t, load, bool(gravity), w, int(steps_per_unit))
     n, B = params.n_units, rod.ell.shape[0]
-    y0, jac0, have0 = _initial(rod, guess, lead, params)
+    y0, jac0, have0 = _initial(rod, guess, lead, params, inverse_jacobian)
     y, _, res, iters, jac, _ = _newton(rod, y0, tol, int(max_iter), jac0, have0)
     if np.any(res > tol):
         _fallback(rod, y, res, iters, tol)
