@@ -226,8 +226,9 @@ def run_bench(
                 say(f"{key}: vector N={n}")
                 try:
                     rate = measure_vector(env_id, n, seconds=seconds, repeats=repeats, backend=backend)
-                except (BackendError, ImportError, AttributeError, gym.error.Error) as exc:
-                    row["vector_error"] = f"no vector env: {exc}"
+                except (BackendError, ImportError, AttributeError, ValueError, gym.error.Error) as exc:
+                    # e.g. a backend the native vector env does not batch: say so in the table
+                    row["vector_error"] = f"no native vector env: {str(exc).splitlines()[0]}"
                     break
                 row["vector"][str(n)] = rate
                 row["vector_vs_cartpole"][str(n)] = rate / ys["CartPole-v1 vector"][str(n)]
