@@ -537,6 +537,8 @@ class LatticeShapeEnv(CJEnv):
         self._command_mm = 0.0
         self._t = 0.0
         self._heater_seconds = 0.0
+        self._heaters = np.zeros(fl.N_HEATERS)  # the last step's heater powers (for the frames)
+        self._trail: list[np.ndarray] = []  # tip positions of the episode, mm (kept when rendering)
 
     # --- task code on batches (the single env is the batch of one; the vector env calls it too)
     def _decode_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -744,6 +746,8 @@ class LatticeShapeEnv(CJEnv):
         self._command_mm = 0.0
         self._t = 0.0
         self._heater_seconds = 0.0
+        self._heaters = np.zeros(fl.N_HEATERS)
+        self._trail = [self.backend.tip_frame()[:3, 3].copy()] if self.render_mode is not None else []
         self._set_target(*self._new_targets([self.np_random], [self.params], target, n_cycles)[0])
         info = self._errors()
         info.update(randomized=randomized, n_target_cycles=len(self.target_cycles))
@@ -756,6 +760,9 @@ class LatticeShapeEnv(CJEnv):
         be.step(np.concatenate([heaters, [tendon_mm]]))
         self._t += self.dt
         self._heater_seconds += float(heaters.sum()) * self.dt
+        self._heaters = heaters
+        if self.render_mode is not None:
+            self._trail.append(be.tip_frame()[:3, 3].copy())
         info = self._errors()
         terms = self._reward_terms({"error_mm": np.array([info["error_mm"]]),
                                     "is_success": np.array([info["is_success"]])}, heaters[None])
@@ -789,50 +796,129 @@ class LatticeShapeEnv(CJEnv):
         }
 
     # --- rendering ----------------------------------------------------------------------
-    def _render_frame(self) -> np.ndarray:
-        canvas = self._get_canvas(projection="3d")
-        ax = canvas.ax
-        ax.cla()
-        be = self.backend
-        v = be.vertex_positions()
-        tv = self._target_shape.vertices
-        for i, j in GRID_BARS:
-            ax.plot(*np.stack([tv[i], tv[j]]).T, color="tab:orange", lw=1, alpha=0.45)
-        for i, j in GRID_BARS:
-            ax.plot(*np.stack([v[i], v[j]]).T, color="tab:blue", lw=2.5)
-        ax.scatter(*v.T, color="tab:blue", s=12, depthshade=False)
-        ref = be.reference()
-        axes = be.compliant_axes()
-        for seg in range(3):
-            if ref.axes[seg] and axes[seg] == 0:  # a crease frozen with a bend
-                i, j = crease_vertices(seg, ref.axes[seg])
-                ax.plot(*np.stack([v[i], v[j]]).T, color="saddlebrown", lw=3)
-            if axes[seg]:  # the molten, compliant axis
-                i, j = crease_vertices(seg, int(axes[seg]))
-                ax.plot(*np.stack([v[i], v[j]]).T, color="red", lw=5)
-        eyes = be.eyelet_positions()
-        ax.plot(*eyes.T, color="dimgray", lw=1, ls="--")
-        tip = be.tip_frame()
-        tt = self._target_shape.tip
-        for g, color in ((tip, "tab:blue"), (tt, "tab:orange")):
-            ax.quiver(*g[:3, 3], *(10.0 * g[:3, 2]), color=color, lw=2)
+    #: heater h = 2·segment + diagonal, labelled segment (1-3) and diagonal (a, b)
+    _HEATER_LABELS = ("1a", "1b", "2a", "2b", "3a", "3b")
+
+    def _make_scene(self, canvas: Any) -> None:
+        """The figure's artists, made on the first frame; later frames update their data.
+
+        The 3D view of the lattice fills the left, a panel of the six zone temperatures the
+        right; the limits are fixed (the lattice stays within 1.2 lengths of its base)."""
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+
+        from cj_envs.rendering import TextFields
+
+        ax, fig = canvas.ax, canvas.figure
+        ax.set_position([-0.02, 0.19, 0.7, 0.72])
         ax.set_xlim(-30, 50)
         ax.set_ylim(-10, 70)
         ax.set_zlim(-20, 60)
-        ax.set_box_aspect((1, 1, 1))
+        ax.set_box_aspect((1, 1, 1), zoom=1.1)
         ax.view_init(elev=22, azim=-58)
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
+        ax.set_xlabel("x (mm)", fontsize=8, labelpad=2)
+        ax.set_ylabel("y (mm)", fontsize=8, labelpad=2)
+        ax.set_zlabel("z (mm)", fontsize=8, labelpad=2)
+        ax.tick_params(labelsize=7, pad=0)
+        empty = np.zeros((0, 3))
+        canvas.animate("target_lattice", ax.plot(*empty.T, color="tab:orange", lw=1.2, alpha=0.6)[0])
+        canvas.animate("trail", ax.plot(*empty.T, color="tab:purple", lw=1, alpha=0.6)[0])
+        canvas.animate("lattice", ax.plot(*empty.T, color="tab:blue", lw=2.5)[0])
+        canvas.animate("vertices", ax.plot(*empty.T, "o", color="tab:blue", ms=3.5)[0])
+        canvas.animate("frozen", ax.plot(*empty.T, color="saddlebrown", lw=3.5)[0])
+        canvas.animate("molten", ax.plot(*empty.T, color="red", lw=5, solid_capstyle="round")[0])
+        canvas.animate("tendon", ax.plot(*empty.T, color="dimgray", lw=1.2, ls="--")[0])
+        canvas.animate("target_normal", ax.plot(*empty.T, color="darkorange", lw=2)[0])
+        canvas.animate("target_tip", ax.plot(*empty.T, "o", color="darkorange", ms=6)[0])
+        canvas.animate("tip_normal", ax.plot(*empty.T, color="navy", lw=2)[0])
+
+        panel = canvas.add_axes("heaters", [0.775, 0.36, 0.2, 0.5])
+        p = self.nominal_params
+        panel.set_xlim(-0.6, fl.N_HEATERS - 0.4)
+        panel.set_ylim(p.T_ambient - 10.0, p.T_full + 12.0)
+        panel.set_xticks(range(fl.N_HEATERS), self._HEATER_LABELS, fontsize=7)
+        panel.tick_params(axis="y", labelsize=7)
+        panel.set_xlabel("heater (segment,\n diagonal)", fontsize=7)
+        panel.set_ylabel("zone temperature (°C)", fontsize=7)
+        bars = panel.bar(range(fl.N_HEATERS), np.zeros(fl.N_HEATERS), bottom=p.T_ambient - 10.0, width=0.7)
+        for h, bar in enumerate(bars):
+            canvas.animate(f"zone{h}", bar)
+        canvas.animate("T_melt", panel.plot([], [], color="red", lw=1, ls="--")[0])
+        canvas.animate("T_solidify", panel.plot([], [], color="tab:blue", lw=1, ls=":")[0])
+        canvas.animate("zones_molten", panel.plot([], [], "v", color="red", ms=5)[0])
+
+        TextFields(canvas, "title", "t {t:4.0f} s   tendon {d:5.2f} mm (command {c:5.2f} mm), {f:5.1f} N\n"
+                   "tip error {tip:5.1f} mm   normal error {n:5.1f}°   {state:<15s}", fontsize=8.5)
+        handles = [
+            Line2D([], [], color="tab:blue", lw=2.5, marker="o", ms=3.5, label="lattice, vertices"),
+            Line2D([], [], color="tab:orange", lw=1.2, alpha=0.7, label="target shape"),
+            Line2D([], [], color="darkorange", lw=2, marker="o", ms=5, label="target tip, normal (10 mm)"),
+            Line2D([], [], color="navy", lw=2, label="tip normal (10 mm)"),
+            Line2D([], [], color="red", lw=5, label="molten axis (compliant)"),
+            Line2D([], [], color="saddlebrown", lw=3.5, label="crease frozen bent"),
+            Line2D([], [], color="dimgray", lw=1.2, ls="--", label="tendon"),
+            Line2D([], [], color="tab:purple", lw=1, label="tip trail"),
+            Patch(color="tab:red", label="heater on"),
+            Patch(color="silver", label="heater off"),
+            Line2D([], [], color="red", marker="v", ls="none", ms=5, label="zone molten"),
+            Line2D([], [], color="red", lw=1, ls="--", label="T_melt"),
+            Line2D([], [], color="tab:blue", lw=1, ls=":", label="T_solidify"),
+        ]
+        fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=7, frameon=False, columnspacing=1.2,
+                   handlelength=1.8)
+
+    def _render_frame(self) -> np.ndarray:
+        from cj_envs.rendering import set_line_3d
+
+        canvas = self._get_canvas(projection="3d", size=(600, 480))
+        if not canvas.has_scene:
+            self._make_scene(canvas)
+        art = canvas.artists
+        be = self.backend
+        v = be.vertex_positions()
+        set_line_3d(art["target_lattice"], _polylines(self._target_shape.vertices, _BAR_INDEX))
+        set_line_3d(art["lattice"], _polylines(v, _BAR_INDEX))
+        set_line_3d(art["vertices"], v)
+        ref, axes = be.reference(), be.compliant_axes()
+        frozen = [crease_vertices(s, ref.axes[s]) for s in range(3) if ref.axes[s] and axes[s] == 0]
+        molten = [crease_vertices(s, int(axes[s])) for s in range(3) if axes[s]]
+        set_line_3d(art["frozen"], _polylines(v, np.array(frozen, dtype=np.int64).reshape(-1, 2)))
+        set_line_3d(art["molten"], _polylines(v, np.array(molten, dtype=np.int64).reshape(-1, 2)))
+        set_line_3d(art["tendon"], be.eyelet_positions())
+        tip, tt = be.tip_frame(), self._target_shape.tip
+        set_line_3d(art["tip_normal"], np.stack([tip[:3, 3], tip[:3, 3] + 10.0 * tip[:3, 2]]))
+        set_line_3d(art["target_normal"], np.stack([tt[:3, 3], tt[:3, 3] + 10.0 * tt[:3, 2]]))
+        set_line_3d(art["target_tip"], tt[:3, 3])
+        set_line_3d(art["trail"], np.array(self._trail) if len(self._trail) > 1 else np.zeros((0, 3)))
+
+        p, bottom = self.params, self.nominal_params.T_ambient - 10.0
+        temps, melted = be.temperatures(), be.melted()
+        for h in range(fl.N_HEATERS):
+            bar = art[f"zone{h}"]
+            bar.set_height(max(float(temps[h]) - bottom, 0.0))
+            bar.set_color("tab:red" if self._heaters[h] > 0 else "silver")
+        for name, T in (("T_melt", p.T_melt), ("T_solidify", p.T_solidify)):
+            art[name].set_data([-0.6, fl.N_HEATERS - 0.4], [T, T])
+        on = np.flatnonzero(melted)
+        art["zones_molten"].set_data(on, temps[on] + 4.0)
+
         e = self._errors()
-        temps = " ".join(f"{t:3.0f}" for t in be.temperatures())
-        ax.set_title(
-            f"t = {self._t:4.0f} s  heaters °C: {temps}\n"
-            f"tendon {be.tendon_displacement():4.1f} mm, {be.tendon_tension():4.1f} N   "
-            f"tip error {e['tip_error_mm']:4.1f} mm, normal {e['normal_error_deg']:4.1f}°",
-            fontsize=9,
-        )
-        return canvas.to_rgb()
+        n_molten = int(melted.sum())
+        state = "success" if e["is_success"] else ("frozen" if n_molten == 0 else f"{n_molten} zone(s) molten")
+        canvas.texts["title"].set(t=self._t, d=be.tendon_displacement(), c=self._command_mm, f=be.tendon_tension(),
+                                  tip=e["tip_error_mm"], n=e["normal_error_deg"], state=state)
+        return canvas.frame()
+
+
+def _polylines(points: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """The segments ``points[i] - points[j]`` of index ``pairs`` (k, 2) as one polyline (3k, 3)
+    broken by NaN rows (one line artist draws them all)."""
+    out = np.full((len(pairs), 3, 3), np.nan)
+    out[:, :2] = points[pairs]
+    return out.reshape(-1, 3)
+
+
+_BAR_INDEX = np.array(GRID_BARS, dtype=np.int64)
 
 
 class LatticeShapeVectorEnv(CJVectorEnv):
