@@ -318,3 +318,82 @@ def test_family_margins_of_a_batch_equal_one_by_one(goal):
             c = np.clip(np.einsum("smk,nk->nsm", fam.tips[..., :3, 2], tips[:, :3, 2]), -1, 1)
             brute = np.maximum(pos / tols[0], np.degrees(np.arccos(c)) / tols[1]).min(axis=(1, 2))
             np.testing.assert_allclose(batch, brute, rtol=0, atol=1e-9)
+
+
+# ------------------------------------------------------------------------------------------
+# actions and the observation bounds (issues 15, 16)
+
+
+def _rollout(env_id, actions, seed=2, **kwargs):
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=seed)
+    return [env.step(a) for a in actions]
+
+
+def test_continuous_actions_beyond_the_bounds_are_clipped_as_documented():
+    rng = np.random.default_rng(0)
+    inside = [rng.uniform(-1, 1, 7) for _ in range(12)]
+    inside += [np.array([1, 1, 0, 0, 0, 0, 1.0])] * 10  # heat segment 0 and pull to the tendon's maximum
+    beyond = [np.where(np.abs(a) == 1.0, 7.0 * a, a) for a in inside]  # the bound values pushed far out
+    assert any(np.abs(a).max() > 1 for a in beyond)
+    for (o1, r1, *_, i1), (o2, r2, *_, i2) in zip(_rollout(ENV_ID, inside), _rollout(ENV_ID, beyond), strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and i1["tendon_command_mm"] == i2["tendon_command_mm"]
+    assert i2["tendon_command_mm"] == pytest.approx(8.0)
+
+
+@pytest.mark.parametrize("env_id", [ENV_ID, "cj_envs/LatticeShapeDiscrete-v0"])
+@pytest.mark.parametrize("bad, match", [
+    (np.zeros(6), r"action must have shape \(7,\)"),
+    (np.zeros((1, 7)), r"action must have shape \(7,\)"),
+    ([0.0] * 6 + [np.nan], "action"),
+    ([0.0] * 6 + [np.inf], "action"),
+    ("abcdefg", r"action must be 7 numbers, shape \(7,\)"),
+    (None, r"action must have shape \(7,\)"),
+])
+def test_bad_actions_are_refused_naming_the_action(env_id, bad, match):
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(bad)
+
+
+def test_discrete_actions_are_checked_and_used_as_the_same_array():
+    env = gym.make("cj_envs/LatticeShapeDiscrete-v0")
+    env.reset(seed=0)
+    # 160.99 passed an int-cast check and then commanded 8.05 mm, past the 8 mm maximum
+    for bad in ([0, 0, 0, 0, 0, 0, 160.99], [0.5, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0, -0.2]):
+        with pytest.raises(ValueError, match="must be finite integers"):
+            env.step(np.array(bad))
+    for bad in ([0, 0, 0, 0, 0, 0, 161], [2, 0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -1, 0]):
+        with pytest.raises(ValueError, match="is not in MultiDiscrete"):
+            env.step(np.array(bad))
+    # integer-valued floats are those integers, and a float array is used as the int array it equals
+    ints = [np.array([1, 0, 0, 0, 0, 1, k]) for k in (0, 40, 160, 160, 80)]
+    floats = [a.astype(np.float64) for a in ints]
+    for (o1, r1, *_, i1), (o2, r2, *_, i2) in zip(_rollout("cj_envs/LatticeShapeDiscrete-v0", ints),
+                                                  _rollout("cj_envs/LatticeShapeDiscrete-v0", floats), strict=True):
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 == r2 and i1["tendon_command_mm"] == i2["tendon_command_mm"] <= 8.0
+    assert i1["tendon_command_mm"] == pytest.approx(4.0)
+
+
+def test_obs_clipped_flags_what_the_observation_bounds_hide():
+    env = gym.make(ENV_ID)
+    _, info = env.reset(seed=0)
+    assert info["obs_clipped"] is False
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        *_, info = env.step(rng.uniform(-1, 1, 7))
+        assert info["obs_clipped"] is False  # nominal params stay within the bounds
+    # a room colder than the nominal 25 °C: the scaled temperatures lie below 0 and are clipped to it
+    cold = gym.make(ENV_ID, randomization={"T_ambient": {"dist": "uniform", "low": 20.0, "high": 21.0}})
+    obs, info = cold.reset(seed=0)
+    sl = cold.unwrapped.obs_slices["temperature"]
+    assert info["obs_clipped"] is True and np.all(obs[sl] == 0.0)
+    *_, info = cold.step(np.array([1, 1, 1, 1, 1, 1, -1.0]))  # heating lifts every zone above the nominal 25 °C
+    obs = cold.unwrapped._obs()[0]
+    assert np.all(obs[sl] > 0.0) and info["obs_clipped"] is False
+    warm = gym.make(ENV_ID, randomization={"T_ambient": {"dist": "uniform", "low": 27.0, "high": 28.0}})
+    _, info = warm.reset(seed=0)
+    assert info["obs_clipped"] is False

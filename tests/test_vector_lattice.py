@@ -133,6 +133,41 @@ def test_reset_options_apply_to_the_envs_reset():
         LatticeShapeVectorEnv(2, backend="mujoco")
 
 
+def test_actions_are_checked_as_in_the_single_env():
+    venv = gym.make_vec("cj_envs/LatticeShapeDiscrete-v0", num_envs=2)
+    venv.reset(seed=0)
+    a = np.zeros((2, 7))
+    a[:, 6] = 160.0
+    _, _, _, _, info = venv.step(a)  # integer-valued floats are those integers
+    np.testing.assert_array_equal(info["tendon_command_mm"], [8.0, 8.0])
+    a[1, 6] = 159.5  # the base's int cast would make it 159 unasked
+    with pytest.raises(ValueError, match="must be finite integers"):
+        venv.step(a)
+    a[1, 6] = 161
+    with pytest.raises(ValueError, match="not in"):
+        venv.step(a)
+    venv.close()
+    cont = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=2)
+    cont.reset(seed=0)
+    _, _, _, _, info = cont.step(np.full((2, 7), 9.0))  # clipped, as the single env clips
+    np.testing.assert_array_equal(info["tendon_command_mm"], [8.0, 8.0])
+    cont.close()
+
+
+def test_obs_clipped_per_env():
+    venv = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=6, randomization="wide")
+    obs, info = venv.reset(seed=1)
+    sl = venv.unwrapped.template.obs_slices["temperature"]
+    # a room colder than the nominal 25 °C reads below 0 on the scaled temperatures: clipped to 0
+    cold = np.asarray(info["randomized"]["T_ambient"]) < 25.0
+    assert info["obs_clipped"].dtype == bool and 0 < cold.sum() < 6, cold
+    np.testing.assert_array_equal(info["obs_clipped"], cold)
+    np.testing.assert_array_equal(info["obs_clipped"], np.all(obs[:, sl] == 0.0, axis=1))
+    _, _, _, _, info = venv.step(np.zeros((6, 7)))
+    assert info["obs_clipped"].dtype == bool and info["obs_clipped"].shape == (6,)
+    venv.close()
+
+
 # ------------------------------------------------------------------------------------------
 # batched statics
 

@@ -33,9 +33,16 @@ batched numpy with this env's dynamics, draws, rewards and info (its tests check
 | 0-5 | heater h = 2·segment + diagonal: on when > 0        | -1  | 1   | – (full power / off)         |
 | 6   | tendon displacement command (a+1)/2 · max_tendon_mm | -1  | 1   | fraction of max_tendon_mm    |
 
+Values outside [-1, 1] are clipped into it (the native vector env clips alike): a heater is on
+for any value > 0, and the tendon command stays within [0, max_tendon_mm]. An action of another
+shape, or one that is not finite, raises ``ValueError``.
+
 ``action_mode="multidiscrete"``: ``MultiDiscrete([2, 2, 2, 2, 2, 2, tendon_levels])``: heaters
 off/on and the tendon at level ``k / (tendon_levels − 1) · max_tendon_mm`` (for PPO-style
-agents; ID ``cj_envs/LatticeShapeDiscrete-v0``).
+agents; ID ``cj_envs/LatticeShapeDiscrete-v0``). Entries must be integers in range, as
+``MultiDiscrete`` defines them: integer-valued floats (``3.0``) are taken as those integers, a
+non-integer (``160.5``), an entry out of range or one of another shape raises ``ValueError``
+(nothing is rounded or clipped; the native vector env checks alike).
 
 ## Observation Space
 
@@ -66,7 +73,10 @@ the slices are in ``env.obs_slices``.
 ``vertex_rms_error_mm``, ``vertex_max_error_mm``, ``within_tolerance``,
 ``shape_frozen`` (no zone molten), ``is_success``, ``tendon_displacement_mm``,
 ``tendon_command_mm``, ``tension_N``, ``tendon_saturated``, ``solver_failed``, ``n_melted``,
-``compliant_axes``, ``segment_bends_rad``, ``t_s``.
+``compliant_axes``, ``segment_bends_rad``, ``t_s``, and (reset and step) ``obs_clipped``:
+some observation entry lay outside the bounds of its slice and was clipped into them — e.g. the
+zone temperatures of randomized params with another ``T_ambient`` or ``T_full`` (scaled by the
+nominal ones), or a shape or target beyond 1.5 lattice lengths.
 
 ## Starting State
 
@@ -559,8 +569,9 @@ class LatticeShapeEnv(CJEnv):
         return x / _SCALE_MM
 
     def _observe(self, temperature, melted, axes, command_mm, displacement, tension, bends, vertices, tip,
-                 goal_scaled) -> np.ndarray:
-        """(B, n) float32 observations from batched quantities (see the Observation Space).
+                 goal_scaled) -> tuple[np.ndarray, np.ndarray]:
+        """(B, n) float32 observations from batched quantities (see the Observation Space), and
+        (B,) bools: which rows had an entry outside the bounds (``info["obs_clipped"]``).
 
         Each piece is written once into its slice of a float32 array and clipped there (the
         bounds are float32 numbers, so clipping after the cast gives the same values)."""
@@ -584,8 +595,11 @@ class LatticeShapeEnv(CJEnv):
             shape[:, :3] = tip[:, :3, 3] / _SCALE_MM
             shape[:, 3:] = tip[:, :3, 2]
         obs[:, sl["goal"]] = goal_scaled
+        out = obs < self._obs_low
+        out |= obs > self._obs_high
+        clipped = out.any(axis=1) if out.any() else np.zeros(B, dtype=bool)  # the row test only when one is
         np.maximum(obs, self._obs_low, out=obs)
-        return np.minimum(obs, self._obs_high, out=obs)
+        return np.minimum(obs, self._obs_high, out=obs), clipped
 
     def _errors_batch(self, vertices, tip, target_vertices, target_tip, melted) -> dict[str, np.ndarray]:
         """The error terms of the info, (B,) arrays, from batched shapes and targets (sums over
@@ -639,17 +653,40 @@ class LatticeShapeEnv(CJEnv):
 
     # --- helpers --------------------------------------------------------------------------
     def _decode(self, action: Any) -> tuple[np.ndarray, float]:
-        a = np.asarray(action)
-        if a.shape != (fl.N_HEATERS + 1,):
-            raise ValueError(f"action must have shape (7,), got {a.shape}")
+        """Heater powers (6,) and the tendon command (mm) of one action, checked (see the Action
+        Space): the array that is checked is the array that is used."""
+        shape = (fl.N_HEATERS + 1,)
+        what = "6 heaters and the tendon"
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 7 numbers, shape {shape} ({what}), got {action!r}") from None
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape} ({what}), got shape {a.shape}")
         if self.action_mode == "continuous":
-            a = a.astype(float)
             if not np.all(np.isfinite(a)):
                 raise ValueError(f"action must be finite, got {a}")
-        elif not self.action_space.contains(a.astype(np.int64)):
-            raise ValueError(f"action {a} is not in {self.action_space}")
-        heaters, tendon = self._decode_batch(a[None])
+        else:
+            a = self._integer_actions(a)[None]
+            nvec = self.action_space.nvec
+            if np.any((a < 0) | (a >= nvec)):
+                raise ValueError(f"action {a[0].tolist()} is not in {self.action_space}: entries must satisfy "
+                                 f"0 <= a < {nvec.tolist()}")
+        heaters, tendon = self._decode_batch(a.reshape(1, -1))
         return heaters[0], float(tendon[0])
+
+    def _integer_actions(self, a: np.ndarray) -> np.ndarray:
+        """``a`` (any shape) as int64 when every entry is an integer (as Gymnasium's
+        ``MultiDiscrete`` holds them); a non-finite or non-integer entry (160.5, not rounded) is a
+        ``ValueError``."""
+        if a.dtype.kind in "iub":
+            return a.astype(np.int64)
+        bad = ~np.isfinite(a)
+        bad[~bad] = a[~bad] != np.floor(a[~bad])
+        if bad.any():
+            raise ValueError(f"action entries of {self.action_space} must be finite integers; got "
+                             f"{a[bad].tolist()} (non-integer values are refused, not rounded)")
+        return a.astype(np.int64)
 
     def _features(self) -> np.ndarray:
         be = self.backend
@@ -668,13 +705,15 @@ class LatticeShapeEnv(CJEnv):
         x[:3] /= _SCALE_MM
         return x
 
-    def _obs(self) -> np.ndarray:
+    def _obs(self) -> tuple[np.ndarray, bool]:
+        """The observation and whether it was clipped."""
         be = self.backend
-        return self._observe(
+        obs, clipped = self._observe(
             be.temperatures()[None], be.melted()[None], be.compliant_axes()[None], np.array([self._command_mm]),
             np.array([be.tendon_displacement()]), np.array([be.tendon_tension()]), be.segment_bends()[None],
             be.vertex_positions()[None], be.tip_frame()[None], self._goal_row,
-        )[0]
+        )
+        return obs[0], bool(clipped[0])
 
     def _errors(self) -> dict[str, Any]:
         be = self.backend
@@ -750,8 +789,9 @@ class LatticeShapeEnv(CJEnv):
         self._trail = [self.backend.tip_frame()[:3, 3].copy()] if self.render_mode is not None else []
         self._set_target(*self._new_targets([self.np_random], [self.params], target, n_cycles)[0])
         info = self._errors()
+        obs, info["obs_clipped"] = self._obs()
         info.update(randomized=randomized, n_target_cycles=len(self.target_cycles))
-        return self._obs(), info
+        return obs, info
 
     def step(self, action: Any):
         heaters, tendon_mm = self._decode(action)
@@ -774,8 +814,9 @@ class LatticeShapeEnv(CJEnv):
             compliant_axes=be.compliant_axes(), segment_bends_rad=be.segment_bends(), t_s=self._t,
             heater_seconds=self._heater_seconds,
         )
+        obs, info["obs_clipped"] = self._obs()
         reward = float(self._reward_sum(terms)[0])
-        return self._obs(), reward, info["is_success"], False, info
+        return obs, reward, info["is_success"], False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -973,12 +1014,26 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         self._time[idx] = 0.0
         self._heater_seconds[idx] = 0.0
         errors = self._errors(idx)
+        obs, errors["obs_clipped"] = self._observations(idx)
         infos = []
         for j, (i, (_, draw)) in enumerate(zip(idx, draws, strict=True)):
             info = {k: (bool(v[j]) if v.dtype == bool else float(v[j])) for k, v in errors.items()}
             info.update(randomized=draw, n_target_cycles=len(self.target_cycles[i]))
             infos.append(info)
-        return self._observations(idx), infos
+        return obs, infos
+
+    def _check_actions(self, actions: Any) -> np.ndarray:
+        """The base's checks; for ``multidiscrete`` first the single env's (integers: the base
+        would cast 160.5 to 160 unasked)."""
+        t: LatticeShapeEnv = self.template
+        if t.action_mode == "multidiscrete":
+            try:
+                raw = np.asarray(actions)
+            except (TypeError, ValueError):
+                raw = None  # the base says what is wrong
+            if raw is not None and raw.dtype.kind == "f":
+                actions = t._integer_actions(raw)
+        return super()._check_actions(actions)
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray):
         t: LatticeShapeEnv = self.template
@@ -998,14 +1053,15 @@ class LatticeShapeVectorEnv(CJVectorEnv):
             compliant_axes=b.compliant_axes(), segment_bends_rad=b.segment_bends(), t_s=self._time,
             heater_seconds=self._heater_seconds,
         )
-        return self._observations(slice(None)), t._reward_sum(terms), info["is_success"], info
+        obs, info["obs_clipped"] = self._observations(slice(None))
+        return obs, t._reward_sum(terms), info["is_success"], info
 
     def _errors(self, idx) -> dict[str, np.ndarray]:
         b = self.batch
         return self.template._errors_batch(b.vertex_positions()[idx], b.tip_frame()[idx], self._target_vertices[idx],
                                            self._target_tip[idx], b.melted()[idx])
 
-    def _observations(self, idx) -> np.ndarray:
+    def _observations(self, idx) -> tuple[np.ndarray, np.ndarray]:
         b = self.batch
         return self.template._observe(
             b.temperatures()[idx], b.melted()[idx], b.compliant_axes()[idx], self._command[idx],
