@@ -96,7 +96,7 @@ def test_pure_moment_bends_into_an_arc_of_curvature_M_over_EI(axis_angle):
         # rotation about `axis` by κs: the centre line moves towards axis × e_z
         toward = np.cross(axis, [0.0, 0.0, 1.0])
         expected = np.outer((1.0 - np.cos(kappa * arc)) / kappa, toward)
-        expected[:, 2] = np.sin(kappa * arc) / kappa
+        expected[:, 2] = np.sin(kappa * arc) / kappa + p.base_length  # disk 0 sits on the rigid base stretch
         assert np.allclose(s.disk_positions, expected, atol=1e-9)
         assert np.allclose(s.curvatures, kappa * axis[:2], rtol=1e-9)
         assert np.allclose(s.twists, 0.0, atol=1e-12)
@@ -113,14 +113,14 @@ def test_tip_torque_twists_by_tau_L_over_GJ():
         assert np.allclose(s.twists, tau * p.disk_spacing / GJ, rtol=1e-9)
         c, si = math.cos(phi), math.sin(phi)
         assert np.allclose(s.tip_frame[:3, :3], [[c, -si, 0], [si, c, 0], [0, 0, 1]], atol=1e-9)
-        assert np.allclose(s.tip_position, [0.0, 0.0, L], atol=1e-9)  # twisting alone does not bend
+        assert np.allclose(s.tip_position, [0.0, 0.0, p.overall_length], atol=1e-9)  # twisting alone does not bend
 
 
-ACTUATIONS = [  # base tensions (N) of the dual arm and wrist (pitch, roll, grip)
+ACTUATIONS = [  # base tensions (N) of the dual arm (shafts 1-6 at 0°, 120°, 240°, 60°, 300°, 180°) and wrist
     ([10.3, 1.7, 1.7, 8.6, 1.7, 1.7], (0.0, 0.0, 0.0)),  # bent sideways (+x): gravity twists it
-    ([1.7, 1.7, 1.7, 1.7, 10.3, 1.7], (0.4, -1.0, 0.2)),
-    ([6.0, 12.0, 3.0, 9.0, 4.0, 15.0], (-0.8, 2.5, 0.0)),
-    ([14.0, 2.5, 7.5, 3.0, 11.0, 5.0], (1.2, 0.3, 0.5)),
+    ([1.7, 1.7, 1.7, 1.7, 1.7, 10.3], (0.4, -1.0, 0.2)),
+    ([6.0, 12.0, 3.0, 9.0, 15.0, 4.0], (-0.8, 2.5, 0.0)),
+    ([14.0, 2.5, 7.5, 3.0, 5.0, 11.0], (1.2, 0.3, 0.5)),
 ]
 
 
@@ -146,7 +146,7 @@ def test_rigid_torsion_difference_is_the_within_unit_curvature(gravity, factor):
     """Halving the unit length (twice the disks of half the mass, the same arm) shrinks the gap
     between PCC and the rigid-torsion rod by ~17 without gravity and ~4 with it (fourth and
     second order in the unit length): the gap is the PCC discretization, nothing else."""
-    tensions = np.array([[9.0, 2.0, 4.0], [3.0, 12.0, 2.0]])
+    tensions = np.array([[9.0, 4.0, 2.0], [3.0, 2.0, 12.0]])  # shafts 4, 5, 6 at 60°, 300°, 180°
     gaps = []
     for k in (5, 10):
         p = _params("single", disks_per_segment=(k,), disk_spacing=62.5 / k, disk_mass=2.4 * 5 / k)
@@ -250,7 +250,7 @@ def test_batch_equals_one_by_one_with_per_element_loads_wrists_and_params():
         assert np.allclose(batch.tip_frame[i], one.tip_frame, atol=1e-8)
         assert batch.twists[i] == pytest.approx(one.twists, abs=1e-10)
         assert np.allclose(batch.state(i).tip_position, one.tip_position, atol=1e-8)
-    assert np.allclose(batch.disk_positions[:, 0, 2], insertion)
+    assert np.allclose(batch.disk_positions[:, 0, 2], insertion + base.base_length)
 
 
 def test_warm_starts_from_a_cosserat_or_a_pcc_state():

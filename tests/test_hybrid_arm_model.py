@@ -215,7 +215,7 @@ def test_straight_without_loads(params):
     state = solve_statics(np.zeros(params.n_shafts), params, gravity=False)
     assert state.converged and state.residual == 0.0
     assert np.allclose(state.curvatures, 0.0)
-    assert np.allclose(state.tip_position, [0, 0, params.backbone_length + params.wrist_length])
+    assert np.allclose(state.tip_position, [0, 0, params.overall_length + params.wrist_length])
     assert np.allclose(state.disk_frames[:, :3, :3], np.eye(3))
 
 
@@ -288,28 +288,29 @@ def test_symmetric_opposed_tensions_cancel():
     # equal tensions on all shafts: straight (gravity off)
     state = solve_statics(np.full(6, 9.0), DUAL, gravity=False)
     assert np.allclose(state.curvatures, 0.0, atol=1e-12)
-    # shafts 1 (0°) and 5 (180°) equal: the proximal segment stays straight, the distal bends to 0°
-    state = solve_statics(tensions_for({1: 6.0, 5: 6.0}, DUAL, rest=0.0), DUAL, gravity=False)
+    # shafts 1 (0°) and 6 (180°) equal: the proximal segment stays straight, the distal bends to 0°
+    state = solve_statics(tensions_for({1: 6.0, 6: 6.0}, DUAL, rest=0.0), DUAL, gravity=False)
     assert np.allclose(state.curvatures[:5], 0.0, atol=1e-12)
     assert np.all(state.curvature_magnitudes[5:] > 1e-3)
     assert np.allclose(state.bending_directions[5:], 0.0, atol=1e-9)
 
 
 def test_rotating_the_tensions_rotates_the_shape():
-    # shafts 1→2→3 and 4→5→6 are 120° apart: permuting the tensions turns the arm by 120° about z
+    # shafts 1→2→3 (0°, 120°, 240°) and 4→6→5 (60°, 180°, 300°) are 120° apart: permuting the
+    # tensions turns the arm by 120° about z
     t = np.array([7.0, 3.0, 2.0, 11.0, 2.0, 5.0])
-    turned = t[[2, 0, 1, 5, 3, 4]]
+    turned = t[[2, 0, 1, 4, 5, 3]]
     a = solve_statics(t, DUAL, gravity=False, tol=1e-10)
     b = solve_statics(turned, DUAL, gravity=False, tol=1e-10)
     assert np.allclose(b.disk_positions, a.disk_positions @ rot_z(2 * np.pi / 3).T, atol=1e-8)
 
 
 def test_mirrored_tensions_mirror_the_shape():
-    # y → −y maps 120° ↔ 240° (shafts 2, 3) and 60° ↔ 300° (4, 6); with gravity along −y the mirror
+    # y → −y maps 120° ↔ 240° (shafts 2, 3) and 60° ↔ 300° (4, 5); with gravity along −y the mirror
     # image under gravity along +y is the same as reflecting gravity, so compare without gravity
     t = np.array([4.0, 9.0, 2.0, 6.0, 3.0, 12.0])
     a = solve_statics(t, DUAL, gravity=False, tol=1e-10)
-    b = solve_statics(t[[0, 2, 1, 5, 4, 3]], DUAL, gravity=False, tol=1e-10)
+    b = solve_statics(t[[0, 2, 1, 4, 3, 5]], DUAL, gravity=False, tol=1e-10)
     assert np.allclose(b.disk_positions, a.disk_positions * [1, -1, 1], atol=1e-8)
 
 
@@ -386,7 +387,7 @@ def test_paper_traction_cases_converge_to_stable_plausible_shapes(params, case):
     state = solve_statics(t, params)
     assert state.converged and state.residual <= 1e-6
     assert np.all(np.isfinite(state.disk_frames))
-    reach = np.linalg.norm(state.tip_position)
+    reach = np.linalg.norm(state.tip_position - state.disk_positions[0])
     assert (
         0.3 * (params.backbone_length + params.wrist_length)
         < reach
@@ -409,7 +410,8 @@ def test_paper_case_2_and_5_bends_between_the_two_shafts():
     deg = np.rad2deg(state.bending_directions)
     # distal: 1 and 3 at 2 N cancel 2 N of shaft 2 → exactly towards shaft 2 (120°)
     assert np.allclose(deg[5:], 120.0, atol=1e-6)
-    assert np.all((deg[:5] > 120.0) & (deg[:5] < 180.0))  # proximal: between shafts 2 and 5
+    # proximal: shaft 5 (300°) pulls harder than shaft 2 (120°) opposite it, 4 and 6 cancel
+    assert np.allclose(deg[:5], -60.0, atol=1e-6)
 
 
 def test_single_shaft_tension_sweep_bends_monotonically():
@@ -493,11 +495,22 @@ def test_forward_kinematics_is_batched_and_checks_shapes():
         forward_kinematics(np.zeros((4, 2)), DUAL)
 
 
-def test_guide_tube_loss_is_a_capstan_factor():
+def test_guide_tube_loss_is_a_capstan_whose_friction_grows_with_tension():
     assert transmitted_tension(10.0, dataclasses.replace(DUAL, guide_tube_mu=0.0)) == pytest.approx(10.0)
-    base = transmitted_tension(np.array([2.0, 10.0, 20.0]), DUAL)
-    assert np.allclose(
-        base, np.array([2.0, 10.0, 20.0]) * math.exp(-DUAL.guide_tube_mu * DUAL.guide_tube_wrap)
-    )
+    motor = np.array([1e-3, 2.0, 10.0, 20.0, 50.0])
+    base = transmitted_tension(motor, DUAL)
+    capstan = math.exp(-DUAL.guide_tube_mu * DUAL.guide_tube_wrap)
+    assert base[0] / motor[0] == pytest.approx(capstan, rel=1e-4)  # T << T_ref: the plain capstan
+    assert np.all(np.diff(base / motor) < 0)  # the ratio falls as the tension grows
+    assert np.all(np.diff(base) > 0) and np.all(base < motor)
+    # integrating dT/dθ = −μ (1 + (T/T_ref)^p) T along the wrap gives the closed form
+    from scipy.integrate import solve_ivp
+    p = DUAL
+
+    def rhs(_, T):
+        return -p.guide_tube_mu * (1 + (T / p.guide_tube_tension_ref) ** p.guide_tube_growth_exponent) * T
+
+    ode = solve_ivp(rhs, (0.0, p.guide_tube_wrap), [20.0], rtol=1e-10, atol=1e-12).y[0, -1]
+    assert base[3] == pytest.approx(ode, rel=1e-7)
     more = transmitted_tension(10.0, dataclasses.replace(DUAL, guide_tube_mu=0.3))
-    assert more < base[1] < 10.0
+    assert more < base[2] < 10.0

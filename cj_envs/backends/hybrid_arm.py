@@ -6,8 +6,9 @@ implements it with the quasi-static model :func:`cj_envs.models.hybrid_arm.solve
 The arm is quasi-static (the paper's is slow and light), so a control step sets a new
 :class:`Actuation` and the backend solves the equilibrium it reaches, warm-started from the
 previous one. The shaft tensions of an :class:`Actuation` are pulled at the motors (where the
-paper's force sensors sit); the shaped guide tubes pass ``exp(−μ_tube·wrap)`` of them to the
-arm's base (:func:`~cj_envs.models.hybrid_arm.transmitted_tension`).
+paper's force sensors sit); the shaped guide tubes pass a tension-dependent share of them to
+the arm's base, 10 → 6.96 N and 50 → 15.22 N as in the paper
+(:func:`~cj_envs.models.hybrid_arm.transmitted_tension`).
 """
 
 from __future__ import annotations

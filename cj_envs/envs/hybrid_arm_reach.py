@@ -38,8 +38,10 @@ set point itself, mapped linearly onto the range.
 | 7     | wrist roll                               | -1  | 1   | rad (range ±180°)                   |
 | 8     | insertion                                | -1  | 1   | mm (range [0, 60])                  |
 
-Shafts only pull: tensions stay within [pretension = 2 N, max_tension = 20 N]; the shaped guide
-tubes pass ``exp(−μ·wrap)`` of them to the arm. Roll turns the jaws about their own axis: it
+Shafts only pull: tensions stay within [pretension = 2 N, max_tension = 50 N] at the motors; the
+shaped guide tubes pass 1.64-15.22 N of them to the arm's base (a capstan whose friction grows
+with the tension, fitted to the paper's 10 → 6.96 N and 50 → 15.22 N:
+:func:`~cj_envs.models.hybrid_arm.transmitted_tension`). Roll turns the jaws about their own axis: it
 moves neither the tip point nor the approach direction (it is there for the jaw orientation).
 
 ## Observation Space
@@ -96,10 +98,11 @@ solver fails on a step, the arm keeps its previous state and set point and
 * ``success_threshold_mm`` (2.0); ``approach_direction`` (False) and ``approach_tolerance_deg``
   (10.0): with it, success also needs the jaw axis within the tolerance of the target direction.
 * ``distance_weight`` (1.0 per mm), ``orientation_weight`` (0.1 per degree).
-* ``max_tension`` (20.0 N), ``tension_step_n`` (0.5), ``pitch_step_deg`` (3.0),
-  ``roll_step_deg`` (12.0), ``insertion_step_mm`` (1.5), ``pitch_range_deg`` (90.0): a full
-  action moves the tip by a few mm, so a policy's imprecision costs little near the target,
-  and the whole range is still crossed within 40 steps.
+* ``max_tension`` (50.0 N at the motor: the paper's largest, 15.22 N at the base),
+  ``tension_step_n`` (1.0), ``pitch_step_deg`` (3.0), ``roll_step_deg`` (12.0),
+  ``insertion_step_mm`` (1.5), ``pitch_range_deg`` (90.0): a full action moves the tip by a few
+  mm, so a policy's imprecision costs little near the target, and the whole range is still
+  crossed within 50 steps.
 * ``marker_disks`` (None: the last disk of each segment), ``random_start`` (False).
 * ``params`` (:class:`~cj_envs.models.hybrid_arm.HybridArmParams`, e.g. its
   ``single_segment()`` preset), ``backend`` ("analytic"), ``backend_kwargs`` (``gravity``,
@@ -109,6 +112,11 @@ solver fails on a step, the arm keeps its previous state and set point and
 ## Version History
 
 * v0: initial version.
+* v0, revised with issue 13 (paper fidelity; the ID was kept, so results from before it are not
+  comparable): the guide tube's tension-dependent loss (was ``exp(−0.1·π/2)`` = 0.855), motor
+  tensions up to 50 N in steps of 1 N (were 20 N and 0.5 N), shafts 5 and 6 at 300° and 180°
+  (were 180° and 300°), the arm 15.75 mm further along z (the rigid base stretch that makes the
+  paper's 140.75 mm overall length).
 """
 
 from __future__ import annotations
@@ -176,8 +184,8 @@ class HybridArmReachEnv(CJEnv):
         approach_tolerance_deg: float = 10.0,
         distance_weight: float = 1.0,
         orientation_weight: float = 0.1,
-        max_tension: float = 20.0,
-        tension_step_n: float = 0.5,
+        max_tension: float = 50.0,
+        tension_step_n: float = 1.0,
         pitch_step_deg: float = 3.0,
         roll_step_deg: float = 12.0,
         insertion_step_mm: float = 1.5,
@@ -254,7 +262,7 @@ class HybridArmReachEnv(CJEnv):
         p = self.nominal_params
         reach = p.backbone_length + p.wrist_length
         pos_lo = np.array([-reach, -reach, -reach])
-        pos_hi = np.array([reach, reach, reach + p.insertion_max])
+        pos_hi = np.array([reach, reach, reach + p.base_length + p.insertion_max])  # disk 0 sits at base_length
         k = len(self.marker_disks)
         return {
             "tip": (pos_lo, pos_hi),
@@ -539,8 +547,9 @@ class HybridArmReachEnv(CJEnv):
         reach = p.backbone_length + p.wrist_length
         ax.set_xlim(-reach, reach)
         ax.set_ylim(-reach, reach)
-        ax.set_zlim(-0.5 * reach, reach + p.insertion_max)
-        ax.set_box_aspect((2 * reach, 2 * reach, 1.5 * reach + p.insertion_max))
+        top = reach + p.base_length + p.insertion_max
+        ax.set_zlim(-0.5 * reach, top)
+        ax.set_box_aspect((2 * reach, 2 * reach, 0.5 * reach + top))
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")

@@ -199,15 +199,20 @@ class HybridArmParams:
         (1, 2, 3, 4, 5, 6), "-", "the paper's shaft/motor numbers, in the order of `tensions`", low=1
     )
     shaft_angles: tuple[float, ...] = param(
-        (0.0, 120.0, 240.0, 60.0, 180.0, 300.0),
+        (0.0, 120.0, 240.0, 60.0, 300.0, 180.0),
         "deg",
-        "angular position of each shaft's hole, from the disk x axis towards y (MODELS.md assumption)",
+        "angular position of each shaft's hole, from the disk x axis towards y (assumption; puts the "
+        "paper's in-plane pairs 2 & 5 and 3 & 4 opposite each other)",
     )
     shaft_end_segments: tuple[int, ...] = param(
         (2, 2, 2, 1, 1, 1), "-", "segment (1 = proximal) at whose last disk each shaft terminates", low=1
     )
     disk_diameter: float = param(14.0, "mm", "spacer disk diameter (assumption; drawing only)", positive=True)
     disk_thickness: float = param(2.0, "mm", "spacer disk thickness (assumption; drawing only)", positive=True)
+    base_length: float = param(
+        15.75, "mm", "straight, rigid stretch from the insertion carriage to the base plate (disk 0): the "
+        "paper's overall length minus n x disk_spacing (dual arm: 140.75 - 125; single: 67.5 - 62.5)", low=0.0,
+    )
 
     # --- materials --------------------------------------------------------------------------
     backbone_E: float = param(60e3, "MPa", "NiTi backbone Young's modulus (assumption)", positive=True)
@@ -224,7 +229,12 @@ class HybridArmParams:
     shaft_E: float = param(193e3, "MPa", "304 steel modulus of the shaft wire (assumption)", positive=True)
     shaft_diameter: float = param(0.6, "mm", "effective flexible-shaft diameter (assumption)", positive=True)
     shaft_stiffness_factor: float = param(
-        0.3, "-", "effective EI of a wound flexible shaft / EI of a solid rod (assumption)", low=0.0
+        0.3, "-", "effective EI of a wound flexible shaft / EI of a solid rod, about its own axis (assumption)",
+        low=0.0,
+    )
+    shaft_steiner_fraction: float = param(
+        0.0, "-", "fraction of the parallel-axis (Steiner) term E_s A_s d^2 the shafts add: 0 = shafts slide "
+        "freely in their bearings (default), 1 = bonded to the disks (an unbendable arm)", low=0.0, high=1.0,
     )
 
     # --- masses -----------------------------------------------------------------------------
@@ -246,10 +256,18 @@ class HybridArmParams:
     insertion_max: float = param(60.0, "mm", "stroke of the linear insertion joint (MODELS.md)", low=0.0)
     pretension: float = param(2.0, "N", "tension kept on idle shafts (paper: 2 N)", low=0.0)
     guide_tube_mu: float = param(
-        0.1, "-", "friction coefficient of a shaft in its shaped guide tube (assumption)", low=0.0
+        0.11347, "-", "friction coefficient of a shaft in its shaped guide tube at low tension (fitted with "
+        "the two below to the paper's 10 -> 6.96 N and 50 -> 15.22 N)", low=0.0
     )
     guide_tube_wrap: float = param(
         math.pi / 2, "rad", "total bend of a shaped guide tube, motor to base (assumption)", low=0.0
+    )
+    guide_tube_tension_ref: float = param(
+        8.161, "N", "tension at which the guide tube's friction coefficient has doubled (fitted)", positive=True
+    )
+    guide_tube_growth_exponent: float = param(
+        1.5, "-", "friction growth mu(T) = mu (1 + (T / T_ref)^p): the exponent p (assumption; p = 2 would cap "
+        "the base tension at 16.6 N, below the paper's 17 N test)", positive=True
     )
 
     def __post_init__(self) -> None:
@@ -272,14 +290,16 @@ class HybridArmParams:
 
     @classmethod
     def single_segment(cls, **overrides: Any) -> HybridArmParams:
-        """The paper's first prototype: one segment of 5 disks, 3 shafts (its paths 4, 5, 6 at
-        60°, 180°, 300°, as in the paper's single-segment tests), no rigid wrist (the tip frame is
-        the distal disk's frame)."""
+        """The paper's first prototype: one segment of 5 disks, 3 shafts (its paths 4, 5, 6, at
+        60°, 300°, 180° as on the dual arm's proximal disks), no rigid wrist (the tip frame is the
+        distal disk's frame), 67.5 mm long (the length the paper's "0.9 mm = 1.33 %" and
+        "0.6 mm = 0.89 %" imply): ``base_length`` 5 mm + 5 × 12.5 mm."""
         values: dict[str, Any] = {
             "disks_per_segment": (5,),
             "shaft_labels": (4, 5, 6),
-            "shaft_angles": (60.0, 180.0, 300.0),
+            "shaft_angles": (60.0, 300.0, 180.0),
             "shaft_end_segments": (1, 1, 1),
+            "base_length": 5.0,
             "pitch_link_length": 0.0,
             "jaw_length": 0.0,
             "wrist_mass": 0.0,
@@ -325,6 +345,12 @@ class HybridArmParams:
         return self.n_units * self.disk_spacing
 
     @property
+    def overall_length(self) -> float:
+        """Insertion carriage to the distal disk, mm: ``base_length`` + the backbone (the paper's
+        "overall length", 140.75 mm for the dual arm)."""
+        return self.base_length + self.backbone_length
+
+    @property
     def wrist_length(self) -> float:
         """Pitch joint to closed jaw tip, mm."""
         return self.pitch_link_length + self.jaw_length
@@ -363,11 +389,19 @@ class HybridArmParams:
         return self.shaft_stiffness_factor * self.shaft_E * math.pi * self.shaft_diameter**4 / 64.0
 
     @functools.cached_property
+    def shaft_steiner_EI(self) -> float:
+        """The parallel-axis term of one shaft, ``E_s A_s r²/2`` N·mm² (its mean over bending
+        directions: Σ_s d_s² = m r²/2 for m ≥ 3 shafts evenly spaced round the wiring circle, the
+        paper's layouts), before ``shaft_steiner_fraction``; an (N,) array for batched params."""
+        return self.shaft_E * math.pi * self.shaft_diameter**2 / 4.0 * self.wiring_radius**2 / 2.0
+
+    @functools.cached_property
     def unit_EI(self) -> np.ndarray:
         """Bending stiffness of each unit, backbone + the shafts that pass it, N·mm², shape (n,)
-        ((N, n) for batched params)."""
+        ((N, n) for batched params): ``E_b I_b + Σ_s (E_s I_s + f_St · E_s A_s r²/2)``."""
         shafts = self.shaft_in_unit.sum(axis=0)
-        return _frozen(np.asarray(self.backbone_EI)[..., None] + np.asarray(self.shaft_EI)[..., None] * shafts)
+        per_shaft = np.asarray(self.shaft_EI) + np.asarray(self.shaft_steiner_fraction * self.shaft_steiner_EI)
+        return _frozen(np.asarray(self.backbone_EI)[..., None] + per_shaft[..., None] * shafts)
 
     @functools.cached_property
     def shaft_directions(self) -> np.ndarray:
@@ -596,7 +630,7 @@ def _chain(
     p = np.empty(lead + (n + 1, 3))
     R[..., 0, :, :] = np.eye(3)
     p[..., 0, :] = 0.0
-    p[..., 0, 2] = insertion
+    p[..., 0, 2] = insertion + np.asarray(params.base_length)
     for j in range(n):
         p[..., j + 1, :] = p[..., j, :] + (R[..., j, :, :] @ p_unit[..., j, :, None])[..., 0]
         R[..., j + 1, :, :] = R[..., j, :, :] @ R_unit[..., j, :, :]
@@ -653,11 +687,28 @@ def backbone_points(
 
 
 def transmitted_tension(motor_tension: Any, params: HybridArmParams) -> np.ndarray:
-    """Tension at the arm's base (N) for a tension pulled at the motor (N): the shaped guide tube
-    loses it by the capstan factor ``exp(−μ_tube · wrap)`` (assumption; the paper converts
-    motor-side to base-side tensions with measured, tension-dependent ratios, e.g. 10 → 6.96 N)."""
-    factor = np.exp(-np.asarray(params.guide_tube_mu * params.guide_tube_wrap, dtype=float))
-    return np.asarray(motor_tension, dtype=float) * (factor[..., None] if factor.ndim else factor)
+    """Tension at the arm's base (N) for a tension pulled at the motor (N), through the shaped
+    guide tube: a capstan whose friction coefficient grows with the tension,
+
+        dT/dθ = −μ (1 + (T/T_ref)^p) T   over the wrap θ = 0 … ``guide_tube_wrap``,
+
+    which integrates to ``y_b / (1 + y_b) = e^{−p μ θ} · y_m / (1 + y_m)`` with ``y = (T/T_ref)^p``:
+
+        T_base = T_ref · [Q y_m / (1 + (1 − Q) y_m)]^{1/p},   Q = e^{−p μ θ}.
+
+    Monotone in the motor tension, never more than it, less for more friction, the identity at
+    μ = 0, the plain capstan ``e^{−μθ}`` for T ≪ T_ref. The defaults reproduce the paper's two
+    conversions, 10 → 6.96 N and 50 → 15.22 N (§ dual-segment experiments), which no constant
+    factor gives (``exp(−0.1·π/2)`` gave 8.55 and 42.73 N): the base tension saturates (at
+    ``T_ref (Q/(1−Q))^{1/p}`` = 17.95 N with the defaults)."""
+    T = np.asarray(motor_tension, dtype=float)
+    mu, wrap, ref, p = (np.asarray(getattr(params, k), dtype=float) for k in (
+        "guide_tube_mu", "guide_tube_wrap", "guide_tube_tension_ref", "guide_tube_growth_exponent"))
+    if mu.ndim or wrap.ndim or ref.ndim or p.ndim:  # batched params: one row of tensions per problem
+        mu, wrap, ref, p = (np.asarray(x)[..., None] if np.ndim(x) else x for x in (mu, wrap, ref, p))
+    Q = np.exp(-p * mu * wrap)
+    y = (T / ref) ** p
+    return ref * (Q * y / (1.0 + (1.0 - Q) * y)) ** (1.0 / p)
 
 
 # =============================================================================================
@@ -875,7 +926,7 @@ class _PCCStatics:
     def frames(self, phi: np.ndarray, insertion: np.ndarray) -> dict[str, np.ndarray]:
         """Disk frames (B, n+1, 4, 4) and the wrist's world frames of shapes φ (B, n, 2)."""
         T = _chain_from_units(phi, self.ell)
-        T[..., 2, 3] += insertion[:, None]
+        T[..., 2, 3] += (insertion + _per_problem(self.params.base_length, self.size))[:, None]
         R, p = T[..., :3, :3], T[..., :3, 3]
         D = T[:, -1]
         local = self.wrist_local

@@ -945,7 +945,8 @@ def solve_statics_cosserat(
 
     R_unit, p_unit, _, _, wsum = rod.integrate(y)
     R, p = rod.chain(R_unit, p_unit)
-    p = p + _per_element(ins, B, (), lead)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    base = _per_element(ins, B, (), lead) + _per_element(params.base_length, B, (), lead)  # the rigid base stretch
+    p = p + base[:, None, None] * np.array([0.0, 0.0, 1.0])
     frames = np.zeros((B, n + 1, 4, 4))
     frames[..., :3, :3] = R
     frames[..., :3, 3] = p
