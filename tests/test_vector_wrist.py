@@ -23,7 +23,7 @@ ID = "cj_envs/WristSuture-v0"
 FORCE_ID = "cj_envs/WristSutureForce-v0"
 # every info key of the env (reset and step)
 INFO_KEYS = {"tracking_error_deg", "delta_error_deg", "delta_defined", "theta_error_deg", "q_deg", "q_ref_deg",
-             "t", "reward_tracking", "reward_ctrl", "reward_rate", "randomized", "reference"}
+             "t", "reward_tracking", "reward_ctrl", "reward_rate", "randomized", "reference", "obs_clipped"}
 
 
 @pytest.mark.parametrize("autoreset_mode", ["next_step", "same_step"])

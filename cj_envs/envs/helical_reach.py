@@ -33,6 +33,10 @@ the commanded pull ``|a|·max_pull`` (``action_mode="displacement"``; mm, the ca
 the motor, eq. 1). ``max_pull`` defaults to 1.5 × the pull that ``max_force`` gives on one
 cable of the nominal joint (TC4: 4.4 mm). The other cable of each pair is slack.
 
+Values outside [-1, 1] are clipped into it (the native vector envs clip alike); the clipped action
+is what the drive receives, the observation's previous action shows and ``reward_ctrl`` weighs.
+An action of another shape, or one that is not finite, raises ``ValueError``.
+
 | Num | Action                                    | Min | Max | Unit                        |
 |-----|-------------------------------------------|-----|-----|-----------------------------|
 | 0   | x cable pair of the (proximal) joint      | -1  | 1   | fraction of max_force/_pull |
@@ -72,8 +76,10 @@ the chosen target is judged.
 
 ``info`` holds every term, ``tip_error_mm``, ``axis_error_deg``, ``task_error`` (the judged
 error: mm, degrees, or their sum; the env's ``shaping_distance_key``), ``is_success``,
-``yield_ratio`` (max over joints), ``yielded``, ``cable_forces_n``, ``bending_angles_deg`` and
-``solver_failed`` (series in displacement mode: the tension solve failed, the state was kept).
+``yield_ratio`` (max over joints), ``yielded``, ``cable_forces_n``, ``bending_angles_deg``,
+``solver_failed`` (series in displacement mode: the tension solve failed, the state was kept) and
+``obs_clipped`` (some observation entry lay outside the observation bounds and was clipped into
+them, e.g. a tension past 3 × max_force under an external load: physics the observation hides).
 
 ## Starting State
 
@@ -102,19 +108,27 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   Loaded steps solve the model's loaded chain (Newton, ~10 ms per step) instead of the closed form.
 * ``params``, ``backend`` (``"analytic"``), ``backend_kwargs``, ``randomization`` (preset name or
   spec: ``modulus``, ``lambda``, ``friction`` (a factor on ``cable_mu``), ``cable_mu``,
-  ``material`` …; see ``configs/randomization/HelicalReach*.yml``), ``render_mode`` (``"rgb_array"``).
+  ``material`` …; see ``configs/randomization/HelicalReach*.yml``), ``render_mode`` (``"rgb_array"``:
+  480×480 frames, ~7 ms each, of the joint(s) coloured by peak stress σ/σ_y, the tip axis, the
+  target and the tip's trail, with a legend and the errors, tensions and σ/σ_y as a caption).
   The params' ``cable_mu`` (default 0, the paper's frictionless cables) adds capstan friction.
+* Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
+  a bool) raises ``TypeError`` and one out of its range (or NaN, ±inf) ``ValueError``, each naming
+  the kwarg.
 
 ## Version History
 
 * v0: initial version. Later, without a change at the defaults: cable friction (``cable_mu``,
   default 0) and ``tip_load`` (default none); the ``moderate`` and ``wide`` presets now also draw
-  ``cable_mu`` (so their draws differ from before).
+  ``cable_mu`` (so their draws differ from before). Later still, the same dynamics:
+  ``info["obs_clipped"]``; an action of another shape is refused (it was reshaped when its size
+  fitted); kwargs of a wrong type or value are refused by name; frames drawn once and updated.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -136,7 +150,7 @@ _ROW0 = np.array([0])  # the single env: row 0 of its backend's batch of one
 _DEG_PER_RAD = 180.0 / math.pi
 _ONES3 = np.ones(3)
 _DEG_PER_HALF_RAD = 360.0 / math.pi
-_INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed"})
+_INFO_FLAGS = frozenset({"is_success", "yielded", "solver_failed", "obs_clipped"})
 _RESET_OPTIONS = ("target_forces", "tip_load")
 
 
@@ -145,6 +159,28 @@ def _stack_columns(*columns: np.ndarray) -> np.ndarray:
     for k, column in enumerate(columns):
         out[..., k] = column
     return out
+
+
+def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
+                    low_open: bool = False) -> float:
+    """Kwarg ``name`` as a float: a real number (not a bool), finite, within its bounds; else a
+    TypeError or ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
+                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+def _outside_rows(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """(B,) bools: which rows of ``obs`` (B, dim) have an entry outside [low, high]. A whole-array
+    test first: the per-row reduction over the short last axis runs only when one is outside."""
+    out = obs < low
+    out |= obs > high
+    return out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
 
 
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
@@ -196,16 +232,13 @@ class _HelicalReachBase(CJEnv):
         if max_pull is not None:
             positive["max_pull"] = max_pull
         for name, v in positive.items():
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+            _checked_number(name, v, low=0.0, low_open=True)
+        control_frequency = float(control_frequency)  # a Python float time step, whatever number type came in
         for name, v in (("distance_weight", distance_weight), ("ctrl_weight", ctrl_weight),
                         ("yield_penalty", yield_penalty)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        if not 0 < target_force_fraction <= 1:
-            raise ValueError(f"target_force_fraction must be in (0, 1], got {target_force_fraction!r}")
-        if not 0 <= init_noise <= 1:
-            raise ValueError(f"init_noise must be in [0, 1], got {init_noise!r}")
+            _checked_number(name, v, low=0.0)
+        _checked_number("target_force_fraction", target_force_fraction, low=0.0, high=1.0, low_open=True)
+        _checked_number("init_noise", init_noise, low=0.0, high=1.0)
         bk = {"control_dt": 1.0 / control_frequency, "force_rate": float(force_rate), **dict(backend_kwargs or {})}
         super().__init__(params=params, backend=backend, backend_kwargs=bk, randomization=randomization,
                          render_mode=render_mode)
@@ -349,6 +382,7 @@ class _HelicalReachBase(CJEnv):
             parts.append(end)
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         space = self.observation_space
+        info["obs_clipped"] = _outside_rows(obs, space.low, space.high)
         return np.minimum(np.maximum(obs, space.low, out=obs), space.high, out=obs), info
 
     def _reward_terms(self, task_error: np.ndarray, action: np.ndarray, yielded: np.ndarray) -> dict[str, np.ndarray]:
@@ -399,7 +433,11 @@ class _HelicalReachBase(CJEnv):
 
     def _checked_tip_load(self, value: Any, n: int) -> np.ndarray:
         """A tip load (kwarg or ``options["tip_load"]``) as (n, 6): one row for all, or one per env."""
-        load = np.asarray(value, dtype=float)
+        try:
+            load = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"tip_load must be 6 finite values (F_x, F_y, F_z N, M_x, M_y, M_z N·mm), "
+                             f"got {value!r}") from None
         if load.size == 6:
             load = np.broadcast_to(load.reshape(6), (n, 6))
         if load.shape != (n, 6) or not np.all(np.isfinite(load)):
@@ -410,7 +448,10 @@ class _HelicalReachBase(CJEnv):
 
     def _checked_target_forces(self, value: Any, n: int) -> np.ndarray:
         """``options["target_forces"]`` as (n, n_cables) N: one row for all, or one per env."""
-        tf = np.asarray(value, dtype=float)
+        try:
+            tf = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"target_forces must be {self.n_cables} finite values (N), got {value!r}") from None
         k = self.n_cables
         if tf.size == k:
             tf = np.broadcast_to(tf.reshape(k), (n, k))
@@ -418,11 +459,23 @@ class _HelicalReachBase(CJEnv):
             raise ValueError(f"target_forces must be {k} finite values (N), got {value!r}")
         return tf.copy()
 
-    def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(1, self.n_cables)
+    def _checked_action(self, action: Any) -> np.ndarray:
+        """``action`` as a new float array of the action space's shape, finite; else ValueError
+        saying what an action must be. Clipping into [-1, 1] is the step's."""
+        shape = self.action_space.shape
+        try:
+            a = np.array(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be {shape[0]} numbers, shape {shape}, got {action!r}") from None
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape} (one value per cable pair), got shape {a.shape}")
         if not np.isfinite(a).all():
-            raise ValueError(f"action must be finite, got {action}")
-        a = np.minimum(np.maximum(a, -1.0), 1.0)
+            raise ValueError(f"action must be finite, got {a}")
+        return a
+
+    def step(self, action: np.ndarray):
+        a = self._checked_action(action).reshape(1, self.n_cables)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)  # as documented: clipped into the space
         batch = self.backend.batch  # the backend's own state (a batch of one): the command is checked
         batch.step(a * self._action_scale, mode=self.action_mode)
         self._prev_action = a

@@ -37,6 +37,10 @@ same for y.
 | 0   | signed pull of the x wires (+x / −x)   | -1  | 1   | fraction of max_pull |
 | 1   | signed pull of the y wires (+y / −y)   | -1  | 1   | fraction of max_pull |
 
+Values outside [-1, 1] are clipped into it before they are used (the native vector env clips
+alike): an absolute command is the clipped action, a delta moves the command by at most
+``max_delta``. An action of another shape, or one that is not finite, raises ``ValueError``.
+
 ## Observation Space
 
 ``Box(low, high, (12,), float32)``. R = 72 mm is the length of the notched part.
@@ -59,7 +63,9 @@ that rewards settling, which the per-step distance alone barely does). ``info`` 
 ``tip_error_mm``, ``is_success`` (e < ``success_threshold_mm`` = 1.0 mm, the paper's largest
 model error was 1.153 mm), ``hold_end`` (the last step of a target's hold, where the settled
 error is read), ``target_index``, ``tip_position_mm``, ``target_mm``, ``wire_pull_N``,
-``solver_failed`` and ``solver_residual``.
+``solver_failed``, ``solver_residual`` and ``obs_clipped`` (some observation entry lay outside
+the observation table's bounds and was clipped into them: a tip, e.g. under heavy randomized
+payloads or with ``tip_noise_mm``, or a queued target beyond them).
 
 ## Starting State
 
@@ -87,7 +93,12 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
   ``tip_force``: a constant (3,) N force at the tip in the base frame; ``engine``: ``"auto"``
   (default: numba when installed), ``"numpy"`` or ``"numba"``, how the statics solve runs —
   the same equilibria to within the solver tolerance),
-  ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array").
+  ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array": 720×480 frames, ~8 ms
+  each: the tube, its rings, the target, the episode's earlier set-points and the tip trail in
+  3D, and the hysteresis — tip x, y against the command u_x, u_y — with legends and a caption).
+* Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
+  a bool; a float for ``steps_per_target``) raises ``TypeError`` and one out of its range (or
+  NaN, ±inf) ``ValueError``, each naming the kwarg.
 
 Reset options: ``history`` (``"random"`` or ``"rest"``), ``targets`` (a sequence of (x, y, z)
 mm used in order before random ones are drawn).
@@ -99,12 +110,16 @@ mm used in order before random ones are drawn).
   0.5 mm thick instead of 0.6 mm (the full pull bends the tube by 1.18 rad instead of 0.73 rad,
   into the paper's large-deflection regime), the tube's weight acts (gravity along −y), a
   ``tip_force`` backend kwarg, and the randomization presets draw the NiTi density and a payload
-  mass (``moderate``: 0–10 g, ``wide``: 0–30 g). Same spaces.
+  mass (``moderate``: 0–10 g, ``wide``: 0–30 g). Same spaces. Later, with the same dynamics:
+  ``info["obs_clipped"]``; an action of another shape is refused (it was reshaped when its size
+  fitted); kwargs of a wrong type or value (a float ``steps_per_target``) are refused by name;
+  frames drawn once and updated, with a hysteresis panel.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -135,6 +150,21 @@ def axis_wires(params: NotchedTubeParams) -> np.ndarray:
                              f"wire_angles = {params.wire_angles}")
         out.append(i)
     return np.array(out)
+
+
+def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
+                    low_open: bool = False, integer: bool = False) -> Any:
+    """Kwarg ``name`` as a float (an int with ``integer``): a real number (an integral one with
+    ``integer``; not a bool), finite, within its bounds; else a TypeError or ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
+        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r} "
+                        f"({type(value).__name__})")
+    v = int(value) if integer else float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
+                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
 
 
 def _tip_error(tip, target):
@@ -204,20 +234,14 @@ class NotchedTubeReachEnv(CJEnv):
     ) -> None:
         if action_mode not in ("absolute", "delta"):
             raise ValueError(f"action_mode must be 'absolute' or 'delta', got {action_mode!r}")
-        for name, v, lo, hi in (
-            ("max_delta", max_delta, 0.0, 1.0),
-            ("max_pull", max_pull, 0.0, math.inf),
-            ("target_range", target_range, 0.0, 1.0),
-            ("success_threshold_mm", success_threshold_mm, 0.0, math.inf),
-        ):
-            if not (math.isfinite(v) and lo < v <= hi):
-                raise ValueError(f"{name} must be in ({lo}, {hi}], got {v!r}")
+        for name, v, hi in (("max_delta", max_delta, 1.0), ("max_pull", max_pull, math.inf),
+                            ("target_range", target_range, 1.0),
+                            ("success_threshold_mm", success_threshold_mm, math.inf)):
+            _checked_number(name, v, low=0.0, high=hi, low_open=True)
         for name, v in (("pretension", pretension), ("dist_weight", dist_weight), ("ctrl_weight", ctrl_weight),
                         ("success_bonus", success_bonus), ("tip_noise_mm", tip_noise_mm)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        if int(steps_per_target) != steps_per_target or steps_per_target < 1:
-            raise ValueError(f"steps_per_target must be a positive integer, got {steps_per_target!r}")
+            _checked_number(name, v, low=0.0)
+        _checked_number("steps_per_target", steps_per_target, low=1, integer=True)
         super().__init__(params=params, backend=backend, backend_kwargs=backend_kwargs,
                          randomization=randomization, render_mode=render_mode)
         self.backend_kwargs = dict(backend_kwargs or {})
@@ -275,13 +299,17 @@ class NotchedTubeReachEnv(CJEnv):
             return a
         return np.clip(previous + self.max_delta * a, -1.0, 1.0)
 
-    def _observation(self, tip_seen, target, command, step) -> np.ndarray:
+    def _observation(self, tip_seen, target, command, step) -> tuple[np.ndarray, np.ndarray]:
         """Observation rows (..., 12) float32 from the observed tip, target, command and the
-        step count of the episode (the table of the module docstring)."""
+        step count of the episode (the table of the module docstring), and which rows had an
+        entry outside the bounds, clipped into them (``info["obs_clipped"]``)."""
         step = np.asarray(step)
         hold = (step % self.steps_per_target) / self.steps_per_target
         obs = np.concatenate([tip_seen, target, target - tip_seen, command, hold[..., None]], axis=-1)
-        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+        out = obs < self._obs_low
+        out |= obs > self._obs_high
+        clipped = out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
+        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32), clipped
 
     def _reward_terms(self, error, command, previous) -> dict[str, np.ndarray]:
         """The reward terms of a step (each (...,)); the reward is their sum."""
@@ -321,7 +349,7 @@ class NotchedTubeReachEnv(CJEnv):
         return tip
 
     def _obs(self) -> np.ndarray:
-        return self._observation(self._tip_seen, self._target, self._command, self._step)
+        return self._observation(self._tip_seen, self._target, self._command, self._step)[0]
 
     # --- gym API ----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -344,8 +372,10 @@ class NotchedTubeReachEnv(CJEnv):
         if self.render_mode is not None:
             self._record_frame_data()
         info = self._info(0.0, False)
+        obs, clipped = self._observation(self._tip_seen, self._target, self._command, self._step)
+        info["obs_clipped"] = bool(clipped)
         info["randomized"] = randomized
-        return self._obs(), info
+        return obs, info
 
     def _info(self, error: float, solver_failed: bool) -> dict[str, Any]:
         """The reset info (and that of the step that reads it back): scalars of one env."""
@@ -363,7 +393,12 @@ class NotchedTubeReachEnv(CJEnv):
         }
 
     def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(2)
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 2 numbers, shape (2,), got {action!r}") from None
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,) (a signed pull per bending axis), got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a}")
         previous = self._command
@@ -390,7 +425,9 @@ class NotchedTubeReachEnv(CJEnv):
         self._tip_seen = self._observe_tip()
         if self.render_mode is not None:
             self._record_frame_data()
-        return self._obs(), info["reward_dist"] + info["reward_ctrl"] + info["reward_success"], False, False, info
+        obs, clipped = self._observation(self._tip_seen, self._target, self._command, self._step)
+        info["obs_clipped"] = bool(clipped)
+        return obs, info["reward_dist"] + info["reward_ctrl"] + info["reward_success"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -579,7 +616,7 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
         self._draw_targets(idx)
         state = self.backend.state
         self._observe_tips(idx, state.tip_position)
-        rows = env._observation(self._tip_seen[idx], self._target[idx], self._command[idx], self._step[idx])
+        rows, clipped = env._observation(self._tip_seen[idx], self._target[idx], self._command[idx], self._step[idx])
         infos = []
         for j, i in enumerate(idx):
             infos.append({
@@ -593,6 +630,7 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
                 "command": self._command[i].copy(),
                 "solver_failed": False,
                 "solver_residual": float(self.backend.residual[i]) if history == "random" else 0.0,
+                "obs_clipped": bool(clipped[j]),
                 "randomized": draws[j],
             })
         return rows, infos
@@ -621,5 +659,5 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
             self._target_index[ends] += 1
             self._draw_targets(ends)
         self._observe_tips(np.flatnonzero(active), tip)
-        obs = env._observation(self._tip_seen, self._target, self._command, self._step)
+        obs, info["obs_clipped"] = env._observation(self._tip_seen, self._target, self._command, self._step)
         return obs, reward, np.zeros(self.num_envs, dtype=bool), info

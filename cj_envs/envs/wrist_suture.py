@@ -27,6 +27,11 @@ feed-forward, simulated at 1 kHz.
 |-----|-----------------------------------------|-----|-----|----------------------------|
 | 0-3 | valve spool command / force reference   | -1  | 1   | – / fraction of max_force  |
 
+Values outside [-1, 1] are clipped into it (the native vector env clips alike); the clipped action
+is what the valves or the force loop receive, the observation's previous action shows and the
+ctrl and rate terms weigh. An action of another shape, or one that is not finite, raises
+``ValueError``.
+
 ## Observation Space
 
 ``Box(low, high, (20 + 4·(n_preview + 1),), float32)``; default n_preview = 3 → 36 entries.
@@ -56,7 +61,10 @@ X_ref = X(q_ref) by eq. (2); the sample j = 1 is where the current action is jud
 
 Every term is in ``info``, with ``tracking_error_deg``, ``delta_error_deg`` (wrapped; 0 where
 ``delta_defined`` is False, i.e. |θ_ref| < 5°), ``theta_error_deg`` (signed, along the
-reference direction), ``q_deg`` and ``q_ref_deg``.
+reference direction), ``q_deg``, ``q_ref_deg`` and ``obs_clipped``: some observation entry lay
+outside the bounds above and was clipped into them — a rod faster than ±500 mm/s (a few steps
+in 10⁵ under ``wide`` randomization, more under extreme params), a pressure past the cap, or a
+reference beyond the stroke — which the observation alone would hide.
 
 ## Starting State
 
@@ -79,19 +87,29 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
 * ``tracking_weight`` (0.1 per degree), ``ctrl_weight`` (0.005), ``rate_weight`` (0.01),
   ``init_noise_deg`` (2.0).
 * ``params``, ``backend`` ("analytic"), ``randomization`` (preset name or spec), ``render_mode``
-  ("rgb_array").
+  ("rgb_array": 720×480 frames, ~8 ms each: the wrist, its reference pose, gripper, needle and
+  tip trail in 3D, and δ, θ against δ_ref, θ_ref over the episode, with legends and a caption).
+* Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
+  a bool; a float for ``n_preview``) raises ``TypeError`` and one out of its range (or NaN, ±inf)
+  ``ValueError``, each naming the kwarg; ``sim_frequency`` must be a whole multiple of
+  ``control_frequency`` and at least 500 Hz (the simulator steps at most 2 ms). The numbers of a
+  reference dict are checked alike (``reference frequency_hz``, …).
 * ``backend_kwargs``: ``{"engine": "auto" | "numpy" | "numba"}`` picks how the simulator runs
   its control step (default ``"auto"``: the compiled numba kernel when numba is installed,
   ``pip install 'cj_envs[fast]'``, else the numpy reference; the two agree to 1e-9).
 
 ## Version History
 
-* v0: initial version.
+* v0: initial version. Later, with the same dynamics: ``info["obs_clipped"]``; an action of
+  another shape is refused (it was reshaped when its size fitted); kwargs of a wrong type or
+  value (a float ``n_preview``, a ``sim_frequency`` that is not a whole multiple of
+  ``control_frequency``) are refused by name when the env is made; frames drawn once and updated.
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -115,6 +133,21 @@ __all__ = ["WristSutureEnv", "WristSutureVectorEnv", "Reference"]
 
 _DEG = math.pi / 180.0
 _DELTA_DEFINED_DEG = 5.0
+
+
+def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
+                    low_open: bool = False, integer: bool = False) -> Any:
+    """Kwarg ``name`` as a float (an int with ``integer``): a real number (an integral one with
+    ``integer``; not a bool), finite, within its bounds; else a TypeError or ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
+        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r} "
+                        f"({type(value).__name__})")
+    v = int(value) if integer else float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
+                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
 
 
 class _FloatMath:
@@ -182,8 +215,9 @@ class Reference:
     def __post_init__(self) -> None:
         if self.kind not in ("suture", "bend"):
             raise ValueError(f"reference kind must be 'suture' or 'bend', got {self.kind!r}")
-        if not self.frequency_hz >= 0:
-            raise ValueError(f"reference frequency_hz must be >= 0, got {self.frequency_hz}")
+        for name in ("amplitude_deg", "level_deg", "frequency_hz", "phase_rad", "direction_deg"):
+            low = 0.0 if name == "frequency_hz" else -math.inf
+            object.__setattr__(self, name, _checked_number(f"reference {name}", getattr(self, name), low=low))
 
     @classmethod
     def parse(cls, ref: str | Mapping[str, Any] | Reference) -> Reference | str:
@@ -261,6 +295,14 @@ class _References:
     def q(self, t: np.ndarray) -> np.ndarray:
         """q_ref (rad) at times ``t`` of shape (n, k): shape (n, k, 2)."""
         return pair(*_reference_angles(np, self.coeffs, t))
+
+
+def _outside_rows(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Bools over the leading axes: which rows of ``obs`` have an entry outside [low, high]. A
+    whole-array test first: the per-row reduction over the short last axis runs only when one is."""
+    out = obs < low
+    out |= obs > high
+    return out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
 
 
 def _wrap(a: Any) -> Any:
@@ -353,16 +395,18 @@ class WristSutureEnv(CJEnv):
     ) -> None:
         if action_mode not in ("valve", "force"):
             raise ValueError(f"action_mode must be 'valve' or 'force', got {action_mode!r}")
-        if int(n_preview) != n_preview or n_preview < 0:
-            raise ValueError(f"n_preview must be a non-negative integer, got {n_preview!r}")
-        if not (control_frequency > 0 and sim_frequency >= control_frequency):
-            raise ValueError(
-                f"need 0 < control_frequency <= sim_frequency, got {control_frequency} and {sim_frequency} Hz"
-            )
+        # Python numbers from here on (a float32 frequency would give a float32 time step)
+        n_preview = _checked_number("n_preview", n_preview, low=0, integer=True)
+        control_frequency = _checked_number("control_frequency", control_frequency, low=0.0, low_open=True)
+        # the simulator integrates at steps of at most 2 ms (WristSimulator)
+        sim_frequency = _checked_number("sim_frequency", sim_frequency, low=500.0)
+        ratio = sim_frequency / control_frequency  # internal steps per control step: a whole number
+        if ratio < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ValueError(f"sim_frequency must be a whole multiple of control_frequency (>= 1 x), got "
+                             f"sim_frequency={sim_frequency} and control_frequency={control_frequency} Hz")
         for name, w in (("tracking_weight", tracking_weight), ("ctrl_weight", ctrl_weight),
                         ("rate_weight", rate_weight), ("init_noise_deg", init_noise_deg)):
-            if not (math.isfinite(w) and w >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {w!r}")
+            _checked_number(name, w, low=0.0)
         self._backend_kwargs = {"control_dt": 1.0 / control_frequency, "sim_dt": 1.0 / sim_frequency,
                                 **dict(backend_kwargs or {})}
         super().__init__(params=params, backend=backend, backend_kwargs=self._backend_kwargs,
@@ -433,12 +477,15 @@ class WristSutureEnv(CJEnv):
             x_ref += (-rc, -rs, rc, rs)
             now = now or (delta, theta)  # the reference at t (tau = 0)
         ref[...] = x_ref
-        # a reference beyond the stroke (a user dict asking for it) is shown at the stroke
+        # a reference beyond the stroke (a user dict asking for it) is shown at the stroke, a rod
+        # faster than the bound at the bound: info["obs_clipped"] says so
+        clipped = bool(_outside_rows(self._obs_buf, self._obs_low, self._obs_high))
         np.maximum(self._obs_buf, self._obs_low, out=self._obs_buf)
         obs = np.minimum(self._obs_buf, self._obs_high, out=np.empty(self._obs_buf.shape, np.float32))
         bx, by = be.bending_vector().tolist()
         info = _tracking_errors(_FloatMath, bx, by, *now)
         info["t"] = t
+        info["obs_clipped"] = clipped
         return obs, info
 
     def _reward_terms(self, xp: Any, tracking_error_deg: Any, a: np.ndarray, prev_action: np.ndarray) -> dict:
@@ -486,10 +533,15 @@ class WristSutureEnv(CJEnv):
         return obs, info
 
     def step(self, action: np.ndarray):
-        a = np.array(action, dtype=float).reshape(4)  # a copy: it is kept as the previous action
+        try:
+            a = np.array(action, dtype=float)  # a copy: it is kept as the previous action
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 4 numbers, shape (4,), got {action!r}") from None
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,) (one value per cylinder), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
-        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)
+        np.minimum(np.maximum(a, -1.0, out=a), 1.0, out=a)  # as documented: clipped into the space
         self.backend.step(self._command(a, self._max_force), mode=self.action_mode)
         self._step += 1
         self._t = self._step * self.dt
@@ -694,11 +746,13 @@ class WristSutureVectorEnv(CJVectorEnv):
         np.multiply(r_theta, np.sin(delta), out=ref[..., 3])
         np.negative(ref[..., 2], out=ref[..., 0])
         np.negative(ref[..., 3], out=ref[..., 1])
+        clipped = _outside_rows(self._obs_buf, env._obs_low, env._obs_high)
         np.maximum(self._obs_buf, env._obs_low, out=self._obs_buf)
         obs = np.minimum(self._obs_buf, env._obs_high, out=self._obs32)
         b = be.bending_vector()
         info = _tracking_errors(_ArrayMath, b[:, 0], b[:, 1], delta[:, 0], theta[:, 0])
         info["t"] = t
+        info["obs_clipped"] = clipped
         return obs, info
 
     def _reset_envs(self, idx: np.ndarray, options: dict[str, Any]) -> tuple[np.ndarray, dict[str, Any]]:
