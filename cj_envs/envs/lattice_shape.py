@@ -101,7 +101,20 @@ tip within ``position_tolerance_mm`` = 1 mm and (``goal="tip_pose"``) the normal
   the largest vertex error), ``single_cycle_margin`` (1.5).
 * ``error_weight`` (0.05 per mm), ``normal_weight_mm`` (10 mm per rad), ``energy_weight`` (0.1),
   ``time_weight`` (0.02), ``success_bonus`` (10.0).
-* ``params``, ``backend`` ("analytic"), ``randomization`` (preset name or spec), ``render_mode``.
+* ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``mode``: "displacement" or
+  "tension"; the control period is ``dt``, not a backend kwarg), ``randomization`` (preset name
+  or spec), ``render_mode``.
+
+All are checked when the env is made, each error naming its argument: a wrong type is a
+``TypeError`` (a string, ``None``, a bool or an array for a number; a float for the integers
+``tendon_levels`` and ``n_cycles``, even ``161.0``), a wrong value a ``ValueError`` (NaN or ±inf,
+a scale or tolerance ≤ 0, a weight < 0, ``tendon_levels`` < 2, ``min_bend_rad`` > π,
+``normal_tolerance_deg`` > 180). Arguments that leave no target to draw — e.g.
+``min_bend_rad=1.0``, which no pull within 8 mm of tendon gives, or a ``single_cycle_margin`` no
+multi-cycle shape passes — are refused too: the env draws one target per number of cycles it
+uses with the nominal params and fixed generators (a few ms). That probe catches arguments that
+leave no target, not ones that leave few: a reset that still finds none raises ``RuntimeError``
+naming the bounding arguments.
 
 Reset options: ``{"target": LatticeReference | {"axes": (a0, a1, a2), "bends": (b0, b1, b2)}}``
 fixes the target shape; ``{"n_cycles": k}`` the number of cycles of the drawn target.
@@ -111,7 +124,13 @@ fixes the target shape; ``{"n_cycles": k}`` the number of cycles of the drawn ta
 * v0: initial version. Later, with the same dynamics: faster steps and resets; drawn targets
   never need more than ``max_tendon_mm`` of tendon (a cap that binds only for params whose
   creases shorten the tendon by more, e.g. ``tendon_routing="channel"`` or extreme
-  randomization draws: such targets were unreachable); ``params.tendon_routing`` selectable.
+  randomization draws: such targets were unreachable); ``params.tendon_routing`` selectable;
+  ``info["obs_clipped"]``; a ``multidiscrete`` action is used as the integers it was checked as
+  (a non-integer such as 160.99 was checked as 160 and then commanded 8.05 mm; now it is
+  refused), continuous actions beyond [-1, 1] are clipped (as before, now documented); the
+  arguments are checked when the env is made (their types, NaN/inf, arguments that leave no
+  target; ``backend_kwargs["dt"]`` refused); the frames are a scene made once (legend, units,
+  a zone-temperature panel; 600 × 480).
 """
 
 from __future__ import annotations
@@ -436,6 +455,49 @@ def sample_targets(
     return results
 
 
+def _choice(name: str, value: Any, options: Sequence[str]) -> str:
+    """Kwarg ``name``, one of the strings ``options``; else an error naming it."""
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be one of {tuple(options)}, got {value!r} ({type(value).__name__})")
+    if value not in options:
+        raise ValueError(f"{name} must be one of {tuple(options)}, got {value!r}")
+    return value
+
+
+def _real(name: str, value: Any, *, low: float, low_open: bool = False, high: float = math.inf) -> float:
+    """Kwarg ``name`` as a float: a real number (no bool, no string, no array), finite and in
+    its range; a ``TypeError`` or ``ValueError`` naming it otherwise."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        lo = f"{'>' if low_open else '>='} {low:g}"
+        raise ValueError(f"{name} must be finite and {lo}" + (f" and <= {high:g}" if high < math.inf else "")
+                         + f", got {value!r}")
+    return v
+
+
+def _integer(name: str, value: Any, *, low: int) -> int:
+    """Kwarg ``name`` as an int >= ``low``: an integer type (no bool, no float, not even 3.0:
+    a count given as a float is a slip worth hearing about); else an error naming it."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise TypeError(f"{name} must be an integer >= {low}, got {value!r} ({type(value).__name__})")
+    if value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def _n_cycles(name: str, value: Any) -> int | str:
+    """``n_cycles``: 1, 2, 3 (integers) or ``"random"``."""
+    if isinstance(value, str) and value == "random":
+        return value
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer | str):
+        raise TypeError(f"{name} must be 1, 2, 3 or 'random', got {value!r} ({type(value).__name__})")
+    if value not in (1, 2, 3):
+        raise ValueError(f"{name} must be 1, 2, 3 or 'random', got {value!r}")
+    return int(value)
+
+
 class LatticeShapeEnv(CJEnv):
     """Melt axes and pull the tendon to freeze the lattice in a target shape (module docstring)."""
 
@@ -482,39 +544,47 @@ class LatticeShapeEnv(CJEnv):
         randomization: str | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if goal not in GOALS:
-            raise ValueError(f"goal must be one of {GOALS}, got {goal!r}")
-        if observe not in ("vertices", "tip"):
-            raise ValueError(f"observe must be 'vertices' or 'tip', got {observe!r}")
-        if n_cycles != "random" and n_cycles not in (1, 2, 3):
-            raise ValueError(f"n_cycles must be 1, 2, 3 or 'random', got {n_cycles!r}")
-        if action_mode not in ("continuous", "multidiscrete"):
-            raise ValueError(f"action_mode must be 'continuous' or 'multidiscrete', got {action_mode!r}")
-        if int(tendon_levels) != tendon_levels or tendon_levels < 2:
-            raise ValueError(f"tendon_levels must be an integer >= 2, got {tendon_levels!r}")
-        for name, v in (("max_tendon_mm", max_tendon_mm), ("dt", dt), ("position_tolerance_mm", position_tolerance_mm),
-                        ("normal_tolerance_deg", normal_tolerance_deg), ("vertex_tolerance_mm", vertex_tolerance_mm),
-                        ("min_bend_rad", min_bend_rad), ("single_cycle_margin", single_cycle_margin)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        _choice("goal", goal, GOALS)
+        _choice("observe", observe, ("vertices", "tip"))
+        n_cycles = _n_cycles("n_cycles", n_cycles)
+        _choice("action_mode", action_mode, ("continuous", "multidiscrete"))
+        tendon_levels = _integer("tendon_levels", tendon_levels, low=2)
+        # the kwargs in their units; > 0 (open) for scales and tolerances, >= 0 for the weights
+        positive = {"max_tendon_mm": (max_tendon_mm, math.inf), "dt": (dt, math.inf),
+                    "min_bend_rad": (min_bend_rad, math.pi),  # a crease folds flat at π
+                    "position_tolerance_mm": (position_tolerance_mm, math.inf),
+                    "normal_tolerance_deg": (normal_tolerance_deg, 180.0),
+                    "vertex_tolerance_mm": (vertex_tolerance_mm, math.inf),
+                    "single_cycle_margin": (single_cycle_margin, math.inf)}
+        checked = {name: _real(name, v, low=0.0, low_open=True, high=high) for name, (v, high) in positive.items()}
         for name, v in (("error_weight", error_weight), ("normal_weight_mm", normal_weight_mm),
                         ("energy_weight", energy_weight), ("time_weight", time_weight),
                         ("success_bonus", success_bonus)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
-        bk = {"dt": float(dt), **dict(backend_kwargs or {})}
+            checked[name] = _real(name, v, low=0.0)
+        if not isinstance(backend, str):
+            raise TypeError(f"backend must be a backend name (str), got {backend!r} ({type(backend).__name__})")
+        if backend_kwargs is not None and not isinstance(backend_kwargs, Mapping):
+            raise TypeError(f"backend_kwargs must be a mapping, got {type(backend_kwargs).__name__}")
+        if backend_kwargs and "dt" in backend_kwargs:
+            raise ValueError("give the control period as dt=, not backend_kwargs['dt'] (the env's clock and "
+                             "the backend's must agree)")
+        bk = {"dt": checked["dt"], **dict(backend_kwargs or {})}
         super().__init__(params=params, backend=backend, backend_kwargs=bk, randomization=randomization,
                          render_mode=render_mode)
         self.goal, self.observe, self.n_cycles = goal, observe, n_cycles
-        self.action_mode, self.tendon_levels = action_mode, int(tendon_levels)
-        self.max_tendon_mm, self.dt, self.min_bend_rad = float(max_tendon_mm), float(dt), float(min_bend_rad)
-        self.position_tolerance_mm = float(position_tolerance_mm)
-        self.normal_tolerance_deg = float(normal_tolerance_deg)
-        self.vertex_tolerance_mm = float(vertex_tolerance_mm)
-        self.single_cycle_margin = float(single_cycle_margin)
-        self.error_weight, self.normal_weight_mm = float(error_weight), float(normal_weight_mm)
-        self.energy_weight, self.time_weight = float(energy_weight), float(time_weight)
-        self.success_bonus = float(success_bonus)
+        self.action_mode, self.tendon_levels = action_mode, tendon_levels
+        self.max_tendon_mm: float = checked["max_tendon_mm"]
+        self.dt: float = checked["dt"]
+        self.min_bend_rad: float = checked["min_bend_rad"]
+        self.position_tolerance_mm: float = checked["position_tolerance_mm"]
+        self.normal_tolerance_deg: float = checked["normal_tolerance_deg"]
+        self.vertex_tolerance_mm: float = checked["vertex_tolerance_mm"]
+        self.single_cycle_margin: float = checked["single_cycle_margin"]
+        self.error_weight: float = checked["error_weight"]
+        self.normal_weight_mm: float = checked["normal_weight_mm"]
+        self.energy_weight: float = checked["energy_weight"]
+        self.time_weight: float = checked["time_weight"]
+        self.success_bonus: float = checked["success_bonus"]
 
         if action_mode == "continuous":
             self.action_space = spaces.Box(-1.0, 1.0, shape=(fl.N_HEATERS + 1,), dtype=np.float32)
@@ -549,6 +619,7 @@ class LatticeShapeEnv(CJEnv):
         self._heater_seconds = 0.0
         self._heaters = np.zeros(fl.N_HEATERS)  # the last step's heater powers (for the frames)
         self._trail: list[np.ndarray] = []  # tip positions of the episode, mm (kept when rendering)
+        self._check_targets_drawable()
 
     # --- task code on batches (the single env is the batch of one; the vector env calls it too)
     def _decode_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -746,8 +817,28 @@ class LatticeShapeEnv(CJEnv):
                 ok[multi] = family.margins(shapes.tip, shapes.vertices, self.goal, tols) > self.single_cycle_margin
             return ok
 
-        return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept,
-                              max_displacement=self.max_tendon_mm)
+        try:
+            return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept,
+                                  max_displacement=self.max_tendon_mm)
+        except RuntimeError as exc:
+            raise RuntimeError(f"{exc}; the arguments that bound the targets: {self._target_arguments()}") from None
+
+    def _target_arguments(self) -> str:
+        names = ("min_bend_rad", "max_tendon_mm", "single_cycle_margin", "position_tolerance_mm",
+                 "normal_tolerance_deg", "vertex_tolerance_mm")
+        return ", ".join(f"{n}={getattr(self, n)!r}" for n in names)
+
+    def _check_targets_drawable(self) -> None:
+        """Draw one target of each number of cycles the env draws, with the nominal params and
+        fixed generators (not the env's): arguments that leave no target (a ``min_bend_rad`` or
+        tolerance no pull within ``max_tendon_mm`` can meet) are refused now, not at a reset.
+        A few ms (the single-cycle family is cached)."""
+        counts = (1, 2, 3) if self.n_cycles == "random" else (self.n_cycles,)
+        try:
+            self._draw_targets([np.random.default_rng(k) for k in counts], [self.nominal_params] * len(counts),
+                               list(counts))
+        except RuntimeError as exc:
+            raise ValueError(f"these arguments leave no target to draw: {exc}") from None
 
     def _reset_options(self, options: Mapping[str, Any] | None) -> tuple[LatticeReference | None, Any]:
         """(fixed target or None, n_cycles) from the reset options, checked."""
@@ -764,8 +855,8 @@ class LatticeShapeEnv(CJEnv):
                 target = LatticeReference(tuple(target["axes"]), tuple(target["bends"]))
             if not isinstance(target, LatticeReference):
                 raise TypeError(f"target must be a LatticeReference or a dict, got {type(target).__name__}")
-        elif n_cycles != "random" and n_cycles not in (1, 2, 3):
-            raise ValueError(f"n_cycles must be 1, 2, 3 or 'random', got {n_cycles!r}")
+        else:
+            n_cycles = _n_cycles("reset option n_cycles", n_cycles)
         return target, n_cycles
 
     def _new_targets(self, rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams],
