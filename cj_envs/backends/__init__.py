@@ -64,6 +64,7 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("hybrid_arm", "analytic", "cj_envs.backends.hybrid_arm:AnalyticHybridArmBackend", None),
     ("helical", "analytic", "cj_envs.backends.helical:AnalyticHelicalBackend", None),
     ("helical_series", "analytic", "cj_envs.backends.helical:AnalyticHelicalSeriesBackend", None),
+    ("helical", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalBackend", "mujoco"),
 ]
 
 

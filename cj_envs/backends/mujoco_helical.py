@@ -1,0 +1,348 @@
+"""MuJoCo backend of one helical joint (system ``"helical"``, ``backend="mujoco"``).
+
+The physics is the discretised rod of :mod:`cj_envs.models.mjcf.helical` (ball joints with
+n·EI/L, axial slides, four spatial tendons pulled by tendon motors), generated from the same
+:class:`~cj_envs.models.helical_joint.HelicalJointParams`. It answers the protocol of
+:class:`~cj_envs.backends.helical.HelicalBackend` in the same units (mm, N), so the envs do not
+change: the cable drive (slew-rate-limited tensions or pulls, the sign convention, the tip load)
+is the analytic backend's, inherited; only the equilibrium under the drive's tensions comes from
+MuJoCo instead of eqs. (16)-(20).
+
+Quasi-static, like the analytic model: every equilibrium is MuJoCo run to rest. The settle loop
+steps until every DOF's unbalanced generalized force (the smooth force without the damping term)
+is below what its own spring exerts at ``settle_tol`` of displacement (rad for the balls, m for
+the slides; default 1e-6, i.e. at most ~1e-3 mm at the tip), or ``max_settle_steps`` (default 500)
+have run. :meth:`MujocoHelicalBackend.settle_info` reports the last control step's steps and
+whether it settled; an unsettled step also sets ``solver_failed`` (the env's ``info`` flag).
+Each step starts from the previous rest state (warm); resets and target poses
+(``pose_of_forces``) start from the straight joint, so they do not depend on the history.
+
+In displacement mode the pulls are met by a fixed point on the tensions: the analytic model's
+closed-form inverse applied to the commanded pulls corrected by the MuJoCo-minus-analytic pull of
+the last iterate (each iterate one settle; converged when the taut cables' pulls are within
+``pull_tol`` mm, default 1e-4; ``solver_failed`` otherwise).
+
+What it does not model: cable friction (``cable_mu`` > 0 raises; the analytic backend has it).
+Gravity is off by default (``gravity=True`` adds the coil's weight; the analytic model has none).
+
+One env at a time: :meth:`MujocoHelicalBackend.batched` raises (the native vector env batches the
+analytic backend only; use ``gym.make_vec(..., vectorization_mode="sync")``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from cj_envs.backends import BackendError
+from cj_envs.backends.helical import AnalyticHelicalBackend, AnalyticHelicalBatch
+from cj_envs.models import helical_joint as hj
+from cj_envs.models.helical_joint import HelicalJointParams
+from cj_envs.models.mjcf.helical import CABLE_NAMES, chain_constants, helical_joint_mjcf
+
+__all__ = ["MujocoHelicalBackend", "MujocoHelicalBatch", "MATERIAL_FIELDS"]
+
+_MM = 1e-3  # m per mm
+#: params fields that change only stiffnesses (set as model fields, no rebuild); any other rebuilds
+MATERIAL_FIELDS = frozenset({"E", "G", "lambda_theta", "lambda_y", "yield_strength", "stress_concentration",
+                             "material"})
+
+
+class _Sim:
+    """The compiled model and its data, with the named indices the backend reads."""
+
+    def __init__(self, params: HelicalJointParams, mjcf: dict[str, Any]) -> None:
+        self.params = params
+        self.mjcf = dict(mjcf)
+        self.xml = helical_joint_mjcf(params, **self.mjcf)
+        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(m)
+        self.n_links = int(self.mjcf.get("n_links", 20))
+        self.omega = float(self.mjcf.get("omega", 1500.0))
+        self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.5))
+        self.balls = np.array([m.joint(f"bend{i}").id for i in range(1, self.n_links + 1)])
+        self.slides = np.array([m.joint(f"axial{i}").id for i in range(self.n_links + 1)])
+        self.ball_qpos = np.array([m.jnt_qposadr[j] for j in self.balls])
+        self.slide_qpos = m.jnt_qposadr[self.slides]
+        self.tendons = np.array([m.tendon(c).id for c in CABLE_NAMES])
+        self.actuators = np.array([m.actuator(c.replace("cable_", "motor_")).id for c in CABLE_NAMES])
+        self.tip_site = m.site("tip").id
+        self.tip_body = m.body(f"link{self.n_links}_distal").id
+        self.target_mocap = m.body_mocapid[m.body("target").id]
+        self.link_bodies = np.array([m.body(n).id for n in ["base"] + [f"link{i}" for i in range(1, self.n_links + 1)]])
+        mujoco.mj_forward(m, self.data)
+        self.rest_lengths = self.data.ten_length[self.tendons].copy()
+        self._dof_stiffness()
+
+    def _dof_stiffness(self) -> None:
+        m = self.model
+        k = np.zeros(m.nv)
+        for j in range(m.njnt):
+            a = m.jnt_dofadr[j]
+            k[a:a + (3 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1)] = m.jnt_stiffness[j]
+        self.dof_stiffness = k
+        self.inv_stiffness = 1.0 / k
+
+    def set_material(self, params: HelicalJointParams) -> None:
+        """New stiffnesses (and the armature and damping that scale with them) as model fields."""
+        c = chain_constants(params, self.n_links)
+        m = self.model
+        m.jnt_stiffness[self.balls] = c.bend_stiffness
+        m.jnt_stiffness[self.slides] = c.axial_stiffness
+        m.jnt_stiffness[self.slides[[0, -1]]] = 2.0 * c.axial_stiffness
+        self._dof_stiffness()
+        m.dof_armature[:] = self.dof_stiffness / self.omega**2
+        m.dof_damping[:] = 2.0 * self.damping_ratio * self.dof_stiffness / self.omega
+        self.params = params
+
+
+class MujocoHelicalBatch(AnalyticHelicalBatch):
+    """The analytic backend's cable drive (a batch of one) over MuJoCo's equilibria."""
+
+    def __init__(self, params: HelicalJointParams, num_envs: int = 1, *, control_dt: float, force_rate: float,
+                 pull_rate: float, settle_tol: float = 1e-6, max_settle_steps: int = 500, pull_tol: float = 1e-4,
+                 **mjcf: Any) -> None:
+        if num_envs != 1:
+            raise BackendError("the mujoco backend of 'helical' simulates one env; use "
+                               "gym.make_vec(..., vectorization_mode='sync') for several")
+        if not isinstance(params, HelicalJointParams):
+            raise TypeError(f"expected HelicalJointParams, got {type(params).__name__}")
+        if not (settle_tol > 0 and pull_tol > 0) or int(max_settle_steps) < 1:
+            raise ValueError("settle_tol and pull_tol must be > 0 and max_settle_steps >= 1")
+        self.settle_tol = float(settle_tol)
+        self.max_settle_steps = int(max_settle_steps)
+        self.pull_tol = float(pull_tol)
+        self.sim = _Sim(params, mjcf)
+        self.settle_steps = 0
+        self.settled = True
+        self.total_settle_steps = 0
+        super().__init__(params, 1, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+
+    # --- MuJoCo to rest ---------------------------------------------------------------------
+    def _apply(self, forces: np.ndarray) -> None:
+        sim, d = self.sim, self.sim.data
+        fx, fy = float(forces[0, 0]), float(forces[0, 1])
+        d.ctrl[sim.actuators] = (max(fx, 0.0), max(fy, 0.0), max(-fx, 0.0), max(-fy, 0.0))
+        load = self.tip_load[0]
+        d.xfrc_applied[sim.tip_body, :3] = load[:3]
+        d.xfrc_applied[sim.tip_body, 3:] = load[3:] * _MM  # N·mm → N·m
+
+    def _settle(self) -> None:
+        """Step to rest (see the module docstring); then one forward pass for the rest state's quantities."""
+        sim = self.sim
+        m, d = sim.model, sim.data
+        damping, inv_k, tol = m.dof_damping, sim.inv_stiffness, self.settle_tol
+        settled = False
+        steps = 0
+        while steps < self.max_settle_steps:
+            mujoco.mj_step(m, d)
+            steps += 1
+            residual = (d.qfrc_smooth + damping * d.qvel) * inv_k
+            if np.max(np.abs(residual)) < tol:
+                settled = True
+                break
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        self.settle_steps, self.settled = steps, settled
+        self.total_settle_steps += steps
+
+    def _read(self, forces: np.ndarray) -> hj.JointStatics:
+        sim, d = self.sim, self.sim.data
+        tip = d.site_xpos[sim.tip_site] / _MM
+        axis = d.site_xmat[sim.tip_site].reshape(3, 3)[:, 2].copy()
+        chord = math.sqrt((axis[0]) ** 2 + (axis[1]) ** 2 + (axis[2] - 1.0) ** 2)
+        theta = 2.0 * math.asin(min(0.5 * chord, 1.0))
+        compression = -float(np.sum(d.qpos[sim.slide_qpos])) / _MM
+        q = d.qpos[sim.ball_qpos[:, None] + np.arange(4)]
+        angles = 2.0 * np.arctan2(np.linalg.norm(q[:, 1:], axis=1), np.abs(q[:, 0]))
+        # the peak bending moment of the chain (N·mm) as the F_xy that would give it, M = F_xy D/2
+        moment = float(np.max(angles)) * sim.model.jnt_stiffness[sim.balls[0]] / _MM
+        c = self.coefficients
+        f_equiv = moment / (0.5 * float(c.D[0]))
+        shortening = (sim.rest_lengths - d.ten_length[sim.tendons]) / _MM  # +x, +y, −x, −y (mm)
+        f = forces[0]
+        pulled = np.array([[shortening[0] if f[0] >= 0 else -shortening[2],
+                            shortening[1] if f[1] >= 0 else -shortening[3]]])
+        return hj.JointStatics(theta=np.array([theta]), compression=np.array([compression]),
+                               yield_ratio=np.array([float(c.yield_per_newton[0]) * f_equiv]),
+                               tip_position=tip[None].copy(), tip_axis=axis[None], pulled=pulled)
+
+    def _statics(self, forces: np.ndarray, coefficients: Any, friction: bool) -> hj.JointStatics:  # type: ignore[override]
+        self._apply(forces)
+        self._settle()
+        return self._read(forces)
+
+    def _solve(self, forces: np.ndarray, idx: np.ndarray | None, *, warm: bool = False,
+               strict: bool = True) -> hj.JointStatics:
+        # the tip load is MuJoCo's (xfrc_applied at the tip), not the analytic loaded chain
+        return self._statics(forces, None, False)
+
+    def _straight(self) -> None:
+        d = self.sim.data
+        mujoco.mj_resetData(self.sim.model, d)
+
+    def _forces_of(self, pulls: np.ndarray, coefficients: Any, taut: Any) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[override]
+        """Tensions (1, 2) N whose MuJoCo rest state pulls the taut cables in by ``pulls`` (1, 2) mm."""
+        c = coefficients
+        target = pulls.copy()
+        correction = np.zeros_like(pulls)
+        forces = None
+        ok = False
+        for _ in range(8):
+            fx, fy = hj.forces_from_cable_pulls(target[:, 0] - correction[:, 0], target[:, 1] - correction[:, 1], c)
+            forces = np.stack([fx, fy], axis=-1)
+            statics = self._statics(forces, c, False)
+            taut = forces[0] != 0.0
+            miss = statics.pulled[0] - target[0]
+            if self.settled and np.all(np.abs(miss[taut]) < self.pull_tol):
+                ok = True
+                break
+            analytic = hj.joint_statics(forces, c).pulled
+            correction = statics.pulled - analytic
+        return forces, np.array([ok and self.settled])
+
+    # --- the drive, with MuJoCo's state handled ------------------------------------------------
+    def reset(self, idx: np.ndarray, *, forces: np.ndarray | None = None, pulls: np.ndarray | None = None) -> None:
+        self._straight()
+        super().reset(idx, forces=forces, pulls=pulls)
+        if not self.settled:
+            self.failed = np.array([True])
+
+    def step(self, command: np.ndarray, *, mode: str = "force") -> None:
+        super().step(command, mode=mode)
+        if not self.settled and not self.failed[0]:
+            self.failed = np.array([True])
+
+    def pose_of_forces(self, forces: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tip position (1, 3) mm and axis under ``forces`` from the straight joint; the state is kept."""
+        d = self.sim.data
+        saved = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), d.xfrc_applied.copy(), d.time)
+        report = (self.settle_steps, self.settled)
+        self._straight()
+        statics = self._statics(self._rows("forces", forces, 1), None, False)
+        d.qpos[:], d.qvel[:], d.ctrl[:], d.xfrc_applied[:], d.time = saved
+        mujoco.mj_forward(self.sim.model, d)
+        self.settle_steps, self.settled = report
+        return statics.tip_position, statics.tip_axis
+
+    def set_params(self, params: Any, idx: np.ndarray) -> None:
+        params = list(params)
+        if len(params) != 1:
+            raise ValueError(f"set_params: {len(params)} params for a batch of one")
+        p = params[0]
+        if not isinstance(p, HelicalJointParams):
+            raise TypeError(f"expected HelicalJointParams, got {type(p).__name__}")
+        chain_constants(p, self.sim.n_links)  # rejects what the chain cannot model (cable friction)
+        old = self.sim.params
+        changed = {f.name for f in dataclasses.fields(p) if getattr(p, f.name) != getattr(old, f.name)}
+        if changed <= MATERIAL_FIELDS:
+            self.sim.set_material(p)
+        else:
+            d = self.sim.data
+            qpos, ctrl = d.qpos.copy(), d.ctrl.copy()
+            self.sim = _Sim(p, self.sim.mjcf)
+            self.sim.data.qpos[:], self.sim.data.ctrl[:] = qpos, ctrl
+        super().set_params([p], idx)
+
+
+class MujocoHelicalBackend(AnalyticHelicalBackend):
+    """One helical joint simulated by MuJoCo (see the module docstring); the analytic backend's
+    protocol and cable drive.
+
+    ``backend_kwargs``: ``n_links`` (20), ``gravity`` (False), ``settle_tol`` (1e-6),
+    ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm) and the generator's ``timestep``,
+    ``omega``, ``damping_ratio``, ``density`` (:func:`~cj_envs.models.mjcf.helical.helical_joint_mjcf`).
+    """
+
+    name = "mujoco"
+
+    def __init__(self, params: HelicalJointParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
+                 pull_rate: float | None = None, **options: Any) -> None:
+        chain_constants(params, int(options.get("n_links", 20)))  # a clear error before compiling
+        self._options = dict(options)
+        self._batch_class = functools.partial(MujocoHelicalBatch, **options)  # type: ignore[assignment]
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+        self._renderer: Any = None
+        self._renderer_model: Any = None
+        self._renderer_size: tuple[int, int] | None = None
+
+    def batched(self, num_envs: int) -> Any:
+        raise BackendError("backend 'mujoco' of 'helical' has no batched form (one MuJoCo model per env): use "
+                           "gym.make_vec(..., vectorization_mode='sync') or 'async'")
+
+    def set_params(self, params: HelicalJointParams) -> None:
+        super().set_params(params)
+        if self._renderer is not None and self._renderer_model is not self.model:
+            self._close_renderer()  # a rebuilt model needs a new renderer
+
+    # --- MuJoCo's own queries -------------------------------------------------------------------
+    @property
+    def model(self) -> Any:
+        """The compiled ``mujoco.MjModel`` (rebuilt by :meth:`set_params` when the geometry changes)."""
+        return self.batch.sim.model
+
+    @property
+    def data(self) -> Any:
+        """The ``mujoco.MjData`` at the last rest state."""
+        return self.batch.sim.data
+
+    @property
+    def mjcf(self) -> str:
+        """The generated XML."""
+        return self.batch.sim.xml
+
+    def settle_info(self) -> dict[str, Any]:
+        """The last equilibrium's settle: ``settle_steps`` (MuJoCo steps) and ``settled`` (bool)."""
+        return {"settle_steps": int(self.batch.settle_steps), "settled": bool(self.batch.settled)}
+
+    def link_positions(self) -> np.ndarray:
+        """The centre line at the base, every ball joint and the tip (n_links + 2, 3), mm."""
+        sim = self.batch.sim
+        pts = sim.data.xpos[sim.link_bodies]
+        return np.vstack([pts, sim.data.site_xpos[sim.tip_site]]) / _MM
+
+    def joint_frames(self) -> np.ndarray:
+        sim = self.batch.sim
+        T = np.eye(4)
+        T[:3, :3] = sim.data.site_xmat[sim.tip_site].reshape(3, 3)
+        T[:3, 3] = sim.data.site_xpos[sim.tip_site] / _MM
+        return T[None]
+
+    def bending_planes(self) -> np.ndarray:
+        axis = self.tip_axis()
+        return np.array([math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 0 else 0.0])
+
+    # --- pictures ---------------------------------------------------------------------------------
+    def render(self, width: int = 640, height: int = 480, *, camera: str = "side",
+               target: np.ndarray | None = None) -> np.ndarray:
+        """An RGB picture (height, width, 3) uint8 of the rest state through ``mujoco.Renderer``
+        (offscreen: set ``MUJOCO_GL=egl`` before importing mujoco where there is no display);
+        ``target`` (mm, base frame) places the green target marker (default: hidden below the floor)."""
+        sim = self.batch.sim
+        if self._renderer is None or self._renderer_model is not sim.model or self._renderer_size != (width, height):
+            self._close_renderer()
+            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
+            self._renderer_model, self._renderer_size = sim.model, (width, height)
+        d = sim.data
+        d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
+                                         else (0.0, 0.0, -10.0 * sim.params.l_0 * _MM))
+        mujoco.mj_kinematics(sim.model, d)
+        self._renderer.update_scene(d, camera=camera)
+        return self._renderer.render().copy()
+
+    def _close_renderer(self) -> None:
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+        self._renderer = None
+        self._renderer_model = None
+        self._renderer_size = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
+        state.update(_renderer=None, _renderer_model=None, _renderer_size=None)
+        return state
