@@ -74,7 +74,7 @@ def test_actions_map_onto_the_set_point_ranges():
     env.reset(seed=0)
     lo, hi = env.command_low, env.command_high
     assert np.allclose(env.command_of_action(-np.ones(9)), lo) and np.allclose(env.command_of_action(np.ones(9)), hi)
-    assert lo[:6] == pytest.approx(np.full(6, 2.0)) and hi[:6] == pytest.approx(np.full(6, 50.0))  # pull only, motor side
+    assert lo[:6] == pytest.approx(np.full(6, 2.0)) and hi[:6] == pytest.approx(np.full(6, 50.0))  # motor side
     delta = gym.make(REACH).unwrapped
     delta.reset(seed=0)
     start = delta.command_of_action(np.zeros(9))

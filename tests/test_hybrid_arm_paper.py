@@ -127,7 +127,10 @@ def test_in_plane_pairs_with_cosserat_kinematics():
 
 def test_the_old_layout_puts_shafts_2_and_5_out_of_plane():
     old = dataclasses.replace(DUAL, shaft_angles=(0.0, 120.0, 240.0, 60.0, 180.0, 300.0))
-    assert _out_of_plane_mm(old, IN_PLANE[0]) > 1.0  # the issue measured 3.1 mm
+    state = solve_statics(_base_tensions(old, IN_PLANE[0]), old, gravity=False)
+    xy = state.disk_positions[:, :2] - state.disk_positions[0, :2]
+    normal = np.linalg.svd(xy, full_matrices=False)[2][1]  # of the best plane through the axis
+    assert np.abs(xy @ normal).max() == pytest.approx(3.1, abs=0.1)  # the issue's 3.1 mm
 
 
 # --- shaft stiffness: the parallel-axis statement ------------------------------------------------------
@@ -187,7 +190,7 @@ def test_rest_droop_scales_with_the_backbone_diameter():
         return float(s.disk_positions[0, 1] - s.disk_positions[-1, 1])
 
     nominal = droop(1.0)
-    assert 15.0 < nominal < 20.0  # mm, ~12 % of the backbone: the number documented in the model
+    assert nominal == pytest.approx(17.6, abs=0.1)  # mm, 14 % of the backbone: the number documented in the model
     assert droop(1.25) < 0.6 * nominal  # EI_b goes as d^4: 2.4x at 1.25 mm
 
 

@@ -11,13 +11,24 @@ Structure (default = the paper's dual-segment robot)
 * A NiTi central backbone carries spacer disks every ``disk_spacing`` = 12.5 mm (the paper's
   0.4 spacing-to-radius rule with the 5 mm wiring radius). Disk 0 is the fixed base plate (the
   manipulator's mounting plate); disks 1..n move. Two segments of 5 disks each (n = 10, the
-  paper's 11 optical markers = base + 10 disks); the backbone is 125 mm long. The paper's
-  "overall length 140.75 mm" could not be reconstructed from the surviving text (it may count
-  disk thickness or a base offset): it is *not* reproduced.
+  paper's 11 optical markers = base + 10 disks); the backbone is 125 mm long.
+* Overall length. The paper's dual arm is 140.75 mm long overall, its single-segment arm
+  67.5 mm (from "0.9 mm = 1.33 %" and "0.6 mm = 0.89 %"); 10 and 5 units of 12.5 mm make 125 and
+  62.5 mm. The paper's statements -- 12.5 mm between disks, 11 markers on the disks, 140.75 mm --
+  cannot all hold for a backbone of equal arcs between the markers, and the surviving text does
+  not say where the other 15.75 mm (5 mm) lie (disk thickness, a clamp below the first disk, an
+  end cap). The model puts them in ``base_length``, a straight rigid stretch from the insertion
+  carriage to the base plate (disk 0 at z = insertion + base_length): it makes the paper's
+  lengths (``overall_length``) and changes no load and no shape, only where the arm sits.
+  A param: 0 gives the previous model.
 * Six shafts at the wiring radius. Paths 1, 2, 3 (distal segment, 0°, 120°, 240°) run through
   both segments and terminate at disk 10, where they also drive the wrist; paths 4, 5, 6
-  (proximal segment, 60°, 180°, 300°) terminate at disk 5. Angles are measured in the disk
-  frame from +x towards +y (MODELS.md defaults; the paper's Fig. 2 was lost).
+  (proximal segment, 60°, 300°, 180°) terminate at disk 5. Angles are measured in the disk
+  frame from +x towards +y (the paper's Fig. 2 was lost). The paper's in-plane tests pull
+  shafts 2 & 5 and 3 & 4: with this layout each pair lies opposite (120°/300°, 240°/60°) and
+  the idle shafts mirror about the pair's plane, so both pairs bend the arm in one plane
+  (MODELS.md's first layout, 5 and 6 at 180° and 300°, left the 2 & 5 test's disks up to
+  3.1 mm off their best plane through the axis, gravity off).
 * A rigid wrist on disk n: pitch joint at the distal disk's centre (axis = the disk frame's x),
   an 8 mm pitch link, a roll joint about the link, and two 10 mm jaws opening symmetrically.
 * The whole arm rides on a linear insertion joint along the base z axis (0-60 mm).
@@ -47,10 +58,22 @@ Loads (all on the part distal to disk j−1 enter unit j's equation):
 
 Elastic moment of unit j: ``EI_j u_j`` with ``EI_j = E_b I_b + Σ E_s I_s`` over the shafts that
 pass unit j -- each flexible shaft adds its own bending stiffness (the paper's "combined elastic
-forces of shafts and spinal rods"). The paper mentions the parallel-axis theorem; its Steiner
-term ``A d²`` is *not* added because the shafts slide in the bearings and carry no axial strain
-from bending (MODELS.md: each shaft adds its own EI). A flexible shaft is a wound wire, so its
-effective ``E_s I_s = 0.3 · E π d⁴/64`` (MODELS.md).
+forces of shafts and spinal rods"). A flexible shaft is a wound wire, so its effective
+``E_s I_s = f · E π d⁴/64`` with ``f = shaft_stiffness_factor`` = 0.3 (MODELS.md; 368 N·mm² per
+shaft, against 2945 N·mm² of the Ø1.0 mm backbone).
+
+The parallel-axis theorem. The paper computes the shafts' and backbone's equivalent stiffness
+"using parallel axis theorem" (its equation was lost). Taken literally, each shaft at
+distance d_s from the neutral axis adds its Steiner term ``E_s A_s d_s²``; for m ≥ 3 shafts evenly
+spaced on the 5 mm circle Σ d_s² = m r²/2 whatever the bending direction, so the six shafts add
+``6 · 193e3 · 0.283 · 12.5`` = 4.09e6 N·mm², 1390× the backbone's EI: the paper's 2 & 5
+(6.96, 15.22 N) test would tilt no disk by more than 0.04° (31° with sliding shafts), where its
+Figures 17-18 show the arm bent. The Steiner term needs the shaft to stretch on the outside of
+the bend and shorten on the inside; a shaft that slides in its bearing (the paper's oil-
+impregnated bushings, no friction) carries no such strain, so it bends about its own axis,
+parallel to the backbone's -- the parallel-axis theorem with zero transfer term. The model uses
+that (``shaft_steiner_fraction`` = 0); the fraction, a param and randomized in the ``wide``
+preset, adds ``fraction · E_s A_s r²/2`` per shaft for shafts partly held by their bearings.
 
 Equilibrium: the 2n equations are those of virtual work in the coordinates φ (equivalently,
 the gradient of the total potential energy -- elastic + ``Σ T_s L_s`` + gravity − tip work, see
@@ -108,7 +131,8 @@ paper's model above) or ``"cosserat"``: the same arm as a Kirchhoff rod that als
 ``backbone_GJ``), selected in the envs with ``backend_kwargs={"kinematics": "cosserat"}``.
 PCC arcs cannot twist, so they behave as if torsion were infinitely stiff. Tip of the dual arm
 with its wrist (143 mm), Cosserat − PCC over 200 env-like actuations
-(``scripts/bench_hybrid_arm_cosserat.py``)::
+(``scripts/bench_hybrid_arm_cosserat.py``; measured before issue 13 changed the guide tube, the
+shaft layout and the env's tension range, so with base tensions up to 17 N rather than 15 N)::
 
     loads                 median / p95 / max (% of length)      twist median / max
     gravity off           0.35 / 0.81 / 1.21 mm (0.25/0.57/0.85)   0° / 0°
@@ -119,6 +143,48 @@ PCC is good enough (< 1 % of the length) when nothing twists the backbone: gravi
 arm's axis, bends in the vertical plane, tip loads in the bending plane. Lying horizontally and
 bent sideways, gravity twists the backbone and the arm sags up to 8 % (22 % with 20 g) more than
 PCC says: use the Cosserat model there (cost: a solve ~3-8× the PCC one).
+
+The guide tubes (motor to base)
+-------------------------------
+Tensions are set and measured at the motors; each shaft reaches the arm's base through a shaped
+guide tube. The paper converts 10 → 6.96 N and 50 → 15.22 N (ratios 0.70 and 0.30): friction
+that grows with the tension. :func:`transmitted_tension` integrates a capstan with
+``μ(T) = μ (1 + (T/T_ref)^p)`` along the wrap; with the wrap π/2 (assumed) and p = 1.5, μ = 0.1135
+and T_ref = 8.16 N reproduce both points. A linear growth (p = 1) cannot (its fit needs a gain
+above 1 at low tension); p = 2 fits too but caps the base tension at 16.6 N, below the 17 N the
+paper pulls in a test; p = 1.5 caps it at 17.95 N. μ stays the ``friction`` randomization
+group; ``guide_tube_tension_ref`` and ``guide_tube_growth_exponent`` are params (presets vary them).
+
+Rest shape and the backbone's size
+----------------------------------
+The paper's parameter table was lost and its text gives no backbone diameter. With Ø1.0 mm
+(the default, an assumption) the dual arm at the 2 N pretension droops 17.6 mm at the distal
+disk (14 % of the backbone) under gravity along −y; with Ø1.25 mm, 2.4× stiffer, 9.6 mm.
+The load tests bound the size from above: the single-segment arm's 6.81 % error at 200 g
+(4.6 mm of 67.5 mm) needs a deflection at least about that large; Ø1.0 mm gives 29 mm, Ø2.0 mm
+only 3.3 mm (less than the error). ``backbone_diameter`` is drawn by both presets (×0.95-1.1,
+×0.9-1.25).
+
+What the model reproduces from the paper
+----------------------------------------
+(``tests/test_hybrid_arm_paper.py`` checks each row.)
+
+=============================================  =========================  ==========================
+quantity                                       paper                      model (before → now)
+=============================================  =========================  ==========================
+dual arm: disks, markers, spacing              10 disks, 11 markers,      same
+                                               12.5 mm
+dual arm: overall length                       140.75 mm                  125 → 140.75 mm
+single-segment arm: length                     ≈ 67.5 mm (0.9 mm =        62.5 (1.44 %, 0.96 %) →
+                                               1.33 %, 0.6 mm = 0.89 %)   67.5 mm (1.33 %, 0.89 %)
+guide tube: motor 10 N → base                  6.96 N                     8.55 → 6.96 N
+guide tube: motor 50 N → base                  15.22 N                    42.73 → 15.22 N
+largest base traction in the tests             17 N                       reachable (cap 17.95 N)
+in-plane pairs 2 & 5, 3 & 4 (gravity off)      in one plane               2 & 5: 3.1 mm off → 0 mm
+shafts' parallel-axis term (sliding shafts)    "parallel axis theorem"    own axes only (fraction 0);
+                                                                          full term: unbendable
+200 g on the single arm: error 6.81 % of L     deflection ≳ 4.6 mm        29 mm (Ø1.0 mm backbone)
+=============================================  =========================  ==========================
 
 Units: mm, N, N·mm, rad, MPa (= N/mm²); masses in g (weight = m · 1e-3 · g_accel N).
 Pure numpy/scipy, deterministic, no RNG and no gymnasium import.
