@@ -266,7 +266,7 @@ class CJVectorEnv(VectorEnv):
         space = self.single_action_space
         shape = (self.num_envs, *space.shape)
         try:
-            a = np.asarray(actions, dtype=space.dtype if isinstance(space, spaces.MultiDiscrete) else np.float64)
+            a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric with shape {shape}, got {type(actions).__name__}") from exc
         if a.shape != shape:
@@ -274,9 +274,16 @@ class CJVectorEnv(VectorEnv):
                 a = a.reshape(shape)
             except ValueError:
                 raise ValueError(f"actions must have shape {shape} (num_envs, action), got {a.shape}") from None
-        if isinstance(space, spaces.Box) and not np.all(np.isfinite(a)):
+        if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(self.num_envs, -1)), axis=1))
             raise ValueError(f"actions must be finite; envs {bad.tolist()} are not")
+        if isinstance(space, spaces.MultiDiscrete):  # integers within nvec, checked on the array that is used
+            ok = (a == np.round(a)) & (a >= space.start) & (a < space.start + space.nvec)
+            if not ok.all():
+                bad = np.flatnonzero(~np.all(ok.reshape(self.num_envs, -1), axis=1))
+                raise ValueError(f"actions of envs {bad.tolist()} are not integers within the MultiDiscrete "
+                                 f"bounds {space.nvec.tolist()}")
+            return a.astype(space.dtype)
         return a
 
     def _masked(self, step_infos: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
