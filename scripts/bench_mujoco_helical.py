@@ -1,0 +1,117 @@
+"""Cross-validation and speed of the MuJoCo helical joint against the analytic model (issue 11, H).
+
+For ``--samples`` random static actuations within the env's limits (|F_x|, |F_y| ≤ 30 N, TC4),
+MuJoCo is run to rest from the straight joint and compared with eqs. (16)-(20): tip position
+difference (mm and % of l_0) and bending-angle difference (deg), per number of links, with the
+MuJoCo cost (settle steps, ms per equilibrium). Then the env's steps/s on the mujoco backend
+(random actions) next to Gymnasium's Reacher-v5 in the same run, and set_params by fields vs by
+rebuild.
+
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_helical.py [--samples 200] [--links 5 10 20 40]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import cj_envs  # noqa: F401 - registers the envs
+from cj_envs.backends import make_backend
+from cj_envs.models import helical_joint as hj
+
+
+def cross_validate(params: hj.HelicalJointParams, forces: np.ndarray, n_links: int) -> dict[str, float]:
+    be = make_backend("helical", "mujoco", params, n_links=n_links)
+    batch = be.batch
+    tips, thetas, steps = [], [], []
+    t0 = time.perf_counter()
+    for f in forces:
+        batch.reset(np.array([0]), forces=f[None])
+        tips.append(be.tip_position())
+        thetas.append(be.bending_angles()[0])
+        steps.append(be.settle_info()["settle_steps"])
+    elapsed = time.perf_counter() - t0
+    an = hj.joint_statics(forces, params)
+    d_tip = np.linalg.norm(np.array(tips) - an.tip_position, axis=1)
+    d_theta = np.degrees(np.abs(np.array(thetas) - an.theta))
+    pct = 100.0 * d_tip / params.l_0
+    worst = int(np.argmax(d_tip))
+    return {"links": n_links, "median_mm": np.median(d_tip), "p95_mm": np.percentile(d_tip, 95),
+            "median_pct": np.median(pct), "p95_pct": np.percentile(pct, 95), "max_pct": pct.max(),
+            "theta_median_deg": np.median(d_theta), "theta_p95_deg": np.percentile(d_theta, 95),
+            "settle_steps": np.mean(steps), "ms": 1e3 * elapsed / len(forces),
+            "worst_force": forces[worst], "worst_theta_deg": np.degrees(an.theta[worst])}
+
+
+def env_rate(env_id: str, n_steps: int, **kwargs) -> float:
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
+    rate = n_steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--links", type=int, nargs="+", default=[5, 10, 20, 40])
+    ap.add_argument("--material", default="TC4")
+    ap.add_argument("--max-force", type=float, default=30.0)
+    ap.add_argument("--env-steps", type=int, default=400)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    params = hj.HelicalJointParams.from_material(args.material)
+    rng = np.random.default_rng(args.seed)
+    forces = rng.uniform(-args.max_force, args.max_force, size=(args.samples, 2))
+    theta = np.degrees(hj.joint_statics(forces, params).theta)
+    print(f"## Cross-validation: {args.samples} random actuations, |F_x|, |F_y| <= {args.max_force} N, "
+          f"{args.material}, l_0 = {params.l_0} mm (bends {theta.min():.1f}-{theta.max():.1f} deg)\n")
+    print("| links | tip median mm | tip p95 mm | median % l_0 | p95 % l_0 | max % l_0 | θ median deg | "
+          "θ p95 deg | settle steps | ms / equilibrium |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    rows = []
+    for n in args.links:
+        r = cross_validate(params, forces, n)
+        rows.append(r)
+        print(f"| {n} | {r['median_mm']:.3f} | {r['p95_mm']:.3f} | {r['median_pct']:.2f} | {r['p95_pct']:.2f} | "
+              f"{r['max_pct']:.2f} | {r['theta_median_deg']:.2f} | {r['theta_p95_deg']:.2f} | "
+              f"{r['settle_steps']:.1f} | {r['ms']:.2f} |", flush=True)
+    for r in rows:
+        print(f"worst at {r['links']} links: forces {np.round(r['worst_force'], 1)} N, "
+              f"θ {r['worst_theta_deg']:.1f} deg")
+
+    print("\n## Speed: env steps/s (random actions), same run\n")
+    reacher = env_rate("Reacher-v5", 4 * args.env_steps)
+    analytic = env_rate("cj_envs/HelicalReach-v0", 4 * args.env_steps)
+    print("| env | steps/s | × Reacher-v5 |")
+    print("|---|---|---|")
+    print(f"| Reacher-v5 | {reacher:.0f} | 1.00 |")
+    print(f"| HelicalReach-v0 analytic | {analytic:.0f} | {analytic / reacher:.2f} |")
+    for n in args.links:
+        rate = env_rate("cj_envs/HelicalReach-v0", args.env_steps, backend="mujoco", backend_kwargs={"n_links": n})
+        print(f"| HelicalReach-v0 mujoco, {n} links | {rate:.0f} | {rate / reacher:.3f} |", flush=True)
+
+    print("\n## set_params: model fields vs rebuild (20 links)\n")
+    be = make_backend("helical", "mujoco", params, n_links=20)
+    other = params.with_material("18Ni300")
+    longer = dataclasses.replace(params, l_0=params.l_0 * 1.1)
+    for label, p_new in (("material (fields)", other), ("geometry (rebuild)", longer)):
+        t0 = time.perf_counter()
+        for k in range(20):
+            be.set_params(p_new if k % 2 == 0 else params)
+        print(f"{label}: {1e3 * (time.perf_counter() - t0) / 20:.2f} ms per set_params (incl. the re-settle)")
+
+
+if __name__ == "__main__":
+    main()

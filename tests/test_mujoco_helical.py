@@ -1,0 +1,217 @@
+"""The MuJoCo backend of the helical joint (issue 11, H): env checkers, spaces, determinism, a
+short cross-validation against the analytic model, the generated XML, the missing-extra error and
+the vector env's refusal. The full table: scripts/bench_mujoco_helical.py."""
+
+from __future__ import annotations
+
+import builtins
+import importlib
+import sys
+import warnings
+import xml.etree.ElementTree as ET
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cj_envs  # noqa: F401 - registers the envs
+from cj_envs.backends import BackendError, available_backends, make_backend
+from cj_envs.models import helical_joint as hj
+from cj_envs.models.mjcf.helical import CABLE_NAMES, chain_constants, helical_joint_mjcf
+
+mujoco = pytest.importorskip("mujoco", reason="the mujoco extra is not installed (pip install cj_envs[mujoco])")
+
+ENV_ID = "cj_envs/HelicalReach-v0"
+N_LINKS = 10  # fast; the tolerance below holds at 10 links (see the bench's table for more)
+
+
+def _make(**kwargs):
+    return gym.make(ENV_ID, backend="mujoco", backend_kwargs={"n_links": N_LINKS}, **kwargs)
+
+
+def test_registered_with_its_extra():
+    assert "mujoco" in available_backends("helical")
+    from cj_envs.backends import _REQUIRES
+
+    assert _REQUIRES[("helical", "mujoco")] == "mujoco"
+
+
+def test_missing_mujoco_is_a_clear_error(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *args, **kwargs):
+        if name == "mujoco" or name.startswith("mujoco."):
+            raise ImportError("No module named 'mujoco'", name="mujoco")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "cj_envs.backends.mujoco_helical", raising=False)
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    with pytest.raises(BackendError, match=r"needs 'mujoco'.*pip install cj_envs\[mujoco\]"):
+        make_backend("helical", "mujoco", hj.HelicalJointParams())
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    importlib.import_module("cj_envs.backends.mujoco_helical")
+
+
+def test_gymnasium_and_sb3_checkers_pass_without_warnings():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    env = _make()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(env.unwrapped, skip_render_check=True)
+        sb3_check(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_same_spaces_as_analytic():
+    mj, an = _make(), gym.make(ENV_ID)
+    assert mj.observation_space == an.observation_space
+    assert mj.action_space == an.action_space
+    obs, _ = mj.reset(seed=3)
+    assert mj.observation_space.contains(obs)
+
+
+def _rollout(seed: int, n: int = 15):
+    env = _make()
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(n):
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        out.append(np.append(obs, reward))
+        if term or trunc:
+            break
+    return out
+
+
+def test_seeded_determinism():
+    a, b = _rollout(5), _rollout(5)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    c = _rollout(6)
+    assert not np.array_equal(a[0], c[0])
+
+
+@pytest.mark.parametrize("forces", [(8.0, 0.0), (-12.0, 20.0), (25.0, -25.0), (0.0, -30.0)])
+def test_rest_state_matches_the_analytic_model(forces):
+    """At the default 20 links: tip within 1 % of l_0 and θ within 1° of eqs. (16)-(20) (the
+    bench's p95 over 200 actuations: 0.50 %, 0.62°), the tensions and compression as applied."""
+    p = hj.HelicalJointParams()
+    be = make_backend("helical", "mujoco", p)
+    f = np.array(forces)
+    be.reset(forces=f)
+    an = hj.joint_statics(f, p)
+    assert be.settle_info()["settled"]
+    assert np.linalg.norm(be.tip_position() - an.tip_position) < 0.01 * p.l_0
+    assert abs(be.bending_angles()[0] - an.theta) < np.radians(1.0)
+    assert be.batch.statics.compression[0] == pytest.approx(an.compression, rel=0.02)
+    assert be.yield_ratios()[0] == pytest.approx(an.yield_ratio, rel=0.02)
+    np.testing.assert_allclose(be.cable_pulls(), an.pulled, rtol=0.02, atol=1e-3)
+    np.testing.assert_array_equal(be.cable_forces(), f)
+
+
+def test_more_links_are_closer_to_the_continuum():
+    p = hj.HelicalJointParams()
+    f = np.array([-25.0, 25.0])
+    an = hj.joint_statics(f, p).tip_position
+    errors = []
+    for n in (4, 8, 16):
+        be = make_backend("helical", "mujoco", p, n_links=n)
+        be.reset(forces=f)
+        errors.append(np.linalg.norm(be.tip_position() - an))
+    assert errors[0] > errors[1] > errors[2]
+
+
+def test_displacement_mode_meets_the_pulls():
+    p = hj.HelicalJointParams()
+    be = make_backend("helical", "mujoco", p, n_links=N_LINKS)
+    pulls = np.array([0.8, -0.5])
+    be.reset(pulls=pulls)
+    assert not be.solver_failed()
+    np.testing.assert_allclose(be.cable_pulls(), pulls, atol=1e-12)
+    sim = be.batch.sim
+    shortening = (sim.rest_lengths - be.data.ten_length[sim.tendons]) / 1e-3
+    np.testing.assert_allclose([shortening[0], -shortening[3]], pulls, atol=2e-4)
+
+
+def test_tip_load_bends_the_joint_like_the_loaded_chain():
+    p = hj.HelicalJointParams()
+    be = make_backend("helical", "mujoco", p, n_links=N_LINKS)
+    load = np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.0])  # 0.3 N sideways at the tip
+    be.set_tip_load(load)
+    be.reset(forces=np.zeros(2))
+    an = hj.loaded_statics(np.zeros((1, 2)), hj.JointCoefficients.of(p), load[None])
+    assert be.tip_position()[0] > 1.0
+    assert np.linalg.norm(be.tip_position() - an.tip_position[0]) < 0.01 * p.l_0
+
+
+def test_set_params_by_fields_and_by_rebuild():
+    p = hj.HelicalJointParams()
+    be = make_backend("helical", "mujoco", p, n_links=N_LINKS)
+    f = np.array([10.0, 5.0])
+    be.reset(forces=f)
+    model = be.model
+    stiffer = p.with_material("CoCrMo")
+    be.set_params(stiffer)
+    assert be.model is model  # a material is set as fields
+    np.testing.assert_allclose(be.tip_position(), hj.joint_statics(f, stiffer).tip_position, atol=0.01 * p.l_0)
+    longer = hj.HelicalJointParams(l_0=50.0)
+    be.set_params(longer)
+    assert be.model is not model  # the geometry rebuilds
+    np.testing.assert_allclose(be.tip_position(), hj.joint_statics(f, longer).tip_position, atol=0.01 * 50.0)
+
+
+def test_cable_friction_is_refused():
+    with pytest.raises(ValueError, match="cable friction is not modelled"):
+        make_backend("helical", "mujoco", hj.HelicalJointParams(cable_mu=0.1))
+
+
+def test_generated_xml_names_every_element_and_compiles():
+    p = hj.HelicalJointParams()
+    xml = helical_joint_mjcf(p, n_links=6)
+    root = ET.fromstring(xml)
+    world = root.find("worldbody")
+    # the worldbody's elements, tendons and actuators (a tendon path's <site site=…/> is a reference)
+    elements = [*list(world.iter())[1:], *root.find("tendon"), *root.find("actuator")]
+    assert {el.tag for el in elements} >= {"body", "joint", "site", "spatial", "motor", "camera", "geom", "light"}
+    for el in elements:
+        tag = el.tag
+        if tag != "inertial":
+            assert el.get("name"), f"an unnamed <{tag}>"
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert m.nu == 4 and m.ntendon == 4 and m.njnt == 6 + 7
+    for name in CABLE_NAMES:
+        assert m.tendon(name).id >= 0 and m.actuator(name.replace("cable_", "motor_")).id >= 0
+    assert m.site("tip").id >= 0 and m.camera("side").id >= 0
+    c = chain_constants(p, 6)
+    # n·EI/L: the six balls in series have the joint's rotational stiffness D/(2 c_θ) (N·mm/rad)
+    k_balls = m.jnt_stiffness[[m.joint(f"bend{i}").id for i in range(1, 7)]]
+    assert 1.0 / np.sum(1.0 / k_balls) / 1e-3 == pytest.approx(0.5 * p.D / p.bending_compliance)
+    k_slides = m.jnt_stiffness[[m.joint(f"axial{i}").id for i in range(7)]]
+    assert np.sum(1.0 / k_slides) * 1e3 == pytest.approx(p.axial_compliance)  # mm/N
+    assert c.segment == pytest.approx(p.l_0 / 6 * 1e-3)
+
+
+def test_vector_env_refuses_the_mujoco_backend():
+    with pytest.raises((BackendError, ValueError), match="vectorization_mode='sync'"):
+        gym.make_vec(ENV_ID, num_envs=2, backend="mujoco", backend_kwargs={"n_links": N_LINKS})
+    envs = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", backend="mujoco",
+                        backend_kwargs={"n_links": N_LINKS})
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, envs.single_observation_space.shape[0])
+    envs.close()
+
+
+def test_render_is_a_picture_of_the_bent_joint():
+    be = make_backend("helical", "mujoco", hj.HelicalJointParams(), n_links=N_LINKS)
+    try:
+        straight = be.render(96, 72)
+    except Exception as exc:  # no OpenGL context on this machine (MUJOCO_GL unset without a display)
+        pytest.skip(f"no offscreen GL: {exc}")
+    be.reset(forces=np.array([25.0, 0.0]))
+    bent = be.render(96, 72, target=be.tip_position())
+    assert straight.shape == bent.shape == (72, 96, 3) and bent.dtype == np.uint8
+    assert np.abs(bent.astype(int) - straight.astype(int)).sum() > 0
