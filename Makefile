@@ -28,10 +28,10 @@ demo: setup
 	MPLBACKEND=Agg $(BIN)/cj-envs demo
 
 test: setup
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2
+	MPLBACKEND=Agg MUJOCO_GL=egl $(BIN)/python -m pytest -q -n 2
 
 test-slow: setup
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -m slow
+	MPLBACKEND=Agg MUJOCO_GL=egl $(BIN)/python -m pytest -q -m slow
 
 lint: setup
 	$(BIN)/ruff check cj_envs agents tests scripts
