@@ -13,6 +13,8 @@ Verbs::
     cj-envs evaluate --agent RUN [--record]        # a run folder: cj_envs' or rl_zoo3's (logs/<algo>/<env>_<n>)
     cj-envs leaderboard [--env ID] [--db PATH] [--add-row KEPT.json]
     cj-envs demo  [--n-timesteps N] [--db PATH]    # the paper's controller vs a fresh PPO, ranked, and a picture
+    cj-envs enjoy RUN [--video out.gif|out.mp4] [--episodes 1] [--seed S] [--max-steps N]
+    cj-envs enjoy --agent NAME --env ID [...]      # episodes rendered, with the target and the error
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
 
@@ -274,6 +276,136 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_enjoy(args: argparse.Namespace) -> int:
+    """An episode (or several) of a trained run or a classical agent, rendered to a GIF or MP4."""
+    from cj_envs.agents import make_agent
+    from cj_envs.training import load_agent, open_run
+
+    if (args.run is None) == (args.agent is None):
+        raise ValueError("give a run folder (cj-envs enjoy RUN) or a classical agent (--agent NAME --env ID), "
+                         "not both and not neither")
+    if args.episodes < 1 or (args.max_steps is not None and args.max_steps < 1):
+        raise ValueError("--episodes and --max-steps must be >= 1")
+    if args.run is not None:
+        if not Path(args.run).expanduser().exists():
+            raise FileNotFoundError(f"no such run folder: {args.run}")
+        run = open_run(args.run, allow_incomplete=True)
+        if args.env is not None and args.env != run.env_id:
+            raise ValueError(f"{run.path} is a run on {run.env_id}, not {args.env}: leave out --env, or give its ID")
+        if run.note:
+            _note(run.note)
+        env_id, agent = run.env_id, load_agent(run)
+        env_kwargs = {k: v for k, v in run.env_kwargs.items() if k != "randomization"}
+        default_video = run.path / "enjoy.gif"
+    else:
+        if args.env is None:
+            raise ValueError("--agent NAME needs --env ID (a run folder knows its env)")
+        env_id = check_env_id(args.env)
+        agent, env_kwargs = make_agent(env_id, args.agent)
+        default_video = Path(f"{env_id.rpartition('/')[2]}__{args.agent}.gif")
+    video = Path(args.video) if args.video else default_video
+    writer = _video_writer(video, args.fps)  # fails before the episodes run when the format cannot be written
+    env_kwargs.update(args.env_kwargs or {})
+    frames, fps, lines = _enjoy_frames(env_id, agent, env_kwargs, episodes=args.episodes, seed=args.seed,
+                                       max_steps=args.max_steps)
+    for line in lines:
+        print(line)
+    video.parent.mkdir(parents=True, exist_ok=True)
+    writer(frames, args.fps or fps)
+    print(f"wrote {len(frames)} frames ({len(frames) / (args.fps or fps):.1f} s) to {video}")
+    return 0
+
+
+def _video_writer(path: Path, fps: float | None) -> Any:
+    """A function (frames, fps) → None writing ``path``: a GIF with Pillow, an MP4 with imageio's
+    ffmpeg plugin (checked now: ImportError saying what to install, or to write a .gif)."""
+    import importlib.util
+
+    if fps is not None and not fps > 0:
+        raise ValueError(f"--fps must be > 0, got {fps}")
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        def write_gif(frames: list[Any], fps: float) -> None:
+            from PIL import Image
+
+            images = [Image.fromarray(f) for f in frames]
+            # GIF durations are whole centiseconds; loop=0 repeats
+            images[0].save(path, save_all=True, append_images=images[1:], duration=max(20, round(1000 / fps)), loop=0)
+
+        return write_gif
+    if suffix == ".mp4":
+        if importlib.util.find_spec("imageio") is None or importlib.util.find_spec("imageio_ffmpeg") is None:
+            raise ImportError(f"writing {path.name} needs imageio with its ffmpeg plugin "
+                              "(pip install imageio imageio-ffmpeg); or give --video with a .gif name")
+
+        def write_mp4(frames: list[Any], fps: float) -> None:
+            import imageio.v2 as imageio
+
+            with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=16) as w:
+                for f in frames:
+                    w.append_data(f)
+
+        return write_mp4
+    raise ValueError(f"--video {path}: the name must end in .gif or .mp4")
+
+
+def _enjoy_frames(env_id: str, agent: Any, env_kwargs: dict[str, Any], *, episodes: int, seed: int | None,
+                  max_steps: int | None) -> tuple[list[Any], float, list[str]]:
+    """Frames (uint8 arrays) of ``episodes`` episodes of ``agent`` from reset seeds ``seed``,
+    ``seed`` + 1, … (default: the env's evaluation protocol, its task and first seeds), each frame
+    the env's own picture under a banner (agent, episode, step, return, the task's error); the
+    env's frame rate; a line per episode."""
+    import gymnasium as gym
+    import numpy as np
+    from matplotlib import font_manager
+    from PIL import Image, ImageDraw, ImageFont
+
+    from cj_envs.evaluation import _protocol_of
+
+    font = ImageFont.truetype(font_manager.findfont("DejaVu Sans"), 11)  # the font matplotlib ships
+
+    protocol = _protocol_of(env_id)
+    env = gym.make(env_id, render_mode="rgb_array", **{**env_kwargs, **dict(protocol.env_kwargs)})
+    wrap = getattr(agent, "env_wrapper", None)
+    if wrap is not None:
+        env = wrap(env)
+    key = getattr(env.unwrapped, "shaping_distance_key", None)  # the task's error, in info
+    stem, _, suffix = (key or "").rpartition("_")
+    label, unit = (stem.replace("_", " "), {"mm": " mm", "deg": "°"}[suffix]) if suffix in ("mm", "deg") else (
+        (key or "").replace("_", " "), "")
+    s0 = protocol.seed if seed is None else seed
+    frames, lines = [], []
+
+    def framed(ep: int, step: int, ret: float, info: dict[str, Any]) -> Any:
+        frame = env.render()
+        banner = Image.new("RGB", (frame.shape[1], 32), "white")  # 32 px: heights stay multiples of 16 (MP4)
+        error = f"   {label} {float(info[key]):.3f}{unit}" if key in info else ""
+        draw = ImageDraw.Draw(banner)
+        draw.text((6, 2), f"{agent.name} on {env_id}, episode {ep + 1}/{episodes} (seed {s0 + ep})", fill="black",
+                  font=font)
+        draw.text((6, 16), f"step {step}   return {ret:.2f}{error}", fill="black", font=font)
+        return np.concatenate([np.asarray(banner), frame], axis=0)
+
+    try:
+        for ep in range(episodes):
+            obs, info = env.reset(seed=s0 + ep, options=dict(protocol.reset_options) or None)
+            agent.reset(env, obs, info)
+            ret, step, done = 0.0, 0, False
+            frames.append(framed(ep, step, ret, info))
+            while not done and (max_steps is None or step < max_steps):
+                obs, reward, terminated, truncated, info = env.step(agent.act(obs))
+                ret += float(reward)
+                step += 1
+                done = terminated or truncated
+                frames.append(framed(ep, step, ret, info))
+            error = f", final {label} {float(info[key]):.3f}{unit}" if key in info else ""
+            lines.append(f"episode {ep + 1} (seed {s0 + ep}): {step} steps, return {ret:.2f}{error}")
+        fps = float(env.metadata.get("render_fps") or 25)
+    finally:
+        env.close()
+    return frames, fps, lines
+
+
 def draw_episodes(env_id: str, agents: dict[str, tuple[Any, dict[str, Any]]], path: Path, *,
                   steps: tuple[int, ...] = (1, 2, 4, 50)) -> Path:
     """One row per agent of ``env.render()`` frames after the given steps of one episode (the first
@@ -398,6 +530,20 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--num-threads", type=int, default=1, help="torch threads for the training (default 1)")
     progress_flag(d)
     d.set_defaults(func=cmd_demo)
+
+    en = sub.add_parser("enjoy", help="render episodes of a trained run (or a classical agent) to a GIF or MP4")
+    en.add_argument("run", nargs="?", default=None, metavar="RUN",
+                    help="a training run folder (cj_envs' runs/<run> or rl_zoo3's), or a model zip inside one")
+    en.add_argument("--agent", default=None, help="a classical agent instead of a run (see `list`); needs --env")
+    en.add_argument("--env", default=None, help="env ID (a run's own by default)")
+    en.add_argument("--env-kwargs", type=_json_arg, default=None, help="JSON object of extra env kwargs")
+    en.add_argument("--video", default=None, help="output .gif (Pillow) or .mp4 (imageio-ffmpeg); default "
+                    "RUN/enjoy.gif, or <Env>__<agent>.gif here")
+    en.add_argument("--episodes", type=int, default=1)
+    en.add_argument("--seed", type=int, default=None, help="first reset seed (default: the protocol's first)")
+    en.add_argument("--max-steps", type=int, default=None, help="at most this many steps per episode")
+    en.add_argument("--fps", type=float, default=None, help="frames per second (default: the env's render_fps)")
+    en.set_defaults(func=cmd_enjoy)
 
     b = sub.add_parser("bench", help="steps/s of every env (single and native vector) against Gymnasium's envs")
     b.add_argument("--env", action="append", default=None, help="an env ID (repeatable; default: all)")

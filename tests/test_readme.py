@@ -33,6 +33,7 @@ RULES: list[tuple[tuple[str, ...], str]] = [
     (("pip", "install"), "skip: an install (what `make setup` does)"),
     ((".", ".venv/bin/activate"), "skip: activates the venv of that install"),
     (("export",), "run"),
+    (("cj-envs", "enjoy"), "run"),  # a short episode: --max-steps made small (see _tiny)
     (("cj-envs",), "run"),
     (("python", "-m", "rl_zoo3.train"), "run"),
     (("python", "-m", "rl_zoo3.enjoy"), "run"),
@@ -96,6 +97,8 @@ def _tiny(cmd: list[str], cwd: Path) -> list[str]:
             cmd = _set(cmd, "--n-timesteps", TINY_STEPS)
         if verb == "evaluate" or "--evaluate" in cmd:
             cmd = _set(cmd, "--episodes", "1")
+        if verb == "enjoy":
+            cmd = _set(_set(cmd, "--episodes", "1"), "--max-steps", "20")
         return cmd
     if cmd[:2] == ["python", "-m"]:  # rl_zoo3: its own config paths are relative to the working directory
         from cj_envs.config_files import find_config
