@@ -2,10 +2,10 @@
 tip, and what the Cosserat solve costs.
 
 Actuations are drawn as the reach envs draw their goals: motor tensions uniform in
-[pretension, 20 N] (the guide tubes pass ``exp(−μ·wrap)`` of them to the base), wrist pitch
-uniform in ±90°, roll in ±180°, grip in 0-60°. Each is solved cold (from straight) by both
-models, with gravity off and on and with a payload at the jaw tip (``--payload``, 20 g; the
-paper loads 1-200 g), and by the Cosserat model with torsion made rigid
+[pretension, 50 N] (the reach envs' range; the guide tubes pass 10 → 6.96 N and 50 → 15.22 N
+of them to the base, issue 13), wrist pitch uniform in ±90°, roll in ±180°, grip in 0-60°.
+Each is solved cold (from straight) by both models, with gravity off and on and with a payload
+at the jaw tip (``--payload``, 20 g; the paper loads 1-200 g), and by the Cosserat model with torsion made rigid
 (GJ × 1e6: what is left is the PCC discretization, the curvature that varies within a unit).
 
 Tables (Markdown on stdout, ``--md``/``--json`` to files):
@@ -38,7 +38,7 @@ from cj_envs.models import hybrid_arm
 from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics, transmitted_tension
 from cj_envs.models.hybrid_arm_cosserat import solve_statics_cosserat, torsional_stiffness
 
-MAX_TENSION = 20.0  # N at the motor, the reach envs' default
+MAX_TENSION = 50.0  # N at the motor, the reach envs' max_tension (the paper's largest motor tension)
 AIM_RATIO = 10.0
 
 

@@ -130,19 +130,22 @@ paper's model above) or ``"cosserat"``: the same arm as a Kirchhoff rod that als
 (:mod:`cj_envs.models.hybrid_arm_cosserat`; GJ from ``backbone_E`` and ``backbone_poisson``, or
 ``backbone_GJ``), selected in the envs with ``backend_kwargs={"kinematics": "cosserat"}``.
 PCC arcs cannot twist, so they behave as if torsion were infinitely stiff. Tip of the dual arm
-with its wrist (143 mm), Cosserat − PCC over 200 env-like actuations
-(``scripts/bench_hybrid_arm_cosserat.py``; measured before issue 13 changed the guide tube, the
-shaft layout and the env's tension range, so with base tensions up to 17 N rather than 15 N)::
+with its wrist (backbone + wrist, 143 mm), Cosserat − PCC over 200 env-like actuations (motor
+tensions uniform in 2-50 N, the reach envs' range, through the guide tubes below; wrist pitch
+±90°, roll ±180°; ``scripts/bench_hybrid_arm_cosserat.py``, seed 0)::
 
-    loads                 median / p95 / max (% of length)      twist median / max
-    gravity off           0.35 / 0.81 / 1.21 mm (0.25/0.57/0.85)   0° / 0°
-    gravity on            2.47 / 8.23 / 10.9 mm (1.7/5.8/7.6)      2.8° / 8.6°
-    gravity + 20 g tip    6.15 / 25.2 / 31.6 mm (4.3/17.6/22)      8.5° / 25.7°
+    loads                 median / p95 / max (% of 143 mm)      twist median / max
+    gravity off           0.47 / 0.83 / 1.02 mm (0.33/0.58/0.71)   0° / 0°
+    gravity on            1.73 / 6.66 / 9.12 mm (1.2/4.7/6.4)      2.2° / 7.1°
+    gravity + 20 g tip    4.04 / 18.5 / 35.0 mm (2.8/13.0/24)      6.3° / 24.5°
 
-PCC is good enough (< 1 % of the length) when nothing twists the backbone: gravity along the
-arm's axis, bends in the vertical plane, tip loads in the bending plane. Lying horizontally and
-bent sideways, gravity twists the backbone and the arm sags up to 8 % (22 % with 20 g) more than
-PCC says: use the Cosserat model there (cost: a solve ~3-8× the PCC one).
+With torsion made rigid (GJ × 1e6) the Cosserat tip stays within 0.49 / 0.82 / 1.28 mm
+(median / p95 / max) of PCC in all three cases: that remainder is the curvature varying within
+a 12.5 mm unit. PCC is good enough (< 1 % of the length) when nothing twists the backbone:
+gravity along the arm's axis, bends in the vertical plane, tip loads in the bending plane.
+Lying horizontally and bent sideways, gravity twists the backbone and the arm sags up to 6 %
+(24 % with 20 g) more than PCC says: use the Cosserat model there. Cost in the same run: a cold
+solve 4.0× the PCC one, a warm-started walk 3.6×, a batched solve (N = 200) 6.5× per problem.
 
 The guide tubes (motor to base)
 -------------------------------

@@ -52,14 +52,16 @@ has its own Newton iteration (a converged one stops, the others go on).
 
 When the PCC model is good enough
 ---------------------------------
-Tip of the dual arm with its wrist (143 mm), PCC vs Cosserat, over 200 env-like actuations
-(motor tensions uniform in 2-20 N, wrist pitch ±90°, roll ±180°, grip 0-60°), both solved to
-1e-6 N·mm (``scripts/bench_hybrid_arm_cosserat.py``, seed 0)::
+Tip of the dual arm with its wrist (backbone + wrist, 143 mm), PCC vs Cosserat, over 200
+env-like actuations (motor tensions uniform in 2-50 N through the guide tubes of
+:func:`~cj_envs.models.hybrid_arm.transmitted_tension`, wrist pitch ±90°, roll ±180°, grip
+0-60°), both solved to 1e-6 N·mm (``scripts/bench_hybrid_arm_cosserat.py``, seed 0; measured
+after issue 13's guide tube, shaft layout and base stretch)::
 
     loads                 Cosserat − PCC, median / p95 / max     rigid torsion (GJ × 1e6)    twist, median / max
-    gravity off           0.35 / 0.81 / 1.21 mm (0.25/0.57/0.85 %)   the same                  0.00° / 0.00°
-    gravity on            2.47 / 8.23 / 10.9 mm (1.7/5.8/7.6 %)      0.35 / 0.85 / 1.27 mm     2.8° / 8.6°
-    gravity + 20 g tip    6.15 / 25.2 / 31.6 mm (4.3/17.6/22 %)      0.37 / 0.86 / 1.77 mm     8.5° / 25.7°
+    gravity off           0.47 / 0.83 / 1.02 mm (0.33/0.58/0.71 %)   the same                  0.00° / 0.00°
+    gravity on            1.73 / 6.66 / 9.12 mm (1.2/4.7/6.4 %)      0.48 / 0.82 / 1.04 mm     2.2° / 7.1°
+    gravity + 20 g tip    4.04 / 18.5 / 35.0 mm (2.8/13.0/24 %)      0.49 / 0.79 / 1.28 mm     6.3° / 24.5°
 
 * PCC is good enough (under 1 % of the length, below the paper's own 2.67 % / 5.97 % model
   errors) when nothing twists the backbone: gravity off, i.e. an arm hanging or standing along
@@ -67,12 +69,12 @@ Tip of the dual arm with its wrist (143 mm), PCC vs Cosserat, over 200 env-like 
   What is left then is the curvature varying within a 12.5 mm unit (the rigid-torsion column),
   which shrinks with the unit length.
 * Use the Cosserat model when the arm lies horizontally and bends sideways, above all with a
-  payload or a tip force out of the bending plane: gravity twists the backbone (up to 9°, 26°
-  with 20 g) and the tip sags by up to 8 % (22 %) more than PCC predicts. A policy trained on
+  payload or a tip force out of the bending plane: gravity twists the backbone (up to 7°, 24°
+  with 20 g) and the tip sags by up to 6 % (24 %) more than PCC predicts. A policy trained on
   PCC there will not transfer, and a MuJoCo model whose rod twists should be checked against
   this model, not the PCC one.
-* Cost (same run, a shared 2-core machine): a cold solve ~4-5× the PCC one, an env-like
-  warm-started step ~3-4×, a batched solve ~5-8× per problem.
+* Cost (same run, a shared 2-core machine): a cold solve 4.0× the PCC one, an env-like
+  warm-started walk 3.6×, a batched solve (N = 200) 6.5× per problem (earlier runs: 2.9-8.0×).
 
 Units: mm, N, N·mm, rad. Pure numpy/scipy, deterministic, no RNG and no gymnasium import.
 """
