@@ -106,7 +106,11 @@ solver fails on a step, the arm keeps its previous state and set point and
 * ``marker_disks`` (None: the last disk of each segment), ``random_start`` (False).
 * ``params`` (:class:`~cj_envs.models.hybrid_arm.HybridArmParams`, e.g. its
   ``single_segment()`` preset), ``backend`` ("analytic"), ``backend_kwargs`` (``gravity``,
-  ``tip_load``, ``tol``), ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array").
+  ``tip_load``, ``tol``), ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array":
+  640 × 480 frames of the arm (backbone, disks, rigid base, wrist and jaws, tip trail) and the
+  target with both approach directions, in a box around the start shape and the target that
+  grows only when the arm leaves it, equal scales; a close-up of the jaws; the shaft tensions at
+  the motors and at the arm's base; about 13 ms a frame).
 * ``reset(options=...)``: ``{"target": (3,) mm, "target_approach": (3,)}`` to give the target.
 
 ## Version History
@@ -254,6 +258,8 @@ class HybridArmReachEnv(CJEnv):
         self.target_command: np.ndarray | None = None
         self._command = self.command_low.copy()
         self._trace: list[np.ndarray] = []
+        #: (2, 3) mm, the frames' box (render_mode only): set at reset, grown when the arm leaves it
+        self._view_box: np.ndarray | None = None
         self._last_info: dict[str, Any] = {}
 
     # --- spaces ---------------------------------------------------------------------------
@@ -472,6 +478,7 @@ class HybridArmReachEnv(CJEnv):
         self._command = start
         self.backend.reset(actuation=self._actuation(start))
         self._trace = [self.backend.tip_position()]
+        self._reset_view_box()
         obs, info = self._observe_single()
         info["randomized"] = randomized
         self._last_info = info
@@ -491,6 +498,7 @@ class HybridArmReachEnv(CJEnv):
         self._last_info = info
         if self.render_mode is not None:
             self._trace.append(self.backend.tip_position())
+            self._grow_view_box()
         return obs, float(sum(terms.values())), False, False, info
 
     # --- evaluation -----------------------------------------------------------------------
@@ -514,51 +522,222 @@ class HybridArmReachEnv(CJEnv):
         return out
 
     # --- rendering ----------------------------------------------------------------------
-    def _render_frame(self) -> np.ndarray:
-        canvas = self._get_canvas(projection="3d")
-        ax = canvas.ax
-        ax.cla()
-        p = self.params
+    # the frame: 640 x 480 px; a 3D view boxed tightly around the arm and the target (equal
+    # scales), a bar panel of the shaft tensions, a caption and a legend
+    _FRAME_SIZE = (640, 480)
+    _ARROW_MM = 15.0  # drawn length of the approach directions
+
+    def _view_points(self) -> np.ndarray:
+        """(k, 3) mm: the points a frame must show now: the base, disk centres, wrist and jaw
+        tips, the target and its approach arrow."""
         be = self.backend
-        frames = be.disk_frames()
-        spine = be.backbone_points()
-        ax.plot(*spine.T, color="tab:gray", lw=3, label="backbone")
-        ring = np.linspace(0.0, 2 * np.pi, 24)
-        circle = 0.5 * p.disk_diameter * np.stack([np.cos(ring), np.sin(ring), np.zeros_like(ring)], axis=-1)
-        for i, F in enumerate(frames):
-            pts = circle @ F[:3, :3].T + F[:3, 3]
-            ax.plot(*pts.T, color="k" if i == 0 else "tab:blue", lw=2 if i == 0 else 1.2)
-        for k in self.marker_disks:
-            ax.scatter(*frames[k, :3, 3], color="tab:green", s=25, depthshade=False)
+        st = be.state
+        parts = [np.array([[0.0, 0.0, st.insertion]]), st.disk_frames[:, :3, 3], st.jaw_points,
+                 st.roll_frame[None, :3, 3], self._target[None],
+                 (self._target - self._ARROW_MM * self._target_approach)[None]]
+        return np.concatenate(parts, axis=0)
+
+    def _box_around(self, points: np.ndarray) -> np.ndarray:
+        """(2, 3) mm: a box around ``points`` with room for the disks and a margin."""
+        pad = 0.5 * self.nominal_params.disk_diameter + 6.0
+        lo, hi = points.min(axis=0) - pad, points.max(axis=0) + pad
+        # no side thinner than 40 mm: a straight arm otherwise fills a sliver edge-on
+        centre, half = 0.5 * (lo + hi), np.maximum(0.5 * (hi - lo), 20.0)
+        return np.stack([centre - half, centre + half])
+
+    def _reset_view_box(self) -> None:
+        """The episode's view box: the start shape and the target, with a margin."""
+        self._view_box = self._box_around(self._view_points()) if self.render_mode is not None else None
+
+    def _grow_view_box(self) -> None:
+        """Grow the view box (by a margin, so that it seldom grows) when the arm leaves it: the
+        box is a function of the episode, not of which steps were rendered."""
+        box = self._view_box
+        if box is None:
+            return
+        need = self._box_around(self._view_points())
+        if np.all(need[0] >= box[0]) and np.all(need[1] <= box[1]):
+            return
+        margin = 0.15 * np.max(need[1] - need[0])
+        self._view_box = np.stack([np.minimum(box[0], need[0] - margin), np.maximum(box[1], need[1] + margin)])
+
+    def _make_scene(self, canvas: Any) -> None:
+        """The figure's artists, made on the first frame; later frames update their data."""
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+        from matplotlib.ticker import MaxNLocator
+
+        from cj_envs.rendering import TextFields
+
+        fig = canvas.figure
+        p = self.nominal_params
+        m = p.n_shafts
+        empty = np.zeros((0, 3))
+        close = canvas.add_axes("close_up", [0.43, 0.42, 0.36, 0.46], projection="3d")
+        half = self._close_up_half_mm()
+        for ax in (canvas.ax, close):
+            ax.set_xlabel("x (mm)", labelpad=-4, fontsize=8)
+            ax.set_ylabel("y (mm)", labelpad=-4, fontsize=8)
+            ax.set_zlabel("z (mm)", labelpad=-4, fontsize=8)
+            ax.tick_params(labelsize=6.5, pad=-2)
+            ax.view_init(elev=20, azim=-60)
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                axis.set_major_locator(MaxNLocator(4 if ax is close else 5))
+        canvas.ax.set_position([-0.05, 0.05, 0.56, 0.86])
+        # the close-up: the wrist's neighbourhood in coordinates relative to the jaw pivot (fixed
+        # limits; what lies beyond them is clipped)
+        for set_lim in (close.set_xlim, close.set_ylim, close.set_zlim):
+            set_lim(-half, half)
+        close.set_box_aspect((1, 1, 1), zoom=0.85)
+        close.set_title(f"close-up at the {'jaws' if p.has_wrist else 'tip'} (±{half:g} mm about them)", fontsize=8,
+                        pad=0)
+
+        def line(name: str, ax: Any, *args: Any, **kw: Any) -> None:
+            canvas.animate(name, ax.plot(*empty.T, *args, axlim_clip=ax is close, **kw)[0])
+
+        for pre, ax in (("", canvas.ax), ("close_", close)):
+            if not pre:
+                line("shadow", ax, color="0.8", lw=2)  # the arm and the target on the floor of the box
+                line("trail", ax, color="tab:blue", lw=1, alpha=0.5)
+                line("rigid_base", ax, color="black", lw=4, solid_capstyle="butt")
+            line(pre + "backbone", ax, color="tab:gray", lw=2.5)
+            line(pre + "disks", ax, color="tab:blue", lw=1.2)
+            if not pre:
+                line("base_plate", ax, color="black", lw=1.8)
+                line("markers", ax, "o", color="tab:green", ms=5)
+            line(pre + "wrist", ax, color="darkorange", lw=4 if pre else 3.5, solid_capstyle="round")
+            line(pre + "jaws", ax, color="saddlebrown", lw=3.5 if pre else 2.5, solid_capstyle="round")
+            line(pre + "approach", ax, color="tab:purple", lw=1.5)
+            line(pre + "tip", ax, "o", color="tab:blue", ms=5)
+            line(pre + "target_approach", ax, "--", color="tab:red", lw=1.5)
+            line(pre + "target", ax, "*", color="tab:red", ms=14 if pre else 12)
+
+        panel = canvas.add_axes("tensions", [0.83, 0.58, 0.155, 0.3])
+        x = np.arange(m)
+        motor = panel.bar(x - 0.2, np.zeros(m), width=0.4, color="tab:blue")
+        base = panel.bar(x + 0.2, np.zeros(m), width=0.4, color="tab:orange")
+        for k in range(m):
+            canvas.animate(f"tension_motor{k}", motor[k])
+            canvas.animate(f"tension_base{k}", base[k])
+        panel.set_xticks(x, [str(s) for s in p.shaft_labels], fontsize=7)
+        panel.set_ylim(0.0, float(self.command_high[0]))
+        panel.set_xlim(-0.6, m - 0.4)
+        panel.axhline(p.pretension, color="k", lw=0.8, ls=":")
+        panel.set_xlabel("shaft (-)", fontsize=8, labelpad=1)
+        panel.set_ylabel("tension (N)", fontsize=8, labelpad=1)
+        panel.tick_params(labelsize=6.5)
+        panel.set_title("shaft tensions", fontsize=8)
+
+        TextFields(canvas, "title", "step {step:4d}   tip error {err:7.2f} mm   approach error {ang:5.1f}°\n"
+                   "pitch {pitch:6.1f}°   roll {roll:6.1f}°   insertion {ins:5.1f} mm   {solver:<26s}",
+                   fontsize=9)
+        judged = "judged" if self.approach_direction else "not judged"
+        wrist = ([Line2D([], [], color="darkorange", lw=4, label=f"wrist pitch link ({p.pitch_link_length:g} mm)"),
+                  Line2D([], [], color="saddlebrown", lw=3, label=f"jaws ({p.jaw_length:g} mm), tip between")]
+                 if p.has_wrist else [])
+        handles = [
+            Line2D([], [], color="tab:gray", lw=2.5, label="NiTi backbone"),
+            Line2D([], [], color="tab:blue", lw=1.2, label=f"spacer disks (⌀{p.disk_diameter:g} mm)"),
+            Line2D([], [], color="tab:green", marker="o", ls="", label="marker disks (segment ends)"),
+            Line2D([], [], color="black", lw=4, label=f"base plate, rigid base ({p.base_length:g} mm)"),
+            *wrist,
+            Line2D([], [], color="tab:blue", marker="o", ls="", label="tip"),
+            Line2D([], [], color="tab:purple", lw=1.5, label=f"jaw approach ({self._ARROW_MM:g} mm)"),
+            Line2D([], [], color="tab:red", marker="*", ms=10, ls="", label="target"),
+            Line2D([], [], color="tab:red", ls="--", lw=1.5, label=f"target approach ({judged})"),
+            Line2D([], [], color="tab:blue", lw=1, alpha=0.5, label="tip trail"),
+            Line2D([], [], color="0.8", lw=2, label="shadow on the box floor"),
+            Patch(color="tab:blue", label="tension: motor set point"),
+            Patch(color="tab:orange", label="tension: at the arm base"),
+            Line2D([], [], color="k", lw=0.8, ls=":", label="pretension"),
+        ]
+        fig.legend(handles=handles, loc="upper left", ncol=2, fontsize=7, frameon=False, bbox_to_anchor=(0.45, 0.42),
+                   columnspacing=1.0, handlelength=1.8)
+        fig.text(0.47, 0.1, "gravity along −y; equal scales on x, y, z", ha="left", fontsize=7.5)
+
+    def _close_up_half_mm(self) -> float:
+        """Half the side of the close-up's box: the wrist and the jaws with room around them."""
+        p = self.nominal_params
+        reach = max(p.pitch_link_length, p.jaw_length) + 0.5 * p.disk_diameter  # pivot to the disk or a jaw tip
+        return float(math.ceil(reach / 5.0) * 5.0) if p.has_wrist else 20.0
+
+    def _set_view_box(self, canvas: Any) -> None:
+        """Limits and box aspect of the 3D axes from the view box (equal scales on every axis);
+        the background is drawn again when they change (a reset, or the arm left the box)."""
+        box = self._view_box if self._view_box is not None else self._box_around(self._view_points())
+        if getattr(canvas, "view_box", None) is not None and np.array_equal(canvas.view_box, box):
+            return
+        ax = canvas.ax
+        ax.set_xlim(box[0, 0], box[1, 0])
+        ax.set_ylim(box[0, 1], box[1, 1])
+        ax.set_zlim(box[0, 2], box[1, 2])
+        ax.set_box_aspect(tuple(box[1] - box[0]), zoom=0.94)
+        canvas.view_box = box.copy()
+        canvas.invalidate()
+
+    def _render_frame(self) -> np.ndarray:
+        from cj_envs.rendering import set_line_3d
+
+        canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
+        if not canvas.has_scene:
+            self._make_scene(canvas)
+        self._set_view_box(canvas)
+        art = canvas.artists
+        p = self.params
+        m = p.n_shafts
+        st = self.backend.state
+        frames = st.disk_frames
+        centres = frames[:, :3, 3]
+        tip, axis = st.tip_frame[:3, 3], st.tip_frame[:3, 2]
+        none = np.zeros((0, 3))
+        spine = self.backend.backbone_points()
+        # the disks as one line of rings, broken by NaN rows; disk 0 (the base plate) apart
+        rings = np.einsum("kc,nrc->nkr", self._ring, frames[:, :3, :3]) + centres[:, None, :]
+        gaps = np.full((len(frames) - 1, 1, 3), np.nan)
+        disks = np.concatenate([rings[1:], gaps], axis=1).reshape(-1, 3)
         if p.has_wrist:
-            st = be.state
             pivot = st.roll_frame[:3, 3]
-            ax.plot(*np.stack([frames[-1, :3, 3], pivot]).T, color="dimgray", lw=4)
-            for jaw in be.jaw_points():
-                ax.plot(*np.stack([pivot, jaw]).T, color="dimgray", lw=3)
-        tip = be.tip_position()
-        ax.scatter(*tip, color="tab:blue", s=30, depthshade=False)
-        ax.scatter(*self._target, color="tab:red", marker="*", s=150, depthshade=False, label="target")
-        if self.approach_direction:
-            arrow = np.stack([self._target - 15.0 * self._target_approach, self._target])
-            ax.plot(*arrow.T, color="tab:red", lw=1.5)
-        if len(self._trace) > 1:
-            ax.plot(*np.array(self._trace).T, color="tab:blue", lw=1, alpha=0.5)
-        reach = p.backbone_length + p.wrist_length
-        ax.set_xlim(-reach, reach)
-        ax.set_ylim(-reach, reach)
-        top = reach + p.base_length + p.insertion_max
-        ax.set_zlim(-0.5 * reach, top)
-        ax.set_box_aspect((2 * reach, 2 * reach, 0.5 * reach + top))
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
-        ax.view_init(elev=20, azim=-60)
+            wrist, jaws = np.stack([centres[-1], pivot]), np.stack([st.jaw_points[0], pivot, st.jaw_points[1]])
+            arm = np.concatenate([spine, [pivot, tip]])
+        else:
+            pivot, wrist, jaws, arm = tip, none, none, spine
+        target_approach = np.stack([self._target - self._ARROW_MM * self._target_approach, self._target])
+        shown = {"backbone": spine, "disks": disks, "wrist": wrist, "jaws": jaws, "tip": tip,
+                 "approach": np.stack([tip, tip + self._ARROW_MM * axis]), "target": self._target,
+                 "target_approach": target_approach}
+        for name, pts in shown.items():
+            set_line_3d(art[name], pts)
+            set_line_3d(art["close_" + name], pts - pivot)  # NaN rows stay NaN
+        # the close-up masks points beyond its limits (and a line with them): shorter arrows there
+        short = 0.4 * self._close_up_half_mm()
+        set_line_3d(art["close_approach"], np.stack([tip, tip + short * axis]) - pivot)
+        set_line_3d(art["close_target_approach"],
+                    np.stack([self._target - short * self._target_approach, self._target]) - pivot)
+        set_line_3d(art["rigid_base"], np.array([[0.0, 0.0, st.insertion], centres[0]]))
+        set_line_3d(art["base_plate"], rings[0])
+        set_line_3d(art["markers"], centres[list(self.marker_disks)])
+        set_line_3d(art["trail"], np.array(self._trace) if len(self._trace) > 1 else none)
+        shadow = np.concatenate([arm, [[np.nan] * 3], self._target[None]])
+        shadow[:, 2] = np.where(np.isnan(shadow[:, 2]), np.nan, canvas.view_box[0, 2])
+        set_line_3d(art["shadow"], shadow)
+        for k in range(m):
+            art[f"tension_motor{k}"].set_height(self._command[k])
+            art[f"tension_base{k}"].set_height(st.tensions[k])
         info = self._last_info
-        ax.set_title(f"tip error {info.get('tip_error_mm', float('nan')):6.2f} mm"
-                     + ("   (solver failed: state kept)" if info.get("solver_failed") else ""), fontsize=10)
-        ax.legend(loc="upper left", fontsize=8)
-        return canvas.to_rgb()
+        canvas.texts["title"].set(
+            step=max(len(self._trace) - 1, 0), err=info.get("tip_error_mm", float("nan")),
+            ang=info.get("approach_error_deg", float("nan")), pitch=math.degrees(self._command[m]),
+            roll=math.degrees(self._command[m + 1]), ins=self._command[m + 2],
+            solver="solver failed: state kept" if info.get("solver_failed") else "",
+        )
+        return canvas.frame()
+
+    @property
+    def _ring(self) -> np.ndarray:
+        """(24, 3) mm: a spacer disk's rim in its own frame (closed)."""
+        a = np.linspace(0.0, 2 * np.pi, 24)
+        r = 0.5 * self.params.disk_diameter
+        return np.stack([r * np.cos(a), r * np.sin(a), np.zeros_like(a)], axis=-1)
 
 
 class HybridArmReachGoalEnv(HybridArmReachEnv):
