@@ -29,7 +29,9 @@ Three IDs share this module:
 ``action_mode="delta"`` (default) an action is an increment of the current set point:
 ``a·tension_step_n`` per shaft, ``a·pitch_step_deg``, ``a·roll_step_deg``,
 ``a·insertion_step_mm``, each clipped to its range. With ``action_mode="absolute"`` it is the
-set point itself, mapped linearly onto the range.
+set point itself, mapped linearly onto the range. Entries outside [-1, 1] are clipped into it
+(so 3.0 acts as 1.0); an action of another shape, a non-numeric or a non-finite one is refused
+with a ``ValueError`` that names the action and the expected shape.
 
 | Num   | Action                                   | Min | Max | Unit                                |
 |-------|------------------------------------------|-----|-----|-------------------------------------|
@@ -78,7 +80,10 @@ reward_orientation`` with ``reward_distance = −distance_weight · d`` (d = tip
 ``reward_orientation = −orientation_weight · angle`` (degrees; 0 unless ``approach_direction``).
 ``reward_type="sparse"`` (Goal-v0): ``reward_success = −1`` until the step is a success, then 0.
 ``info`` holds every term, ``tip_error_mm``, ``approach_error_deg``, ``is_success``,
-``solver_failed`` and ``solver_residual`` (N·mm).
+``solver_failed``, ``solver_residual`` (N·mm) and ``obs_clipped``: some observation entry lay
+outside the observation bounds and was clipped into them (e.g. a target given through
+``reset(options=...)`` beyond the arm's reach, or a shape the nominal bounds do not hold), so the
+observation does not show the state exactly.
 
 ## Starting State
 
@@ -113,6 +118,14 @@ solver fails on a step, the arm keeps its previous state and set point and
   the motors and at the arm's base; about 13 ms a frame).
 * ``reset(options=...)``: ``{"target": (3,) mm, "target_approach": (3,)}`` to give the target.
 
+Every argument is checked when the env is made, each error naming it: numbers must be real
+(a string, None, a bool or an array is a ``TypeError``), finite and within their ranges
+(``ValueError``; lengths, angles, steps and ``max_tension`` above the pretension, weights >= 0,
+``approach_tolerance_deg`` <= 180, ``pitch_range_deg`` within the wrist's limit); ``marker_disks``
+integers (not floats) in 0..n_units; ``approach_direction`` and ``random_start`` bools;
+``backend_kwargs`` a mapping whose ``tol`` (> 0), ``max_iter`` (an integer >= 1), ``gravity``
+(a bool) and ``tip_load`` (3 or 6 finite values) are checked alike.
+
 ## Version History
 
 * v0: initial version.
@@ -121,12 +134,17 @@ solver fails on a step, the arm keeps its previous state and set point and
   tensions up to 50 N in steps of 1 N (were 20 N and 0.5 N), shafts 5 and 6 at 300° and 180°
   (were 180° and 300°), the arm 15.75 mm further along z (the rigid base stretch that makes the
   paper's 140.75 mm overall length).
+* v0, later, with the same physics and task: actions of another shape are refused (a (9,)-sized
+  action of shape (3, 3) was reshaped), out-of-range ones clipped as documented;
+  ``info["obs_clipped"]``; every argument checked when the env is made; 640 × 480 frames drawn as
+  an updated scene.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -150,6 +168,79 @@ def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3), degrees (atan2 form: accurate near 0 and 180°)."""
     cross = np.linalg.norm(np.cross(a, b), axis=-1)
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+
+
+def _number(name: str, value: Any, *, low: float, high: float = math.inf, low_open: bool = True) -> float:
+    """Kwarg ``name`` as a float: a real number (not a bool, a string, None or an array), finite
+    and in its range; else a TypeError or ValueError naming it."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        bound = f"{'>' if low_open else '>='} {low:g}" + (f" and <= {high:g}" if high < math.inf else "")
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v
+
+
+def _integer(name: str, value: Any, *, low: int, high: int | None = None) -> int:
+    """Kwarg ``name`` as an int in [low, high]: an integer type (a float, even 3.0, is refused: a
+    count or an index given as a float is a slip); else an error naming it."""
+    span = f"in {low}..{high}" if high is not None else f">= {low}"
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer {span}, got {value!r} ({type(value).__name__})")
+    if value < low or (high is not None and value > high):
+        raise ValueError(f"{name} must be an integer {span}, got {value!r}")
+    return int(value)
+
+
+def _flag(name: str, value: Any) -> bool:
+    """Kwarg ``name`` as a bool (``"False"`` would be true: only bools are taken)."""
+    if not isinstance(value, bool | np.bool_):
+        raise TypeError(f"{name} must be True or False, got {value!r} ({type(value).__name__})")
+    return bool(value)
+
+
+def _choice(name: str, value: Any, options: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in options:
+        error = ValueError if isinstance(value, str) else TypeError
+        raise error(f"{name} must be one of {tuple(options)}, got {value!r}")
+    return value
+
+
+def _checked_backend_kwargs(backend: Any, backend_kwargs: Any) -> dict[str, Any]:
+    """``backend`` a name, ``backend_kwargs`` a mapping whose numbers (the analytic backend's
+    ``tol``, ``max_iter``, ``gravity``, ``tip_load``) are checked here, naming the key."""
+    if not isinstance(backend, str):
+        raise TypeError(f"backend must be a backend name (str), got {backend!r} ({type(backend).__name__})")
+    if backend_kwargs is None:
+        return {}
+    if not isinstance(backend_kwargs, Mapping):
+        raise TypeError(f"backend_kwargs must be a mapping, got {type(backend_kwargs).__name__}")
+    bk = dict(backend_kwargs)
+    if "tol" in bk:
+        bk["tol"] = _number("backend_kwargs['tol']", bk["tol"], low=0.0)
+    if "max_iter" in bk:
+        bk["max_iter"] = _integer("backend_kwargs['max_iter']", bk["max_iter"], low=1)
+    if "gravity" in bk:
+        bk["gravity"] = _flag("backend_kwargs['gravity']", bk["gravity"])
+    if bk.get("tip_load") is not None:
+        given = bk["tip_load"]
+        try:
+            load = np.asarray(given, dtype=float)
+        except (TypeError, ValueError):
+            load = np.full(1, np.nan)
+        if load.shape not in ((3,), (6,)) or not np.all(np.isfinite(load)):
+            raise ValueError(f"backend_kwargs['tip_load'] must be 3 finite forces (N) or 6 (and couples, N·mm), "
+                             f"got {given!r}")
+        bk["tip_load"] = load
+    return bk
+
+
+def _outside_rows(values: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """(N,) bools: which rows of ``values`` (N, D) have an entry outside [low, high] (NaN counts
+    as outside: clipping would not make it a value)."""
+    inside = (values >= low) & (values <= high)
+    return ~inside.all(axis=-1)
 
 
 def _row(batch: Any, i: int) -> Any:
@@ -202,52 +293,52 @@ class HybridArmReachEnv(CJEnv):
         randomization: str | Mapping[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if action_mode not in ("delta", "absolute"):
-            raise ValueError(f"action_mode must be 'delta' or 'absolute', got {action_mode!r}")
-        if reward_type not in ("dense", "sparse"):
-            raise ValueError(f"reward_type must be 'dense' or 'sparse', got {reward_type!r}")
-        for name, v in (("success_threshold_mm", success_threshold_mm),
-                        ("approach_tolerance_deg", approach_tolerance_deg), ("tension_step_n", tension_step_n),
-                        ("pitch_step_deg", pitch_step_deg), ("roll_step_deg", roll_step_deg),
-                        ("insertion_step_mm", insertion_step_mm)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        _choice("action_mode", action_mode, ("delta", "absolute"))
+        _choice("reward_type", reward_type, ("dense", "sparse"))
+        # lengths, angles and steps > 0; weights >= 0 (a zero weight drops its term)
+        checked = {name: _number(name, v, low=0.0) for name, v in (
+            ("success_threshold_mm", success_threshold_mm), ("tension_step_n", tension_step_n),
+            ("pitch_step_deg", pitch_step_deg), ("roll_step_deg", roll_step_deg),
+            ("insertion_step_mm", insertion_step_mm))}
+        checked["approach_tolerance_deg"] = _number("approach_tolerance_deg", approach_tolerance_deg, low=0.0,
+                                                    high=180.0)
         for name, v in (("distance_weight", distance_weight), ("orientation_weight", orientation_weight)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+            checked[name] = _number(name, v, low=0.0, low_open=False)
+        approach_direction = _flag("approach_direction", approach_direction)
+        random_start = _flag("random_start", random_start)
+        backend_kwargs = _checked_backend_kwargs(backend, backend_kwargs)
         super().__init__(params=params, backend=backend, backend_kwargs=backend_kwargs,
                          randomization=randomization, render_mode=render_mode)
         p = self.nominal_params
-        if not (math.isfinite(max_tension) and max_tension > p.pretension):
-            raise ValueError(f"max_tension must be > the pretension ({p.pretension} N), got {max_tension!r}")
-        if not (0 < pitch_range_deg <= math.degrees(p.pitch_limit) + 1e-9):
-            raise ValueError(
-                f"pitch_range_deg must be in (0, {math.degrees(p.pitch_limit):.4g}] (the wrist's limit), "
-                f"got {pitch_range_deg!r}"
-            )
+        max_tension = _number("max_tension", max_tension, low=p.pretension)  # above the pretension, N
+        pitch_range_deg = _number("pitch_range_deg", pitch_range_deg, low=0.0,
+                                  high=math.degrees(p.pitch_limit) + 1e-9)  # within the wrist's limit
         if marker_disks is None:
             marker_disks = tuple(int(k) for k in p.segment_end_disks)
-        markers = tuple(int(k) for k in marker_disks)
-        if not markers or any(k < 0 or k > p.n_units for k in markers):
-            raise ValueError(f"marker_disks must be disk indices in 0..{p.n_units}, got {marker_disks!r}")
+        elif isinstance(marker_disks, str | bytes) or not isinstance(marker_disks, Sequence | np.ndarray):
+            raise TypeError(f"marker_disks must be a sequence of disk indices in 0..{p.n_units}, got "
+                            f"{marker_disks!r} ({type(marker_disks).__name__})")
+        markers = tuple(_integer("marker_disks", k, low=0, high=p.n_units) for k in marker_disks)
+        if not markers:
+            raise ValueError(f"marker_disks must name at least one disk index in 0..{p.n_units}, got {marker_disks!r}")
         self.action_mode = action_mode
         self.reward_type = reward_type
-        self.success_threshold_mm = float(success_threshold_mm)
-        self.approach_direction = bool(approach_direction)
-        self.approach_tolerance_deg = float(approach_tolerance_deg)
-        self.distance_weight = float(distance_weight)
-        self.orientation_weight = float(orientation_weight)
-        self.random_start = bool(random_start)
+        self.success_threshold_mm: float = checked["success_threshold_mm"]
+        self.approach_direction = approach_direction
+        self.approach_tolerance_deg: float = checked["approach_tolerance_deg"]
+        self.distance_weight: float = checked["distance_weight"]
+        self.orientation_weight: float = checked["orientation_weight"]
+        self.random_start = random_start
         self.marker_disks = markers
 
         m = p.n_shafts
-        pitch_range = float(pitch_range_deg) * _DEG
+        pitch_range = pitch_range_deg * _DEG
         # set-point ranges and per-step increments of the action entries, in physical units
         self.command_low = np.concatenate([np.full(m, p.pretension), [-pitch_range, -p.roll_limit, 0.0]])
-        self.command_high = np.concatenate([np.full(m, float(max_tension)), [pitch_range, p.roll_limit,
-                                                                              p.insertion_max]])
-        self.command_step = np.concatenate([np.full(m, float(tension_step_n)),
-                                            [pitch_step_deg * _DEG, roll_step_deg * _DEG, insertion_step_mm]])
+        self.command_high = np.concatenate([np.full(m, max_tension), [pitch_range, p.roll_limit, p.insertion_max]])
+        self.command_step = np.concatenate([np.full(m, checked["tension_step_n"]),
+                                            [checked["pitch_step_deg"] * _DEG, checked["roll_step_deg"] * _DEG,
+                                             checked["insertion_step_mm"]]])
         self.action_space = spaces.Box(-1.0, 1.0, shape=(m + 3,), dtype=np.float32)
         self._build_observation_space()
 
@@ -291,9 +382,10 @@ class HybridArmReachEnv(CJEnv):
 
     # --- observation, reward and info of a batch (leading axis N; the single env is N = 1) ----
     def _observe(self, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
-                 command: np.ndarray) -> Any:
+                 command: np.ndarray) -> tuple[Any, np.ndarray]:
         """Observations (N, D) float32 of N arms: ``arm`` holds ``tip`` (N, 3), ``approach`` (N, 3)
-        and ``markers`` (N, k, 3), mm; targets (N, 3) and set points (N, m + 3)."""
+        and ``markers`` (N, k, 3), mm; targets (N, 3) and set points (N, m + 3). With them (N,)
+        bools: which rows had an entry outside the bounds, clipped into them (``obs_clipped``)."""
         tip = arm["tip"]
         error = target - tip
         blocks = {
@@ -310,7 +402,7 @@ class HybridArmReachEnv(CJEnv):
         }
         flat = np.concatenate([blocks[k] for k in self._FLAT], axis=-1)
         space = self.observation_space
-        return np.clip(flat, space.low, space.high).astype(np.float32)
+        return np.clip(flat, space.low, space.high).astype(np.float32), _outside_rows(flat, space.low, space.high)
 
     def _goal_vectors(self, arm: Mapping[str, np.ndarray], target: np.ndarray,
                       target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -327,7 +419,7 @@ class HybridArmReachEnv(CJEnv):
         return self.goal_errors(*self._goal_vectors(arm, target, target_approach))
 
     def _task_info(self, obs: Any, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
-                   converged: np.ndarray, residual: np.ndarray) -> dict[str, np.ndarray]:
+                   converged: np.ndarray, residual: np.ndarray, obs_clipped: np.ndarray) -> dict[str, np.ndarray]:
         """The info terms (arrays with a leading N) of N arms after a reset or a step."""
         d, angle = self._judge(obs, arm, target, target_approach)
         return {
@@ -337,6 +429,7 @@ class HybridArmReachEnv(CJEnv):
             "is_success": self.is_success(d, angle),
             "solver_failed": ~np.asarray(converged, dtype=bool),
             "solver_residual": np.asarray(residual, dtype=float),
+            "obs_clipped": np.asarray(obs_clipped, dtype=bool),
             "tip_mm": arm["tip"],
             "target_mm": target.copy(),
         }
@@ -351,10 +444,10 @@ class HybridArmReachEnv(CJEnv):
         """Observation and info of the single env (the batch code at N = 1)."""
         arm = self._arm()
         target, target_approach = self._target[None], self._target_approach[None]
-        obs = self._observe(arm, target, target_approach, self._command[None])
+        obs, clipped = self._observe(arm, target, target_approach, self._command[None])
         be = self.backend
         info = self._task_info(obs, arm, target, target_approach, np.array([be.converged()]),
-                               np.array([be.residual()]))
+                               np.array([be.residual()]), clipped)
         return _row(obs, 0), _row(info, 0)
 
     def _obs(self) -> Any:
@@ -484,11 +577,23 @@ class HybridArmReachEnv(CJEnv):
         self._last_info = info
         return obs, info
 
-    def step(self, action: np.ndarray):
-        a = np.asarray(action, dtype=float).reshape(self.action_space.shape)
+    def _checked_action(self, action: Any) -> np.ndarray:
+        """``action`` as a float array of the action space's shape, finite; else a ValueError
+        saying what an action must be. Clipping into [-1, 1] is :meth:`command_of_action`'s."""
+        shape = self.action_space.shape
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be {shape[0]} numbers, shape {shape}, got {action!r}") from None
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape} ({shape[0] - 3} shaft tensions, pitch, roll, "
+                             f"insertion), got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {a}")
-        command = self.command_of_action(a)
+        return a
+
+    def step(self, action: np.ndarray):
+        command = self.command_of_action(self._checked_action(action))
         self.backend.step(self._actuation(command))
         if self.backend.converged():
             self._command = command  # on failure the arm keeps its previous set point and shape
@@ -770,19 +875,18 @@ class HybridArmReachGoalEnv(HybridArmReachEnv):
         })
 
     def _observe(self, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
-                 command: np.ndarray) -> dict[str, np.ndarray]:
+                 command: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         space = self.observation_space
         blocks = {"tip": arm["tip"], "approach": arm["approach"], "command": command,
                   "markers": arm["markers"].reshape(len(command), -1)}
         own = np.concatenate([blocks[k] for k in self._OWN], axis=-1)
         achieved, desired = self._goal_vectors(arm, target, target_approach)
-        return {
-            "observation": np.clip(own, space["observation"].low, space["observation"].high).astype(np.float32),
-            "achieved_goal": np.clip(achieved, space["achieved_goal"].low,
-                                     space["achieved_goal"].high).astype(np.float32),
-            "desired_goal": np.clip(desired, space["desired_goal"].low,
-                                    space["desired_goal"].high).astype(np.float32),
-        }
+        raw = {"observation": own, "achieved_goal": achieved, "desired_goal": desired}
+        clipped = np.zeros(len(command), dtype=bool)
+        for key, value in raw.items():
+            clipped |= _outside_rows(value, space[key].low, space[key].high)
+        obs = {key: np.clip(value, space[key].low, space[key].high).astype(np.float32) for key, value in raw.items()}
+        return obs, clipped
 
     def _judge(self, obs: Any, arm: Mapping[str, np.ndarray], target: np.ndarray,
                target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -961,8 +1065,8 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         t = self.template
         arm = {k: v[rows] for k, v in self._arm.items()}
         target, target_approach = self._target[rows], self._target_approach[rows]
-        obs = t._observe(arm, target, target_approach, self._command[rows])
-        info = t._task_info(obs, arm, target, target_approach, self._converged[rows], self._residual[rows])
+        obs, clipped = t._observe(arm, target, target_approach, self._command[rows])
+        info = t._task_info(obs, arm, target, target_approach, self._converged[rows], self._residual[rows], clipped)
         return obs, info
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, dict]:
