@@ -55,10 +55,6 @@ BACKEND_CASES = (
 )
 
 
-def _key(name):
-    return name.split("[")[0]
-
-
 @pytest.mark.parametrize(("kwarg", "value", "error"), CASES,
                          ids=[f"{k}={v!r}" for k, v, _ in CASES])
 def test_a_bad_kwarg_is_refused_naming_it(kwarg, value, error):
