@@ -106,6 +106,8 @@ def test_bad_arguments_are_named():
     venv.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(2, 2\)"):
         venv.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match=r"shape \(2, 2\)"):  # the right size in the wrong shape: no reshape
+        venv.step(np.zeros(4))
     with pytest.raises(ValueError, match="finite"):
         venv.step(np.array([[0.0, np.nan], [0.0, 0.0]]))
     with pytest.raises(ValueError, match="seed"):

@@ -269,11 +269,8 @@ class CJVectorEnv(VectorEnv):
             a = np.asarray(actions, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise ValueError(f"actions must be numeric with shape {shape}, got {type(actions).__name__}") from exc
-        if a.shape != shape:
-            try:
-                a = a.reshape(shape)
-            except ValueError:
-                raise ValueError(f"actions must have shape {shape} (num_envs, action), got {a.shape}") from None
+        if a.shape != shape:  # no silent reshape: (2, 3) for (3, 2) is a bug in the caller
+            raise ValueError(f"actions must have shape {shape} (num_envs, action), got {a.shape}")
         if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.all(np.isfinite(a.reshape(self.num_envs, -1)), axis=1))
             raise ValueError(f"actions must be finite; envs {bad.tolist()} are not")
