@@ -232,7 +232,7 @@ def run_bench(
                     break
                 row["vector"][str(n)] = rate
                 row["vector_vs_cartpole"][str(n)] = rate / ys["CartPole-v1 vector"][str(n)]
-            if training:
+            if training and "vector_error" not in row:  # PPO trains on the native vector env
                 row["train_fps"] = {}
                 for algo, n_envs in (("ppo", 8), ("sac", 1)):
                     say(f"{key}: {algo} training")
