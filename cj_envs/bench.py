@@ -236,8 +236,12 @@ def run_bench(
                 row["train_fps"] = {}
                 for algo, n_envs in (("ppo", 8), ("sac", 1)):
                     say(f"{key}: {algo} training")
-                    row["train_fps"][algo] = measure_training(env_id, algo, steps=training_steps, n_envs=n_envs,
-                                                              backend=backend)
+                    try:
+                        row["train_fps"][algo] = measure_training(env_id, algo, steps=training_steps,
+                                                                  n_envs=n_envs, backend=backend)
+                    except (AssertionError, ValueError) as exc:  # e.g. SAC on a MultiDiscrete action space
+                        row["train_fps"][algo] = None
+                        row.setdefault("train_errors", {})[algo] = str(exc).splitlines()[0]
             row["aims"] = check_aims(row)
             out["envs"][key] = row
     return out
@@ -310,7 +314,10 @@ def to_markdown(res: dict[str, Any]) -> str:
         for key, row in res["envs"].items():
             t = row.get("train_fps")
             if t:
-                lines.append(f"| {key} | {_fmt_rate(t['ppo'])} | {_fmt_rate(t['sac'])} |")
+                errs = row.get("train_errors", {})
+                cells = [_fmt_rate(t[a]) if t[a] is not None else ("– (n/a: " + errs.get(a, "")[:40] + ")")
+                         for a in ("ppo", "sac")]
+                lines.append(f"| {key} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines) + "\n"
 
 
