@@ -308,6 +308,18 @@ class Randomizer:
             except (ValueError, KeyError, ArithmeticError) as exc:
                 raise ValueError(f"randomization{keys}{where}: {desc} gives impossible {cls}: {exc}") from exc
 
+    def check_with(self, check: Any, what: str) -> None:
+        """Call ``check(params)`` (it raises ``ValueError`` for params it cannot take) on the params
+        at every corner of the support: e.g. a backend that cannot simulate part of the range."""
+        if not self.spec:
+            return
+        where = f" for {self.env_id}" if self.env_id else ""
+        for desc, keys, draws in self._corners():
+            try:
+                check(self._apply(draws))
+            except ValueError as exc:
+                raise ValueError(f"randomization{keys}{where}: {desc} is not possible with {what}: {exc}") from exc
+
     @classmethod
     def from_arg(cls, randomization: str | Mapping[str, Any] | None, nominal: Any, env_id: str) -> Randomizer:
         """Build from the env's ``randomization=`` kwarg: a preset name, a spec dict or None."""

@@ -215,3 +215,14 @@ def test_render_is_a_picture_of_the_bent_joint():
     bent = be.render(96, 72, target=be.tip_position())
     assert straight.shape == bent.shape == (72, 96, 3) and bent.dtype == np.uint8
     assert np.abs(bent.astype(int) - straight.astype(int)).sum() > 0
+
+
+def test_a_randomization_the_chain_cannot_follow_is_refused_when_the_env_is_made():
+    # cable friction is not in the MJCF chain: the moderate preset draws it, so the env refuses it
+    # at construction (naming the key), not at some later reset
+    with pytest.raises(ValueError, match="cable_mu.*backend 'mujoco'|backend 'mujoco'.*cable_mu"):
+        gym.make("cj_envs/HelicalReach-v0", backend="mujoco", randomization="moderate")
+    env = gym.make("cj_envs/HelicalReach-v0", backend="mujoco",
+                   randomization={"modulus": {"dist": "uniform", "low": 0.9, "high": 1.1}})
+    env.reset(seed=0)
+    env.close()

@@ -34,6 +34,7 @@ RULES: list[tuple[tuple[str, ...], str]] = [
     ((".", ".venv/bin/activate"), "skip: activates the venv of that install"),
     (("export",), "run"),
     (("cj-envs", "enjoy"), "run"),  # a short episode: --max-steps made small (see _tiny)
+    (("cj-envs", "bench", "--training"), "skip: the full benchmark (~20 min; its --quick form runs)"),
     (("cj-envs",), "run"),
     (("python", "-m", "rl_zoo3.train"), "run"),
     (("python", "-m", "rl_zoo3.enjoy"), "run"),

@@ -36,7 +36,9 @@ class Backend(Protocol):
     (domain randomization does this at reset) and must not change array shapes or spaces.
     ``reset`` puts the physics in a defined initial state from keyword arguments that the
     system's protocol documents; ``step`` advances it by one control step with a command in
-    physical units (the env scales its Box(-1, 1) action first).
+    physical units (the env scales its Box(-1, 1) action first). A backend that cannot simulate
+    part of a params class's range may add ``check_params(params)`` (raising ``ValueError``): the
+    env calls it on its params and on the corners of its randomization when it is made.
     """
 
     system: str

@@ -275,6 +275,14 @@ class MujocoHelicalBackend(AnalyticHelicalBackend):
         raise BackendError("backend 'mujoco' of 'helical' has no batched form (one MuJoCo model per env): use "
                            "gym.make_vec(..., vectorization_mode='sync') or 'async'")
 
+    def check_params(self, params: HelicalJointParams) -> None:
+        """Raise ``ValueError`` when this backend cannot simulate ``params`` (the env calls it on
+        the corners of its randomization when it is made, so a preset the MJCF chain cannot follow
+        fails there, not at a later reset)."""
+        if params.cable_mu != 0.0:
+            raise ValueError(f"cable_mu = {params.cable_mu}: cable friction is not modelled in the MJCF chain yet "
+                             "(the analytic backend has it); randomize without 'friction'/'cable_mu'")
+
     def set_params(self, params: HelicalJointParams) -> None:
         super().set_params(params)
         if self._renderer is not None and self._renderer_model is not self.model:

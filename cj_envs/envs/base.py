@@ -75,6 +75,10 @@ class CJEnv(gym.Env):
         self.randomizer = Randomizer.from_arg(randomization, params, self.config_name)
         self.backend_name = backend
         self.backend: Backend = make_backend(self.system, backend, params, **dict(backend_kwargs or {}))
+        check = getattr(self.backend, "check_params", None)  # optional: params a backend cannot simulate
+        if callable(check):
+            check(params)
+            self.randomizer.check_with(check, f"backend {backend!r}")
         self._canvas: Canvas | None = None
 
     # --- episode start ------------------------------------------------------------------
