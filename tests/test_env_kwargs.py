@@ -242,3 +242,19 @@ def test_helical_target_beyond_the_bounds_is_flagged():
     env._target_position = np.array([[0.0, 0.0, 10.0 * env._total_length()]])  # far above any reach
     *_, info = env.step(np.zeros(2))
     assert info["obs_clipped"] is True
+
+
+@pytest.mark.parametrize(("env_id", "backend_kwargs", "error", "match"), [
+    ("cj_envs/NotchedTubeReach-v0", {"tol": "small"}, TypeError, "tol"),
+    ("cj_envs/NotchedTubeReach-v0", {"tol": None}, TypeError, "tol"),
+    ("cj_envs/NotchedTubeReach-v0", {"tol": -1e-9}, ValueError, "tol"),
+    ("cj_envs/NotchedTubeReach-v0", {"max_iter": 10.5}, TypeError, "max_iter"),
+    ("cj_envs/NotchedTubeReach-v0", {"max_iter": 0}, ValueError, "max_iter"),
+    ("cj_envs/NotchedTubeReach-v0", {"tip_force": [1.0, 2.0]}, ValueError, "tip_force"),
+    ("cj_envs/NotchedTubeReach-v0", {"tip_force": "down"}, TypeError, "tip_force"),
+    ("cj_envs/HelicalReach-v0", {"pull_rate": "abc"}, TypeError, "pull_rate"),
+    ("cj_envs/HelicalReach-v0", {"pull_rate": -1.0}, ValueError, "pull_rate"),
+])
+def test_bad_backend_kwargs_name_the_key(env_id, backend_kwargs, error, match):
+    with pytest.raises(error, match=match):
+        gym.make(env_id, backend_kwargs=backend_kwargs)

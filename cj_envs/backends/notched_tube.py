@@ -118,16 +118,29 @@ class AnalyticNotchedTubeBatch:
                  tip_force=None, engine: str = "auto") -> None:
         #: "numpy" or "numba" (what ``engine`` resolved to)
         self.engine = resolve_engine(engine)
-        if not (tol > 0 and max_iter >= 1):
-            raise ValueError(f"need tol > 0 and max_iter >= 1, got tol={tol}, max_iter={max_iter}")
+        if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+            raise TypeError(f"backend_kwargs tol must be a number (relative change of the tensions), got {tol!r}")
+        if not (np.isfinite(tol) and tol > 0):
+            raise ValueError(f"backend_kwargs tol must be finite and > 0, got {tol!r}")
+        if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)):
+            raise TypeError(f"backend_kwargs max_iter must be an integer, got {max_iter!r}")
+        if max_iter < 1:
+            raise ValueError(f"backend_kwargs max_iter must be >= 1, got {max_iter!r}")
         if isinstance(n, bool) or int(n) != n or n < 1:
             raise ValueError(f"n must be a positive integer, got {n!r}")
         self.tol = float(tol)
         self.max_iter = int(max_iter)
         #: constant force (3,) N in the base frame at the tip of every tube, or None
-        self.tip_force = None if tip_force is None else np.asarray(tip_force, dtype=float).reshape(3).copy()
-        if self.tip_force is not None and not np.all(np.isfinite(self.tip_force)):
-            raise ValueError(f"tip_force must be finite (N), got {tip_force!r}")
+        if tip_force is not None:
+            try:
+                tip = np.asarray(tip_force, dtype=float)
+            except (TypeError, ValueError):
+                raise TypeError(f"backend_kwargs tip_force must be 3 numbers (N), got {tip_force!r}") from None
+            if tip.shape != (3,):
+                raise ValueError(f"backend_kwargs tip_force must be 3 numbers (N, base frame), got shape {tip.shape}")
+            if not np.all(np.isfinite(tip)):
+                raise ValueError(f"backend_kwargs tip_force must be finite (N), got {tip_force!r}")
+        self.tip_force = None if tip_force is None else tip.copy()
         self.n = int(n)
         self._setups: dict[tuple[int, int], tuple[NotchedTubeParams, StaticsSetup]] = {}
         self.params = params
