@@ -226,3 +226,17 @@ def test_a_randomization_the_chain_cannot_follow_is_refused_when_the_env_is_made
                    randomization={"modulus": {"dist": "uniform", "low": 0.9, "high": 1.1}})
     env.reset(seed=0)
     env.close()
+
+
+def test_env_render_mode_gives_mujoco_frames_with_the_target():
+    env = gym.make(ENV_ID, backend="mujoco", backend_kwargs={"n_links": N_LINKS}, render_mode="rgb_array")
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as exc:  # no OpenGL context on this machine (MUJOCO_GL unset without a display)
+        pytest.skip(f"no offscreen GL: {exc}")
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    be = env.unwrapped.backend
+    hidden = be.render(640, 480)  # the same view with the target marker hidden: the env's frame shows it
+    assert np.abs(frame.astype(int) - hidden.astype(int)).sum() > 0
+    env.close()

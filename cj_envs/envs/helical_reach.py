@@ -110,7 +110,9 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   spec: ``modulus``, ``lambda``, ``friction`` (a factor on ``cable_mu``), ``cable_mu``,
   ``material`` …; see ``configs/randomization/HelicalReach*.yml``), ``render_mode`` (``"rgb_array"``:
   480×480 frames, ~7 ms each, of the joint(s) coloured by peak stress σ/σ_y, the tip axis, the
-  target and the tip's trail, with a legend and the errors, tensions and σ/σ_y as a caption).
+  target and the tip's trail, with a legend and the errors, tensions and σ/σ_y as a caption;
+  with ``backend="mujoco"``, MuJoCo's own 640×480 frame of the rest state with the target as a
+  green marker, ~0.2 s each through EGL on a CPU).
   The params' ``cable_mu`` (default 0, the paper's frictionless cables) adds capstan friction.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
   a bool) raises ``TypeError`` and one out of its range (or NaN, ±inf) ``ValueError``, each naming
@@ -561,6 +563,10 @@ class _HelicalReachBase(CJEnv):
     def _render_frame(self) -> np.ndarray:
         from cj_envs.rendering import set_line_3d
 
+        mujoco_render = getattr(self.backend, "render", None)
+        if self.backend_name == "mujoco" and callable(mujoco_render):
+            # MuJoCo's own 3D frame of the rest state, with the target as its green marker
+            return mujoco_render(640, 480, target=self._target_position[0])
         canvas = self._get_canvas(projection="3d")
         if not canvas.has_scene:
             self._make_scene(canvas)
