@@ -18,6 +18,8 @@ Subclasses set ``system``, ``params_class``, ``config_name`` and ``eval_protocol
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -29,7 +31,7 @@ from cj_envs.evaluation import EvalProtocol
 from cj_envs.randomization import Randomizer
 from cj_envs.rendering import Canvas
 
-__all__ = ["CJEnv"]
+__all__ = ["CJEnv", "checked_number"]
 
 
 class CJEnv(gym.Env):
@@ -126,3 +128,19 @@ class CJEnv(gym.Env):
         state = self.__dict__.copy()
         state["_canvas"] = None  # matplotlib figures are remade on the next render
         return state
+
+
+def checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
+                   low_open: bool = False, integer: bool = False) -> Any:
+    """Env kwarg ``name`` as a float (an int with ``integer``): a real number (an integral one with
+    ``integer``; not a bool), finite, within its bounds; else a ``TypeError`` or ``ValueError``
+    naming it. The envs check every numeric kwarg with it when they are made."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
+        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r} "
+                        f"({type(value).__name__})")
+    v = int(value) if integer else float(value)
+    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
+        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
+                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
+        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
+    return v

@@ -130,7 +130,6 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -138,6 +137,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.base import checked_number as _checked_number
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models import helical_joint as hj
@@ -163,18 +163,6 @@ def _stack_columns(*columns: np.ndarray) -> np.ndarray:
     return out
 
 
-def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
-                    low_open: bool = False) -> float:
-    """Kwarg ``name`` as a float: a real number (not a bool), finite, within its bounds; else a
-    TypeError or ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
-        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
-                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
 
 
 def _outside_rows(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -119,7 +119,6 @@ mm used in order before random ones are drawn).
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -128,6 +127,7 @@ from gymnasium import spaces
 
 from cj_envs.backends.notched_tube import AnalyticNotchedTubeBatch
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.base import checked_number as _checked_number
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models._params import stack_params
@@ -152,19 +152,6 @@ def axis_wires(params: NotchedTubeParams) -> np.ndarray:
     return np.array(out)
 
 
-def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
-                    low_open: bool = False, integer: bool = False) -> Any:
-    """Kwarg ``name`` as a float (an int with ``integer``): a real number (an integral one with
-    ``integer``; not a bool), finite, within its bounds; else a TypeError or ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
-        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r} "
-                        f"({type(value).__name__})")
-    v = int(value) if integer else float(value)
-    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
-        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
-                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
 
 
 def _tip_error(tip, target):

@@ -109,7 +109,6 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -118,6 +117,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cj_envs.envs.base import CJEnv
+from cj_envs.envs.base import checked_number as _checked_number
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models._params import stack_params
@@ -135,19 +135,6 @@ _DEG = math.pi / 180.0
 _DELTA_DEFINED_DEG = 5.0
 
 
-def _checked_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
-                    low_open: bool = False, integer: bool = False) -> Any:
-    """Kwarg ``name`` as a float (an int with ``integer``): a real number (an integral one with
-    ``integer``; not a bool), finite, within its bounds; else a TypeError or ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral if integer else numbers.Real):
-        raise TypeError(f"{name} must be {'an integer' if integer else 'a number'}, got {value!r} "
-                        f"({type(value).__name__})")
-    v = int(value) if integer else float(value)
-    if not (math.isfinite(v) and (v > low if low_open else v >= low) and v <= high):
-        bound = (f"{'>' if low_open else '>='} {low:g}" if high == math.inf
-                 else f"in {'(' if low_open else '['}{low:g}, {high:g}]")
-        raise ValueError(f"{name} must be finite and {bound}, got {value!r}")
-    return v
 
 
 class _FloatMath:
