@@ -193,8 +193,6 @@ what limits it.
 
 from __future__ import annotations
 
-import importlib
-import importlib.util
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -202,6 +200,7 @@ from typing import ClassVar
 import numpy as np
 from scipy import integrate, special
 
+from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -1498,30 +1497,8 @@ def solve_statics(
     )
 
 
-ENGINES = ("auto", "numpy", "numba")
-
-
-def resolve_engine(engine: str) -> str:
-    """``"numpy"`` or ``"numba"`` for an ``engine`` argument (``"auto"``: numba when importable)."""
-    if engine == "numpy" or engine == "numba":
-        return engine
-    if engine == "auto":
-        return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
-    raise ValueError(f"unknown engine {engine!r}; expected one of {ENGINES}")
-
-
 def _numba_kernels():
-    """The compiled kernels module (imports numba; its first use in a process loads the cached
-    machine code, or compiles it once)."""
-    try:
-        return importlib.import_module("cj_envs.models._notched_tube_kernels")
-    except ImportError as exc:
-        if exc.name not in ("numba", "llvmlite"):
-            raise
-        raise ImportError(
-            "the notched tube's engine='numba' needs numba, which is not installed: "
-            "pip install 'cj_envs[fast]' (or use engine='numpy' / 'auto')", name=exc.name
-        ) from exc
+    return load_kernels("cj_envs.models._notched_tube_kernels", "the notched tube")
 
 
 def _kernel_array(a, dtype=None):

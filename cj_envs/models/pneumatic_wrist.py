@@ -63,14 +63,13 @@ Units: mm, N, N·mm, rad, s, MPa (pressures gauge unless named ``_abs``), kg for
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import importlib.util
 import math
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
+from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -425,7 +424,7 @@ class WristSimulator:
     physics here must be made there too, and that test is what shows it was.
     """
 
-    ENGINES: ClassVar[tuple[str, ...]] = ("auto", "numpy", "numba")
+    ENGINES: ClassVar[tuple[str, ...]] = ENGINES
 
     def __init__(self, params: WristParams = WristParams(), dt: float = 1e-3, *, engine: str = "numpy") -> None:
         if not (0.0 < dt <= 2e-3):
@@ -814,27 +813,8 @@ class WristSimulator:
         self._kernels.advance_rows(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM, _P_FLOOR)
 
 
-def resolve_engine(engine: str) -> str:
-    """``"numpy"`` or ``"numba"`` for an ``engine`` argument (``"auto"``: numba when importable)."""
-    if engine not in WristSimulator.ENGINES:
-        raise ValueError(f"unknown engine {engine!r}; expected one of {WristSimulator.ENGINES}")
-    if engine == "auto":
-        return "numba" if importlib.util.find_spec("numba") is not None else "numpy"
-    return engine
-
-
 def _numba_kernels():
-    """The compiled kernels module (imports numba; its first use in a process loads the cached
-    machine code, or compiles it once)."""
-    try:
-        return importlib.import_module("cj_envs.models._wrist_kernels")
-    except ImportError as exc:
-        if exc.name not in ("numba", "llvmlite"):
-            raise
-        raise ImportError(
-            "the wrist simulator's engine='numba' needs numba, which is not installed: "
-            "pip install 'cj_envs[fast]' (or use engine='numpy' / 'auto')", name=exc.name
-        ) from exc
+    return load_kernels("cj_envs.models._wrist_kernels", "the wrist simulator")
 
 
 class _Work:
