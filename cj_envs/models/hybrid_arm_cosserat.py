@@ -88,7 +88,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
-from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, forward_kinematics, wrist_kinematics
+from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, _cross, forward_kinematics, wrist_kinematics
 
 __all__ = [
     "CosseratArmState",
@@ -236,17 +236,6 @@ class CosseratArmState:
 # =============================================================================================
 # the problem: loads precomputed per element, residual batched
 # =============================================================================================
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b over the last axis (np.cross is several times slower on small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
 
 
 _EZ = np.array([0.0, 0.0, 1.0])
