@@ -830,6 +830,21 @@ def _initial(
     return y, jac, have
 
 
+def _rod_at(internal_loads: Any, tensions: Any, params: HybridArmParams, tip_load: Any, gravity: bool,
+            wrist: Any, steps_per_unit: int) -> tuple[_Rod, np.ndarray, tuple[int, ...]]:
+    """The rod problem and its unknowns (B, n, 6) (ℓ·force, moment) for given internal loads."""
+    t, load, _, w, lead = _check_inputs(tensions, params, tip_load, 0.0, wrist)
+    loads = np.asarray(internal_loads, dtype=float)
+    n = params.n_units
+    if loads.shape[-2:] != (n, 6):
+        raise ValueError(f"internal_loads must have shape (..., {n}, 6), got {loads.shape}")
+    lead = np.broadcast_shapes(lead, loads.shape[:-2])
+    rod = _Rod(params, lead, t, load, bool(gravity), w, int(steps_per_unit))
+    y = _per_element(loads, rod.ell.shape[0], (n, 6), lead)  # a copy
+    y[..., :3] *= rod.ell[:, None, None]
+    return rod, y, lead
+
+
 def cosserat_residual(
     internal_loads: Any,
     tensions: Any,
@@ -847,16 +862,8 @@ def cosserat_residual(
     frame (``n_j⁻, m_j⁻`` the rod's load at the end of unit j, ``F_j, M_j`` the disk's load,
     ``n_{n+1} = m_{n+1} = 0``).
     """
-    t, load, _, w, lead = _check_inputs(tensions, params, tip_load, 0.0, wrist)
-    loads = np.asarray(internal_loads, dtype=float)
-    n = params.n_units
-    if loads.shape[-2:] != (n, 6):
-        raise ValueError(f"internal_loads must have shape (..., {n}, 6), got {loads.shape}")
-    lead = np.broadcast_shapes(lead, loads.shape[:-2])
-    rod = _Rod(params, lead, t, load, bool(gravity), w, int(steps_per_unit))
-    y = _per_element(loads, rod.ell.shape[0], (n, 6), lead).copy()
-    y[..., :3] *= rod.ell[:, None, None]
-    return rod.residual(y).reshape(lead + (n, 6))
+    rod, y, lead = _rod_at(internal_loads, tensions, params, tip_load, gravity, wrist, steps_per_unit)
+    return rod.residual(y).reshape(lead + (params.n_units, 6))
 
 
 def cosserat_potential_energy(
@@ -877,15 +884,7 @@ def cosserat_potential_energy(
     it: the PCC shapes are a subset of the rod's, so a stable Cosserat equilibrium has at most
     the PCC equilibrium's energy.
     """
-    t, load, _, w, lead = _check_inputs(tensions, params, tip_load, 0.0, wrist)
-    loads = np.asarray(internal_loads, dtype=float)
-    n = params.n_units
-    if loads.shape[-2:] != (n, 6):
-        raise ValueError(f"internal_loads must have shape (..., {n}, 6), got {loads.shape}")
-    lead = np.broadcast_shapes(lead, loads.shape[:-2])
-    rod = _Rod(params, lead, t, load, bool(gravity), w, int(steps_per_unit))
-    y = _per_element(loads, rod.ell.shape[0], (n, 6), lead)
-    y[..., :3] *= rod.ell[:, None, None]
+    rod, y, lead = _rod_at(internal_loads, tensions, params, tip_load, gravity, wrist, steps_per_unit)
     return rod.energy(y).reshape(lead)
 
 
