@@ -17,15 +17,13 @@ import argparse
 import json
 import os
 import statistics
-import time
 from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-import cj_envs  # noqa: E402
+from cj_envs.bench import measure_single, measure_vector
 
 ENV_IDS = ("cj_envs/HelicalReach-v0", "cj_envs/HelicalReach2-v0")
 SINGLE_YARDSTICK = "Pendulum-v1"
@@ -33,45 +31,15 @@ VECTOR_YARDSTICK = "CartPole-v1"
 
 
 def single_rate(env_id: str, seconds: float, **kwargs: Any) -> float:
-    """Steps/s of one env made with ``gym.make`` under random actions (resets included)."""
-    gym.register_envs(cj_envs)
-    env = gym.make(env_id, **kwargs)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(256)]
-    steps, t0 = 0, time.perf_counter()
-    while True:
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-        steps += len(actions)
-        elapsed = time.perf_counter() - t0
-        if elapsed >= seconds:
-            break
-    env.close()
-    return steps / elapsed
+    """Steps/s of one env made with ``gym.make`` under random actions (resets included): one
+    window of :func:`cj_envs.bench.measure_single`."""
+    return measure_single(env_id, seconds=seconds, repeats=1, **kwargs)
 
 
 def vector_rate(env_id: str, num_envs: int, seconds: float, **kwargs: Any) -> float:
-    """Env-steps/s (num_envs × steps/s) of ``gym.make_vec(..., vectorization_mode="vector_entry_point")``
-    under random actions (its autoreset included)."""
-    gym.register_envs(cj_envs)
-    venv = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    venv.reset(seed=0)
-    venv.action_space.seed(0)
-    actions = [venv.action_space.sample() for _ in range(8)]
-    venv.step(actions[0])  # warm up
-    steps, t0 = 0, time.perf_counter()
-    while True:
-        for a in actions:
-            venv.step(a)
-        steps += len(actions)
-        elapsed = time.perf_counter() - t0
-        if elapsed >= seconds:
-            break
-    venv.close()
-    return num_envs * steps / elapsed
+    """Env-steps/s (num_envs × steps/s) of the native vector env under random actions (its
+    autoreset included): one window of :func:`cj_envs.bench.measure_vector`."""
+    return measure_vector(env_id, num_envs, seconds=seconds, repeats=1, **kwargs)
 
 
 def measure(env_id: str, n_envs_list: list[int] | tuple[int, ...] = (1, 64, 1024, 4096), seconds: float = 1.0,

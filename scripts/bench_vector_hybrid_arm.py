@@ -31,40 +31,20 @@ import gymnasium as gym
 import numpy as np
 
 import cj_envs
+from cj_envs.bench import measure_single, measure_vector
 from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics_batch
 
 gym.register_envs(cj_envs)
 
 
 def _single_rate(env_id: str, seconds: float, seed: int = 0, **kwargs: Any) -> float:
-    env = gym.make(env_id, **kwargs)
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    actions = [env.action_space.sample() for _ in range(256)]
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        _, _, terminated, truncated, _ = env.step(actions[steps % 256])
-        steps += 1
-        if terminated or truncated:
-            env.reset()
-    rate = steps / (time.perf_counter() - start)
-    env.close()
-    return rate
+    """One window of :func:`cj_envs.bench.measure_single` (steps/s through ``gym.make``)."""
+    return measure_single(env_id, seconds=seconds, repeats=1, seed=seed, **kwargs)
 
 
 def _vector_rate(env_id: str, n: int, seconds: float, seed: int = 0, **kwargs: Any) -> float:
-    env = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    env.reset(seed=seed)
-    env.action_space.seed(seed)
-    actions = [env.action_space.sample() for _ in range(16)]
-    env.step(actions[0])  # first-call costs out of the timing
-    steps, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        env.step(actions[steps % 16])
-        steps += 1
-    rate = n * steps / (time.perf_counter() - start)
-    env.close()
-    return rate
+    """One window of :func:`cj_envs.bench.measure_vector` (env-steps/s of the native vector env)."""
+    return measure_vector(env_id, n, seconds=seconds, repeats=1, seed=seed, **kwargs)
 
 
 def _median(fn: Any, repeats: int) -> float:

@@ -15,72 +15,25 @@ so read the ratios (measured in the same run). :func:`measure` is importable.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from typing import Any
 
-import gymnasium as gym
-
 import cj_envs  # noqa: F401  (registers the IDs)
+from cj_envs.bench import measure_single, measure_vector
 
 DEFAULT_NS = (1, 64, 1024, 4096)
 
 
-def _rate(step_window, seconds: float, repeats: int) -> float:
-    rates = []
-    for _ in range(repeats):
-        n, t0 = 0, time.perf_counter()
-        while True:
-            n += step_window()
-            dt = time.perf_counter() - t0
-            if dt >= seconds:
-                break
-        rates.append(n / dt)
-    return float(statistics.median(rates))
-
-
 def single_rate(env_id: str, seconds: float = 1.0, repeats: int = 3, seed: int = 0, **kwargs: Any) -> float:
-    """Steps/s of ``gym.make(env_id)`` with random actions (resets included)."""
-    env = gym.make(env_id, **kwargs)
-    env.action_space.seed(seed)
-    pool = [env.action_space.sample() for _ in range(256)]
-    env.reset(seed=seed)
-    k = [0]
-
-    def window() -> int:
-        for _ in range(8):
-            _, _, term, trunc, _ = env.step(pool[k[0] % len(pool)])
-            k[0] += 1
-            if term or trunc:
-                env.reset()
-        return 8
-
-    window()
-    try:
-        return _rate(window, seconds, repeats)
-    finally:
-        env.close()
+    """Steps/s of ``gym.make(env_id)`` with random actions (resets included):
+    :func:`cj_envs.bench.measure_single`, the median of ``repeats`` windows."""
+    return measure_single(env_id, seconds=seconds, repeats=repeats, seed=seed, **kwargs)
 
 
 def vector_rate(env_id: str, n: int, seconds: float = 1.0, repeats: int = 3, seed: int = 0,
                 **kwargs: Any) -> float:
-    """Env-steps/s (N × steps/s) of ``gym.make_vec(env_id, num_envs=n)``'s native vector env."""
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    venv.action_space.seed(seed)
-    pool = [venv.action_space.sample() for _ in range(16)]
-    venv.reset(seed=seed)
-    k = [0]
-
-    def window() -> int:
-        venv.step(pool[k[0] % len(pool)])
-        k[0] += 1
-        return n
-
-    window()
-    try:
-        return _rate(window, seconds, repeats)
-    finally:
-        venv.close()
+    """Env-steps/s (N × steps/s) of ``gym.make_vec(env_id, num_envs=n)``'s native vector env:
+    :func:`cj_envs.bench.measure_vector`, the median of ``repeats`` windows."""
+    return measure_vector(env_id, n, seconds=seconds, repeats=repeats, seed=seed, **kwargs)
 
 
 def measure(env_id: str = "cj_envs/LatticeShape-v0", n_envs_list=DEFAULT_NS, seconds: float = 1.0,

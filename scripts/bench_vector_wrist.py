@@ -30,13 +30,11 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
-
 import cj_envs  # noqa: F401  (registers the IDs)
+from cj_envs.bench import measure_single, measure_vector
 
 IDS = ("cj_envs/WristSuture-v0", "cj_envs/WristSutureForce-v0")
 N_ENVS = (1, 64, 1024, 4096)
@@ -44,42 +42,15 @@ _POOL = 16  # pre-drawn random actions, cycled (the sampler is not what is measu
 
 
 def _single_rate(env_id: str, seconds: float, **kwargs: Any) -> float:
-    """Steps/s of ``gym.make(env_id)`` (its wrappers included) under random actions."""
-    env = gym.make(env_id, **kwargs)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(_POOL)]
-    for a in actions[:4]:  # warm-up
-        env.step(a)
-    n, t0 = 0, time.perf_counter()
-    while True:
-        for a in actions:
-            _, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                env.reset()
-        n += len(actions)
-        dt = time.perf_counter() - t0
-        if dt >= seconds:
-            env.close()
-            return n / dt
+    """Steps/s of ``gym.make(env_id)`` (its wrappers included) under random actions: one window
+    of :func:`cj_envs.bench.measure_single`."""
+    return measure_single(env_id, seconds=seconds, repeats=1, **kwargs)
 
 
 def _vector_rate(env_id: str, num_envs: int, seconds: float, **kwargs: Any) -> float:
-    """Env-steps/s (num_envs × steps/s) of ``gym.make_vec(..., "vector_entry_point")``."""
-    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(_POOL)]
-    env.step(actions[0])
-    n, t0 = 0, time.perf_counter()
-    while True:
-        for a in actions:
-            env.step(a)
-            n += 1
-            dt = time.perf_counter() - t0
-            if dt >= seconds and n >= 3:
-                env.close()
-                return n * num_envs / dt
+    """Env-steps/s (num_envs × steps/s) of the native vector env: one window (at least 3 steps)
+    of :func:`cj_envs.bench.measure_vector`."""
+    return measure_vector(env_id, num_envs, seconds=seconds, repeats=1, min_steps=3, **kwargs)
 
 
 def measure(env_id: str, n_envs_list: Sequence[int] = N_ENVS, seconds: float = 2.0, *, repeats: int = 3,
