@@ -130,7 +130,7 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.base import checked_number as _checked_number
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
-from cj_envs.models._params import stack_params
+from cj_envs.models._params import stack_params, update_stacked
 from cj_envs.models.notched_tube import STANDARD_GRAVITY, NotchedTubeParams
 
 __all__ = ["NotchedTubeReachEnv", "NotchedTubeReachVectorEnv", "axis_wires"]
@@ -543,6 +543,7 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
         n = self.num_envs
         p = env.nominal_params
         self._params: list[NotchedTubeParams] = [p] * n
+        self._stacked: NotchedTubeParams = p  # the params of every env, as one stacked object
         self.backend = AnalyticNotchedTubeBatch(p, n, **env.backend_kwargs)
         self._command = np.zeros((n, 2))
         self._target = np.tile([0.0, 0.0, p.tube_length], (n, 1))
@@ -595,8 +596,9 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
         sub = self._params_of(idx)
         pulls = [env.wire_pulls(peaks), env.wire_pulls(starts)] if history == "random" else []
         self.backend.reset(idx, sub, pulls)
-        if self.randomizer.active:
-            self.backend.params = self._params_of(range(self.num_envs))
+        if self.randomizer.active:  # only the rows of the envs being reset are restacked
+            self._stacked = update_stacked(self._stacked, idx, [self._params[i] for i in idx], self.num_envs)
+            self.backend.params = self._stacked
         self._command[idx] = starts
         self._step[idx] = 0
         self._target_index[idx] = 0

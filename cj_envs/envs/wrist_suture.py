@@ -120,7 +120,7 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.base import checked_number as _checked_number
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
-from cj_envs.models._params import stack_params
+from cj_envs.models._params import update_stacked
 from cj_envs.models.pneumatic_wrist import (
     P_ATM,
     WristParams,
@@ -676,8 +676,8 @@ class WristSutureVectorEnv(CJVectorEnv):
 
     One :class:`~cj_envs.backends.wrist.AnalyticWristBackend` holds every wrist (a state of
     batch shape ``(num_envs,)``, on the engine of ``backend_kwargs``); under randomization it
-    integrates each env with its own params (the :func:`~cj_envs.models._params.stack_params` of
-    the envs' draws, restacked when envs reset). Observation, reward and info are the single
+    integrates each env with its own params (the stacked params of the envs' draws, whose rows
+    :func:`~cj_envs.models._params.update_stacked` rewrites for the envs that reset). Observation, reward and info are the single
     env's formulas (:func:`_reference_angles`, :func:`_tracking_errors` and
     ``WristSutureEnv._reward_terms``) evaluated over the batch (``_ArrayMath`` instead of Python
     floats) into preallocated buffers; ``tests/test_vector_wrist.py`` checks the two against
@@ -698,6 +698,7 @@ class WristSutureVectorEnv(CJVectorEnv):
         n = self.num_envs
         self.backend = AnalyticWristBackend(env.nominal_params, **env._backend_kwargs)
         self._params: list[WristParams] = [env.nominal_params] * n
+        self._stacked: WristParams = env.nominal_params  # the params of every env, as one stacked object
         ref = env.reference
         self._references: list[Reference] = [ref] * n
         self._refs = _References([ref] * n)
@@ -756,8 +757,9 @@ class WristSutureVectorEnv(CJVectorEnv):
         for i, ref in zip(idx, refs, strict=True):
             self._references[i] = ref
         self._refs.set_rows(idx, refs)
-        if self.randomizer.active:
-            stacked = stack_params(self._params)
+        if self.randomizer.active:  # only the rows of the envs being reset are restacked
+            stacked = update_stacked(self._stacked, idx, [self._params[i] for i in idx], self.num_envs)
+            self._stacked = stacked
             self.backend.set_params(stacked)
             self._max_force = _per_env(stacked.max_force)
         theta_max = np.array([self._params[i].theta_max for i in idx])

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["param", "validate_params", "param_info", "ParamInfo", "scalar_fields", "stack_params"]
+__all__ = ["param", "validate_params", "param_info", "ParamInfo", "scalar_fields", "stack_params", "update_stacked"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -171,14 +171,85 @@ def stack_params(params_seq: Any) -> Any:
             value = stack_params(values)
         elif all(_same(v, first) for v in values[1:]):
             value = first
-        elif isinstance(first, (int, float)) and not isinstance(first, bool):
-            value = np.asarray(values, dtype=float)
-        elif isinstance(first, (tuple, list, np.ndarray)):
-            value = np.asarray(values, dtype=float)
-        else:  # strings (a material name) and other labels: kept per element
-            value = np.asarray(values, dtype=object)
+        else:  # numbers and tuples as floats; strings (a material name) and other labels per element
+            value = _as_rows(values)
         object.__setattr__(obj, f.name, value)
     return obj
+
+
+def update_stacked(stacked: Any, idx: Any, params_seq: Any, n: int) -> Any:
+    """The :func:`stack_params` of ``n`` params after the elements ``idx`` got ``params_seq``
+    (``params_seq[j]`` is element ``idx[j]``'s), from the previous stacked object ``stacked``.
+
+    What a vector env needs when some of its envs reset: the cost grows with ``len(idx)`` and the
+    number of fields, not with ``n`` (a field that is an array is copied and its rows written; a
+    field still shared by every element stays a scalar; one that the new params make differ
+    becomes an array). Neither ``stacked`` nor its arrays are modified, so the object the caller
+    handed to a model before stays valid. Its fields hold the values ``stack_params`` would give
+    for the whole list (an array field may hold equal values where ``stack_params`` would have a
+    scalar; models broadcast either). Every ``idx`` row given: exactly ``stack_params`` of them.
+    ``stacked`` may be a plain params object (every element has it) when ``n`` is given.
+    """
+    seq = list(params_seq)
+    rows = np.asarray(idx, dtype=np.intp).reshape(-1)
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"update_stacked: n must be an integer >= 1 (the number of elements), got {n!r}")
+    if len(seq) != rows.size:
+        raise ValueError(f"update_stacked: {len(seq)} params for {rows.size} rows in idx")
+    if rows.size and (rows.min() < 0 or rows.max() >= n):
+        raise ValueError(f"update_stacked: idx must lie in [0, {n}), got {rows.min()} … {rows.max()}")
+    cls = type(stacked)
+    if not dataclasses.is_dataclass(cls) or any(type(p) is not cls for p in seq):
+        names = sorted({type(p).__name__ for p in [stacked, *seq]})
+        raise TypeError(f"update_stacked needs params dataclasses of one class, got {names}")
+    if not seq:
+        return stacked
+    if np.unique(rows).size != rows.size:
+        raise ValueError("update_stacked: idx names an element twice")
+    if rows.size == n:  # every element new: the stack of them, in element order
+        order = np.argsort(rows)
+        return stack_params([seq[j] for j in order])
+    return _update_fields(stacked, rows, seq, n)
+
+
+def _update_fields(stacked: Any, rows: np.ndarray, seq: list[Any], n: int) -> Any:
+    obj = object.__new__(type(stacked))
+    for f in dataclasses.fields(stacked):
+        cur = getattr(stacked, f.name)
+        values = [getattr(p, f.name) for p in seq]
+        if dataclasses.is_dataclass(cur):
+            value = _update_fields(cur, rows, values, n)
+        elif isinstance(cur, np.ndarray) and cur.ndim >= 1 and cur.shape[0] == n and not _is_element(cur, values[0]):
+            value = cur.copy()  # an array over the elements: write the new rows
+            value[rows] = _as_rows(values, value.dtype)
+        elif all(_same(v, cur) for v in values):
+            value = cur
+        else:  # shared until now, differs from here on: an array over the elements
+            col = _as_rows([cur])
+            value = np.empty((n, *col.shape[1:]), dtype=col.dtype)
+            value[:] = col[0]
+            value[rows] = _as_rows(values, value.dtype)
+        object.__setattr__(obj, f.name, value)
+    return obj
+
+
+def _is_element(arr: np.ndarray, element_value: Any) -> bool:
+    """Whether ``arr`` is one element's value (a tuple field kept shared) rather than rows over elements."""
+    return isinstance(element_value, (tuple, list, np.ndarray)) and np.shape(element_value) == arr.shape
+
+
+def _as_rows(values: list[Any], dtype: Any = None) -> np.ndarray:
+    """Per-element values as rows, typed as :func:`stack_params` types them: numbers and tuples
+    of numbers as floats, anything else (a material name) as objects; as ``dtype`` when given."""
+    first = values[0]
+    numeric = (isinstance(first, (int, float)) and not isinstance(first, bool)) or isinstance(
+        first, (tuple, list, np.ndarray))
+    if numeric and (dtype is None or dtype != object):
+        return np.asarray(values, dtype=float)
+    col = np.empty(len(values), dtype=object)
+    for j, v in enumerate(values):  # element-wise: a tuple stays one entry
+        col[j] = v
+    return col
 
 
 def _same(a: Any, b: Any) -> bool:
