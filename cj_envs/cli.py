@@ -15,6 +15,8 @@ Verbs::
     cj-envs demo  [--n-timesteps N] [--db PATH]    # the paper's controller vs a fresh PPO, ranked, and a picture
     cj-envs enjoy RUN [--video out.gif|out.mp4] [--episodes 1] [--seed S] [--max-steps N]
     cj-envs enjoy --agent NAME --env ID [...]      # episodes rendered, with the target and the error
+    cj-envs sweep --envs ID ... --algos sac tqc --seeds 0 1 2 [--n-timesteps N] [--address ray://HOST:10001]
+                  [--serial] [--num-cpus 2] [--eval-freq N] [--db PATH]   # Ray tasks, rows into the store
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
 
@@ -545,6 +547,28 @@ def build_parser() -> argparse.ArgumentParser:
     en.add_argument("--fps", type=float, default=None, help="frames per second (default: the env's render_fps)")
     en.set_defaults(func=cmd_enjoy)
 
+    sw = sub.add_parser("sweep", help="train + evaluate envs x algos x seeds as Ray tasks (or --serial), each a "
+                        "leaderboard row; jobs already in the store are skipped")
+    sw.add_argument("--envs", nargs="+", required=True, metavar="ID")
+    sw.add_argument("--algos", nargs="+", required=True, metavar="ALGO")
+    sw.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], metavar="SEED")
+    sw.add_argument("--n-timesteps", type=int, default=None, help="budget of every job (default: the config's)")
+    sw.add_argument("--conf-file", default=None, help="zoo-style config (one algorithm; default configs/<algo>.yml)")
+    sw.add_argument("--env-kwargs", type=_json_arg, default=None, help="JSON object of env kwargs for every job")
+    sw.add_argument("--hyperparams", type=_json_arg, default=None, help="JSON object of config overrides")
+    sw.add_argument("--eval-freq", type=int, default=None, help="env steps between learning-curve evaluations")
+    sw.add_argument("--eval-episodes", type=int, default=10, help="episodes of each learning-curve evaluation")
+    sw.add_argument("--address", default=None, help="an existing Ray cluster (ray://host:10001); default: a local "
+                    "Ray on this machine")
+    sw.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray (default 2; one job each)")
+    sw.add_argument("--serial", action="store_true", help="no Ray: run the jobs one after the other here")
+    sw.add_argument("--num-threads", type=int, default=1, help="torch threads per job (default 1)")
+    sw.add_argument("--log-dir", default="runs/sweep")
+    sw.add_argument("--db", default=None, help="leaderboard store (default $CJ_ENVS_LEADERBOARD or "
+                    "results/leaderboard.sqlite under the current directory)")
+    sw.add_argument("--notes", default="", help="free text stored with every row")
+    sw.set_defaults(func=cmd_sweep)
+
     b = sub.add_parser("bench", help="steps/s of every env (single and native vector) against Gymnasium's envs")
     b.add_argument("--env", action="append", default=None, help="an env ID (repeatable; default: all)")
     b.add_argument("--backend", action="append", default=None, help="a backend (repeatable; default: all)")
@@ -559,6 +583,33 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=cmd_bench)
     return p
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from cj_envs.leaderboard import Leaderboard
+    from cj_envs.sweep import jobs_for, run_sweep
+
+    for env_id in args.envs:
+        check_env_id(env_id)
+    if args.conf_file is not None and len(args.algos) > 1:
+        raise ValueError("--conf-file holds one algorithm's entries: give one --algos with it")
+    jobs = jobs_for(args.envs, args.algos, args.seeds, n_timesteps=args.n_timesteps, conf_file=args.conf_file,
+                    env_kwargs=args.env_kwargs or {}, hyperparams=args.hyperparams or {},
+                    eval_freq=args.eval_freq, eval_episodes=args.eval_episodes, notes=args.notes)
+    lb = Leaderboard(args.db)
+    t0 = time.monotonic()
+
+    def on_row(job: Any, row_id: int) -> None:
+        print(f"{job.env_id} {job.algo} seed {job.seed}: row {row_id} ({(time.monotonic() - t0) / 60:.1f} min)",
+              flush=True)
+
+    report = run_sweep(jobs, lb, log_dir=args.log_dir, backend="serial" if args.serial else "ray",
+                       address=args.address, num_cpus=args.num_cpus, num_threads=args.num_threads, on_row=on_row)
+    print(f"sweep: {len(report.written)} rows written to {lb.path}, {len(report.skipped)} jobs already done, "
+          f"{len(report.failed)} failed")
+    for job, err in report.failed:
+        print(f"  failed: {job.env_id} {job.algo} seed {job.seed}: {err}", file=sys.stderr)
+    return 1 if report.failed else 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -384,7 +384,7 @@ class Leaderboard:
 
 
 _VOLATILE_CONFIG_KEYS = {"algo", "env_id", "seed", "n_timesteps", "conf_file", "cj_envs_version", "created",
-                         "save_freq"}
+                         "save_freq", "sweep_job", "train_wall_s"}
 
 
 def config_fingerprint(config: Mapping[str, Any] | None) -> str:

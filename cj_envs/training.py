@@ -94,6 +94,8 @@ __all__ = [
     "open_run",
     "load_agent",
     "load_run_config",
+    "train_time",
+    "read_evaluations",
 ]
 
 #: algorithm name → "module:Class" (imported lazily; stable-baselines3 is the ``train`` extra)
@@ -104,6 +106,7 @@ ALGOS: dict[str, str] = {
     "ddpg": "stable_baselines3:DDPG",
     "a2c": "stable_baselines3:A2C",
     "dqn": "stable_baselines3:DQN",
+    "tqc": "sb3_contrib:TQC",
 }
 
 #: zoo keys handled here rather than passed to the algorithm
@@ -120,6 +123,10 @@ _NAMES: dict[str, str] = {
     "th.optim.Adam": "torch.optim:Adam", "th.optim.AdamW": "torch.optim:AdamW",
     "HerReplayBuffer": "stable_baselines3:HerReplayBuffer",
 }
+
+#: wrappers of a config that shape training only (a curriculum): not applied when a run is evaluated
+def _training_only(cls: type) -> bool:
+    return bool(getattr(cls, "training_only", False))
 
 
 def _import(path: str) -> Any:
@@ -666,6 +673,8 @@ def train(
     hyperparams: Mapping[str, Any] | None = None,
     num_threads: int | None = None,
     resume: str | Path | None = None,
+    eval_freq: int | None = None,
+    eval_episodes: int = 10,
 ) -> TrainedRun:
     """Train ``algo`` on ``env_id`` from its config entry; see the module docstring.
 
@@ -681,6 +690,14 @@ def train(
     ``env_id`` may be given only if they match, and ``n_timesteps``, ``conf_file``, ``env_kwargs``
     and ``hyperparams`` not at all; ``save_freq`` defaults to the run's. The resumed envs are
     seeded with ``seed`` + the steps already done, so they do not replay the first episodes.
+
+    ``eval_freq`` (env steps; None: none) evaluates the policy every so many steps on
+    ``eval_episodes`` episodes of the env's protocol task (deterministic actions, the training
+    wrappers less a curriculum, seeds from the protocol's seed + 100 000 so the final evaluation's
+    episodes stay unseen) and appends a line per evaluation to ``<run>/evaluations.jsonl``
+    (``num_timesteps``, ``wall_s`` since the run started, the metrics' means): the learning curve
+    the leaderboard's HTML page draws. ``<run>/train_time.json`` records the steps and the wall
+    time (s) of the training, summed over resumes.
 
     SIGINT and SIGTERM stop the run with :class:`TrainingInterrupted` after
     ``model_interrupted.zip`` is saved; any other error saves it too and is re-raised.
@@ -737,6 +754,10 @@ def train(
         if total < 1:
             raise ValueError(f"n_timesteps must be >= 1, got {total}")
         vec_kind = resolve_vec_env(vec_env, hp)  # before the run dir exists: a bad choice leaves nothing behind
+    if eval_freq is not None and (isinstance(eval_freq, bool) or int(eval_freq) != eval_freq or eval_freq < 1):
+        raise ValueError(f"eval_freq must be an int >= 1 (env steps) or None, got {eval_freq!r}")
+    if isinstance(eval_episodes, bool) or int(eval_episodes) != eval_episodes or eval_episodes < 1:
+        raise ValueError(f"eval_episodes must be an int >= 1, got {eval_episodes!r}")
     if save_freq is not None and (int(save_freq) != save_freq or save_freq < 1):
         raise ValueError(f"save_freq must be an int >= 1 (env steps) or None, got {save_freq!r}")
     if num_threads is not None:
@@ -798,11 +819,17 @@ def train(
     vecnorm_path = run_dir / "vecnormalize.pkl" if hp.normalize else None
     model_path = run_dir / "model.zip"
     bar = _progress_bar(algo, total) if progress_bar and total > start else None
+    callbacks = [ckpt] + ([bar] if bar else [])
+    if eval_freq is not None:
+        callbacks.append(_eval_callback(run_dir, env_id, env_kwargs, hp, int(eval_freq), int(eval_episodes), start))
+    import time
+
+    t0 = time.monotonic()
     with _StopSignals() as stop:
         try:
             try:
                 if total > start:
-                    model.learn(total_timesteps=total - start, callback=[ckpt, bar] if bar else ckpt,
+                    model.learn(total_timesteps=total - start, callback=callbacks,
                                 reset_num_timesteps=point is None)
             except BaseException as exc:
                 stop.defer()
@@ -823,11 +850,87 @@ def train(
                 _atomic_write(run_dir / zoo_env_name(env_id) / "vecnormalize.pkl", lambda t: vn.save(str(t)))
             _atomic_write(model_path, model.save)
         finally:
+            _add_train_time(run_dir, int(model.num_timesteps), time.monotonic() - t0)
             if bar is not None:
                 bar.close()
             venv.close()
     return TrainedRun(run_dir=run_dir, model_path=model_path, vecnormalize_path=vecnorm_path, config=config,
                       num_timesteps=int(model.num_timesteps))
+
+
+def train_time(run_dir: str | Path) -> dict[str, float] | None:
+    """``{"num_timesteps": …, "wall_s": …}`` of a run's training (all its resumes), or None when
+    it has no ``train_time.json`` (a run of an older cj_envs, or rl_zoo3's)."""
+    path = Path(run_dir) / "train_time.json"
+    try:
+        data = json.loads(path.read_text())
+        return {"num_timesteps": int(data["num_timesteps"]), "wall_s": float(data["wall_s"])}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _add_train_time(run_dir: Path, num_timesteps: int, wall_s: float) -> None:
+    before = train_time(run_dir) or {"wall_s": 0.0}
+    blob = {"num_timesteps": num_timesteps, "wall_s": round(before["wall_s"] + wall_s, 3)}
+    try:
+        _atomic_write(run_dir / "train_time.json", lambda t: t.write_text(json.dumps(blob) + "\n"))
+    except OSError:  # the record of the time must not hide the run's own outcome
+        pass
+
+
+def read_evaluations(run_dir: str | Path) -> list[dict[str, float]]:
+    """The lines of a run's ``evaluations.jsonl`` (see :func:`train`'s ``eval_freq``), in step
+    order; an empty list when it has none. A line that does not parse (a run killed while
+    writing it) is skipped."""
+    path = Path(run_dir) / "evaluations.jsonl"
+    if not path.is_file():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            d = json.loads(line)
+            if isinstance(d, dict) and "num_timesteps" in d:
+                out.append(d)
+        except ValueError:
+            continue
+    return sorted(out, key=lambda d: d["num_timesteps"])
+
+
+def _eval_callback(run_dir: Path, env_id: str, env_kwargs: Mapping[str, Any] | None, hp: Hyperparams,
+                   every: int, episodes: int, start_steps: int) -> Any:
+    """Evaluate the current policy every ``every`` env steps into ``<run>/evaluations.jsonl``."""
+    import time
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from cj_envs.evaluation import SB3Agent, _protocol_of, evaluate
+
+    wrappers = [(p, kw) for p, kw in hp.env_wrapper if not _training_only(_import(p))]
+    kwargs = {k: v for k, v in dict(env_kwargs or {}).items() if k != "randomization"}
+    protocol = _protocol_of(env_id)
+    before = train_time(run_dir) or {"wall_s": 0.0}
+
+    class Evaluations(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = (start_steps // every + 1) * every
+            self._t0 = time.monotonic()
+
+        def _on_step(self) -> bool:
+            n = int(self.model.num_timesteps)
+            if n < self.next_eval:
+                return True
+            self.next_eval = (n // every + 1) * every
+            agent = SB3Agent(self.model, obs_normalizer=self.model.get_vec_normalize_env(), deterministic=True,
+                             name=hp.algo, env_wrapper=_wrapper_fn(wrappers))
+            result = evaluate(env_id, agent, n_episodes=episodes, seed=protocol.seed + 100_000, env_kwargs=kwargs)
+            line = {"num_timesteps": n, "wall_s": round(before["wall_s"] + time.monotonic() - self._t0, 2),
+                    **{k: v for k, v in result.summary.items() if not k.endswith(("_median", "_iqm"))}}
+            with open(run_dir / "evaluations.jsonl", "a") as f:
+                f.write(json.dumps(line) + "\n")
+            return True
+
+    return Evaluations()
 
 
 def _k(n: float) -> str:
@@ -1131,10 +1234,12 @@ def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: s
 
     run = run_dir if isinstance(run_dir, RunFolder) else open_run(
         run_dir, model_file=model_file, allow_incomplete=allow_incomplete)
-    model = _algo_class(run.algo).load(run.model_path, device="cpu")
+    dummy = DummyVecEnv([lambda: gym.make(run.env_id, **run.env_kwargs)])
+    # SB3 cannot set up a HerReplayBuffer without an env, even to predict: give it one
+    her = "HerReplayBuffer" in str(run.hyperparams.get("replay_buffer_class", ""))
+    model = _algo_class(run.algo).load(run.model_path, device="cpu", **({"env": dummy} if her else {}))
     normalizer = None
     if run.vecnormalize_path is not None:
-        dummy = DummyVecEnv([lambda: gym.make(run.env_id, **run.env_kwargs)])
         normalizer = VecNormalize.load(str(run.vecnormalize_path), dummy)
         normalizer.training = False
         normalizer.norm_reward = False
@@ -1149,7 +1254,8 @@ def load_agent(run_dir: str | Path, *, deterministic: bool = True, model_file: s
     # the wrappers the policy was trained under are part of the policy (e.g. a residual action)
     from cj_envs.wrappers import ResidualAction
 
-    wrappers = _parse_wrappers(run.hyperparams.get("env_wrapper"), str(run.path))
+    wrappers = [(path, kw) for path, kw in _parse_wrappers(run.hyperparams.get("env_wrapper"), str(run.path))
+                if not _training_only(_import(path))]  # a curriculum is not part of the policy
     # by class, not by name: a path may be "module.Class" or "module:Class", or a subclass
     residual = any(issubclass(_import(path), ResidualAction) for path, _ in wrappers)
     return SB3Agent(model, obs_normalizer=normalizer, deterministic=deterministic,
