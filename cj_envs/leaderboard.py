@@ -67,18 +67,11 @@ def _git_commit() -> str:
 def bootstrap_ci(
     values: Sequence[float], *, reps: int = 2000, alpha: float = 0.05, seed: int = 0
 ) -> tuple[float, float, float]:
-    """IQM of ``values`` and its (1 − alpha) percentile-bootstrap interval over runs."""
-    from cj_envs.evaluation import iqm
+    """IQM of one entry's per-seed ``values`` and its (1 − alpha) percentile-bootstrap interval over
+    runs: :func:`cj_envs.stats.stratified_bootstrap_ci` with one task (one stratum)."""
+    from cj_envs.stats import stratified_bootstrap_ci
 
-    x = np.asarray(values, dtype=float)
-    point = iqm(x)
-    if x.size < 2:
-        return point, point, point
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, x.size, size=(reps, x.size))
-    stats = np.array([iqm(x[i]) for i in idx])
-    lo, hi = np.quantile(stats, [alpha / 2, 1 - alpha / 2])
-    return point, float(lo), float(hi)
+    return stratified_bootstrap_ci(np.asarray(values, dtype=float), reps=reps, alpha=alpha, seed=seed)
 
 
 class LeaderboardError(RuntimeError):
