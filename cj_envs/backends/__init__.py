@@ -67,6 +67,7 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("helical", "analytic", "cj_envs.backends.helical:AnalyticHelicalBackend", None),
     ("helical_series", "analytic", "cj_envs.backends.helical:AnalyticHelicalSeriesBackend", None),
     ("helical", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalBackend", "mujoco"),
+    ("notched_tube", "mujoco", "cj_envs.backends.mujoco_notched_tube:MujocoNotchedTubeBackend", "mujoco"),
 ]
 
 

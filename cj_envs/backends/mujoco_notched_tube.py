@@ -1,0 +1,479 @@
+"""MuJoCo backend of the notched NiTi tube (system ``"notched_tube"``, ``backend="mujoco"``).
+
+The physics is the hinge chain of :mod:`cj_envs.models.mjcf.notched_tube` (each flexible beam
+``links_per_beam`` hinges of m·EI/L in its plane, rings as bodies with their masses, gravity on,
+a tendon motor across every gap of every wire), generated from the same
+:class:`~cj_envs.models.notched_tube.NotchedTubeParams`. It answers
+:class:`~cj_envs.backends.notched_tube.NotchedTubeBackend` in the same units (mm, N, rad), so the
+envs do not change.
+
+Ring friction (eq. 8) is an explicit model run inside MuJoCo's step: before the forces of every
+MuJoCo step (between ``mj_step1`` and ``mj_step2``) each wire's gap tensions are set from its pull
+at the base, scanning toward the anchor through one Coulomb cone per ring,
+proximal/r ≤ T_i ≤ proximal·r with r the product of eq. (8)'s corner ratios at the ring's two hole
+edges (the turn angles from the current site positions and ring axes), each T_i kept at its value
+in the last rest state where the cone allows it — the analytic model's stiff-wire rule. Pulling
+from rest this is eq. (8)'s deforming branch; releasing, the rings first hold the tensions (the
+tip stays), then the wire slides back on the returning branch: the hysteresis loop. MuJoCo's own
+tendon ``frictionloss`` cannot do this (one force over the whole tendon, no memory at rest).
+
+Quasi-static: every ``step`` runs MuJoCo to rest. The settle loop stops when every hinge's
+unbalanced torque (the smooth force without the damping term) is below what its own spring
+exerts at ``settle_tol`` rad (default 1e-7: ≈ 1e-5 mm at the tip), or after ``max_settle_steps``
+(default 2000). :meth:`MujocoNotchedTubeBackend.settle_info` reports the last step's MuJoCo steps
+and whether it settled; a step that does not settle keeps the previous rest state (and its
+friction memory) and :meth:`converged` is False (the env's ``info["solver_failed"]``);
+:meth:`solver_residual` is the settle's last residual (rad). Resets start from the straight,
+unloaded tube and apply ``pull_history`` in order; :meth:`tip_from_rest` settles a copy of the
+state from rest and restores it.
+
+``dynamic=True`` (``backend_kwargs``): a step advances ``control_dt`` (default 0.05 s) of
+simulated time instead of settling, so the tip sways between steps. The dynamics are the
+rescaled ones of the MJCF (each hinge an oscillator of ``omega`` with ``damping_ratio``; the
+rings' real inertia is ~1 % of the armature): the sway's time scale is the generator's choice,
+not the NiTi tube's (its real first mode is ~100 Hz, far above what a 20 Hz control step
+resolves). ``converged`` is then always True and ``solver_residual`` the unbalanced torque at the
+step's end.
+
+One env at a time: the native vector env of the tube batches the analytic backend only (use
+``gym.make_vec(..., vectorization_mode="sync")``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from cj_envs.backends import BackendError
+from cj_envs.models.mjcf.notched_tube import notched_tube_mjcf, tube_constants, wire_names
+from cj_envs.models.notched_tube import NotchedTubeParams
+
+__all__ = ["MujocoNotchedTubeBackend", "MODULUS_FIELDS"]
+
+_MM = 1e-3  # m per mm
+#: params fields set as model fields or used by the friction rule without a rebuild
+MODULUS_FIELDS = frozenset({"E"})
+_NO_REBUILD = frozenset({"E", "mu"})
+
+
+def _edge(mu_tau: np.ndarray) -> np.ndarray:
+    """Eq. (8)'s corner ratio (1 + μτ)/(1 − μτ), τ = tan(α/2); 1e300 where the edge self-locks."""
+    den = 1.0 - mu_tau
+    return np.where(den > 0.0, (1.0 + mu_tau) / np.where(den > 0.0, den, 1.0), 1e300)
+
+
+class _TubeSim:
+    """The compiled model and its data, with the named indices the backend reads."""
+
+    def __init__(self, params: NotchedTubeParams, mjcf: dict[str, Any]) -> None:
+        self.params = params
+        self.mjcf = dict(mjcf)
+        self.xml = notched_tube_mjcf(params, **self.mjcf)
+        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(m)
+        self.links = int(self.mjcf.get("links_per_beam", 2))
+        self.omega = float(self.mjcf.get("omega", 1000.0))
+        self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.0))
+        n, W = int(params.n_beams), params.n_wires
+        self.n, self.W = n, W
+        names = wire_names(params)
+        anchors = np.asarray(params.wire_anchor_rings, dtype=int)
+        #: (W, n) the wire crosses gap g (beam g + 1)
+        self.crosses = np.arange(1, n + 1)[None, :] >= anchors[:, None]
+        self.crosses_list = self.crosses.tolist()
+        self.hinges = np.array([[m.joint(f"beam{i}_hinge{j}").id for j in range(1, self.links + 1)]
+                                for i in range(1, n + 1)])  # (n, m), row g = beam g + 1
+        self.hinge_qpos = m.jnt_qposadr[self.hinges]
+        self.hinge_dof = m.jnt_dofadr[self.hinges]
+        # per (wire, gap): the sites at the gap's proximal and distal holes, its motor, and the
+        # body whose axis the wire leaves at the proximal end (ring g + 2, the world for the base tube)
+        # (no gap: a pair of distinct sites, so the padded directions stay finite; masked out)
+        self.site_a = np.full((W, n), m.site("base_distal").id, dtype=int)
+        self.site_b = np.full((W, n), m.site("tip").id, dtype=int)
+        self.motor = np.full((W, n), -1, dtype=int)
+        for w, name in enumerate(names):
+            for g in range(n):
+                if not self.crosses[w, g]:
+                    continue
+                i = g + 1
+                self.site_a[w, g] = m.site(f"{name}_base" if i == n else f"{name}_ring{i + 1}_distal").id
+                self.site_b[w, g] = m.site(f"{name}_ring{i}_proximal").id
+                self.motor[w, g] = m.actuator(f"tension_{name}_gap{i}").id
+        self.axis_body = np.array([m.body(f"ring{g + 2}").id if g + 1 < n else 0 for g in range(n)])
+        self.motor_flat = self.motor[self.crosses]
+        self.tip_site = m.site("tip").id
+        self.tip_body = m.body("tip_mass").id
+        self.target_mocap = m.body_mocapid[m.body("target").id]
+        self.base_distal = m.site("base_distal").id
+        self.ring_proximal = np.array([m.site(f"ring{i}_proximal").id for i in range(n, 0, -1)])
+        self.ring_distal = np.array([m.site(f"ring{i}_distal").id for i in range(n, 0, -1)])
+        self.wire_tendons = np.array([m.tendon(f"wire_{name}").id for name in names])
+        self.stiffness = m.jnt_stiffness[self.hinges[0, 0]]
+        mujoco.mj_forward(m, self.data)
+        self.rest_wire_lengths = self.data.ten_length[self.wire_tendons].copy()
+
+    def set_modulus(self, params: NotchedTubeParams) -> None:
+        """New hinge stiffnesses (and the armature and damping that scale with them) as model fields."""
+        c = tube_constants(params, self.links)
+        m = self.model
+        k = c.hinge_stiffness
+        m.jnt_stiffness[self.hinges.ravel()] = k
+        a = m.dof_armature[self.hinge_dof.ravel()]  # set by the inertia (or by k/ω², which rises with k)
+        a = np.maximum(a, k / self.omega**2)
+        m.dof_armature[self.hinge_dof.ravel()] = a
+        m.dof_damping[self.hinge_dof.ravel()] = 2.0 * self.damping_ratio * np.sqrt(k * a)
+        self.stiffness = k
+        self.params = params
+
+
+class MujocoNotchedTubeBackend:
+    """The notched tube simulated by MuJoCo (see the module docstring), one rest state per step.
+
+    ``backend_kwargs``: ``links_per_beam`` (2), ``settle_tol`` (1e-7 rad), ``max_settle_steps``
+    (2000), ``tip_force`` ((3,) N, base frame, at the tip, as the analytic backend's),
+    ``dynamic`` (False), ``control_dt`` (0.05 s, dynamic only) and the generator's
+    ``timestep``, ``omega``, ``damping_ratio``
+    (:func:`~cj_envs.models.mjcf.notched_tube.notched_tube_mjcf`).
+    """
+
+    system = "notched_tube"
+    name = "mujoco"
+
+    def __init__(self, params: NotchedTubeParams, *, settle_tol: float = 1e-7, max_settle_steps: int = 2000,
+                 tip_force=None, dynamic: bool = False, control_dt: float = 0.05, **mjcf: Any) -> None:
+        if not isinstance(params, NotchedTubeParams):
+            raise TypeError(f"expected NotchedTubeParams, got {type(params).__name__}")
+        for name, value in (("settle_tol", settle_tol), ("control_dt", control_dt)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise TypeError(f"backend_kwargs {name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"backend_kwargs {name} must be finite and > 0, got {value!r}")
+        if isinstance(max_settle_steps, bool) or not isinstance(max_settle_steps, (int, np.integer)):
+            raise TypeError(f"backend_kwargs max_settle_steps must be an integer, got {max_settle_steps!r}")
+        if max_settle_steps < 1:
+            raise ValueError(f"backend_kwargs max_settle_steps must be >= 1, got {max_settle_steps!r}")
+        if not isinstance(dynamic, bool):
+            raise TypeError(f"backend_kwargs dynamic must be a bool, got {dynamic!r}")
+        unknown = set(mjcf) - {"links_per_beam", "timestep", "omega", "damping_ratio"}
+        if unknown:
+            raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for backend 'mujoco' of 'notched_tube'; "
+                             "known: links_per_beam, timestep, omega, damping_ratio, settle_tol, max_settle_steps, "
+                             "tip_force, dynamic, control_dt")
+        if tip_force is not None:
+            try:
+                tip = np.asarray(tip_force, dtype=float)
+            except (TypeError, ValueError):
+                raise TypeError(f"backend_kwargs tip_force must be 3 numbers (N), got {tip_force!r}") from None
+            if tip.shape != (3,) or not np.all(np.isfinite(tip)):
+                raise ValueError(f"backend_kwargs tip_force must be 3 finite numbers (N, base frame), got {tip_force!r}")
+            tip_force = tip.copy()
+        self.check_params(params)
+        self.tip_force = tip_force
+        self.settle_tol = float(settle_tol)
+        self.max_settle_steps = int(max_settle_steps)
+        self.dynamic = dynamic
+        self.control_dt = float(control_dt)
+        self._params = params
+        self.sim = _TubeSim(params, mjcf)
+        self._renderer: Any = None
+        self._renderer_key: tuple[Any, int, int] | None = None
+        self.settle_steps = 0
+        self.settled = True
+        self._residual = 0.0
+        self._converged = True
+        self._rest()
+
+    # --- Backend ------------------------------------------------------------------------
+    @property
+    def params(self) -> NotchedTubeParams:
+        return self._params
+
+    def check_params(self, params: NotchedTubeParams) -> None:
+        """Raise ``ValueError`` for params the MJCF cannot take (the env calls it on its
+        randomization's corners when it is made)."""
+        tube_constants(params, 1)
+
+    def set_params(self, params: NotchedTubeParams) -> None:
+        """New params; the modulus and μ without a rebuild (model fields; μ is the friction
+        rule's), anything else rebuilds the model. The state is kept: the pulls, the friction
+        memory and the hinge angles, re-settled under the new params."""
+        if not isinstance(params, NotchedTubeParams):
+            raise TypeError(f"expected NotchedTubeParams, got {type(params).__name__}")
+        old = self._params
+        if params.n_wires != old.n_wires or params.n_beams != old.n_beams:
+            raise ValueError("set_params must keep n_wires and n_beams (the env's spaces depend on them)")
+        self.check_params(params)
+        changed = {f.name for f in dataclasses.fields(params) if getattr(params, f.name) != getattr(old, f.name)}
+        self._params = params
+        if not changed:
+            return
+        if changed <= _NO_REBUILD:
+            self.sim.set_modulus(params)
+        else:
+            d = self.sim.data
+            qpos = d.qpos.copy()
+            self._close_renderer()
+            self.sim = _TubeSim(params, self.sim.mjcf)
+            self.sim.data.qpos[:] = qpos
+        if self.dynamic:
+            mujoco.mj_forward(self.sim.model, self.sim.data)
+            return
+        self._settle_checked()
+
+    def reset(self, *, pull_history: Sequence[np.ndarray] = ()) -> None:
+        self._rest()
+        self._residual = 0.0
+        for pulls in pull_history:
+            self._apply(self._pulls(pulls), dynamic=False)
+
+    def step(self, command: np.ndarray) -> None:
+        self._apply(self._pulls(command), dynamic=self.dynamic)
+
+    # --- named quantities ---------------------------------------------------------------
+    def tip_position(self) -> np.ndarray:
+        return self.sim.data.site_xpos[self.sim.tip_site] / _MM
+
+    def tip_pose(self) -> np.ndarray:
+        d = self.sim.data
+        T = np.eye(4)
+        T[:3, :3] = d.site_xmat[self.sim.tip_site].reshape(3, 3)
+        T[:3, 3] = d.site_xpos[self.sim.tip_site] / _MM
+        return T
+
+    def tip_from_rest(self, command: np.ndarray) -> np.ndarray:
+        pulls = self._pulls(command)
+        saved = self._save()
+        self._rest()
+        self._settle(pulls)
+        tip = self.tip_position()
+        self._restore(saved)
+        return tip
+
+    def backbone(self) -> np.ndarray:
+        sim, d = self.sim, self.sim.data
+        pts = np.empty((2 * sim.n + 2, 3))
+        pts[0] = 0.0
+        pts[1] = d.site_xpos[sim.base_distal]
+        pts[2::2] = d.site_xpos[sim.ring_proximal]
+        pts[3::2] = d.site_xpos[sim.ring_distal]
+        return pts / _MM
+
+    def wire_pulls(self) -> np.ndarray:
+        return self._pull.copy()
+
+    def segment_tensions(self) -> np.ndarray:
+        return self._memory.copy()
+
+    def bending_angles(self) -> np.ndarray:
+        th = self.sim.data.qpos[self.sim.hinge_qpos].sum(axis=1)  # (n,), row g = beam g + 1
+        return np.array([th[0::2].sum(), th[1::2].sum()])
+
+    def beam_angles(self) -> np.ndarray:
+        """Each beam's rotation (n,) rad, index g = beam g + 1 (the analytic ``beam_deflection[..., 2]``)."""
+        return self.sim.data.qpos[self.sim.hinge_qpos].sum(axis=1)
+
+    def wire_shortening(self) -> np.ndarray:
+        """How much shorter each wire's path is than in the straight tube (W,) mm."""
+        sim = self.sim
+        return (sim.rest_wire_lengths - sim.data.ten_length[sim.wire_tendons]) / _MM
+
+    def converged(self) -> bool:
+        return self._converged
+
+    def solver_residual(self) -> float:
+        return self._residual
+
+    def settle_info(self) -> dict[str, Any]:
+        """The last equilibrium's settle: ``settle_steps`` (MuJoCo steps) and ``settled`` (bool)."""
+        return {"settle_steps": int(self.settle_steps), "settled": bool(self.settled)}
+
+    @property
+    def model(self) -> Any:
+        """The compiled ``mujoco.MjModel`` (rebuilt by :meth:`set_params` when the geometry changes)."""
+        return self.sim.model
+
+    @property
+    def data(self) -> Any:
+        """The ``mujoco.MjData`` at the last rest state."""
+        return self.sim.data
+
+    @property
+    def mjcf(self) -> str:
+        """The generated XML."""
+        return self.sim.xml
+
+    def batched(self, num_envs: int) -> Any:
+        raise BackendError("backend 'mujoco' of 'notched_tube' has no batched form (one MuJoCo model per env): "
+                           "use gym.make_vec(..., vectorization_mode='sync') or 'async'")
+
+    # --- the friction rule and the settle -------------------------------------------------
+    def gap_tensions(self, pulls: np.ndarray, memory: np.ndarray) -> np.ndarray:
+        """Each wire's tension across each gap (W, n) N at the current geometry: the pulls (W,)
+        through eq. (8)'s cones ring by ring, ``memory`` (W, n) kept where a cone allows it.
+
+        A hole edge where the wire turns by α between the unit vectors u (wire) and a (ring axis)
+        has τ = tan(α/2) = √((1 − cos α)/(1 + cos α)), cos α = u·a; its corner ratio is
+        (1 + μτ)/(1 − μτ) (eq. 8, as the analytic ``_ring_ratios``)."""
+        sim, d = self.sim, self.sim.data
+        pos = d.site_xpos
+        s = pos[sim.site_b] - pos[sim.site_a]  # (W, n, 3), toward the tip
+        s /= np.sqrt(np.sum(s * s, axis=-1, keepdims=True))
+        axis = d.xmat[sim.axis_body][:, 2::3]  # (n, 3): z of ring g + 2 (the world's for the base tube)
+        mu = float(self._params.mu)
+        c_in = np.clip(np.sum(s * axis, axis=-1), -1.0, 1.0)  # the wire leaves the ring's distal face
+        c_out = np.clip(np.sum(s[:, 1:] * axis[:-1], axis=-1), -1.0, 1.0)  # ... and entered its proximal face
+        mt_in = mu * np.sqrt((1.0 - c_in) / (1.0 + c_in))
+        mt_out = mu * np.sqrt((1.0 - c_out) / (1.0 + c_out))
+        ratio = _edge(mt_in)
+        ratio[:, :-1] *= _edge(mt_out)
+        ratio = np.minimum(ratio, 1e300).tolist()
+        mem = memory.tolist()
+        crosses = sim.crosses_list
+        n = sim.n
+        T = [[0.0] * n for _ in range(sim.W)]
+        for w, proximal in enumerate(pulls.tolist()):
+            row, r_w, m_w, x_w = T[w], ratio[w], mem[w], crosses[w]
+            for g in range(n - 1, -1, -1):
+                if not x_w[g]:
+                    break
+                r = r_w[g]
+                proximal = row[g] = min(max(m_w[g], proximal / r), proximal * r)
+        return np.array(T)
+
+    def _apply(self, pulls: np.ndarray, *, dynamic: bool) -> None:
+        if dynamic:
+            self._run_for(pulls, self.control_dt)
+            return
+        saved = self._save()
+        self._settle(pulls)
+        if not self.settled:
+            self._restore(saved)
+            self._converged = False
+
+    def _settle_checked(self) -> None:
+        saved = self._save()
+        self._settle(self._pull)
+        if not self.settled:
+            self._restore(saved)
+            self._converged = False
+
+    def _forces(self, pulls: np.ndarray) -> None:
+        d = self.sim.data
+        T = self.gap_tensions(pulls, self._memory)
+        d.ctrl[self.sim.motor_flat] = T[self.sim.crosses]
+        if self.tip_force is not None:
+            d.xfrc_applied[self.sim.tip_body, :3] = self.tip_force
+
+    def _residual_of(self) -> float:
+        sim, d = self.sim, self.sim.data
+        dofs = sim.hinge_dof.ravel()
+        r = (d.qfrc_smooth[dofs] + sim.model.dof_damping[dofs] * d.qvel[dofs]) / sim.stiffness
+        return float(np.max(np.abs(r)))
+
+    def _settle(self, pulls: np.ndarray) -> None:
+        """MuJoCo to rest under ``pulls`` (W,) N from the current state; then the tensions of
+        the rest state become the friction memory."""
+        m, d = self.sim.model, self.sim.data
+        settled, steps, residual = False, 0, math.inf
+        while steps < self.max_settle_steps:
+            mujoco.mj_step1(m, d)
+            self._forces(pulls)
+            mujoco.mj_step2(m, d)
+            steps += 1
+            residual = self._residual_of()
+            if residual < self.settle_tol:
+                settled = True
+                break
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        self._memory = self.gap_tensions(pulls, self._memory)
+        self._pull = pulls.copy()
+        self.settle_steps, self.settled = steps, settled
+        self._residual = residual
+        self._converged = settled
+
+    def _run_for(self, pulls: np.ndarray, duration: float) -> None:
+        m, d = self.sim.model, self.sim.data
+        steps = max(1, int(round(duration / m.opt.timestep)))
+        for _ in range(steps):
+            mujoco.mj_step1(m, d)
+            self._forces(pulls)
+            mujoco.mj_step2(m, d)
+        mujoco.mj_forward(m, d)
+        # the memory follows the moving wire: what friction holds now is what it held a step ago
+        self._memory = self.gap_tensions(pulls, self._memory)
+        self._pull = pulls.copy()
+        self.settle_steps, self.settled = steps, True
+        self._residual = self._residual_of()
+        self._converged = True
+
+    def _rest(self) -> None:
+        m, d = self.sim.model, self.sim.data
+        mujoco.mj_resetData(m, d)
+        self._memory = np.zeros((self.sim.W, self.sim.n))
+        self._pull = np.zeros(self.sim.W)
+        # the unloaded tube droops under its weight: settle it (the memory stays zero, no pull)
+        self._settle(self._pull)
+
+    def _save(self) -> tuple[Any, ...]:
+        d = self.sim.data
+        return (d.qpos.copy(), d.qvel.copy(), d.time, self._memory.copy(), self._pull.copy(),
+                self.settle_steps, self.settled, self._residual, self._converged)
+
+    def _restore(self, saved: tuple[Any, ...]) -> None:
+        m, d = self.sim.model, self.sim.data
+        qpos, qvel, time, self._memory, self._pull, steps, settled, self._residual, self._converged = saved
+        d.qpos[:], d.qvel[:], d.time = qpos, qvel, time
+        mujoco.mj_forward(m, d)
+        self.settle_steps, self.settled = steps, settled
+
+    def _pulls(self, command: np.ndarray) -> np.ndarray:
+        W = self._params.n_wires
+        try:
+            pulls = np.asarray(command, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"wire pulls must be {W} numbers (N), got {command!r}") from None
+        if pulls.shape != (W,):
+            raise ValueError(f"wire pulls must have shape ({W},) N, got {np.shape(command)}")
+        if not np.all(np.isfinite(pulls)) or np.any(pulls < 0):
+            raise ValueError(f"wire pulls must be finite and >= 0 N (a wire cannot push), got {pulls}")
+        return pulls
+
+    # --- pictures ---------------------------------------------------------------------------------
+    def render(self, width: int = 640, height: int = 480, *, camera: str = "side",
+               target: np.ndarray | None = None) -> np.ndarray:
+        """An RGB picture (height, width, 3) uint8 of the current state through ``mujoco.Renderer``
+        (offscreen: set ``MUJOCO_GL=egl`` before importing mujoco where there is no display);
+        ``target`` (mm, base frame) places the green target marker (default: hidden far away)."""
+        sim = self.sim
+        key = (sim.model, width, height)
+        if self._renderer is None or self._renderer_key != key:
+            self._close_renderer()
+            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
+            self._renderer_key = key
+        d = sim.data
+        d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
+                                         else (0.0, 0.0, -100.0 * sim.params.tube_length * _MM))
+        mujoco.mj_kinematics(sim.model, d)
+        mujoco.mj_tendon(sim.model, d)
+        self._renderer.update_scene(d, camera=camera)
+        return self._renderer.render().copy()
+
+    def _close_renderer(self) -> None:
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.close()
+        self._renderer = None
+        self._renderer_key = None
+
+    def close(self) -> None:
+        self._close_renderer()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
+        state.update(_renderer=None, _renderer_key=None)
+        return state
