@@ -7,7 +7,8 @@ Backends are picked by name through the env's ``backend=`` kwarg:
 
 * ``"analytic"`` — the pure-numpy models of :mod:`cj_envs.models`;
 * ``"mujoco"``   — MJCF generated from the same params (a later issue);
-* ``"learned"``  — a learned estimator standing in for the model (a later issue).
+* ``"learned"``  — a learned estimator standing in for the model (:mod:`cj_envs.backends.learned`;
+  the hybrid arm and the notched tube).
 
 Every backend implements :class:`Backend`; each system adds its own named queries in its own
 protocol (e.g. :class:`cj_envs.backends.wrist.WristBackend`). Factories are registered as
@@ -67,6 +68,9 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("helical", "analytic", "cj_envs.backends.helical:AnalyticHelicalBackend", None),
     ("helical_series", "analytic", "cj_envs.backends.helical:AnalyticHelicalSeriesBackend", None),
     ("helical", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalBackend", "mujoco"),
+    ("hybrid_arm", "learned", "cj_envs.backends.learned:LearnedHybridArmBackend", "learn"),
+    ("notched_tube", "learned", "cj_envs.backends.learned:LearnedNotchedTubeBackend", "learn"),
+    ("wrist", "mujoco", "cj_envs.backends.mujoco_wrist:MujocoWristBackend", "mujoco"),
     ("notched_tube", "mujoco", "cj_envs.backends.mujoco_notched_tube:MujocoNotchedTubeBackend", "mujoco"),
 ]
 
