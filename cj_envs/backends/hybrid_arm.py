@@ -25,6 +25,7 @@ from cj_envs.models.hybrid_arm import (
     HybridArmParams,
     HybridArmState,
     backbone_points,
+    resolve_engine,
     solve_statics,
     transmitted_tension,
 )
@@ -106,14 +107,18 @@ class AnalyticHybridArmBackend:
     Keyword arguments: ``gravity`` (True), ``tip_load`` (None: a force (3,) N or force and
     couple (6,) in the world frame, at the jaw tip), ``tol`` (the solver's, N·mm),
     ``max_iter`` and ``kinematics`` (``"pcc"``, the paper's model, default; or ``"cosserat"``,
-    the rod that bends and twists: ``gym.make(ID, backend_kwargs={"kinematics": "cosserat"})``).
+    the rod that bends and twists: ``gym.make(ID, backend_kwargs={"kinematics": "cosserat"})``)
+    and ``engine`` (``"auto"``, default: the compiled PCC solve when numba is installed, else
+    ``"numpy"``; or ``"numpy"`` / ``"numba"``, see :func:`~cj_envs.models.hybrid_arm.solve_statics`;
+    the engines agree to rounding, the Cosserat solve is numpy either way).
     """
 
     system = "hybrid_arm"
     name = "analytic"
 
     def __init__(self, params: HybridArmParams, *, gravity: bool = True, tip_load: Any = None,
-                 tol: float = DEFAULT_TOL, max_iter: int = 50, kinematics: str = "pcc") -> None:
+                 tol: float = DEFAULT_TOL, max_iter: int = 50, kinematics: str = "pcc",
+                 engine: str = "auto") -> None:
         if not isinstance(params, HybridArmParams):
             raise TypeError(f"expected HybridArmParams, got {type(params).__name__}")
         if not tol > 0:
@@ -121,6 +126,8 @@ class AnalyticHybridArmBackend:
         if kinematics not in KINEMATICS:
             raise ValueError(f"backend_kwargs kinematics must be one of {KINEMATICS}, got {kinematics!r}")
         self.kinematics = kinematics
+        #: "numpy" or "numba" (what ``engine`` resolved to)
+        self.engine = resolve_engine(engine)
         self._params = params
         self.gravity = bool(gravity)
         self.tip_load = None if tip_load is None else np.asarray(tip_load, dtype=float)
@@ -159,7 +166,7 @@ class AnalyticHybridArmBackend:
         return solve_statics(
             transmitted_tension(actuation.tensions, self._params), self._params, tip_load=self.tip_load,
             gravity=self.gravity, insertion=actuation.insertion, wrist=actuation.wrist, guess=guess, tol=self.tol,
-            max_iter=self.max_iter, kinematics=self.kinematics,
+            max_iter=self.max_iter, kinematics=self.kinematics, engine=self.engine,
         )
 
     # --- named quantities ---------------------------------------------------------------

@@ -111,7 +111,9 @@ solver fails on a step, the arm keeps its previous state and set point and
 * ``marker_disks`` (None: the last disk of each segment), ``random_start`` (False).
 * ``params`` (:class:`~cj_envs.models.hybrid_arm.HybridArmParams`, e.g. its
   ``single_segment()`` preset), ``backend`` ("analytic"), ``backend_kwargs`` (``gravity``,
-  ``tip_load``, ``tol``), ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array":
+  ``tip_load``, ``tol``, ``max_iter``, ``kinematics`` ("pcc" or "cosserat") and ``engine``:
+  ``"auto"`` (default; the compiled PCC solve when numba, the ``fast`` extra, is installed),
+  ``"numpy"`` or ``"numba"``, equal to rounding), ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array":
   640 × 480 frames of the arm (backbone, disks, rigid base, wrist and jaws, tip trail) and the
   target with both approach directions, in a box around the start shape and the target that
   grows only when the arm leaves it, equal scales; a close-up of the jaws; the shaft tensions at
@@ -124,7 +126,7 @@ Every argument is checked when the env is made, each error naming it: numbers mu
 ``approach_tolerance_deg`` <= 180, ``pitch_range_deg`` within the wrist's limit); ``marker_disks``
 integers (not floats) in 0..n_units; ``approach_direction`` and ``random_start`` bools;
 ``backend_kwargs`` a mapping whose ``tol`` (> 0), ``max_iter`` (an integer >= 1), ``gravity``
-(a bool) and ``tip_load`` (3 or 6 finite values) are checked alike.
+(a bool), ``tip_load`` (3 or 6 finite values) and ``engine`` (one of ``ENGINES``) are checked alike.
 
 ## Version History
 
@@ -156,7 +158,7 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models._params import stack_params
-from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics_batch, transmitted_tension
+from cj_envs.models.hybrid_arm import ENGINES, HybridArmParams, solve_statics_batch, transmitted_tension
 
 __all__ = ["HybridArmReachEnv", "HybridArmReachGoalEnv", "HybridArmReachVectorEnv", "HybridArmReachGoalVectorEnv"]
 
@@ -223,6 +225,8 @@ def _checked_backend_kwargs(backend: Any, backend_kwargs: Any) -> dict[str, Any]
         bk["max_iter"] = _integer("backend_kwargs['max_iter']", bk["max_iter"], low=1)
     if "gravity" in bk:
         bk["gravity"] = _flag("backend_kwargs['gravity']", bk["gravity"])
+    if "engine" in bk:
+        bk["engine"] = _choice("backend_kwargs['engine']", bk["engine"], ENGINES)
     if bk.get("tip_load") is not None:
         given = bk["tip_load"]
         try:
@@ -945,7 +949,7 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         if not isinstance(be, AnalyticHybridArmBackend):
             raise ValueError(f"{type(self).__name__} batches the analytic backend only, got {type(be).__name__}")
         self._solver = {"gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter,
-                        "kinematics": be.kinematics}
+                        "kinematics": be.kinematics, "engine": be.engine}
         #: the Cosserat solver is warm-started from the previous shape (disk frames), as the backend does
         self._cosserat = be.kinematics == "cosserat"
         p = t.nominal_params
@@ -983,7 +987,7 @@ class HybridArmReachVectorEnv(CJVectorEnv):
             transmitted_tension(commands[:, :m], params), params, tip_load=self._solver["tip_load"],
             gravity=self._solver["gravity"], insertion=commands[:, m + 2], wrist=wrist, guess=guess,
             inverse_jacobian=inverse_jacobian, tol=self._solver["tol"], max_iter=self._solver["max_iter"],
-            kinematics=self._solver["kinematics"],
+            kinematics=self._solver["kinematics"], engine=self._solver["engine"],
         )
 
     def _store(self, rows: np.ndarray, sol: Any, keep: np.ndarray) -> None:

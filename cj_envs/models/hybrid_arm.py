@@ -204,6 +204,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import optimize
 
+from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
 from cj_envs.models._params import param, param_info, validate_params
 
 __all__ = [
@@ -222,6 +223,8 @@ __all__ = [
     "backbone_points",
     "transmitted_tension",
     "DEFAULT_TOL",
+    "ENGINES",
+    "resolve_engine",
 ]
 
 DEFAULT_TOL = 1e-6
@@ -639,6 +642,7 @@ def dh_transform(theta: Any, d: Any, a: Any, alpha: Any) -> np.ndarray:
 _WRIST_BASE = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 _TIP_ALIGN = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 _TIP_ROT = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]) @ _TIP_ALIGN[:3, :3]  # Rz(π/2), aligned
+_TIP_ROT_C = np.ascontiguousarray(_TIP_ROT)  # (the numba kernel's copy)
 
 
 def wrist_kinematics(
@@ -1244,6 +1248,7 @@ def solve_statics(
     tol: float = DEFAULT_TOL,
     max_iter: int = 50,
     kinematics: str = "pcc",
+    engine: str = "numpy",
 ) -> HybridArmState:
     """Equilibrium shape of the arm for shaft tensions at its base.
 
@@ -1265,6 +1270,10 @@ def solve_statics(
         :func:`cj_envs.models.hybrid_arm_cosserat.solve_statics_cosserat`, which returns a
         :class:`~cj_envs.models.hybrid_arm_cosserat.CosseratArmState` with the same fields plus
         the twist; see "When the PCC model is good enough" in that module).
+    engine: how the PCC solve runs: ``"numpy"`` (default, the reference implementation),
+        ``"numba"`` (the same iteration compiled, :mod:`cj_envs.models._hybrid_arm_kernels`;
+        needs the ``fast`` extra) or ``"auto"`` (numba when installed). The engines agree to
+        rounding (``tests/test_hybrid_arm_numba.py``); the Cosserat solve is numpy either way.
 
     Returns a :class:`HybridArmState`. When the root finders fail (``converged`` False), the
     state holds the finite iterate with the smallest residual and that residual -- never NaN.
@@ -1299,6 +1308,7 @@ def solve_statics(
     batch = solve_statics_batch(
         t[None], params, tip_load=load, gravity=gravity, insertion=np.asarray([insertion], dtype=float),
         wrist=np.asarray(wrist, dtype=float)[None], guess=u0, inverse_jacobian=H0, tol=tol, max_iter=max_iter,
+        engine=engine,
     )
     return batch.state(0)
 
@@ -1316,6 +1326,7 @@ def solve_statics_batch(
     tol: float = DEFAULT_TOL,
     max_iter: int = 50,
     kinematics: str = "pcc",
+    engine: str = "numpy",
 ) -> HybridArmStateBatch:
     """Equilibrium shapes of N problems at once (vectorized Newton, one convergence mask per
     problem); :func:`solve_statics` is this function for N = 1, so both give the same shapes.
@@ -1341,6 +1352,10 @@ def solve_statics_batch(
     (:func:`cj_envs.models.hybrid_arm_cosserat.solve_statics_cosserat`, batched the same way);
     its ``guess`` may be a previous state of either model, PCC curvatures (N, n, 2) or internal
     loads (N, n, 6), and its ``inverse_jacobian`` is (N, 6n, 6n) (another shape is ignored).
+
+    ``engine`` as in :func:`solve_statics`; on ``"numba"`` a batch of
+    :data:`PARALLEL_MIN_BATCH` problems or more is spread over numba's threads
+    (``NUMBA_NUM_THREADS``).
     """
     params = HybridArmParams() if params is None else params
     if _check_kinematics(kinematics) == "cosserat":
@@ -1395,6 +1410,8 @@ def solve_statics_batch(
         H0 = np.array(inverse_jacobian, dtype=float)
         if H0.shape != (N, k, k):
             raise ValueError(f"inverse_jacobian must have shape ({N}, {k}, {k}), got {H0.shape}")
+    if resolve_engine(engine) == "numba":
+        return _solve_numba(params, t, load, bool(gravity), w, ins, phi0, H0, tol, max_iter)
     problem = _PCCStatics(params, t, load, bool(gravity), w)
     phi, res, iters, H = _newton_batch(problem, phi0, tol, max_iter, H0)
     for i in np.flatnonzero(~(res <= tol)):  # a second, more robust method before giving up
@@ -1564,3 +1581,63 @@ def _fallback(problem: _PCCStatics, x: np.ndarray, res: float) -> tuple[np.ndarr
     if np.all(np.isfinite(r)) and np.max(np.abs(r)) < res:
         return sol.x, float(np.max(np.abs(r))), int(sol.nfev)
     return x, float(res), int(sol.nfev)
+
+
+#: batches at least this large are solved on all of numba's threads (``engine="numba"``); a
+#: smaller one on the calling thread, where starting the threads would cost more than it saves
+PARALLEL_MIN_BATCH = 32
+
+
+def _kernels():
+    return load_kernels("cj_envs.models._hybrid_arm_kernels", "the hybrid arm")
+
+
+def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
+                 ins: np.ndarray, phi0: np.ndarray, H0: np.ndarray, tol: float,
+                 max_iter: int) -> HybridArmStateBatch:
+    """:func:`solve_statics_batch` from its checked inputs on the numba engine: the problem's
+    constant arrays as :class:`_PCCStatics` makes them, the kernel's Newton iteration and
+    frames, then the numpy fallback on the problems it left unconverged."""
+    kern = _kernels()
+    B, n = t.shape[0], params.n_units
+    ell = _per_problem(params.disk_spacing, B)
+    stiffness = np.broadcast_to(params.unit_EI, (B, n)) / ell[:, None]  # N·mm/rad
+    unit_tensions = np.ascontiguousarray(t[:, None, :] * params.shaft_in_unit.T)
+    sum_coef, w_coef = _shaft_coefficients(tuple(params.shaft_angles))
+    g = 1e-3 * _per_problem(params.gravity_accel, B) * float(gravity)
+    disk_weight = np.ascontiguousarray(g[:, None] * params.disk_point_masses[..., 1:])
+    wrist_weight = g * _per_problem(params.wrist_mass, B)
+    loads = np.zeros((B, 6)) if load is None else np.array(np.broadcast_to(load, (B, 6)))
+    loads[:, 1] -= g * _per_problem(params.payload_mass, B)
+    distal_fy = loads[:, 1:2] - (np.cumsum(disk_weight[:, ::-1], axis=1)[:, ::-1] + wrist_weight[:, None])
+    link, jaw = _per_problem(params.pitch_link_length, B), _per_problem(params.jaw_length, B)
+    phi, H, res, iters, disk_frames, tip, pitch, roll, jaws = kern.solve_batch(
+        np.ascontiguousarray(phi0), np.ascontiguousarray(H0), stiffness, unit_tensions, ell,
+        _per_problem(params.wiring_radius, B), sum_coef, w_coef, disk_weight, wrist_weight,
+        np.ascontiguousarray(loads[:, :3]), np.ascontiguousarray(loads[:, 3:]), np.ascontiguousarray(distal_fy),
+        np.ascontiguousarray(w), link, jaw, link + jaw, ins + _per_problem(params.base_length, B), _WRIST_BASE,
+        _TIP_ROT_C, tol, max_iter, parallel=B >= PARALLEL_MIN_BATCH)
+    failed = np.flatnonzero(~(res <= tol))
+    if failed.size:  # the fallback, as the numpy engine runs it, on those problems alone
+        problem = _PCCStatics(params, t, load, gravity, w).take(failed)
+        for j, i in enumerate(failed):
+            phi[i], res[i], nfev = _fallback(problem.take(np.array([j])), phi[i], res[i])
+            iters[i] += nfev
+        again = problem.frames(phi[failed].reshape(-1, n, 2), ins[failed])
+        disk_frames[failed], tip[failed] = again["disk_frames"], again["tip_frame"]
+        pitch[failed], roll[failed], jaws[failed] = again["pitch_frame"], again["roll_frame"], again["jaw_points"]
+    return HybridArmStateBatch(
+        curvatures=phi.reshape(B, n, 2) / ell[:, None, None],
+        converged=res <= tol,
+        residual=res,
+        iterations=iters,
+        tensions=t.copy(),
+        insertion=ins.copy(),
+        wrist=w.copy(),
+        inverse_jacobian=H,
+        disk_frames=disk_frames,
+        tip_frame=tip,
+        pitch_frame=pitch,
+        roll_frame=roll,
+        jaw_points=jaws,
+    )

@@ -1,0 +1,538 @@
+"""The hybrid arm's PCC statics solve compiled with numba (``solve_statics(..., engine="numba")``).
+
+numba is optional (``pip install 'cj_envs[fast]'``); this module imports it at the top and is
+imported only when the numba engine is asked for (or ``engine="auto"`` finds numba installed).
+
+:func:`solve_batch` solves every problem of a batch, one problem at a time in scalar loops
+(:func:`solve_batch_parallel`: the same, the problems spread over numba's threads with
+``prange``). It is a *mirror* of the numpy reference in :mod:`cj_envs.models.hybrid_arm`, not a
+second model: each function below carries the name of the numpy code whose formulas it
+evaluates, in the same order and with the same special cases -- ``_arc_coefficients`` (its
+Taylor series below θ = 0.25 rad), ``_PCCStatics.residual`` and ``_external`` (shafts through
+the chord lengths; weights and tip load through the kinematic chain), ``_fd_jacobian``,
+``_inverse`` (a singular Jacobian gets its pseudo-inverse), ``_newton_step``,
+``_broyden_update``, the iteration of ``_newton_batch`` (estimated-inverse trial step kept when
+it halves |r|, else a fresh Jacobian and a backtracking line search), and the frames of
+``_PCCStatics.frames`` with the wrist's D-H chain of ``wrist_kinematics``. MINPACK's fallback
+for the problems left unconverged is not here: the caller runs the numpy one on those.
+``tests/test_hybrid_arm_numba.py`` checks residuals, whole solves (cold, warm-started walks,
+batched randomized params, loads) and the envs against the numpy engine: that test is what
+keeps the two the same, so a change to the physics is made in both places and the test shows
+that it was.
+
+Compiled kernels are cached on disk (numba's ``cache=True``): the first process compiles, later
+ones load the machine code.
+
+Arguments of :func:`solve_batch` (float64 C-contiguous; B problems, n units, m shafts,
+k = 2n): ``phi0`` (B, k) rad the starting rotation vectors; ``H0`` (B, k, k) the inverse-
+Jacobian estimates (a non-finite entry: none); per problem ``stiffness`` (B, n) N·mm/rad,
+``unit_tensions`` (B, n, m) N, ``ell``, ``radius`` (B,) mm, ``disk_weight`` (B, n) N,
+``wrist_weight`` (B,) N, ``tip_force``, ``tip_couple`` (B, 3) N, N·mm (world = base frame),
+``distal_fy`` (B, n) N (the y force distal to each unit), ``wrist`` (B, 3) rad,
+``link``, ``jaw``, ``wrist_length`` (B,) mm, ``base_z`` (B,) mm (insertion + base length); the
+layout ``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed
+wrist rotations ``wrist_base`` (4, 4), ``tip_rot`` (3, 3); ``tol``, ``max_iter``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_FD_STEP = 1e-7  # = hybrid_arm._FD_STEP
+_MAX_STEP = 0.5  # = hybrid_arm._MAX_STEP
+_HALF_PI = math.pi / 2.0
+
+_jit = numba.njit(cache=True, error_model="numpy")
+
+
+# ------------------------------------------------------------------------------------------
+# the arc (hybrid_arm._arc_coefficients)
+# ------------------------------------------------------------------------------------------
+
+
+@_jit
+def arc_coefficients(t):  # pragma: no cover (compiled)
+    """(S, A, B, A1, B1) of t = θ²: the series below t = 0.0625, else the closed forms."""
+    if t < 0.0625:
+        return (1.0 + (-1 / 6 + (1 / 120 + (-1 / 5040 + (1 / 362880) * t) * t) * t) * t,
+                0.5 + (-1 / 24 + (1 / 720 + (-1 / 40320 + (1 / 3628800) * t) * t) * t) * t,
+                1 / 6 + (-1 / 120 + (1 / 5040 + (-1 / 362880 + (1 / 39916800) * t) * t) * t) * t,
+                -1 / 12 + (1 / 180 + (-1 / 6720 + (1 / 453600 + (-1 / 47900160) * t) * t) * t) * t,
+                -1 / 60 + (1 / 1260 + (-1 / 60480 + (1 / 4989600 + (-1 / 622702080) * t) * t) * t) * t)
+    th = math.sqrt(t)
+    s, c = math.sin(th), math.cos(th)
+    th2 = th * th
+    th4 = th2 * th2
+    return (s / th, (1 - c) / th2, (th - s) / (th2 * th), (th * s - 2 + 2 * c) / th4,
+            ((1 - c) * th - 3 * th + 3 * s) / (th4 * th))
+
+
+@_jit
+def _unit_transform(S, A, Bc, px, py, t, ell, U):  # pragma: no cover (compiled)
+    """hybrid_arm._unit_transforms of one unit (with the end point of _chain_from_units) into U (4, 4)."""
+    Apx, Apy = A * px, A * py
+    U[0, 0] = 1.0 - Apy * py
+    U[0, 1] = Apx * py
+    U[1, 0] = Apx * py
+    U[0, 2] = S * py
+    U[1, 1] = 1.0 - Apx * px
+    U[1, 2] = -S * px
+    U[2, 0] = -S * py
+    U[2, 1] = S * px
+    U[2, 2] = 1.0 - A * t
+    U[0, 3] = ell * A * py
+    U[1, 3] = -ell * A * px
+    U[2, 3] = ell * (1.0 - Bc * t)
+    U[3, 0] = 0.0
+    U[3, 1] = 0.0
+    U[3, 2] = 0.0
+    U[3, 3] = 1.0
+
+
+@_jit
+def _matmul4(a, b, out):  # pragma: no cover (compiled)
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j] + a[i, 3] * b[3, j]
+
+
+@_jit
+def chain(phi, ell, T, U):  # pragma: no cover (compiled)
+    """hybrid_arm._chain_from_units of one problem: disk frames T (n+1, 4, 4) of φ (k,) in the base
+    frame (``U`` (4, 4) scratch)."""
+    n = T.shape[0] - 1
+    for i in range(4):
+        for j in range(4):
+            T[0, i, j] = 1.0 if i == j else 0.0
+    for j in range(n):
+        px, py = phi[2 * j], phi[2 * j + 1]
+        t = px * px + py * py
+        S, A, Bc, _, _ = arc_coefficients(t)
+        _unit_transform(S, A, Bc, px, py, t, ell, U)
+        _matmul4(T[j], U, T[j + 1])
+
+
+# ------------------------------------------------------------------------------------------
+# the residual (hybrid_arm._PCCStatics.residual and _external)
+# ------------------------------------------------------------------------------------------
+
+
+@_jit
+def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
+             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, out):  # pragma: no cover
+    """(*) of one problem at φ (k,) into ``out`` (k,), N·mm; ``T`` (n+1, 4, 4), ``U`` (4, 4) and
+    ``ext`` (n, 6) are scratch (the chain and the external loads)."""
+    n, m = unit_tensions.shape
+    if loaded:
+        chain(phi, ell, T, U)
+        # moments of the distal weights about the base frame's origin, then about disk j−1
+        mx_acc = 0.0
+        mz_acc = 0.0
+        Rn = T[n]
+        cx = Rn[0, 3] + Rn[0, 0] * centroid_local[0] + Rn[0, 1] * centroid_local[1] + Rn[0, 2] * centroid_local[2]
+        cz = Rn[2, 3] + Rn[2, 0] * centroid_local[0] + Rn[2, 1] * centroid_local[1] + Rn[2, 2] * centroid_local[2]
+        tx = Rn[0, 3] + Rn[0, 0] * tip_local[0] + Rn[0, 1] * tip_local[1] + Rn[0, 2] * tip_local[2]
+        ty = Rn[1, 3] + Rn[1, 0] * tip_local[0] + Rn[1, 1] * tip_local[1] + Rn[1, 2] * tip_local[2]
+        tz = Rn[2, 3] + Rn[2, 0] * tip_local[0] + Rn[2, 1] * tip_local[1] + Rn[2, 2] * tip_local[2]
+        c0 = ty * tip_force[2] - tz * tip_force[1] + tip_couple[0]
+        c1 = tz * tip_force[0] - tx * tip_force[2] + tip_couple[1]
+        c2 = tx * tip_force[1] - ty * tip_force[0] + tip_couple[2]
+        c0 += wrist_weight * cz
+        c2 -= wrist_weight * cx
+        Fx, Fz = tip_force[0], tip_force[2]
+        for j in range(n - 1, -1, -1):
+            mx_acc += disk_weight[j] * T[j + 1, 2, 3]
+            mz_acc += disk_weight[j] * T[j + 1, 0, 3]
+            Fy = distal_fy[j]
+            q0, q1, q2 = T[j, 0, 3], T[j, 1, 3], T[j, 2, 3]
+            Mx = mx_acc + c0 - (q1 * Fz - q2 * Fy)
+            My = c1 - (q2 * Fx - q0 * Fz)
+            Mz = -mz_acc + c2 - (q0 * Fy - q1 * Fx)
+            Rb = T[j]
+            for a in range(3):
+                ext[j, 3 + a] = Mx * Rb[0, a] + My * Rb[1, a] + Mz * Rb[2, a]
+                if lateral:
+                    ext[j, a] = Fx * Rb[0, a] + Fy * Rb[1, a] + Fz * Rb[2, a]
+                else:
+                    ext[j, a] = Fy * Rb[1, a]
+    for j in range(n):
+        px, py = phi[2 * j], phi[2 * j + 1]
+        t = px * px + py * py
+        S, A, Bc, A1, B1 = arc_coefficients(t)
+        Apx, Apy = A * px, A * py
+        one_Bt = 1.0 - Bc * t
+        pux, puy, puz = ell * Apy, -ell * Apx, ell * one_Bt
+        E = Apx * Apx + Apy * Apy + S * one_Bt
+        pp = pux * pux + puy * puy + puz * puz
+        a2 = 2.0 * r * r * A
+        b2 = 2.0 * r * ell * E
+        k0 = k1 = k2 = k3 = k4 = k5 = 0.0
+        for s in range(m):
+            w = py * w_coef[0, s] + px * w_coef[1, s]
+            g = unit_tensions[j, s] / math.sqrt(pp + w * (a2 * w - b2))
+            k0 += g * sum_coef[s, 0]
+            k1 += g * sum_coef[s, 1]
+            k2 += g * sum_coef[s, 2]
+            k3 += g * sum_coef[s, 3]
+            k4 += g * sum_coef[s, 4]
+            k5 += g * sum_coef[s, 5]
+        q = r * (k2 * px - k1 * py)
+        fx, fy, fz = k0 * pux + Apy * q, k0 * puy - Apx * q, k0 * puz + S * q
+        rS = r * S
+        az = k1 * puz + rS * (k4 * px - k3 * py)
+        bz = k2 * puz + rS * (k5 * px - k4 * py)
+        ay = k1 * puy + r * Apx * (k3 * py - k4 * px)
+        bx = k2 * pux + r * Apy * (k5 * px - k4 * py)
+        mx, my, mz = -r * bz, r * az, -r * (ay - bx)
+        fx, fy, fz = -fx, -fy, -fz
+        if loaded:
+            fx, fy, fz = fx + ext[j, 0], fy + ext[j, 1], fz + ext[j, 2]
+            mx, my, mz = mx + ext[j, 3], my + ext[j, 4], mz + ext[j, 5]
+        nx = mx - (puy * fz - puz * fy)
+        ny = my - (puz * fx - pux * fz)
+        nz = mz - (pux * fy - puy * fx)
+        Bxy = Bc * px * py
+        A1xy = A1 * px * py
+        dz = -(B1 * t + 2.0 * Bc)
+        Qx = ((1.0 - Bc * py * py) * nx + Bxy * ny - Apy * nz
+              + ell * (A1xy * fx - (A + A1 * px * px) * fy + dz * px * fz))
+        Qy = (Bxy * nx + (1.0 - Bc * px * px) * ny + Apx * nz
+              + ell * ((A + A1 * py * py) * fx - A1xy * fy + dz * py * fz))
+        out[2 * j] = stiffness[j] * px - Qx
+        out[2 * j + 1] = stiffness[j] * py - Qy
+
+
+# ------------------------------------------------------------------------------------------
+# linear algebra of the quasi-Newton iteration (_inverse, _newton_step, _broyden_update)
+# ------------------------------------------------------------------------------------------
+
+
+@_jit
+def _inverse(J, H):  # pragma: no cover (compiled)
+    """H = J⁻¹ (LAPACK's, as np.linalg.inv); the pseudo-inverse where J is singular (hybrid_arm._inverse)."""
+    k = J.shape[0]
+    # a singular J makes LU meet an exact zero pivot, which np.linalg.inv reports; find it first
+    # (partial pivoting on a copy) so that no exception crosses the compiled loop
+    LU = J.copy()
+    singular = False
+    for c in range(k):
+        p = c
+        best = abs(LU[c, c])
+        for i in range(c + 1, k):
+            if abs(LU[i, c]) > best:
+                best = abs(LU[i, c])
+                p = i
+        if not best > 0.0:
+            singular = True
+            break
+        if p != c:
+            for j in range(k):
+                LU[c, j], LU[p, j] = LU[p, j], LU[c, j]
+        for i in range(c + 1, k):
+            f = LU[i, c] / LU[c, c]
+            for j in range(c + 1, k):
+                LU[i, j] -= f * LU[c, j]
+            LU[i, c] = 0.0
+    if not np.all(np.isfinite(J)):  # np.linalg.inv gives NaN there (numba's refuses the input)
+        H[:, :] = np.nan
+    elif singular:
+        H[:, :] = np.linalg.pinv(J)
+    else:
+        H[:, :] = np.linalg.inv(J)
+
+
+@_jit
+def _newton_step(H, r, dx):  # pragma: no cover (compiled)
+    """dx = −H r scaled so that no unit's rotation vector moves by more than _MAX_STEP (0 if not finite)."""
+    k = r.shape[0]
+    big = 0.0
+    finite = True
+    for i in range(k):
+        acc = 0.0
+        for j in range(k):
+            acc += H[i, j] * r[j]
+        dx[i] = -acc
+        if math.isfinite(dx[i]):
+            big = max(big, abs(dx[i]))
+        else:
+            finite = False
+    if not finite:
+        dx[:] = 0.0
+        return
+    scale = _MAX_STEP / max(big, _MAX_STEP)
+    for i in range(k):
+        dx[i] *= scale
+
+
+@_jit
+def _broyden_update(H, s, y):  # pragma: no cover (compiled)
+    """Broyden's good update of the inverse estimate H in place (Sherman-Morrison); skipped when near-singular."""
+    k = s.shape[0]
+    Hy = np.zeros(k)
+    sH = np.zeros(k)
+    for i in range(k):
+        for j in range(k):
+            Hy[i] += H[i, j] * y[j]
+            sH[j] += s[i] * H[i, j]
+    denom = 0.0
+    ns = 0.0
+    nh = 0.0
+    for i in range(k):
+        denom += s[i] * Hy[i]
+        ns += s[i] * s[i]
+        nh += Hy[i] * Hy[i]
+    if not abs(denom) > 1e-12 * math.sqrt(ns) * math.sqrt(nh):
+        return
+    coef = 1.0 / denom
+    for i in range(k):
+        a = (s[i] - Hy[i]) * coef
+        for j in range(k):
+            H[i, j] += a * sH[j]
+
+
+@_jit
+def _norm(v):  # pragma: no cover (compiled)
+    acc = 0.0
+    for x in v:
+        acc += x * x
+    return math.sqrt(acc)
+
+
+@_jit
+def _max_abs(v):  # pragma: no cover (compiled)
+    out = 0.0
+    for x in v:
+        out = max(out, abs(x))
+    return out
+
+
+@_jit
+def _all_finite(v):  # pragma: no cover (compiled)
+    for x in v:
+        if not math.isfinite(x):
+            return False
+    return True
+
+
+# ------------------------------------------------------------------------------------------
+# the wrist (hybrid_arm.wrist_kinematics on the distal disk's own frame)
+# ------------------------------------------------------------------------------------------
+
+
+@_jit
+def _dh(theta, d, a, alpha, out):  # pragma: no cover (compiled)
+    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = ct, -st * ca, st * sa, a * ct
+    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = st, ct * ca, -ct * sa, a * st
+    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = 0.0, sa, ca, d
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@_jit
+def wrist_local(pitch, roll, grip, link, jaw, wrist_length, wrist_base, tip_rot, T1, T2, tip, jaws,
+                centroid):  # pragma: no cover (compiled)
+    """The wrist's pitch and roll frames T1, T2, tip frame (4, 4), jaw points (2, 3) and centroid (3,)
+    on the distal disk's frame (wrist_kinematics(I, ...))."""
+    dh = np.empty((4, 4))
+    _dh(pitch + _HALF_PI, 0.0, 0.0, _HALF_PI, dh)
+    _matmul4(wrist_base, dh, T1)
+    _dh(roll, link, 0.0, _HALF_PI, dh)
+    _matmul4(T1, dh, T2)
+    half = grip / 2.0
+    ca, sa = jaw * math.cos(half), jaw * math.sin(half)
+    for i in range(3):
+        for j in range(3):
+            tip[i, j] = T2[i, 0] * tip_rot[0, j] + T2[i, 1] * tip_rot[1, j] + T2[i, 2] * tip_rot[2, j]
+        along = ca * T2[i, 1]
+        across = sa * T2[i, 0]
+        tip[i, 3] = T2[i, 3] + along
+        jaws[0, i] = T2[i, 3] + along - across
+        jaws[1, i] = T2[i, 3] + along + across
+        centroid[i] = T1[i, 3] + 0.5 * wrist_length * T1[i, 2]
+        tip[3, i] = 0.0
+    tip[3, 3] = 1.0
+
+
+# ------------------------------------------------------------------------------------------
+# the solve of one problem (hybrid_arm._newton_batch) and the batch
+# ------------------------------------------------------------------------------------------
+
+
+@_jit
+def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
+              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter):  # pragma: no cover (compiled)
+    """_newton_batch for one problem: iterates φ (k,) and H (k, k) in place; returns (max |r|, iterations)."""
+    n = unit_tensions.shape[0]
+    k = 2 * n
+    loaded = wrist_weight != 0.0
+    for j in range(n):
+        loaded = loaded or disk_weight[j] != 0.0
+    for a in range(3):
+        loaded = loaded or tip_force[a] != 0.0 or tip_couple[a] != 0.0
+    lateral = tip_force[0] != 0.0 or tip_force[2] != 0.0
+    T = np.empty((n + 1, 4, 4))
+    U = np.empty((4, 4))
+    ext = np.empty((n, 6))
+    has_h = _all_finite(H.ravel())
+    r_ = np.empty(k)
+    rn = np.empty(k)
+    dx = np.empty(k)
+    xt = np.empty(k)
+    residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
+             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, r_)
+    if not _all_finite(r_):
+        return math.inf, 0
+    res = _max_abs(r_)
+    iters = 0
+    J = np.empty((k, k))
+    Fc = np.empty(k)
+    for _ in range(max_iter):
+        if not res > tol:
+            break
+        iters += 1
+        norm0 = _norm(r_)
+        refresh = not has_h
+        if has_h:  # a step with the estimated inverse Jacobian
+            _newton_step(H, r_, dx)
+            for i in range(k):
+                xt[i] = phi[i] + dx[i]
+            residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
+                     tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, rn)
+            if _all_finite(rn) and _norm(rn) < 0.5 * norm0:
+                _broyden_update(H, dx, rn - r_)
+                phi[:] += dx
+                r_[:] = rn
+                res = _max_abs(rn)
+            else:
+                refresh = True
+        if refresh:  # a fresh Jacobian and a line search
+            for c in range(k):  # _fd_jacobian
+                xt[:] = phi
+                xt[c] = phi[c] + _FD_STEP
+                residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight,
+                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, Fc)
+                for i in range(k):
+                    J[i, c] = (Fc[i] - r_[i]) / _FD_STEP
+            _inverse(J, H)
+            has_h = True
+            _newton_step(H, r_, dx)
+            step = 1.0
+            found = False
+            while step >= 1.0 / 1024:
+                for i in range(k):
+                    xt[i] = phi[i] + step * dx[i]
+                residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight,
+                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, rn)
+                if _all_finite(rn) and _norm(rn) < (1.0 - 1e-4 * step) * norm0:
+                    found = True
+                    break
+                step /= 2.0
+            if not found:
+                break  # no descent along the Newton direction: give up here
+            s = step * dx
+            _broyden_update(H, s, rn - r_)
+            phi[:] += s
+            r_[:] = rn
+            res = _max_abs(rn)
+    return res, iters
+
+
+@_jit
+def _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
+                     tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot,
+                     tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
+    """Problem b of the batch: its wrist, its solve, its frames (_PCCStatics.frames)."""
+    T1 = np.empty((4, 4))
+    T2 = np.empty((4, 4))
+    tip_l = np.empty((4, 4))
+    jaws_l = np.empty((2, 3))
+    centroid = np.empty(3)
+    wrist_local(wrist[b, 0], wrist[b, 1], wrist[b, 2], link[b], jaw[b], wrist_length[b], wrist_base, tip_rot,
+                T1, T2, tip_l, jaws_l, centroid)
+    res[b], iters[b] = solve_one(phi[b], H[b], stiffness[b], unit_tensions[b], ell[b], radius[b], sum_coef, w_coef,
+                                 disk_weight[b], wrist_weight[b], tip_force[b], tip_couple[b], distal_fy[b],
+                                 tip_l[:3, 3].copy(), centroid, tol, max_iter)
+    T = frames[b]
+    chain(phi[b], ell[b], T, np.empty((4, 4)))
+    n = T.shape[0] - 1
+    for j in range(n + 1):
+        T[j, 2, 3] += base_z[b]
+    D = T[n]
+    _matmul4(D, tip_l, tip[b])
+    _matmul4(D, T1, pitch_f[b])
+    _matmul4(D, T2, roll_f[b])
+    for q in range(2):
+        for i in range(3):
+            jaws[b, q, i] = D[i, 0] * jaws_l[q, 0] + D[i, 1] * jaws_l[q, 1] + D[i, 2] * jaws_l[q, 2] + D[i, 3]
+
+
+def _outputs(phi0, H0):
+    B, k = phi0.shape
+    n = k // 2
+    return (phi0.copy(), H0.copy(), np.empty(B), np.zeros(B, dtype=np.int64), np.empty((B, n + 1, 4, 4)),
+            np.empty((B, 4, 4)), np.empty((B, 4, 4)), np.empty((B, 4, 4)), np.empty((B, 2, 3)))
+
+
+@_jit
+def _solve_serial(phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
+                  tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
+                  max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
+    for b in range(phi.shape[0]):
+        _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight,
+                         wrist_weight, tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z,
+                         wrist_base, tip_rot, tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws)
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def _solve_parallel(phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
+                    tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
+                    max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
+    for b in numba.prange(phi.shape[0]):
+        _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight,
+                         wrist_weight, tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z,
+                         wrist_base, tip_rot, tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws)
+
+
+def solve_batch(phi0, H0, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
+                tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
+                max_iter, parallel=False):
+    """Solve B problems (module docstring for the arguments); returns ``(phi (B, k), H (B, k, k),
+    res (B,), iterations (B,), disk_frames (B, n+1, 4, 4), tip_frame, pitch_frame, roll_frame
+    (B, 4, 4), jaw_points (B, 2, 3))``. ``parallel``: spread the problems over numba's threads."""
+    out = _outputs(phi0, H0)
+    fn = _solve_parallel if parallel else _solve_serial
+    fn(out[0], out[1], stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
+       tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, float(tol), int(max_iter),
+       *out[2:])
+    return out
+
+
+@_jit
+def residual_batch(phi, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
+                   tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, wrist_base,
+                   tip_rot):  # pragma: no cover (compiled)
+    """(*) of B problems at φ (B, k) (for the tests: the residual alone, against the numpy one)."""
+    B, k = phi.shape
+    n = k // 2
+    out = np.empty((B, k))
+    T = np.empty((n + 1, 4, 4))
+    U = np.empty((4, 4))
+    ext = np.empty((n, 6))
+    T1 = np.empty((4, 4))
+    T2 = np.empty((4, 4))
+    tip_l = np.empty((4, 4))
+    jaws_l = np.empty((2, 3))
+    centroid = np.empty(3)
+    for b in range(B):
+        wrist_local(wrist[b, 0], wrist[b, 1], wrist[b, 2], link[b], jaw[b], wrist_length[b], wrist_base, tip_rot,
+                    T1, T2, tip_l, jaws_l, centroid)
+        loaded = wrist_weight[b] != 0.0 or np.any(disk_weight[b] != 0.0) or np.any(tip_force[b] != 0.0) \
+            or np.any(tip_couple[b] != 0.0)
+        lateral = tip_force[b, 0] != 0.0 or tip_force[b, 2] != 0.0
+        residual(phi[b], stiffness[b], unit_tensions[b], ell[b], radius[b], sum_coef, w_coef, disk_weight[b],
+                 wrist_weight[b], tip_force[b], tip_couple[b], distal_fy[b], tip_l[:3, 3].copy(), centroid, loaded,
+                 lateral, T, U, ext, out[b])
+    return out

@@ -1,0 +1,211 @@
+"""The hybrid arm's numba engine against the numpy reference implementation.
+
+The kernel (``cj_envs/models/_hybrid_arm_kernels.py``) mirrors the PCC residual, the quasi-Newton
+iteration of ``_newton_batch`` and the frames of ``cj_envs/models/hybrid_arm.py``; these tests
+are what keep the two the same: residuals at random shapes (with every load), cold solves of
+random problems over stacked randomized params, a warm-started walk (Broyden estimates carried
+from step to step), a singular Jacobian, the fallback on a problem the iteration leaves
+unconverged, the serial and the threaded batch, and the envs on either engine. They need numba
+(the ``fast`` extra) and are skipped, saying so, without it; the engine-selection tests run
+either way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cj_envs  # noqa: F401
+from cj_envs.backends.hybrid_arm import AnalyticHybridArmBackend
+from cj_envs.models import hybrid_arm as ha
+from cj_envs.models._params import stack_params
+
+HAS_NUMBA = importlib.util.find_spec("numba") is not None
+needs_numba = pytest.mark.skipif(
+    not HAS_NUMBA, reason="numba is not installed (pip install 'cj_envs[fast]'): the numba engine is not tested"
+)
+AGREE = 1e-9  # mm / rad·mm⁻¹·mm: the engines differ by rounding only (same iteration, same steps)
+FIELDS = ("disk_frames", "tip_frame", "pitch_frame", "roll_frame", "jaw_points")
+
+
+def _kernels():
+    return pytest.importorskip("cj_envs.models._hybrid_arm_kernels")
+
+
+def _problems(n: int, seed: int = 0):
+    """n random problems: randomized params (stacked), base tensions, wrist poses, insertions, tip loads."""
+    rng = np.random.default_rng(seed)
+    nominal = ha.HybridArmParams()
+    params = [dataclasses.replace(nominal, backbone_E=nominal.backbone_E * rng.uniform(0.7, 1.3),
+                                  wiring_radius=rng.uniform(4.8, 5.2), payload_mass=rng.uniform(0.0, 20.0),
+                                  disk_mass=rng.uniform(2.0, 2.8), pitch_link_length=rng.uniform(6.0, 10.0),
+                                  backbone_diameter=rng.uniform(0.9, 1.2)) for _ in range(n)]
+    tensions = rng.uniform(0.5, 17.0, (n, nominal.n_shafts))
+    wrist = np.stack([rng.uniform(-1.5, 1.5, n), rng.uniform(-3.0, 3.0, n), rng.uniform(0.0, 1.0, n)], axis=-1)
+    return stack_params(params), tensions, wrist, rng.uniform(0.0, 60.0, n), rng.normal(scale=0.05, size=(n, 6))
+
+
+def _assert_same(a: ha.HybridArmStateBatch, b: ha.HybridArmStateBatch, atol: float = AGREE) -> None:
+    for name in FIELDS:
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol, err_msg=name)
+    np.testing.assert_allclose(a.curvatures, b.curvatures, rtol=0, atol=atol * 1e-2, err_msg="curvatures")
+    np.testing.assert_array_equal(a.converged, b.converged)
+    np.testing.assert_array_equal(a.iterations, b.iterations)
+    np.testing.assert_allclose(a.residual, b.residual, rtol=0, atol=1e-9)
+
+
+@needs_numba
+def test_residual_matches_numpy_with_every_load():
+    K = _kernels()
+    params, tensions, wrist, _, load = _problems(40, seed=1)
+    rng = np.random.default_rng(2)
+    n = params.n_units
+    phi = rng.normal(scale=0.15, size=(40, n, 2))
+    phi[:5] *= 4.0  # the closed forms of the arc coefficients (θ > 0.25 rad), not only the series
+    for gravity, tip_load in ((True, load), (True, None), (False, None), (False, load[:, :3])):
+        problem = ha._PCCStatics(params, tensions, ha._as_tip_load(tip_load), gravity, wrist)
+        ref = problem.residual(phi).reshape(40, -1)
+        got = K.residual_batch(
+            phi.reshape(40, -1), np.ascontiguousarray(problem.stiffness[..., 0]),
+            np.ascontiguousarray(problem.unit_tensions), problem.ell[:, 0].copy(), problem.radius[:, 0, 0].copy(),
+            problem._sum_coef, problem._w_coef, np.ascontiguousarray(problem.disk_weight), problem.wrist_weight,
+            np.ascontiguousarray(problem.tip_force), np.ascontiguousarray(problem.tip_couple),
+            np.ascontiguousarray(problem.distal_force[..., 1]), np.ascontiguousarray(wrist),
+            ha._per_problem(params.pitch_link_length, 40), ha._per_problem(params.jaw_length, 40),
+            ha._per_problem(params.wrist_length, 40), ha._WRIST_BASE, ha._TIP_ROT_C)
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-10)
+
+
+@needs_numba
+@pytest.mark.parametrize("loads", ["gravity", "tip_load", "none"])
+def test_cold_solves_of_random_problems_agree(loads):
+    params, tensions, wrist, insertion, load = _problems(24, seed=3)
+    kw = {"gravity": loads != "none", "tip_load": load if loads == "tip_load" else None, "insertion": insertion,
+          "wrist": wrist}
+    a = ha.solve_statics_batch(tensions, params, engine="numpy", **kw)
+    b = ha.solve_statics_batch(tensions, params, engine="numba", **kw)
+    assert a.converged.all()
+    _assert_same(a, b)
+    np.testing.assert_allclose(a.inverse_jacobian, b.inverse_jacobian, rtol=1e-6, atol=1e-8)
+
+
+@needs_numba
+def test_a_warm_started_walk_agrees_step_by_step_single_and_threaded():
+    """An env-like walk, warm-started from each engine's own previous state: the Broyden
+    estimates carried over agree too (else the iteration counts would drift apart); a batch of
+    64 runs on numba's threads, a batch of 3 on the calling thread."""
+    rng = np.random.default_rng(4)
+    p = ha.HybridArmParams()
+    for size in (3, 64):
+        assert (size >= ha.PARALLEL_MIN_BATCH) == (size == 64)
+        t = np.full((size, 6), 6.0)
+        w = np.zeros((size, 3))
+        a = b = None
+        for _ in range(12):
+            t = np.clip(t + rng.uniform(-1.0, 1.0, t.shape), 2.0, 17.0)
+            w[:, :2] = np.clip(w[:, :2] + rng.uniform(-0.1, 0.1, (size, 2)), -1.5, 1.5)
+            a = ha.solve_statics_batch(t, p, wrist=w, guess=a, engine="numpy")
+            b = ha.solve_statics_batch(t, p, wrist=w, guess=b, engine="numba")
+            _assert_same(a, b)
+    # solve_statics (a batch of one) on either engine, warm-started from its HybridArmState
+    sa = sb = None
+    for _ in range(8):
+        t = np.clip(6.0 + rng.uniform(-3.0, 3.0, 6), 2.0, 17.0)
+        sa = ha.solve_statics(t, p, guess=sa, wrist=(0.3, -0.5, 0.2), insertion=12.0, engine="numpy")
+        sb = ha.solve_statics(t, p, guess=sb, wrist=(0.3, -0.5, 0.2), insertion=12.0, engine="numba")
+        np.testing.assert_allclose(sa.tip_frame, sb.tip_frame, atol=AGREE)
+        assert sa.iterations == sb.iterations and sb.converged
+
+
+@needs_numba
+def test_unconverged_problems_get_the_fallback_and_fail_alike():
+    """max_iter=1 leaves every problem unconverged by the iteration: both engines hand them to the
+    same MINPACK fallback (from starts equal to rounding) and reach the same shapes and verdicts,
+    finite. MINPACK's function counts may differ by a few: its path is sensitive to rounding."""
+    params, tensions, wrist, insertion, _ = _problems(5, seed=5)
+    a = ha.solve_statics_batch(tensions, params, wrist=wrist, insertion=insertion, max_iter=1, engine="numpy")
+    b = ha.solve_statics_batch(tensions, params, wrist=wrist, insertion=insertion, max_iter=1, engine="numba")
+    np.testing.assert_array_equal(a.converged, b.converged)
+    np.testing.assert_allclose(a.tip_frame, b.tip_frame, atol=1e-7)
+    assert np.all(b.iterations > 1)  # the fallback's function calls are counted
+    assert np.all(np.isfinite(b.tip_frame)) and np.all(np.isfinite(b.residual))
+
+
+@needs_numba
+def test_singular_jacobian_gets_the_pseudo_inverse():
+    K = _kernels()
+    rng = np.random.default_rng(6)
+    J = rng.normal(size=(6, 6))
+    H = np.empty((6, 6))
+    K._inverse(J, H)
+    np.testing.assert_allclose(H, np.linalg.inv(J), rtol=1e-12, atol=1e-12)
+    J[:, 2] = J[:, 0]  # rank 5
+    K._inverse(J, H)
+    np.testing.assert_allclose(H, np.linalg.pinv(J), rtol=1e-9, atol=1e-9)
+    J[0, 0] = np.nan
+    K._inverse(J, H)
+    assert np.isnan(H).all()
+
+
+@needs_numba
+@pytest.mark.parametrize("env_id", ["cj_envs/HybridArmReach-v0", "cj_envs/HybridArmReachGoal-v0"])
+def test_envs_give_the_same_episode_on_either_engine(env_id):
+    rollouts = []
+    for engine in ("numpy", "numba"):
+        env = gym.make(env_id, randomization="moderate", backend_kwargs={"engine": engine})
+        assert env.unwrapped.backend.engine == engine
+        obs, _ = env.reset(seed=7)
+        env.action_space.seed(7)
+        out = [obs]
+        for _ in range(25):
+            obs, reward, *_ = env.step(env.action_space.sample())
+            out.append((obs, reward))
+        rollouts.append(out)
+    flat = [np.concatenate([np.ravel(v) for v in _leaves(r)]) for r in rollouts]
+    np.testing.assert_allclose(flat[0], flat[1], rtol=0, atol=1e-7)
+
+
+def _leaves(x):
+    if isinstance(x, dict):
+        for k in sorted(x):
+            yield from _leaves(x[k])
+    elif isinstance(x, (list, tuple)):
+        for v in x:
+            yield from _leaves(v)
+    else:
+        yield np.asarray(x, dtype=float)
+
+
+@needs_numba
+def test_vector_env_on_numba_matches_the_numpy_vector_env():
+    envs = [gym.make_vec("cj_envs/HybridArmReach-v0", num_envs=40, randomization="wide",
+                         backend_kwargs={"engine": e}) for e in ("numpy", "numba")]
+    obs = [e.reset(seed=3)[0] for e in envs]
+    np.testing.assert_allclose(obs[0], obs[1], atol=1e-7)
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        action = rng.uniform(-1, 1, (40, 9)).astype(np.float32)
+        out = [e.step(action) for e in envs]
+        np.testing.assert_allclose(out[0][0], out[1][0], atol=1e-7)
+        np.testing.assert_allclose(out[0][1], out[1][1], atol=1e-7)
+        np.testing.assert_array_equal(out[0][4]["solver_failed"], out[1][4]["solver_failed"])
+
+
+def test_engine_selection_and_errors():
+    assert ha.resolve_engine("numpy") == "numpy"
+    assert ha.resolve_engine("auto") == ("numba" if HAS_NUMBA else "numpy")
+    with pytest.raises(ValueError, match="engine"):
+        ha.solve_statics(np.full(6, 3.0), engine="fortran")
+    with pytest.raises(ValueError, match="engine"):
+        AnalyticHybridArmBackend(ha.HybridArmParams(), engine="gpu")
+    with pytest.raises(ValueError, match=r"backend_kwargs\['engine'\]"):
+        gym.make("cj_envs/HybridArmReach-v0", backend_kwargs={"engine": "fast"})
+    be = AnalyticHybridArmBackend(ha.HybridArmParams(), engine="auto")
+    assert be.engine == ("numba" if HAS_NUMBA else "numpy")
+    # the Cosserat solve ignores the engine (numpy either way)
+    cos = AnalyticHybridArmBackend(ha.HybridArmParams(), kinematics="cosserat", engine="numpy")
+    assert cos.converged()
