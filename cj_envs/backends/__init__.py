@@ -72,6 +72,7 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("notched_tube", "learned", "cj_envs.backends.learned:LearnedNotchedTubeBackend", "learn"),
     ("wrist", "mujoco", "cj_envs.backends.mujoco_wrist:MujocoWristBackend", "mujoco"),
     ("notched_tube", "mujoco", "cj_envs.backends.mujoco_notched_tube:MujocoNotchedTubeBackend", "mujoco"),
+    ("hybrid_arm", "mujoco", "cj_envs.backends.mujoco_hybrid_arm:MujocoHybridArmBackend", "mujoco"),
 ]
 
 
