@@ -28,12 +28,17 @@ unloaded tube and apply ``pull_history`` in order; :meth:`tip_from_rest` settles
 state from rest and restores it.
 
 ``dynamic=True`` (``backend_kwargs``): a step advances ``control_dt`` (default 0.05 s) of
-simulated time instead of settling, so the tip sways between steps. The dynamics are the
-rescaled ones of the MJCF (each hinge an oscillator of ``omega`` with ``damping_ratio``; the
-rings' real inertia is ~1 % of the armature): the sway's time scale is the generator's choice,
-not the NiTi tube's (its real first mode is ~100 Hz, far above what a 20 Hz control step
-resolves). ``converged`` is then always True and ``solver_residual`` the unbalanced torque at the
-step's end.
+simulated time instead of settling, so the tip lags and approaches the commanded shape over a
+few steps. The dynamics are the rescaled ones of the MJCF (every hinge an oscillator of
+ω_a = √(k/a), ≈ 85 rad/s, overdamped with ζ = 2; :mod:`cj_envs.models.mjcf.notched_tube`): the
+time scale is the generator's choice, not the NiTi tube's, whose real first mode (~100 Hz) and
+ring modes (~4 kHz) need a ~20 µs timestep, not real time with the friction rule in Python.
+``converged`` is then always True and ``solver_residual`` the unbalanced torque at the step's
+end (rad of spring). The friction memory is then the tensions at the end of each control step,
+mid-motion, so a large jump of the pulls comes to rest elsewhere than one quasi-static step
+(+0.9 mm at the full +x pull from rest, measured): the stiff-wire rule holds a tension by its
+value, not by the direction the wire slides, and the transient's tensions are not the rest
+state's. A velocity-directed Coulomb rule would be the better dynamic model (not done).
 
 One env at a time: the native vector env of the tube batches the analytic backend only (use
 ``gym.make_vec(..., vectorization_mode="sync")``).
@@ -78,7 +83,7 @@ class _TubeSim:
         self.data = mujoco.MjData(m)
         self.links = int(self.mjcf.get("links_per_beam", 2))
         self.omega = float(self.mjcf.get("omega", 1000.0))
-        self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.0))
+        self.damping_ratio = float(self.mjcf.get("damping_ratio", 2.0))
         n, W = int(params.n_beams), params.n_wires
         self.n, self.W = n, W
         names = wire_names(params)
@@ -137,7 +142,7 @@ class MujocoNotchedTubeBackend:
     ``backend_kwargs``: ``links_per_beam`` (2), ``settle_tol`` (1e-7 rad), ``max_settle_steps``
     (2000), ``tip_force`` ((3,) N, base frame, at the tip, as the analytic backend's),
     ``dynamic`` (False), ``control_dt`` (0.05 s, dynamic only) and the generator's
-    ``timestep``, ``omega``, ``damping_ratio``
+    ``timestep``, ``omega``, ``damping_ratio``, ``omega_dt``
     (:func:`~cj_envs.models.mjcf.notched_tube.notched_tube_mjcf`).
     """
 
@@ -159,10 +164,10 @@ class MujocoNotchedTubeBackend:
             raise ValueError(f"backend_kwargs max_settle_steps must be >= 1, got {max_settle_steps!r}")
         if not isinstance(dynamic, bool):
             raise TypeError(f"backend_kwargs dynamic must be a bool, got {dynamic!r}")
-        unknown = set(mjcf) - {"links_per_beam", "timestep", "omega", "damping_ratio"}
+        unknown = set(mjcf) - {"links_per_beam", "timestep", "omega", "damping_ratio", "omega_dt"}
         if unknown:
             raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for backend 'mujoco' of 'notched_tube'; "
-                             "known: links_per_beam, timestep, omega, damping_ratio, settle_tol, max_settle_steps, "
+                             "known: links_per_beam, timestep, omega, damping_ratio, omega_dt, settle_tol, max_settle_steps, "
                              "tip_force, dynamic, control_dt")
         if tip_force is not None:
             try:

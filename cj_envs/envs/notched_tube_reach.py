@@ -92,10 +92,19 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
 * ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``tol``, ``max_iter``,
   ``tip_force``: a constant (3,) N force at the tip in the base frame; ``engine``: ``"auto"``
   (default: numba when installed), ``"numpy"`` or ``"numba"``, how the statics solve runs —
-  the same equilibria to within the solver tolerance),
+  the same equilibria to within the solver tolerance; ``threads``: k of numba's threads for the
+  native vector env's batch of ≥ 256 tubes, default 1, the same trajectories, paying on idle
+  cores only),
   ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array": 720×480 frames, ~8 ms
   each: the tube, its rings, the target, the episode's earlier set-points and the tip trail in
-  3D, and the hysteresis — tip x, y against the command u_x, u_y — with legends and a caption).
+  3D, and the hysteresis — tip x, y against the command u_x, u_y — with legends and a caption;
+  with ``backend="mujoco"``, MuJoCo's own 720×480 frame with the target as a green marker).
+* ``backend="mujoco"`` (the ``mujoco`` extra; :mod:`cj_envs.backends.mujoco_notched_tube`): the
+  tube as a MuJoCo hinge chain with eq. (8)'s ring friction, run to rest every step (the same
+  spaces and task; ``info`` adds ``settle_steps`` and ``settled``); ``backend_kwargs``:
+  ``links_per_beam`` (2), ``settle_tol``, ``max_settle_steps``, ``tip_force``, and
+  ``dynamic=True``: each step advances ``control_dt`` (0.05 s) of the chain's rescaled dynamics
+  instead of settling, so the tip sways.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
   a bool; a float for ``steps_per_target``) raises ``TypeError`` and one out of its range (or
   NaN, ±inf) ``ValueError``, each naming the kwarg.
@@ -414,6 +423,9 @@ class NotchedTubeReachEnv(CJEnv):
             self._record_frame_data()
         obs, clipped = self._observation(self._tip_seen, self._target, self._command, self._step)
         info["obs_clipped"] = bool(clipped)
+        settle_info = getattr(self.backend, "settle_info", None)  # backend="mujoco": its settle loop
+        if callable(settle_info):
+            info.update(settle_info())
         return obs, info["reward_dist"] + info["reward_ctrl"] + info["reward_success"], False, False, info
 
     # --- evaluation ---------------------------------------------------------------------
@@ -495,6 +507,10 @@ class NotchedTubeReachEnv(CJEnv):
     def _render_frame(self) -> np.ndarray:
         from cj_envs.rendering import set_line_3d
 
+        mujoco_render = getattr(self.backend, "render", None)
+        if self.backend_name == "mujoco" and callable(mujoco_render):
+            # MuJoCo's own 3D frame of the rest state, with the target as its green marker
+            return mujoco_render(*self._FRAME_SIZE, target=self._target)
         canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
         if not canvas.has_scene:
             self._make_scene(canvas)

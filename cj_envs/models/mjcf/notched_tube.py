@@ -52,15 +52,22 @@ Units: SI — metres, kilograms, newtons, seconds — converted from the params'
 
 Dynamics for a quasi-static model (the backend runs each control step to rest): a ring of
 0.35 g, 1.5 mm from its last hinge, has a rotational inertia of ~1e-9 kg·m² against hinge
-stiffnesses of ~0.5 N·m/rad (m = 2): natural frequencies of ~2e4 rad/s, the known instability
-of millimetre links at any usable timestep. Since only the rest state matters, every hinge gets
-an **armature** a = k/ω² that dominates its inertia (ω = ``omega``, default 1000 rad/s; the
-chain's real inertia, ~5e-6 kg·m² about the proximal beam, is 1 % of its armature) and a
-**damping** c = 2ζk/ω (``damping_ratio`` ζ, default 1.0). With ``timestep`` 1 ms, ω·dt = 1 and the
-damping integrated implicitly (``implicitfast``), each step is close to a damped Jacobi step
-towards the rest state. Neither armature nor damping changes the rest state (gravity acts on
-the real masses). Contacts are off (``<flag contact="disable"/>``: nothing touches) and there
-are no constraints.
+stiffnesses of ~0.5 N·m/rad (2 links per beam), natural frequencies of ~2e4 rad/s, the known
+instability of millimetre links; while the whole distal chain about the proximal hinge has
+~7e-6 kg·m² (~20 times more with a 30 g payload), so the modes spread over two decades and a
+settle at any one timestep crawls (measured: ~500 steps at dt = 1 ms with an armature of k/ω²,
+ω = 1000 rad/s, which the chain's own inertia then dwarfed). Since only the rest state
+matters, every hinge gets the same **armature** a = max(k/ω², 10·I_chain)
+(:func:`hinge_armature`; I_chain = :func:`chain_inertia`, payload included), which then rules
+every DOF's inertia, so each hinge is an oscillator of ω_a = √(k/a) (~85 rad/s at the
+defaults), with a **damping** c = 2ζ√(k a) (``damping_ratio`` ζ, default 2, overdamped)
+integrated implicitly (``integrator="implicitfast"``: the step solves with M + dt·D), and the
+**timestep** is ``omega_dt``/ω_a (default 3, ≈ 35 ms of model time: a number, not the tube's
+time scale). With the implicit damping a step is then close to a damped Jacobi step toward the
+rest state. Measured over 30 random pulls (2 links per beam), mean MuJoCo steps to rest:
+32 at ω_a·dt = 1, ζ = 1; 26 at 1.5, 1; 16 at 3, 1.5; 14.5 at 3, 2.5; 13 at 4, 2.5; 47 at 2, 4.
+Neither armature nor damping changes the rest state; gravity acts on the real masses.
+Contacts are off (``<flag contact="disable"/>``: nothing touches) and there are no constraints.
 
 Elements (every one named): bodies ``beam{i}_link{j}`` (j < m), ``ring{i}``, ``tip_mass``,
 ``target`` (a mocap marker for pictures); joints ``beam{i}_hinge{j}``; sites
@@ -169,6 +176,10 @@ def _v(*xs: float) -> str:
     return " ".join(f"{x:.9g}" for x in xs)
 
 
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
 def _camera(name: str, eye: np.ndarray, target: np.ndarray, up: np.ndarray, fovy: float) -> str:
     z = eye - target
     z = z / np.linalg.norm(z)
@@ -184,17 +195,18 @@ def notched_tube_mjcf(
     links_per_beam: int = 2,
     timestep: float | None = None,
     omega: float = 1000.0,
-    damping_ratio: float = 1.0,
+    damping_ratio: float = 2.0,
+    omega_dt: float = 3.0,
     model_name: str | None = None,
 ) -> str:
     """The MJCF (XML text) of one notched tube; see the module docstring for the design.
 
     ``links_per_beam`` hinges per flexible beam (≥ 1); ``omega`` rad/s (the fastest a hinge may
     oscillate) and ``damping_ratio`` the rescaled dynamics of every hinge (armature
-    :func:`hinge_armature` and damping); ``timestep`` s (default: 1/ω_a of that armature).
+    :func:`hinge_armature` and damping); ``timestep`` s (default: ``omega_dt``/ω_a, ω_a = √(k/a) of that armature).
     """
     for name, value in (("timestep", 1.0 if timestep is None else timestep), ("omega", omega),
-                        ("damping_ratio", damping_ratio)):
+                        ("damping_ratio", damping_ratio), ("omega_dt", omega_dt)):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not (
                 math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be finite and > 0, got {value!r}")
@@ -210,7 +222,7 @@ def notched_tube_mjcf(
     k = c.hinge_stiffness
     a = hinge_armature(params, c, omega)
     if timestep is None:
-        timestep = math.sqrt(a / k)  # ω_a·dt = 1
+        timestep = omega_dt * math.sqrt(a / k)
     dof = f'stiffness="{k:.9g}" armature="{a:.9g}" damping="{2 * damping_ratio * math.sqrt(k * a):.9g}"'
     thick = float(params.beam_thickness) * _MM
 
@@ -302,7 +314,7 @@ def notched_tube_mjcf(
     if c.gravity[1] > 0:
         up = -up
     cameras = [
-        _camera("side", centre + np.array([1.4, 0.35, 0.25]) * reach, centre, up, 45),
+        _camera("side", centre + 2.6 * reach * _unit(np.array([1.0, 0.0, 0.12]) + 0.5 * up), centre, up, 45),
         _camera("front", np.array([0.0, 0.0, length + 1.6 * reach]) + 0.1 * reach * up,
                 np.array([0.0, 0.0, length]), up, 50),
         _camera("top", centre + 2.2 * reach * up + np.array([0.0, 0.0, 1e-6]), centre,
@@ -319,6 +331,8 @@ def notched_tube_mjcf(
         '    <flag contact="disable"/>',
         "  </option>",
         f'  <statistic center="{_v(*centre)}" extent="{1.2 * reach:.9g}"/>',
+        '  <asset><texture name="sky" type="skybox" builtin="gradient" rgb1="0.93 0.94 0.97" rgb2="0.62 0.67 0.74" '
+        'width="64" height="64"/></asset>',
         '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.4 0.4 0.4"/>'
         '<map znear="0.01"/></visual>',
         "  <worldbody>",
