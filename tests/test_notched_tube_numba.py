@@ -277,3 +277,33 @@ def test_numba_engine_without_numba_names_the_extra(monkeypatch):
         gym.make("cj_envs/NotchedTubeReach-v0", backend_kwargs={"engine": "numba"})
     env = gym.make("cj_envs/NotchedTubeReach-v0", backend_kwargs={"engine": "auto"})
     assert env.unwrapped.backend.engine == "numpy"
+
+
+@needs_numba
+def test_threads_give_the_bits_of_one_thread():
+    """A batch solved on numba's threads (chunks of elements, stacked randomized params, warm
+    starts from the previous state) gives the very bits of the one-thread kernel."""
+    rng = np.random.default_rng(13)
+    n = 300
+    rand = Randomizer.from_arg("wide", nt.NotchedTubeParams(), "NotchedTubeReach")
+    params = stack_params([rand.sample(rng)[0] for _ in range(n)])
+    one = many = None
+    for _ in range(2):
+        pulls = rng.uniform(0.0, 12.0, (n, 4)) * (rng.random((n, 4)) < 0.6)
+        one = nt.solve_statics(pulls, params, one, tol=TOL, engine="numba")
+        many = nt.solve_statics(pulls, params, many, tol=TOL, engine="numba", threads=2)
+        for name in STATE_FIELDS + ("residual", "converged", "slip", "inflection_points"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(many, name), err_msg=name)
+        assert one.iterations == many.iterations
+    tubes = AnalyticNotchedTubeBatch(nt.NotchedTubeParams(), 4, engine="numba", threads=2)
+    assert tubes.threads == 2
+
+
+def test_threads_are_checked():
+    with pytest.raises(ValueError, match="threads=2 needs engine='numba'"):
+        gym.make("cj_envs/NotchedTubeReach-v0", backend_kwargs={"engine": "numpy", "threads": 2})
+    for bad, err in ((0, ValueError), (2.0, TypeError), (False, TypeError)):
+        with pytest.raises(err, match="backend_kwargs: threads must be an integer >= 1"):
+            gym.make("cj_envs/NotchedTubeReach-v0", backend_kwargs={"threads": bad})
+    with pytest.raises(ValueError, match="solve_statics: threads"):
+        nt.solve_statics(np.zeros(4), threads=3)

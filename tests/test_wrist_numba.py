@@ -199,3 +199,37 @@ def test_numba_engine_without_numba_names_the_extra(monkeypatch):
     with pytest.raises(BackendError, match=r"cj_envs\[fast\]"):
         gym.make("cj_envs/WristSuture-v0", backend_kwargs={"engine": "numba"})
     assert gym.make("cj_envs/WristSuture-v0", backend_kwargs={"engine": "auto"}).unwrapped.backend.engine == "numpy"
+
+
+@needs_numba
+@pytest.mark.parametrize("mode", ["valve", "force"])
+def test_threads_give_the_bits_of_one_thread(mode):
+    """A batch split over numba's threads (chunks of rows, stacked randomized params) steps to
+    the very bits of the one-thread kernel, and the envs' ``threads`` kwarg reaches it."""
+    from cj_envs.models._engines import parallel_chunks
+
+    rng = np.random.default_rng(11)
+    n = 700
+    assert parallel_chunks(n, 2) == 2 and parallel_chunks(n, 8) == 5 and parallel_chunks(200, 2) == 1
+    rand = Randomizer.from_arg("wide", WristParams(), "WristSuture")
+    params = stack_params([rand.sample(rng)[0] for _ in range(n)])
+    one, many = WristSimulator(params, engine="numba"), WristSimulator(params, engine="numba", threads=3)
+    q0 = np.stack([rng.uniform(-3, 3, n), rng.uniform(0.0, 0.9, n) * np.asarray(params.theta_max)], axis=-1)
+    a, c = one.rest_state(q0), many.rest_state(q0)
+    for cmd in _commands(rng, (n, 4), mode, 12):
+        one.advance_in_place(a, cmd, 20, mode=mode)
+        many.advance_in_place(c, cmd, 20, mode=mode)
+    for f in FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(c, f), err_msg=f)
+    env = gym.make("cj_envs/WristSuture-v0", backend_kwargs={"engine": "numba", "threads": 2}).unwrapped
+    assert env.backend.threads == 2 and env.backend._sim.threads == 2
+
+
+def test_threads_are_checked():
+    with pytest.raises(ValueError, match="threads=2 needs engine='numba'"):
+        gym.make("cj_envs/WristSuture-v0", backend_kwargs={"engine": "numpy", "threads": 2})
+    for bad, err in ((0, ValueError), (1.5, TypeError), (True, TypeError), ("2", TypeError)):
+        with pytest.raises(err, match="backend_kwargs: threads must be an integer >= 1"):
+            gym.make("cj_envs/WristSuture-v0", backend_kwargs={"threads": bad})
+    with pytest.raises(ValueError, match="WristSimulator: threads"):
+        WristSimulator(WristParams(), threads=2)

@@ -15,6 +15,9 @@ N = 1, so both run the same code.
 ``"numpy"``, the reference implementation; ``"numba"``, the same solve as one compiled kernel
 (``pip install 'cj_envs[fast]'``); ``"auto"`` (default), numba when it is installed. Both give
 the same equilibria to within the solver tolerance (``tests/test_notched_tube_numba.py``).
+``threads`` (numba only, default 1): a batch of at least 256 tubes is solved on that many of
+numba's threads, with the same bits as one thread; it pays on idle cores only (a chunk whose
+thread another process holds up delays the whole step).
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cj_envs.backends import Backend, BackendError
+from cj_envs.models._engines import check_threads
 from cj_envs.models.notched_tube import (
     NotchedTubeParams,
     NotchedTubeState,
@@ -115,9 +119,11 @@ class AnalyticNotchedTubeBatch:
     name = "analytic"
 
     def __init__(self, params: NotchedTubeParams, n: int, *, tol: float = 1e-9, max_iter: int = 100,
-                 tip_force=None, engine: str = "auto") -> None:
+                 tip_force=None, engine: str = "auto", threads: int = 1) -> None:
         #: "numpy" or "numba" (what ``engine`` resolved to)
         self.engine = resolve_engine(engine)
+        #: numba threads a batch's solve may use (``threads`` of the module docstring)
+        self.threads = check_threads(threads, self.engine, "backend_kwargs")
         if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
             raise TypeError(f"backend_kwargs tol must be a number (relative change of the tensions), got {tol!r}")
         if not (np.isfinite(tol) and tol > 0):
@@ -179,7 +185,7 @@ class AnalyticNotchedTubeBatch:
 
     def _solve(self, pulls, params, previous) -> NotchedTubeState:
         return solve_statics(pulls, params, previous, tol=self.tol, max_iter=self.max_iter, engine=self.engine,
-                             setup=self._setup(params, pulls.shape[0]))
+                             setup=self._setup(params, pulls.shape[0]), threads=self.threads)
 
     def _pulls(self, command, rows: int) -> np.ndarray:
         pulls = np.asarray(command, dtype=float)
@@ -233,9 +239,9 @@ class AnalyticNotchedTubeBackend:
     name = "analytic"
 
     def __init__(self, params: NotchedTubeParams, *, tol: float = 1e-9, max_iter: int = 100,
-                 tip_force=None, engine: str = "auto") -> None:
+                 tip_force=None, engine: str = "auto", threads: int = 1) -> None:
         self._batch = AnalyticNotchedTubeBatch(params, 1, tol=tol, max_iter=max_iter, tip_force=tip_force,
-                                               engine=engine)
+                                               engine=engine, threads=threads)
         self.tol, self.max_iter, self.engine = self._batch.tol, self._batch.max_iter, self._batch.engine
         self._params = params
         self._residual = 0.0

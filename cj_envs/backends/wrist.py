@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from cj_envs.backends import Backend, BackendError
+from cj_envs.models._engines import check_threads
 from cj_envs.models.pneumatic_wrist import WristParams, WristSimulator, WristState, param_rows, resolve_engine
 
 __all__ = ["WristBackend", "AnalyticWristBackend"]
@@ -63,7 +64,9 @@ class AnalyticWristBackend:
     simulator's control step runs (``backend_kwargs={"engine": ...}`` of the envs): ``"numpy"``
     (the reference implementation), ``"numba"`` (the same step compiled, several times faster;
     needs ``pip install 'cj_envs[fast]'``) or ``"auto"`` (default: numba when installed, else
-    numpy). The two agree to 1e-9 (``tests/test_wrist_numba.py``). The state is updated in place
+    numpy). The two agree to 1e-9 (``tests/test_wrist_numba.py``). ``threads`` (numba only,
+    default 1) lets a vector env's batch of ≥ 256 wrists step on that many of numba's threads,
+    with the same bits (:class:`~cj_envs.models.pneumatic_wrist.WristSimulator`). The state is updated in place
     (:meth:`WristSimulator.advance_in_place`): :attr:`state` is a live view, not a snapshot.
     """
 
@@ -71,7 +74,7 @@ class AnalyticWristBackend:
     name = "analytic"
 
     def __init__(self, params: WristParams, *, control_dt: float = 0.02, sim_dt: float = 1e-3,
-                 engine: str = "auto") -> None:
+                 engine: str = "auto", threads: int = 1) -> None:
         n = round(control_dt / sim_dt)
         if n < 1 or abs(n * sim_dt - control_dt) > 1e-9:
             raise ValueError(
@@ -82,7 +85,8 @@ class AnalyticWristBackend:
         self.n_substeps = int(n)
         try:
             self.engine = resolve_engine(engine)
-            self._sim = WristSimulator(params, dt=sim_dt, engine=self.engine)
+            self.threads = check_threads(threads, self.engine, "backend_kwargs")
+            self._sim = WristSimulator(params, dt=sim_dt, engine=self.engine, threads=self.threads)
         except ImportError as exc:
             raise BackendError(f"backend 'analytic' of 'wrist': {exc}") from exc
         self._state: WristState = self._sim.rest_state()
@@ -95,7 +99,7 @@ class AnalyticWristBackend:
     def set_params(self, params: WristParams) -> None:
         if not isinstance(params, WristParams):
             raise TypeError(f"expected WristParams, got {type(params).__name__}")
-        self._sim = WristSimulator(params, dt=self.sim_dt, engine=self.engine)
+        self._sim = WristSimulator(params, dt=self.sim_dt, engine=self.engine, threads=self.threads)
 
     def reset(self, *, q: np.ndarray, rows: np.ndarray | None = None) -> None:
         q = np.asarray(q, dtype=float)

@@ -96,7 +96,9 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
   reference dict are checked alike (``reference frequency_hz``, …).
 * ``backend_kwargs``: ``{"engine": "auto" | "numpy" | "numba"}`` picks how the simulator runs
   its control step (default ``"auto"``: the compiled numba kernel when numba is installed,
-  ``pip install 'cj_envs[fast]'``, else the numpy reference; the two agree to 1e-9).
+  ``pip install 'cj_envs[fast]'``, else the numpy reference; the two agree to 1e-9);
+  ``"threads": k`` (numba only, default 1): the native vector env's batch (≥ 256 envs) steps
+  on k of numba's threads, with the same trajectories; it pays on idle cores only.
 
 ## Version History
 

@@ -3,7 +3,8 @@
 numba is optional (``pip install 'cj_envs[fast]'``); this module imports it at the top and is
 imported only when the numba engine is asked for (or ``engine="auto"`` finds numba installed).
 
-:func:`solve_batch` solves every element of a batch, one element at a time in scalar loops. It
+:func:`solve_batch` solves every element of a batch, one element at a time in scalar loops;
+:func:`solve_batch_parallel` splits the elements over numba's threads (the same bits). It
 is a *mirror* of the numpy reference in :mod:`cj_envs.models.notched_tube`, not a second model:
 each function below carries the name of the numpy function whose formulas it evaluates, in the
 same order and with the same special cases (``_ceis_tip`` and its two orbit families, the short-
@@ -617,17 +618,8 @@ def _solve_small(A, rhs, m, gamma):  # pragma: no cover (compiled)
 
 
 @_jit
-def solve_batch(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wire_radius_all, ring_length_all,
-                base_length_all, unit_t, crosses, odd, tip_force_all, weights_all, branch, tol, max_iter,
-                accelerate):  # pragma: no cover (compiled)
-    """Every element's equilibrium (module docstring for the arguments). Returns the arrays of
-    ``NotchedTubeState`` with a flat leading axis B: segment_tension, slip, beam_deflection,
-    base_curvature, inflection_points, beam_loads, ring_frames, tip_pose, backbone,
-    wire_shortening, residual, locked, and the sweeps each element took."""
-    B, W = pull.shape
-    n = unit_t.shape[1]
-    has_ext = tip_force_all.shape[0] > 0
-    nu = 4 * n
+def _outputs(B, W, n):  # pragma: no cover (compiled)
+    """The result arrays of :func:`solve_batch` for B elements (residual ∞ until solved)."""
     # results
     T_out = np.zeros((B, W, n))
     slip = np.zeros((B, W, n), dtype=np.int8)
@@ -642,6 +634,23 @@ def solve_batch(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wi
     residual_out = np.full(B, np.inf)
     locked = np.zeros(B, dtype=np.bool_)
     iterations = np.zeros(B, dtype=np.int64)
+    return (T_out, slip, defl_out, kap_out, infl_out, loads, frames, tips, backbone, shortening, residual_out,
+            locked, iterations)
+
+
+@_jit
+def _solve_range(lo, hi, out, pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wire_radius_all,
+                 ring_length_all, base_length_all, unit_t, crosses, odd, tip_force_all, weights_all, branch, tol,
+                 max_iter, accelerate):  # pragma: no cover (compiled)
+    """The equilibria of the elements ``lo … hi − 1`` into the arrays ``out`` of :func:`_outputs`.
+    Each element is solved on its own (its own work arrays' contents, no state shared between
+    elements), so any split of the batch gives the same bits."""
+    (T_out, slip, defl_out, kap_out, infl_out, loads, frames, tips, backbone, shortening, residual_out, locked,
+     iterations) = out
+    W = pull.shape[1]
+    n = unit_t.shape[1]
+    has_ext = tip_force_all.shape[0] > 0
+    nu = 4 * n
     # work arrays of one element
     u = np.empty((n, 4))
     Gu = np.empty((n, 4))
@@ -675,7 +684,7 @@ def solve_batch(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wi
     after = np.empty((n, 3))
     tip = np.empty((4, 4))
 
-    for b in range(B):
+    for b in range(lo, hi):
         Lb, EI, mu, wr = L_all[b], EI_all[b], mu_all[b], wire_radius_all[b]
         rl, bl = ring_length_all[b], base_length_all[b]
         P = pull[b]
@@ -854,8 +863,37 @@ def solve_batch(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wi
             for i in range(3):
                 backbone[b, 2 + 2 * j, i] = pos[g, i]
                 backbone[b, 3 + 2 * j, i] = after[g, i]
-    return (T_out, slip, defl_out, kap_out, infl_out, loads, frames, tips, backbone, shortening, residual_out,
-            locked, iterations)
+
+
+@_jit
+def solve_batch(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wire_radius_all, ring_length_all,
+                base_length_all, unit_t, crosses, odd, tip_force_all, weights_all, branch, tol, max_iter,
+                accelerate):  # pragma: no cover (compiled)
+    """Every element's equilibrium (module docstring for the arguments), on the calling thread.
+    Returns the arrays of ``NotchedTubeState`` with a flat leading axis B: segment_tension, slip,
+    beam_deflection, base_curvature, inflection_points, beam_loads, ring_frames, tip_pose,
+    backbone, wire_shortening, residual, locked, and the sweeps each element took."""
+    B, W = pull.shape
+    out = _outputs(B, W, unit_t.shape[1])
+    _solve_range(0, B, out, pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wire_radius_all,
+                 ring_length_all, base_length_all, unit_t, crosses, odd, tip_force_all, weights_all, branch, tol,
+                 max_iter, accelerate)
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def solve_batch_parallel(pull, memory, tension0, defl0, kappa0, L_all, EI_all, mu_all, wire_radius_all,
+                         ring_length_all, base_length_all, unit_t, crosses, odd, tip_force_all, weights_all, branch,
+                         tol, max_iter, accelerate, n_chunks):  # pragma: no cover (compiled)
+    """:func:`solve_batch` with the elements split into ``n_chunks`` contiguous chunks solved on
+    numba's threads: the same bits (each element is solved on its own)."""
+    B, W = pull.shape
+    out = _outputs(B, W, unit_t.shape[1])
+    for c in numba.prange(n_chunks):
+        _solve_range(c * B // n_chunks, (c + 1) * B // n_chunks, out, pull, memory, tension0, defl0, kappa0, L_all,
+                     EI_all, mu_all, wire_radius_all, ring_length_all, base_length_all, unit_t, crosses, odd,
+                     tip_force_all, weights_all, branch, tol, max_iter, accelerate)
+    return out
 
 
 @_jit

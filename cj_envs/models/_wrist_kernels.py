@@ -4,7 +4,9 @@ numba is optional (``pip install 'cj_envs[fast]'``); this module imports it at t
 imported only when the numba engine is asked for (or ``engine="auto"`` finds numba installed).
 
 :func:`advance_rows` runs the ``n_substeps`` internal steps of one control step for every env of
-a batch, in place, in scalar loops. It is a *mirror* of the numpy reference implementation, not
+a batch, in place, in scalar loops; :func:`advance_rows_parallel` does the same with the envs
+split over numba's threads (the simulator uses it for large batches, see
+``WristSimulator.PARALLEL_MIN_ROWS``). It is a *mirror* of the numpy reference implementation, not
 a second model: :func:`_substep` evaluates, line group by line group, the formulas of
 ``WristSimulator._step`` (the comments name the same groups), :func:`_force_command` those of
 ``WristSimulator._force_command``, and :func:`advance_rows` the command handling of
@@ -139,17 +141,17 @@ def _substep(k, e, b, b_dot, pressure, spool, u, dt, p_atm, p_floor):  # pragma:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def advance_rows(consts, b, b_dot, pressure, spool, integral, ref_prev, command, n_substeps, force_mode,
-                 dt, p_atm, p_floor):  # pragma: no cover (compiled)
-    """``WristSimulator.advance`` in place for every row: ``n_substeps`` internal steps with the
-    command held (valve mode) or the force reference ramped from ``ref_prev`` (force mode)."""
-    n = b.shape[0]
-    per_env = consts.shape[0] == n
+def _advance_range(lo, hi, consts, b, b_dot, pressure, spool, integral, ref_prev, command, n_substeps, force_mode,
+                   dt, p_atm, p_floor):  # pragma: no cover (compiled)
+    """``WristSimulator.advance`` in place for the rows ``lo … hi − 1``: ``n_substeps`` internal
+    steps with the command held (valve mode) or the force reference ramped from ``ref_prev``
+    (force mode). Each row is computed on its own, so any split of the rows gives the same bits."""
+    per_env = consts.shape[0] == b.shape[0]
     u = np.empty(4)
     start = np.empty(4)
     ramp = np.empty(4)
     ref = np.empty(4)
-    for e in range(n):
+    for e in range(lo, hi):
         k = consts[e] if per_env else consts[0]
         if not force_mode:
             for j in range(4):
@@ -170,3 +172,23 @@ def advance_rows(consts, b, b_dot, pressure, spool, integral, ref_prev, command,
             for j in range(4):
                 ref_prev[e, j] = ref[j]
             _substep(k, e, b, b_dot, pressure, spool, u, dt, p_atm, p_floor)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def advance_rows(consts, b, b_dot, pressure, spool, integral, ref_prev, command, n_substeps, force_mode,
+                 dt, p_atm, p_floor):  # pragma: no cover (compiled)
+    """``WristSimulator.advance`` in place for every row, on the calling thread."""
+    _advance_range(0, b.shape[0], consts, b, b_dot, pressure, spool, integral, ref_prev, command, n_substeps,
+                   force_mode, dt, p_atm, p_floor)
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def advance_rows_parallel(consts, b, b_dot, pressure, spool, integral, ref_prev, command, n_substeps, force_mode,
+                          dt, p_atm, p_floor, n_chunks):  # pragma: no cover (compiled)
+    """:func:`advance_rows` with the rows split into ``n_chunks`` contiguous chunks run on
+    numba's threads (``numba.set_num_threads``; the rows are independent, so the result is that
+    of :func:`advance_rows` bit for bit)."""
+    n = b.shape[0]
+    for c in numba.prange(n_chunks):
+        _advance_range(c * n // n_chunks, (c + 1) * n // n_chunks, consts, b, b_dot, pressure, spool, integral,
+                       ref_prev, command, n_substeps, force_mode, dt, p_atm, p_floor)

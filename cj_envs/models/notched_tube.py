@@ -200,7 +200,7 @@ from typing import ClassVar
 import numpy as np
 from scipy import integrate, special
 
-from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
+from cj_envs.models._engines import ENGINES, check_threads, load_kernels, parallel_chunks, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -1255,6 +1255,7 @@ def solve_statics(
     accelerate: bool = True,
     engine: str = "numpy",
     setup: StaticsSetup | None = None,
+    threads: int = 1,
 ) -> NotchedTubeState:
     """Equilibrium of the tube under the base tensions ``wire_pull`` (..., n_wires) N.
 
@@ -1304,6 +1305,10 @@ def solve_statics(
     (they agree to within the solver tolerance on a hysteresis loop, random pulls with stacked
     randomized params and a failing element).
 
+    ``threads`` (numba only, default 1): a batch of at least 256 elements is split over that
+    many of numba's threads (:func:`~cj_envs.models._engines.parallel_chunks`); each element is
+    solved on its own, so the bits are those of ``threads=1``.
+
     ``setup``: what the solve derives from ``params`` and ``tip_force`` before it iterates
     (:func:`prepare_statics`); a caller that solves the same params every step (a backend)
     prepares it once and passes it, and ``tip_force`` is then that setup's.
@@ -1345,8 +1350,10 @@ def solve_statics(
         defl[..., 0] = L[:, None]
         kap = np.zeros((B, n))
         T0 = np.where(crosses, P[:, :, None], 0.0)
-    if resolve_engine(engine) == "numba":
-        return _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate)
+    engine = resolve_engine(engine)
+    threads = check_threads(threads, engine, "solve_statics")
+    if engine == "numba":
+        return _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate, threads)
 
     # the results, filled as elements converge (or at the end)
     out = {
@@ -1509,7 +1516,8 @@ def _kernel_array(a, dtype=None):
     return np.array(a, dtype=dtype, order="C")
 
 
-def _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate) -> NotchedTubeState:
+def _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, accelerate,
+                 threads=1) -> NotchedTubeState:
     """:func:`solve_statics` from its checked inputs on the numba engine: the kernel solves
     every element (the sweep loop above, mirrored) and returns the state's arrays."""
     kern = _numba_kernels()
@@ -1522,12 +1530,13 @@ def _solve_numba(pull, setup, P, memory, defl, kap, T0, branch, tol, max_iter, a
         tip_force, weights = np.zeros((0, 3)), np.zeros((0, n, 3))
     else:
         tip_force, weights = f64(ext[0]), f64(ext[1])
+    args = (f64(P), f64(memory), f64(T0), f64(defl), f64(kap), f64(setup.L), f64(setup.EI), f64(setup.mu),
+            f64(setup.wire_radius), f64(setup.ring_length), f64(setup.base_length), f64(setup.unit_t),
+            f64(setup.crosses), f64(setup.odd), tip_force, weights, kern.BRANCH_CODES[branch], float(tol), max_iter,
+            bool(accelerate))
+    chunks = parallel_chunks(B, threads)
     (T, slip, beam_defl, kap_out, n_infl, loads, frames, tip, backbone, shortening, residual, locked,
-     iters) = kern.solve_batch(
-        f64(P), f64(memory), f64(T0), f64(defl), f64(kap), f64(setup.L), f64(setup.EI), f64(setup.mu),
-        f64(setup.wire_radius), f64(setup.ring_length), f64(setup.base_length), f64(setup.unit_t),
-        f64(setup.crosses), f64(setup.odd), tip_force,
-        weights, kern.BRANCH_CODES[branch], float(tol), max_iter, bool(accelerate))
+     iters) = kern.solve_batch_parallel(*args, chunks) if chunks > 1 else kern.solve_batch(*args)
     return NotchedTubeState(
         wire_pull=pull.copy(),
         segment_tension=T.reshape(lead + (W, n)),

@@ -69,7 +69,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
+from cj_envs.models._engines import ENGINES, check_threads, load_kernels, parallel_chunks, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -421,15 +421,22 @@ class WristSimulator:
     ``"auto"`` picks numba when it is importable, else numpy. The kernel is kept equal to the
     numpy code by ``tests/test_wrist_numba.py`` (the two agree to 1e-9 over random command
     sequences, stacked randomized params, both modes and the hard stop): a change to the
-    physics here must be made there too, and that test is what shows it was.
+    physics here must be made there too, and that test is what shows it was. ``threads`` > 1
+    (numba only) splits a batch of at least 256 envs over that many of numba's threads
+    (:func:`~cj_envs.models._engines.parallel_chunks`); each env is computed alone, so the bits
+    are those of ``threads=1``. It pays on idle cores only: on cores other processes keep busy,
+    a chunk whose thread is descheduled holds up the whole step.
     """
 
     ENGINES: ClassVar[tuple[str, ...]] = ENGINES
 
-    def __init__(self, params: WristParams = WristParams(), dt: float = 1e-3, *, engine: str = "numpy") -> None:
+    def __init__(self, params: WristParams = WristParams(), dt: float = 1e-3, *, engine: str = "numpy",
+                 threads: int = 1) -> None:
         if not (0.0 < dt <= 2e-3):
             raise ValueError(f"internal step dt = {dt} s must be in (0, 2e-3]")
         self.engine = resolve_engine(engine)
+        #: numba threads a batch's step may use (``engine="numba"``; 1: the calling thread only)
+        self.threads = check_threads(threads, self.engine, "WristSimulator")
         self._kernels = None if self.engine == "numpy" else _numba_kernels()
         self._kernel_consts: dict[int, np.ndarray] = {}
         self._kernel_rows: tuple | None = None  # (state, n, constants, 2-D views) of the last state stepped
@@ -810,7 +817,13 @@ class WristSimulator:
         cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=float)
         if cmd.shape != state.spool.shape or cmd.dtype != np.float64 or not cmd.flags.c_contiguous:
             cmd = np.array(np.broadcast_to(np.asarray(cmd, dtype=float), state.spool.shape))
-        self._kernels.advance_rows(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM, _P_FLOOR)
+        chunks = parallel_chunks(n, self.threads)
+        if chunks > 1:
+            self._kernels.advance_rows_parallel(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM,
+                                                _P_FLOOR, chunks)
+        else:
+            self._kernels.advance_rows(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM,
+                                       _P_FLOOR)
 
 
 def _numba_kernels():
