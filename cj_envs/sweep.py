@@ -46,7 +46,8 @@ class Job:
     """One train + evaluate job. ``n_timesteps`` None: the config's budget; ``conf_file`` None:
     ``configs/<algo>.yml``; ``env_kwargs`` go to training and (less ``randomization``) to the
     evaluation; ``hyperparams`` override config entries; ``eval_freq`` (env steps) writes the
-    run's learning curve (``evaluations.jsonl``)."""
+    run's learning curve (``evaluations.jsonl``, ``eval_episodes`` episodes a point);
+    ``n_episodes`` None: the final evaluation runs the env's protocol, else that many of its episodes."""
 
     env_id: str
     algo: str
@@ -57,6 +58,7 @@ class Job:
     hyperparams: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     eval_freq: int | None = None
     eval_episodes: int = 10
+    n_episodes: int | None = None
     notes: str = ""
 
     def __post_init__(self) -> None:
@@ -69,6 +71,9 @@ class Job:
         if self.n_timesteps is not None and (isinstance(self.n_timesteps, bool) or not isinstance(
                 self.n_timesteps, int) or self.n_timesteps < 1):
             raise ValueError(f"Job: n_timesteps must be an int >= 1 or None, got {self.n_timesteps!r}")
+        if self.n_episodes is not None and (isinstance(self.n_episodes, bool) or not isinstance(
+                self.n_episodes, int) or self.n_episodes < 1):
+            raise ValueError(f"Job: n_episodes must be an int >= 1 or None, got {self.n_episodes!r}")
         for name in ("env_kwargs", "hyperparams"):
             if not isinstance(getattr(self, name), Mapping):
                 raise ValueError(f"Job: {name} must be a mapping, got {getattr(self, name)!r}")
@@ -77,7 +82,8 @@ class Job:
         """A short hash of what the job computes (not of its notes or its learning-curve spacing)."""
         blob = json.dumps({"env_id": self.env_id, "algo": self.algo, "seed": self.seed,
                            "n_timesteps": self.n_timesteps, "conf_file": self.conf_file,
-                           "env_kwargs": dict(self.env_kwargs), "hyperparams": dict(self.hyperparams)},
+                           "env_kwargs": dict(self.env_kwargs), "hyperparams": dict(self.hyperparams),
+                           **({"n_episodes": self.n_episodes} if self.n_episodes is not None else {})},
                           sort_keys=True, default=str)
         return hashlib.sha1(blob.encode()).hexdigest()[:10]
 
@@ -125,7 +131,7 @@ def run_job(job: Job, log_dir: str | Path = "runs/sweep", *, num_threads: int | 
     run = open_run(run_dir)
     agent = load_agent(run)
     eval_kwargs = {k: v for k, v in run.env_kwargs.items() if k != "randomization"}
-    result = evaluate(run.env_id, agent, env_kwargs=eval_kwargs)
+    result = evaluate(run.env_id, agent, n_episodes=job.n_episodes, env_kwargs=eval_kwargs)
     spent = train_time(run_dir) or {"num_timesteps": run.num_timesteps, "wall_s": float("nan")}
     summary = result.summary
     n = int(summary.pop("n_episodes"))
