@@ -43,17 +43,17 @@ def cross_validate(params: NotchedTubeParams, histories: list[list[np.ndarray]],
     """Each history's last tip, MuJoCo vs analytic (each history applied from rest, in order)."""
     be = MujocoNotchedTubeBackend(params, links_per_beam=links)
     tips, an_tips, steps, failed = [], [], [], 0
-    t0 = time.perf_counter()
-    n_eq = 0
+    elapsed, n_eq = 0.0, 0
     for history in histories:
         be.reset()
         for pulls in history:
+            t0 = time.perf_counter()
             be.step(pulls)
+            elapsed += time.perf_counter() - t0
             steps.append(be.settle_info()["settle_steps"])
             failed += not be.converged()
             n_eq += 1
         tips.append(be.tip_position())
-    elapsed = time.perf_counter() - t0
     for history in histories:
         state = None
         for pulls in history:

@@ -135,6 +135,89 @@ def _camera(name: str, eye: np.ndarray, target: np.ndarray, fovy: float) -> str:
     return f'<camera name="{name}" pos="{_v(*eye)}" xyaxes="{_v(*x, *y)}" fovy="{fovy:g}"/>'
 
 
+class _Writer:
+    """Indented XML lines with a body stack."""
+
+    def __init__(self, depth: int = 2) -> None:
+        self.lines: list[str] = []
+        self.depth = depth
+
+    def add(self, text: str) -> None:
+        self.lines.append("  " * self.depth + text)
+
+    def open_body(self, text: str) -> None:
+        self.add(text)
+        self.depth += 1
+
+    def close_body(self) -> None:
+        self.depth -= 1
+        self.add("</body>")
+
+
+def _dof(k: float, omega: float, damping_ratio: float) -> str:
+    return f'stiffness="{k:.9g}" armature="{k / omega**2:.9g}" damping="{2 * damping_ratio * k / omega:.9g}"'
+
+
+def _write_chain(w: _Writer, params: HelicalJointParams, c: ChainConstants, *, prefix: str,
+                 cables: list[tuple[str, float, float, bool]], site_names: dict[str, list[str]],
+                 omega: float, damping_ratio: float, tip_site: str, mass_at_tip: bool) -> int:
+    """The bodies of one joint's chain (module docstring) into ``w``, left open (returns how many
+    to close). ``cables``: (tendon name, x, y, ends here) of every cable through this joint, in its
+    frame; each gets a site δ before and after every ball joint (appended to ``site_names``), those
+    that end here a termination at the joint's end face, the others a site there to run on.
+    Names: ``{prefix}base``, ``{prefix}link{i}``, ``{prefix}bend{i}``, ``{prefix}axial{i}``,
+    ``{cable}_{prefix}{body}_{proximal|distal}`` and ``tip_site`` at the end face."""
+    n, h, delta = c.n_links, c.segment, c.span
+    L = params.l_0 * _MM
+    lengths = [0.5 * h] + [h] * (n - 1) + [0.5 * h]  # m, base, link1..link(n-1), link n
+    names = [f"{prefix}base"] + [f"{prefix}link{i}" for i in range(1, n + 1)]
+    coil_r = 0.5 * params.D_o * _MM
+
+    def half_inertial(length: float, pos_z: float, m: float) -> str:
+        ixx = m * (coil_r**2 / 4 + length**2 / 12)
+        izz = m * coil_r**2 / 2
+        return f'<inertial pos="0 0 {pos_z:.9g}" mass="{m:.9g}" diaginertia="{_v(ixx, ixx, izz)}"/>'
+
+    def site(name: str, x: float, y: float, z: float) -> None:
+        w.add(f'<site name="{name}" pos="{_v(x, y, z)}" size="{0.1 * _MM:g}" rgba="0.9 0.6 0.1 1"/>')
+
+    for k, (name, length) in enumerate(zip(names, lengths, strict=True)):
+        last = k == n
+        half = 0.5 * length
+        slide_k = c.axial_stiffness * (2.0 if k in (0, n) else 1.0)
+        pos = "0 0 0" if k == 0 else f"0 0 {lengths[k - 1] * 0.5:.9g}"  # from the parent's distal half
+        w.open_body(f'<body name="{name}" pos="{pos}">')
+        if k > 0:
+            w.add(f'<joint name="{prefix}bend{k}" type="ball" {_dof(c.bend_stiffness, omega, damping_ratio)}/>')
+        mass = c.coil_mass * half / L  # kg, the coil's mass spread by length over the 2n + 2 halves
+        w.add(half_inertial(half, 0.5 * half, mass))
+        w.add(f'<geom name="{name}_coil" type="cylinder" fromto="0 0 {0.02 * half:.9g} 0 0 {half:.9g}" '
+              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1" mass="0"/>')
+        if k > 0:
+            for cable, x, y, _ in cables:
+                site(f"{cable}_{name}_proximal", x, y, delta)
+                site_names[cable].append(f"{cable}_{name}_proximal")
+        w.open_body(f'<body name="{name}_distal" pos="0 0 {half:.9g}">')
+        w.add(f'<joint name="{prefix}axial{k}" type="slide" axis="0 0 1" {_dof(slide_k, omega, damping_ratio)}/>')
+        # the last body's centre of mass at the tip: a tip load (xfrc_applied, at the com) acts there
+        w.add(half_inertial(half, half if last and mass_at_tip else 0.5 * half, mass))
+        w.add(f'<geom name="{name}_distal_coil" type="cylinder" fromto="0 0 0 0 0 {0.98 * half:.9g}" '
+              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.45 0.5 0.62 1" mass="0"/>')
+        for cable, x, y, _ in cables:
+            z = half if last else half - delta  # the last link: the termination (or the way on) at the end face
+            site(f"{cable}_{name}_distal", x, y, z)
+            site_names[cable].append(f"{cable}_{name}_distal")
+        if last:
+            w.add(f'<site name="{tip_site}" pos="0 0 {half:.9g}" size="{0.3 * _MM:g}" rgba="0.8 0.1 0.1 1"/>')
+    return 2 * (n + 1)
+
+
+def _check_positive(**values: float) -> None:
+    for name, value in values.items():
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+
+
 def helical_joint_mjcf(
     params: HelicalJointParams,
     *,
@@ -157,118 +240,73 @@ def helical_joint_mjcf(
     """
     if density is None:
         density = DEFAULT_DENSITY if gravity else MASSLESS_DENSITY
-    for name, value in (("density", density), ("timestep", timestep), ("omega", omega),
-                        ("damping_ratio", damping_ratio), ("max_tension", max_tension)):
-        if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+    _check_positive(density=density, timestep=timestep, omega=omega, damping_ratio=damping_ratio,
+                    max_tension=max_tension)
     c = chain_constants(params, n_links, density)
-    n, h, delta, r = c.n_links, c.segment, c.span, c.cable_radius
+    n, r = c.n_links, c.cable_radius
     L = params.l_0 * _MM
-
-    def dof(k: float) -> str:
-        return f'stiffness="{k:.9g}" armature="{k / omega**2:.9g}" damping="{2 * damping_ratio * k / omega:.9g}"'
-
-    # bodies: the base half segment, n links (the last a half segment); each with a distal half on a slide
-    lengths = [0.5 * h] + [h] * (n - 1) + [0.5 * h]  # m, base, link1..link(n-1), link n
-    names = ["base"] + [f"link{i}" for i in range(1, n + 1)]
-    coil_r = 0.5 * params.D_o * _MM
     cable_xy = [(r * math.cos(a), r * math.sin(a)) for a in CABLE_ANGLES]
-
-    def half_inertial(length: float, pos_z: float, m: float) -> str:
-        ixx = m * (coil_r**2 / 4 + length**2 / 12)
-        izz = m * coil_r**2 / 2
-        return f'<inertial pos="0 0 {pos_z:.9g}" mass="{m:.9g}" diaginertia="{_v(ixx, ixx, izz)}"/>'
-
-    lines: list[str] = []
+    w = _Writer()
     site_names: dict[str, list[str]] = {cable: [f"{cable}_anchor"] for cable in CABLE_NAMES}
-    depth = 0
-
-    def open_body(text: str) -> None:
-        nonlocal depth
-        lines.append("  " * (depth + 2) + text)
-        depth += 1
-
-    def add(text: str) -> None:
-        lines.append("  " * (depth + 2) + text)
-
-    def close_body() -> None:
-        nonlocal depth
-        depth -= 1
-        lines.append("  " * (depth + 2) + "</body>")
-
     for cable, (x, y) in zip(CABLE_NAMES, cable_xy, strict=True):
-        add(f'<site name="{cable}_anchor" pos="{_v(x, y, 0.0)}" size="{0.15 * _MM:g}" rgba="0.2 0.2 0.2 1"/>')
-    for k, (name, length) in enumerate(zip(names, lengths, strict=True)):
-        last = k == n
-        half = 0.5 * length
-        slide_k = c.axial_stiffness * (2.0 if k in (0, n) else 1.0)
-        pos = "0 0 0" if k == 0 else f"0 0 {lengths[k - 1] * 0.5:.9g}"  # from the parent's distal half
-        open_body(f'<body name="{name}" pos="{pos}">')
-        if k > 0:
-            add(f'<joint name="bend{k}" type="ball" {dof(c.bend_stiffness)}/>')
-        mass = c.coil_mass * half / L  # kg, the coil's mass spread by length over the 2n + 2 halves
-        add(half_inertial(half, 0.5 * half, mass))
-        add(f'<geom name="{name}_coil" type="cylinder" fromto="0 0 {0.02 * half:.9g} 0 0 {half:.9g}" '
-            f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1" mass="0"/>')
-        if k > 0:
-            for cable, (x, y) in zip(CABLE_NAMES, cable_xy, strict=True):
-                site = f"{cable}_{name}_proximal"
-                add(f'<site name="{site}" pos="{_v(x, y, delta)}" size="{0.1 * _MM:g}" rgba="0.9 0.6 0.1 1"/>')
-                site_names[cable].append(site)
-        open_body(f'<body name="{name}_distal" pos="0 0 {half:.9g}">')
-        add(f'<joint name="axial{k}" type="slide" axis="0 0 1" {dof(slide_k)}/>')
-        # the last body's centre of mass at the tip: a tip load (xfrc_applied, at the com) acts there
-        add(half_inertial(half, half if last else 0.5 * half, mass))
-        add(f'<geom name="{name}_distal_coil" type="cylinder" fromto="0 0 0 0 0 {0.98 * half:.9g}" '
-            f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.45 0.5 0.62 1" mass="0"/>')
-        for cable, (x, y) in zip(CABLE_NAMES, cable_xy, strict=True):
-            site = f"{cable}_{name}_distal"
-            z = half if last else half - delta  # the last link: the cable's termination at the tip
-            add(f'<site name="{site}" pos="{_v(x, y, z)}" size="{0.1 * _MM:g}" rgba="0.9 0.6 0.1 1"/>')
-            site_names[cable].append(site)
-        if last:
-            add(f'<site name="tip" pos="0 0 {half:.9g}" size="{0.3 * _MM:g}" rgba="0.8 0.1 0.1 1"/>')
-    for _ in range(2 * (n + 1)):
-        close_body()
+        w.add(f'<site name="{cable}_anchor" pos="{_v(x, y, 0.0)}" size="{0.15 * _MM:g}" rgba="0.2 0.2 0.2 1"/>')
+    opened = _write_chain(w, params, c, prefix="", cables=[(cb, x, y, True) for cb, (x, y) in zip(CABLE_NAMES, cable_xy,
+                                                                                                 strict=True)],
+                          site_names=site_names, omega=omega, damping_ratio=damping_ratio, tip_site="tip",
+                          mass_at_tip=True)
+    for _ in range(opened):
+        w.close_body()
+    lines = w.lines
 
-    tendons = []
-    for cable in CABLE_NAMES:
-        path = "".join(f'<site site="{s}"/>' for s in site_names[cable])
-        tendons.append(f'    <spatial name="{cable}" width="{0.08 * _MM:g}" rgba="0.1 0.3 0.9 1">{path}</spatial>')
-    actuators = [
-        f'    <motor name="{cable.replace("cable_", "motor_")}" tendon="{cable}" gear="-1" ctrllimited="true" '
-        f'ctrlrange="0 {max_tension:g}"/>'
-        for cable in CABLE_NAMES
-    ]
+    coil_r = 0.5 * params.D_o * _MM
     target = np.array([0.0, 0.0, 0.55 * L])
     cameras = [
         _camera("side", target + np.array([1.3, -1.3, 0.6]) * L, target, 45),
         _camera("top", np.array([0.0, -0.05 * L, 3.2 * L]), np.array([0.0, 0.0, 0.5 * L]), 45),
     ]
+    return _document(model_name or f"helical_joint_{params.material}_{n}links", "HelicalJointParams",
+                     timestep=timestep, gravity=gravity, centre=target, length=L, mount_radius=0.7 * coil_r,
+                     cameras=cameras, bodies=lines, site_names=site_names, max_tension=max_tension)
+
+
+def _document(label: str, source: str, *, timestep: float, gravity: bool, centre: np.ndarray, length: float,
+              mount_radius: float, cameras: list[str], bodies: list[str], site_names: dict[str, list[str]],
+              max_tension: float) -> str:
+    """The whole MJCF around the chain's ``bodies``: options, scene, target marker, a spatial
+    tendon per cable of ``site_names`` (its path) and a tendon motor ``motor_*`` for each."""
+    L = length
+    tendons = []
+    for cable, path in site_names.items():
+        sites = "".join(f'<site site="{s}"/>' for s in path)
+        tendons.append(f'    <spatial name="{cable}" width="{0.08 * _MM:g}" rgba="0.1 0.3 0.9 1">{sites}</spatial>')
+    actuators = [
+        f'    <motor name="{cable.replace("cable", "motor", 1)}" tendon="{cable}" gear="-1" ctrllimited="true" '
+        f'ctrlrange="0 {max_tension:g}"/>'
+        for cable in site_names
+    ]
     g = "0 0 -9.81" if gravity else "0 0 0"
-    label = model_name or f"helical_joint_{params.material}_{n}links"
     return "\n".join([
         f"<mujoco model={quoteattr(label)}>",
-        "  <!-- generated by cj_envs.models.mjcf.helical from HelicalJointParams; SI units (m, kg, N, s) -->",
+        f"  <!-- generated by cj_envs.models.mjcf.helical from {source}; SI units (m, kg, N, s) -->",
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{timestep:g}" integrator="implicitfast" gravity="{g}">',
         '    <flag contact="disable"/>',
         "  </option>",
-        f'  <statistic center="{_v(*target)}" extent="{1.2 * L:.9g}"/>',
+        f'  <statistic center="{_v(*centre)}" extent="{1.2 * L:.9g}"/>',
         '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.4 0.4 0.4"/>'
         f'<map znear="0.01"/><scale framelength="{0.4:g}"/></visual>',
         "  <worldbody>",
         '    <light name="key" pos="0.1 -0.1 0.2" dir="-1 1 -2" directional="true"/>',
         f'    <geom name="floor" type="plane" size="{_v(2 * L, 2 * L, 0.01)}" pos="0 0 {-0.25 * L:.9g}" '
         'contype="0" conaffinity="0" rgba="0.9 0.9 0.88 1"/>',
-        f'    <geom name="mount" type="cylinder" fromto="0 0 {-0.25 * L:.9g} 0 0 0" size="{0.7 * coil_r:.9g}" '
+        f'    <geom name="mount" type="cylinder" fromto="0 0 {-0.25 * L:.9g} 0 0 0" size="{mount_radius:.9g}" '
         'contype="0" conaffinity="0" rgba="0.25 0.25 0.25 1"/>',
         *["    " + cam for cam in cameras],
         '    <body name="target" mocap="true" pos="0 0 0">',
         f'      <geom name="target_marker" type="sphere" size="{0.04 * L:.9g}" contype="0" conaffinity="0" '
         'rgba="0.1 0.75 0.2 0.6"/>',
         "    </body>",
-        *lines,
+        *bodies,
         "  </worldbody>",
         "  <tendon>",
         *tendons,
