@@ -71,6 +71,7 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("hybrid_arm", "learned", "cj_envs.backends.learned:LearnedHybridArmBackend", "learn"),
     ("notched_tube", "learned", "cj_envs.backends.learned:LearnedNotchedTubeBackend", "learn"),
     ("wrist", "mujoco", "cj_envs.backends.mujoco_wrist:MujocoWristBackend", "mujoco"),
+    ("lattice", "mujoco", "cj_envs.backends.mujoco_lattice:MujocoLatticeBackend", "mujoco"),
     ("notched_tube", "mujoco", "cj_envs.backends.mujoco_notched_tube:MujocoNotchedTubeBackend", "mujoco"),
     ("hybrid_arm", "mujoco", "cj_envs.backends.mujoco_hybrid_arm:MujocoHybridArmBackend", "mujoco"),
 ]
