@@ -173,6 +173,37 @@ def _outside_rows(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndar
     return out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
 
 
+#: batches of at least this many envs build their observations feature-major (see :func:`_observation`)
+_FEATURE_MAJOR_ROWS = 64
+
+
+def _observation(parts: Sequence[np.ndarray], low: np.ndarray, high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Observations (B, dim) float32: the columns ``parts`` (each (B, k), float64) side by side,
+    clipped into [low, high], and (B,) bools saying which rows had an entry outside.
+
+    A large batch is built feature-major, (dim, B), and returned as its transpose (a view, not
+    C-contiguous): numpy's loops over a short last axis (3 columns, 24 features) cost per row,
+    ~3x the whole work at thousands of envs, and along B they run once per feature. The same
+    float32 casts and comparisons either way, so the same bits as the row-major build."""
+    B = parts[0].shape[0]
+    if B < _FEATURE_MAJOR_ROWS:
+        obs = np.concatenate(parts, axis=-1, dtype=np.float32)
+        clipped = _outside_rows(obs, low, high)
+        return np.minimum(np.maximum(obs, low, out=obs), high, out=obs), clipped
+    obs_t = np.empty((low.size, B), dtype=np.float32)
+    k = 0
+    for part in parts:
+        w = part.shape[-1]
+        obs_t[k:k + w] = part.T
+        k += w
+    lo, hi = low[:, None], high[:, None]
+    out = obs_t < lo
+    out |= obs_t > hi
+    clipped = out.any(axis=0) if out.any() else np.zeros(B, dtype=bool)
+    np.minimum(np.maximum(obs_t, lo, out=obs_t), hi, out=obs_t)
+    return obs_t.T, clipped
+
+
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
     """Row ``j`` of a batched info dict as the single env reports it (Python floats and bools, arrays)."""
     return {k: (v[j].copy() if v.ndim > 1 else bool(v[j]) if k in _INFO_FLAGS else float(v[j]))
@@ -370,10 +401,9 @@ class _HelicalReachBase(CJEnv):
                  forces / self.max_force, pulls / self.max_pull]
         if end is not None:
             parts.append(end)
-        obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         space = self.observation_space
-        info["obs_clipped"] = _outside_rows(obs, space.low, space.high)
-        return np.minimum(np.maximum(obs, space.low, out=obs), space.high, out=obs), info
+        obs, info["obs_clipped"] = _observation(parts, space.low, space.high)
+        return obs, info
 
     def _reward_terms(self, task_error: np.ndarray, action: np.ndarray, yielded: np.ndarray) -> dict[str, np.ndarray]:
         """The reward's terms (arrays over B) for the judged errors, clipped actions (B, n) and yields."""
