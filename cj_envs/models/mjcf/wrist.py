@@ -57,6 +57,13 @@ damping keeps it stable (ω·dt = 0.34).
 Stop: each ball has a cone limit θ_max/n (``range``), so a uniform bend stops at θ_max in every
 direction (the analytic model's hard stop |b| ≤ θ_max).
 
+Friction and stop are MuJoCo constraints, soft by design: a constraint of impedance d and time
+constant τ lets a held DOF slip at v = (1 − d)/d · a/b (a: the acceleration the load would give
+it, b = 2/(d τ)). With MuJoCo's defaults (d = 0.9, τ = 0.02 s) the wires crept at ~0.5 m/s
+under the cylinders' 26-30 N, i.e. friction did not hold at all; both use ``solref`` = (2 dt, 1)
+(the stiffest MuJoCo allows at this step) and ``solimp`` d = 0.9999 (its largest), which leaves
+a creep ~1e-4 of that (~0.05 mm/s) where the analytic model sticks exactly.
+
 Units: SI — metres, kilograms, newtons, seconds (MuJoCo's own), converted from the params' mm,
 N, N·mm²: lengths × 1e-3, E·I N·mm² × 1e-6 → N·m², stiffness N·mm/rad × 1e-3 → N·m/rad,
 C N·s/mm × 1e3 → N·s/m.
@@ -85,7 +92,7 @@ import numpy as np
 from cj_envs.models.pneumatic_wrist import WristParams
 
 __all__ = ["WIRE_NAMES", "ACTUATOR_NAMES", "WIRE_ANGLES", "WristChainConstants", "wrist_chain_constants",
-           "wrist_mjcf", "wire_stiffness_correction", "DEFAULT_SPRING_MASS", "ROD_DYNAMICS"]
+           "wrist_mjcf", "wire_stiffness_correction", "DEFAULT_SPRING_MASS", "ROD_DYNAMICS", "SOLIMP"]
 
 #: tendon names of the four wires, in the order of eq. (2)
 WIRE_NAMES = ("wire1", "wire2", "wire3", "wire4")
@@ -98,6 +105,8 @@ WIRE_ANGLES = tuple(0.5 * math.pi * i for i in range(4))
 DEFAULT_SPRING_MASS = 0.5e-3
 
 _MM = 1e-3  # m per mm
+#: solimp of the friction and stop constraints: MuJoCo's largest impedance (see the module docstring)
+SOLIMP = (0.9999, 0.9999, 0.001)
 
 
 class WristChainConstants(NamedTuple):
@@ -216,7 +225,7 @@ def wrist_mjcf(
     wire_xy = [(r * math.cos(a), r * math.sin(a)) for a in WIRE_ANGLES]
     link_mass = spring_mass / n
     dof = (f'stiffness="{c.bend_stiffness:.9g}" damping="{c.joint_damping:.9g}" '
-           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{2 * timestep:g} 1"')
+           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{2 * timestep:g} 1" solimplimit="{_v(*SOLIMP)}"')
 
     lines: list[str] = []
     sites: dict[str, list[str]] = {w: [f"{w}_anchor"] for w in WIRE_NAMES}
@@ -267,7 +276,8 @@ def wrist_mjcf(
 
     tendons = [
         f'    <spatial name="{w}" armature="{c.tendon_armature:.9g}" damping="{c.tendon_damping:.9g}" '
-        f'frictionloss="{params.D:.9g}" width="{0.1 * _MM:g}" rgba="0.15 0.35 0.9 1">'
+        f'frictionloss="{params.D:.9g}" solreffriction="{2 * timestep:g} 1" solimpfriction="{_v(*SOLIMP)}" '
+        f'width="{0.1 * _MM:g}" rgba="0.15 0.35 0.9 1">'
         + "".join(f'<site site="{s}"/>' for s in sites[w]) + "</spatial>"
         for w in WIRE_NAMES
     ]
