@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 
 import gymnasium as gym
@@ -17,6 +18,8 @@ from cj_envs.models.fm_lattice import LatticeParams, LatticeReference
 gym.register_envs(cj_envs)
 ENV_ID = "cj_envs/LatticeShape-v0"
 P = LatticeParams()
+needs_numba = pytest.mark.skipif(importlib.util.find_spec("numba") is None,
+                                 reason="numba is not installed (pip install 'cj_envs[fast]')")
 
 
 def _goal(env, obs):
@@ -150,28 +153,32 @@ def test_vertex_goal_succeeds_on_the_largest_vertex_error():
     assert not info["is_success"]
 
 
-def test_non_convergence_keeps_the_previous_state(monkeypatch):
-    env = gym.make(ENV_ID)
+@pytest.mark.parametrize("engine", ["numpy", pytest.param("numba", marks=needs_numba)])
+def test_non_convergence_keeps_the_previous_state(monkeypatch, engine):
+    env = gym.make(ENV_ID, backend_kwargs={"engine": engine})
     env.reset(seed=0)
     a = np.array([1, 1, -1, -1, -1, -1, -1], dtype=np.float32)
     for _ in range(9):
         env.step(a)
     be = env.unwrapped.backend
     before = be.vertex_positions()
-    real = fl._displacement_core  # the batched statics the transition calls
+    if engine == "numpy":
+        real = fl._displacement_core  # the batched statics the transition calls
 
-    def broken(*args, **kwargs):
-        out = real(*args, **kwargs)
-        out.angles = out.angles + 0.3
-        out.converged[:] = False
-        return out
+        def broken(*args, **kwargs):
+            out = real(*args, **kwargs)
+            out.angles = out.angles + 0.3
+            out.converged[:] = False
+            return out
 
-    monkeypatch.setattr(fl, "_displacement_core", broken)
-    a[6] = 0.0  # pull 4 mm
+        monkeypatch.setattr(fl, "_displacement_core", broken)
+    else:  # the compiled solve, given no iterations, cannot reach a new pull
+        monkeypatch.setattr(be.batch, "_limits", (1e-9, 1e-8, 0))
+    a[6] = -0.5  # pull 2 mm (within the crease's reach: a real solve, not the stall)
     obs, r, *_, info = env.step(a)
     assert info["solver_failed"] and np.all(np.isfinite(obs)) and np.isfinite(r)
     np.testing.assert_array_equal(be.vertex_positions(), before)
-    monkeypatch.setattr(fl, "_displacement_core", real)
+    monkeypatch.undo()
     *_, info = env.step(a)
     assert not info["solver_failed"] and np.abs(be.vertex_positions() - before).max() > 1.0
 

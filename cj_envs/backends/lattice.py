@@ -6,6 +6,13 @@ implements it with the quasi-static transition of :mod:`cj_envs.models.fm_lattic
 :class:`AnalyticLatticeBatch` steps N lattices at once with the batched transition
 :func:`~cj_envs.models.fm_lattice.step_batch` (the vector env's physics); the single backend is
 its batch of one, so both run the same code.
+
+Engines (``backend_kwargs={"engine": ...}`` of the lattice envs): ``"numpy"`` runs the reference
+implementation (:func:`~cj_envs.models.fm_lattice.step_batch` on frozen states); ``"numba"`` one
+compiled call per step over every lattice (``_fm_lattice_kernels.step_rows``: the same
+transition, the state kept in arrays the kernel updates; the two agree to 1e-9,
+``tests/test_lattice_numba.py``); ``"auto"`` (default) is numba when it is installed (the
+``fast`` extra), else numpy.
 """
 
 from __future__ import annotations
@@ -93,29 +100,37 @@ class AnalyticLatticeBatch:
     reference (successive melting) and its own statics; a lattice whose statics does not
     converge keeps its previous state and reports ``converged()[i] == False`` (the others go
     on). The queries return arrays with a leading N, read only (new arrays every step).
+    ``engine``: see the module docstring.
     """
 
     system = "lattice"
     name = "analytic"
 
-    def __init__(self, params: LatticeParams, num: int = 1, *, dt: float = 1.0, mode: str = "displacement") -> None:
+    def __init__(self, params: LatticeParams, num: int = 1, *, dt: float = 1.0, mode: str = "displacement",
+                 engine: str = "auto") -> None:
         _check_mode(dt, mode)
         if not isinstance(params, LatticeParams):
             raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
-        if int(num) != num or num < 1:
+        if isinstance(num, bool) or int(num) != num or num < 1:
             raise ValueError(f"num must be an integer >= 1, got {num!r}")
         self.num = int(num)
         self.dt = float(dt)
         self.mode = mode
+        self.engine = fl.resolve_engine(engine)
+        self._kern = fl._numba_kernels() if self.engine == "numba" else None
+        self._state = None
         self.set_params(params)
-        self._state = fl.initial_batch_state(self._params, self.num)
-        self._A = np.zeros((self.num, fl.N_SEGMENTS), dtype=np.int64)
-        self._theta = np.zeros((self.num, fl.N_SEGMENTS))
+        n = self.num
+        self._A = np.zeros((n, fl.N_SEGMENTS), dtype=np.int64)
+        self._theta = np.zeros((n, fl.N_SEGMENTS))
         self._shape = fl._shape_core(self._A, self._theta, fl._Consts.of(self._params), eyelets=False)
         self._eyelets: np.ndarray | None = None
-        self._displacement = np.zeros(self.num)
-        self._saturated = np.zeros(self.num, dtype=bool)
-        self._converged = np.ones(self.num, dtype=bool)
+        self._displacement = np.zeros(n)
+        self._saturated = np.zeros(n, dtype=bool)
+        self._converged = np.ones(n, dtype=bool)
+        self._state = fl.initial_batch_state(self._params, n)
+        if self.engine == "numba":
+            self._init_arrays()
 
     # --- params -------------------------------------------------------------------------
     @property
@@ -129,7 +144,7 @@ class AnalyticLatticeBatch:
             raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
         self._params = params
         self._fields = {name: getattr(params, name) for name in _FIELDS}
-        self._forget_statics()
+        self._params_changed()
 
     def set_env_params(self, idx: Sequence[int] | np.ndarray, params_seq: Sequence[LatticeParams]) -> None:
         """The params of lattices ``idx`` (each validated when it was made)."""
@@ -153,12 +168,20 @@ class AnalyticLatticeBatch:
             for name, value in self._fields.items():
                 object.__setattr__(stacked, name, value)
             self._params = stacked
-            self._forget_statics()
+            self._params_changed()
 
-    def _forget_statics(self) -> None:
+    def _params_changed(self) -> None:
         """New params: the next step solves every lattice's statics afresh (no reuse of a
         solution whose inputs only look unchanged)."""
-        s = getattr(self, "_state", None)
+        if self.engine == "numba":
+            self._consts = fl.kernel_constants(self._params, self.num)
+            self._channel = fl._Consts.of(self._params).channel
+            if getattr(self, "_command", None) is not None:
+                self._command[:] = np.nan
+                self._commanded = False
+                self._state = None
+            return
+        s = self._state
         if s is not None and s.command is not None:
             self._state = dataclasses.replace(s, command=None)
 
@@ -169,6 +192,9 @@ class AnalyticLatticeBatch:
         the given reference (one for all of them, or a :class:`~fl.ReferenceBatch` of len(idx))."""
         idx = np.arange(self.num) if idx is None else np.asarray(idx, dtype=np.int64).reshape(-1)
         ra, rb = fl._ref_arrays(reference, (idx.size,))
+        if self.engine == "numba":
+            self._reset_arrays(idx, ra, rb)
+            return
         s = self._state
         fresh = fl.initial_batch_state(self._params, self.num)
         rows = {}
@@ -197,6 +223,9 @@ class AnalyticLatticeBatch:
     def step(self, heaters: np.ndarray, tendon: np.ndarray) -> None:
         """Advance ``dt``: heater power fractions (N, 6) in [0, 1] and the tendon command (N,)
         (mm pulled in displacement mode, N in tension mode)."""
+        if self.engine == "numba":
+            self._step_arrays(*fl._checked_step_inputs(self.num, heaters, tendon, self.dt, self.mode))
+            return
         old = self._state
         new = fl.step_batch(old, heaters, tendon, self.dt, self._params, mode=self.mode)
         st = new.statics
@@ -235,17 +264,94 @@ class AnalyticLatticeBatch:
         self._A, self._theta = A, theta
         self._eyelets = None
 
+    # --- the numba engine: the state as arrays that ``step_rows`` updates ---------------------
+    def __getstate__(self) -> dict:
+        # the kernels module does not pickle; it is imported again (from numba's cache) on load
+        return {**self.__dict__, "_kern": None}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.engine == "numba":
+            self._kern = fl._numba_kernels()
+
+    def _init_arrays(self) -> None:
+        s, n = self._state, self.num
+        self._T, self._melted, self._axes, self._angles = s.temperature, s.melted, s.axes, s.angles
+        self._ra, self._rb, self._tension, self._time = s.ref_axes, s.ref_bends, s.tension, s.time
+        self._command = np.full(n, np.nan)  # NaN: solve afresh
+        self._commanded = False  # a step was made since the params were set (as state.command is not None)
+        self._st = (np.zeros((n, fl.N_SEGMENTS)), np.zeros(n), np.full(n, (fl.N_EYELETS - 1) * 1.0),
+                    np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n),
+                    np.zeros(n), np.zeros(n, dtype=np.int64))
+        self._verts = np.ascontiguousarray(self._shape.vertices)
+        self._frames = np.ascontiguousarray(self._shape.frames)
+        self._tables = (fl._W, fl._W2, np.ascontiguousarray(fl._U1), np.ascontiguousarray(fl._U2), fl._LEVELS,
+                        np.ascontiguousarray(fl._UNIT_GRID), np.ascontiguousarray(fl._UNIT_FRAMES))
+        self._state = None  # built from the arrays when asked for (:attr:`state`)
+        #: the statics' tol (N·mm), length_tol (mm) and max_iter, as :func:`fl._solve_rows` has them
+        self._limits = (1e-9, 1e-8, 100 if self.mode == "tension" else 60)
+
+    def _fresh_arrays(self) -> None:
+        """New arrays for everything a query returns (an info of an earlier step keeps its values)."""
+        self._T, self._melted, self._axes = self._T.copy(), self._melted.copy(), self._axes.copy()
+        self._angles, self._ra, self._rb, self._tension = (self._angles.copy(), self._ra.copy(), self._rb.copy(),
+                                                           self._tension.copy())
+        self._displacement, self._saturated = self._displacement.copy(), self._saturated.copy()
+        self._converged, self._A, self._theta = self._converged.copy(), self._A.copy(), self._theta.copy()
+        self._verts, self._frames = self._verts.copy(), self._frames.copy()
+        self._state = None
+        self._eyelets = None
+
+    def _step_arrays(self, heaters: np.ndarray, cmd: np.ndarray) -> None:
+        self._fresh_arrays()
+        self._kern.step_rows(
+            np.ascontiguousarray(heaters), np.ascontiguousarray(cmd), self.dt, self.mode == "tension", self._channel,
+            self._consts, *self._limits, self._T, self._melted, self._axes, self._angles, self._ra, self._rb,
+            self._tension, self._command, *self._st, self._displacement, self._saturated, self._converged, self._A,
+            self._theta, self._verts, self._frames, *self._tables)
+        self._time = self._time + self.dt
+        self._commanded = True
+
+    def _reset_arrays(self, idx: np.ndarray, ra: np.ndarray, rb: np.ndarray) -> None:
+        self._fresh_arrays()
+        self._time = self._time.copy()
+        K = self._consts[idx] if self._consts.shape[0] > 1 else self._consts[[0] * idx.size]
+        self._T[idx] = K[:, self._kern.C_T_AMBIENT, None]
+        self._melted[idx], self._axes[idx], self._angles[idx] = False, 0, 0.0
+        self._ra[idx], self._rb[idx] = ra, rb
+        self._tension[idx], self._time[idx] = 0.0, 0.0
+        self._command[idx] = np.nan
+        c = fl._Consts.of(self._params)
+        L = fl._length(self._rb[idx], fl._OMEGA_X[self._ra[idx]], c.take(idx))
+        self._displacement[idx] = (fl.N_EYELETS - 1) * fl._rows(fl._flat(c.a), idx) - L
+        self._saturated[idx], self._converged[idx] = False, True
+        self._theta[idx] = np.nan  # their params may have changed: recompute their shapes
+        self._kern.update_shapes(self._consts, self._axes, self._angles, self._ra, self._rb, self._A, self._theta,
+                                 self._verts, self._frames, *self._tables)
+        self._shape = None
+
+    def _array_state(self) -> LatticeBatchState:
+        angles, tension, length, slack, sat, conv, res, lres, iters = (a.copy() for a in self._st)
+        L_flat = (fl.N_EYELETS - 1) * fl._flat(fl._Consts.of(self._params).a)
+        st = fl.TendonStatics(angles, tension, length, L_flat - length, slack, sat, conv, res, lres, iters)
+        return LatticeBatchState(
+            self._T.copy(), self._melted.copy(), self._axes.copy(), self._angles.copy(), self._ra.copy(),
+            self._rb.copy(), self._tension.copy(), st if self._commanded else None, self._time.copy(),
+            self._command.copy() if self._commanded else None, self.mode if self._commanded else None)
+
     # --- named quantities (N leading) -------------------------------------------------------
     @property
     def state(self) -> LatticeBatchState:
         """The raw batched model state (read only)."""
+        if self._state is None:
+            self._state = self._array_state()
         return self._state
 
     def vertex_positions(self) -> np.ndarray:
-        return self._shape.vertices
+        return self._verts if self.engine == "numba" else self._shape.vertices
 
     def tip_frame(self) -> np.ndarray:
-        return self._shape.frames[:, fl.N_SEGMENTS]
+        return (self._frames if self.engine == "numba" else self._shape.frames)[:, fl.N_SEGMENTS]
 
     def eyelet_positions(self) -> np.ndarray:
         if self._eyelets is None:
@@ -253,13 +359,13 @@ class AnalyticLatticeBatch:
         return self._eyelets
 
     def temperatures(self) -> np.ndarray:
-        return self._state.temperature
+        return self._T if self.engine == "numba" else self._state.temperature
 
     def melted(self) -> np.ndarray:
-        return self._state.melted
+        return self._melted if self.engine == "numba" else self._state.melted
 
     def compliant_axes(self) -> np.ndarray:
-        return self._state.axes
+        return self._axes if self.engine == "numba" else self._state.axes
 
     def bend_axes(self) -> np.ndarray:
         return self._A
@@ -268,7 +374,7 @@ class AnalyticLatticeBatch:
         return self._theta
 
     def tendon_tension(self) -> np.ndarray:
-        return self._state.tension
+        return self._tension if self.engine == "numba" else self._state.tension
 
     def tendon_displacement(self) -> np.ndarray:
         return self._displacement
@@ -286,16 +392,18 @@ class AnalyticLatticeBackend:
     ``mode`` is the tendon control of the model (``"displacement"``, the paper's case, or
     ``"tension"``: the command's last entry is then a tension in N). A step whose statics
     does not converge keeps the previous state and reports ``converged() == False``.
-    The batch of one of :class:`AnalyticLatticeBatch`.
+    The batch of one of :class:`AnalyticLatticeBatch`; ``engine`` as there.
     """
 
     system = "lattice"
     name = "analytic"
 
-    def __init__(self, params: LatticeParams, *, dt: float = 1.0, mode: str = "displacement") -> None:
-        self.batch = AnalyticLatticeBatch(params, 1, dt=dt, mode=mode)
+    def __init__(self, params: LatticeParams, *, dt: float = 1.0, mode: str = "displacement",
+                 engine: str = "auto") -> None:
+        self.batch = AnalyticLatticeBatch(params, 1, dt=dt, mode=mode, engine=engine)
         self.dt = self.batch.dt
         self.mode = mode
+        self.engine = self.batch.engine
 
     # --- Backend ------------------------------------------------------------------------
     @property

@@ -366,7 +366,7 @@ def sample_targets(
     rngs: Sequence[np.random.Generator], params: Sequence[LatticeParams], n_cycles: Sequence[int], *,
     min_bend_rad: float = 0.15, max_tries: int = 200,
     accept: Callable[[list[int], np.ndarray, np.ndarray], np.ndarray] | None = None, max_redraws: int = 50,
-    max_displacement: float = math.inf,
+    max_displacement: float = math.inf, engine: str = "numpy",
 ) -> list[tuple[LatticeReference, list[dict[str, Any]]]]:
     """:func:`sample_target` for several envs at once, each from its own generator and params.
 
@@ -375,12 +375,34 @@ def sample_targets(
     batch. ``accept(js, ref_axes, ref_bends)``, if given, judges the targets the envs ``js``
     finished in a round (arrays (len(js), 3)) and returns which it keeps; a rejected one is
     drawn again from scratch (at most ``max_redraws`` times, then ``RuntimeError``).
+    ``engine`` solves the statics (``fl.ENGINES``; the engines agree to 1e-9, so the draws are
+    the same).
     """
     for n in n_cycles:
         if n not in (1, 2, 3):
             raise ValueError(f"n_cycles must be 1, 2 or 3, got {n!r}")
     B = len(rngs)
-    c = fl._Consts.of(_stacked(params))
+    stacked = _stacked(params)
+    c = fl._Consts.of(stacked)
+    numba = fl.resolve_engine(engine) == "numba"
+    consts = fl.kernel_constants(stacked, B) if numba else None
+
+    def solve(act, axes, mode: str, cmd) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(angles, tendon length, converged, saturated, slack) of the envs ``act`` from rest."""
+        if numba:
+            ct = c.take(act)
+            rest = fl._rest_core(axes, ra[act], rb[act], ct.memory)
+            st = fl._solve_rows_numba(axes, ra[act], rb[act], rest, np.zeros(act.size), cmd,
+                                      fl._const_rows(consts, act), c.channel, mode)
+            return st.angles, st.tendon_length, st.converged, st.saturated, st.slack
+        pb = fl._problem(axes, ra[act], rb[act], None, c.take(act))
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            if mode == "tension":
+                out = fl._tension_core(pb, cmd, 1e-9, 100)
+            else:
+                out = fl._displacement_core(pb, cmd, np.full(act.size, np.nan), 1e-9, 1e-8, 60)
+        return out.angles, out.length, out.converged, out.saturated, out.slack
+
     L_flat = np.broadcast_to((fl.N_EYELETS - 1) * fl._flat(c.a), (B,))
     f_pull = np.broadcast_to(0.9 * fl._flat(c.fmax), (B,))
     ra = np.zeros((B, 3), dtype=np.int64)
@@ -405,21 +427,19 @@ def sample_targets(
             segs = sorted(int(s) for s in rng.choice(fr, size=k, replace=False))
             axes[r, segs] = rng.integers(1, 4, size=k)
             segs_of.append(segs)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            pb = fl._problem(axes, ra[act], rb[act], None, c.take(act))
-            st_max = fl._tension_core(pb, f_pull[act], 1e-9, 100)
-            room = np.minimum((L_flat[act] - d[act]) - st_max.length, max_displacement - d[act])
-            pull = np.array([float(rngs[j].uniform(0.2, 1.0)) for j in active]) * room
-            st = fl._displacement_core(pb, d[act] + pull, np.full(act.size, np.nan), 1e-9, 1e-8, 60)
+        length_max = solve(act, axes, "tension", np.ascontiguousarray(f_pull[act]))[1]
+        room = np.minimum((L_flat[act] - d[act]) - length_max, max_displacement - d[act])
+        pull = np.array([float(rngs[j].uniform(0.2, 1.0)) for j in active]) * room
+        angles, length, converged, saturated, slack = solve(act, axes, "displacement", d[act] + pull)
         nxt, finished = [], []
         melted = axes > 0
-        bent = np.all((np.abs(st.angles) >= min_bend_rad) | ~melted, axis=1)
-        good = st.converged & ~st.saturated & ~st.slack & bent
+        bent = np.all((np.abs(angles) >= min_bend_rad) | ~melted, axis=1)
+        good = converged & ~saturated & ~slack & bent
         g = np.flatnonzero(good)
         if g.size:  # the cycles that worked solidify, all at once
             rows = act[g]
-            ra[rows], rb[rows] = fl._solidify_core(ra[rows], rb[rows], axes[g], st.angles[g])
-            d[rows] = L_flat[rows] - st.length[g]
+            ra[rows], rb[rows] = fl._solidify_core(ra[rows], rb[rows], axes[g], angles[g])
+            d[rows] = L_flat[rows] - length[g]
         for r, j in enumerate(active):
             if not good[r]:
                 tries[j] += 1
@@ -431,7 +451,7 @@ def sample_targets(
                 continue
             segs = segs_of[r]
             cycles[j].append({"axes": tuple(int(a) for a in axes[r]),
-                              "angles": tuple(float(a) for a in st.angles[r]), "displacement_mm": float(d[j])})
+                              "angles": tuple(float(a) for a in angles[r]), "displacement_mm": float(d[j])})
             free[j] = [s for s in free[j] if s not in segs]
             cycle[j] += 1
             if cycle[j] < n_cycles[j]:
@@ -819,7 +839,8 @@ class LatticeShapeEnv(CJEnv):
 
         try:
             return sample_targets(rngs, params, n_cycles, min_bend_rad=self.min_bend_rad, accept=accept,
-                                  max_displacement=self.max_tendon_mm)
+                                  max_displacement=self.max_tendon_mm,
+                                  engine=getattr(self.backend, "engine", "numpy"))
         except RuntimeError as exc:
             raise RuntimeError(f"{exc}; the arguments that bound the targets: {self._target_arguments()}") from None
 
@@ -1072,7 +1093,8 @@ class LatticeShapeVectorEnv(CJVectorEnv):
             raise ValueError(f"the native vector env batches the analytic backend, not {t.backend_name!r}; "
                              "use gym.make_vec(..., vectorization_mode='sync')")
         n = self.num_envs
-        self.batch = AnalyticLatticeBatch(t.nominal_params, n, dt=t.backend.dt, mode=t.backend.mode)
+        self.batch = AnalyticLatticeBatch(t.nominal_params, n, dt=t.backend.dt, mode=t.backend.mode,
+                                          engine=t.backend.engine)
         flat = fl.lattice_shape((0, 0, 0), np.zeros(3), t.nominal_params)
         self._target_vertices = np.repeat(flat.vertices[None], n, axis=0)
         self._target_tip = np.repeat(flat.tip[None], n, axis=0)

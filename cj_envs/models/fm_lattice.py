@@ -155,6 +155,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -202,6 +203,9 @@ __all__ = [
     "initial_batch_state",
     "step",
     "step_batch",
+    "ENGINES",
+    "resolve_engine",
+    "kernel_constants",
 ]
 
 N_SEGMENTS = 3
@@ -1679,14 +1683,24 @@ def step(
 
 def step_batch(
     state: LatticeBatchState, heater_power, tendon, dt: float, params: LatticeParams,
-    mode: str = "displacement",
+    mode: str = "displacement", *, engine: str = "numpy",
 ) -> LatticeBatchState:
     """:func:`step` of B lattices at once: ``heater_power`` (B, 6), ``tendon`` (B,); params
     plain or stacked (fields of shape (B,)). Each lattice commits its own bends, warm-starts
-    its own statics and converges (or not, ``statics.converged``) on its own."""
+    its own statics and converges (or not, ``statics.converged``) on its own.
+
+    ``engine``: ``"numpy"`` (default) is the reference implementation below; ``"numba"`` solves
+    the statics with the compiled mirror in ``_fm_lattice_kernels`` (the ``fast`` extra; the
+    two agree to 1e-9, ``tests/test_lattice_numba.py``); ``"auto"``: numba when installed."""
+    engine = resolve_engine(engine)
+    u, cmd = _checked_step_inputs(state.axes.shape[0], heater_power, tendon, dt, mode)
+    return _step_core(state, u, cmd, dt, params, mode, engine)
+
+
+def _checked_step_inputs(B: int, heater_power, tendon, dt: float, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """The heater powers (B, 6) and tendon commands (B,) of :func:`step_batch`, checked."""
     if mode not in ("displacement", "tension"):
         raise ValueError(f"mode = {mode!r} must be 'displacement' or 'tension'")
-    B = state.axes.shape[0]
     u = np.asarray(heater_power, dtype=float)
     cmd = np.asarray(tendon, dtype=float).reshape(-1)
     if u.shape != (B, N_HEATERS) or cmd.shape != (B,):
@@ -1697,11 +1711,11 @@ def step_batch(
         raise ValueError(f"dt = {dt!r} must be > 0 (s)")
     if not np.all(np.isfinite(cmd)) or (mode == "tension" and np.any(cmd < 0.0)):
         raise ValueError(f"tendon = {tendon!r} must be finite (and >= 0 N in tension mode)")
-    return _step_core(state, u, cmd, dt, params, mode)
+    return u, cmd
 
 
 def _step_core(state: LatticeBatchState, u: np.ndarray, cmd: np.ndarray, dt: float, params: LatticeParams,
-               mode: str) -> LatticeBatchState:
+               mode: str, engine: str = "numpy") -> LatticeBatchState:
     """:func:`step_batch` on checked inputs.
 
     A lattice whose statics inputs did not change — no bend committed, the same compliant axes,
@@ -1734,8 +1748,12 @@ def _step_core(state: LatticeBatchState, u: np.ndarray, cmd: np.ndarray, dt: flo
                            np.zeros(B, dtype=np.int64))
     elif 4 * n_same >= B:
         rows = np.flatnonzero(~same)
-        sub = _solve_rows(axes[rows], ra[rows], rb[rows], angles[rows], state.tension[rows], cmd[rows],
-                          c.take(rows), mode)
+        if engine == "numba":
+            sub = _solve_rows_numba(axes[rows], ra[rows], rb[rows], angles[rows], state.tension[rows], cmd[rows],
+                                    _const_rows(kernel_constants(params, B), rows), c.channel, mode)
+        else:
+            sub = _solve_rows(axes[rows], ra[rows], rb[rows], angles[rows], state.tension[rows], cmd[rows],
+                              c.take(rows), mode)
         fields = {}
         for name in ("angles", "tension", "tendon_length", "tendon_displacement", "slack", "saturated",
                      "converged", "residual", "length_residual"):
@@ -1745,6 +1763,9 @@ def _step_core(state: LatticeBatchState, u: np.ndarray, cmd: np.ndarray, dt: flo
         it = np.zeros(B, dtype=np.int64)
         it[rows] = sub.iterations
         st = TendonStatics(**fields, iterations=it)
+    elif engine == "numba":
+        st = _solve_rows_numba(axes, ra, rb, angles, state.tension, cmd, kernel_constants(params, B), c.channel,
+                               mode)
     else:
         st = _solve_rows(axes, ra, rb, angles, state.tension, cmd, c, mode)
     return LatticeBatchState(T, melted, axes, st.angles, ra, rb, st.tension, st, state.time + dt, cmd, mode)
@@ -1760,3 +1781,52 @@ def _solve_rows(axes, ref_axes, ref_bends, angles, tension, cmd, c: _Consts, mod
         else:
             out = _tension_core(pb, cmd, 1e-9, 100)
     return out.statics((N_EYELETS - 1) * _flat(c.a), (cmd.shape[0],))
+
+
+# ----------------------------------------------------------------------------------------------
+# the numba engine (``engine="numba"``; the kernels mirror the numpy code above)
+
+
+def _numba_kernels():
+    """The compiled kernels module (imports numba; ImportError naming the ``fast`` extra)."""
+    return load_kernels("cj_envs.models._fm_lattice_kernels", "the lattice model")
+
+
+_CONST_FIELDS = ("grid_pitch", "tendon_height", "joint_stiffness", "tendon_force_max", "silicone_memory",
+                 "T_ambient", "T_full", "T_melt", "T_solidify", "tau_heat", "tau_cool")
+
+
+def kernel_constants(params: LatticeParams, n: int) -> np.ndarray:
+    """The params of n lattices as rows for the numba kernels, in the columns of
+    ``_fm_lattice_kernels.CONST_NAMES``: ``(n, 11)`` for stacked params (fields of shape
+    (n,)), ``(1, 11)`` (shared by every row) for plain ones. Pure numpy (no numba import)."""
+    values = [getattr(params, name) for name in _CONST_FIELDS]
+    if not any(isinstance(v, np.ndarray) for v in values):
+        return np.array([values], dtype=float)
+    cols = [np.broadcast_to(np.asarray(v, dtype=float).reshape(-1), (n,)) for v in values]
+    return np.ascontiguousarray(np.column_stack(cols))
+
+
+def _const_rows(consts: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Rows of per-lattice constants; shared constants (one row) as they are."""
+    return consts[rows] if consts.shape[0] > 1 else consts
+
+
+def _solve_rows_numba(axes, ref_axes, ref_bends, angles, tension, cmd, consts: np.ndarray, channel: bool,
+                      mode: str) -> TendonStatics:
+    """:func:`_solve_rows` on the numba engine (``consts`` from :func:`kernel_constants`)."""
+    k = _numba_kernels()
+    B = cmd.shape[0]
+    if k.CONST_NAMES != _CONST_FIELDS:
+        raise RuntimeError("the lattice kernels' constant layout does not match the model")
+    out = (np.empty((B, N_SEGMENTS)), np.empty(B), np.empty(B), np.empty(B, dtype=bool), np.empty(B, dtype=bool),
+           np.empty(B, dtype=bool), np.empty(B), np.empty(B), np.empty(B, dtype=np.int64))
+    tension_mode = mode == "tension"
+    k.solve_rows(tension_mode, bool(channel), consts, np.ascontiguousarray(axes, dtype=np.int64),
+                 np.ascontiguousarray(ref_axes, dtype=np.int64), np.ascontiguousarray(ref_bends, dtype=float),
+                 np.ascontiguousarray(angles, dtype=float), np.ascontiguousarray(tension, dtype=float),
+                 np.ascontiguousarray(cmd, dtype=float), 1e-9, 1e-8, 100 if tension_mode else 60, *out)
+    angles_o, tension_o, length, slack, saturated, converged, residual, lres, iters = out
+    a = consts[:, 0] if consts.shape[0] == B else consts[0, 0]
+    return TendonStatics(angles_o, tension_o, length, (N_EYELETS - 1) * a - length, slack, saturated, converged,
+                         residual, lres, iters)
