@@ -69,14 +69,10 @@ def test_residual_matches_numpy_with_every_load():
     for gravity, tip_load in ((True, load), (True, None), (False, None), (False, load[:, :3])):
         problem = ha._PCCStatics(params, tensions, ha._as_tip_load(tip_load), gravity, wrist)
         ref = problem.residual(phi).reshape(40, -1)
-        got = K.residual_batch(
-            phi.reshape(40, -1), np.ascontiguousarray(problem.stiffness[..., 0]),
-            np.ascontiguousarray(problem.unit_tensions), problem.ell[:, 0].copy(), problem.radius[:, 0, 0].copy(),
-            problem._sum_coef, problem._w_coef, np.ascontiguousarray(problem.disk_weight), problem.wrist_weight,
-            np.ascontiguousarray(problem.tip_force), np.ascontiguousarray(problem.tip_couple),
-            np.ascontiguousarray(problem.distal_force[..., 1]), np.ascontiguousarray(wrist),
-            ha._per_problem(params.pitch_link_length, 40), ha._per_problem(params.jaw_length, 40),
-            ha._per_problem(params.wrist_length, 40), ha._WRIST_BASE, ha._TIP_ROT_C)
+        per_unit, unit_tensions, scal, sum_coef, w_coef = ha._kernel_problem(
+            params, tensions, ha._as_tip_load(tip_load), gravity, wrist, np.zeros(40))
+        got = K.residual_batch(phi.reshape(40, -1), per_unit, unit_tensions, scal, sum_coef, w_coef, ha._WRIST_BASE,
+                               ha._TIP_ROT_C)
         np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-10)
 
 

@@ -3,9 +3,8 @@
 numba is optional (``pip install 'cj_envs[fast]'``); this module imports it at the top and is
 imported only when the numba engine is asked for (or ``engine="auto"`` finds numba installed).
 
-:func:`solve_batch` solves every problem of a batch, one problem at a time in scalar loops
-(:func:`solve_batch_parallel`: the same, the problems spread over numba's threads with
-``prange``). It is a *mirror* of the numpy reference in :mod:`cj_envs.models.hybrid_arm`, not a
+:func:`solve_rows` solves rows of a batch, one problem at a time in scalar loops, without
+the GIL (the caller spreads a large batch over threads). It is a *mirror* of the numpy reference in :mod:`cj_envs.models.hybrid_arm`, not a
 second model: each function below carries the name of the numpy code whose formulas it
 evaluates, in the same order and with the same special cases -- ``_arc_coefficients`` (its
 Taylor series below θ = 0.25 rad), ``_PCCStatics.residual`` and ``_external`` (shafts through
@@ -23,15 +22,17 @@ that it was.
 Compiled kernels are cached on disk (numba's ``cache=True``): the first process compiles, later
 ones load the machine code.
 
-Arguments of :func:`solve_batch` (float64 C-contiguous; B problems, n units, m shafts,
-k = 2n): ``phi0`` (B, k) rad the starting rotation vectors; ``H0`` (B, k, k) the inverse-
-Jacobian estimates (a non-finite entry: none); per problem ``stiffness`` (B, n) N·mm/rad,
-``unit_tensions`` (B, n, m) N, ``ell``, ``radius`` (B,) mm, ``disk_weight`` (B, n) N,
-``wrist_weight`` (B,) N, ``tip_force``, ``tip_couple`` (B, 3) N, N·mm (world = base frame),
-``distal_fy`` (B, n) N (the y force distal to each unit), ``wrist`` (B, 3) rad,
-``link``, ``jaw``, ``wrist_length`` (B,) mm, ``base_z`` (B,) mm (insertion + base length); the
-layout ``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed
-wrist rotations ``wrist_base`` (4, 4), ``tip_rot`` (3, 3); ``tol``, ``max_iter``.
+Arguments of :func:`solve_rows` (float64 C-contiguous; B problems, n units, m shafts,
+k = 2n): the rows ``lo``..``hi`` to solve; ``phi`` (B, k) rad, the starting rotation vectors,
+and ``H`` (B, k, k), the inverse-Jacobian estimates (a non-finite entry: none), both iterated in
+place; ``per_unit`` (B, 3, n): stiffness EI/ℓ (N·mm/rad), disk weights (N) and the y force
+distal to each unit (N); ``unit_tensions`` (B, n, m) N; ``scal`` (B, 16): ℓ, wiring radius (mm),
+wrist weight (N), tip force (N) and couple (N·mm) in the base frame, wrist pitch, roll, grip
+(rad), pitch link, jaw and wrist lengths, base z (insertion + base length) (mm); the layout
+``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed wrist
+rotations ``wrist_base`` (4, 4), ``tip_rot`` (3, 3); ``tol``, ``max_iter``; the outputs ``res``
+(B,), ``iters`` (B,) int64, ``frames`` (B, n+1, 4, 4), ``tip``, ``pitch_f``, ``roll_f``
+(B, 4, 4), ``jaws`` (B, 2, 3).
 """
 
 from __future__ import annotations
@@ -440,79 +441,40 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
     return res, iters
 
 
-@_jit
-def _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
-                     tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot,
-                     tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
-    """Problem b of the batch: its wrist, its solve, its frames (_PCCStatics.frames)."""
+@numba.njit(cache=True, error_model="numpy", nogil=True)
+def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, wrist_base, tip_rot, tol, max_iter,
+               res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
+    """Problems lo..hi−1 of the batch (module docstring): for each its wrist, its solve (φ and H
+    in place) and its frames (_PCCStatics.frames). Releases the GIL, so threads can share a batch."""
+    n = per_unit.shape[2]
     T1 = np.empty((4, 4))
     T2 = np.empty((4, 4))
     tip_l = np.empty((4, 4))
     jaws_l = np.empty((2, 3))
     centroid = np.empty(3)
-    wrist_local(wrist[b, 0], wrist[b, 1], wrist[b, 2], link[b], jaw[b], wrist_length[b], wrist_base, tip_rot,
-                T1, T2, tip_l, jaws_l, centroid)
-    res[b], iters[b] = solve_one(phi[b], H[b], stiffness[b], unit_tensions[b], ell[b], radius[b], sum_coef, w_coef,
-                                 disk_weight[b], wrist_weight[b], tip_force[b], tip_couple[b], distal_fy[b],
-                                 tip_l[:3, 3].copy(), centroid, tol, max_iter)
-    T = frames[b]
-    chain(phi[b], ell[b], T, np.empty((4, 4)))
-    n = T.shape[0] - 1
-    for j in range(n + 1):
-        T[j, 2, 3] += base_z[b]
-    D = T[n]
-    _matmul4(D, tip_l, tip[b])
-    _matmul4(D, T1, pitch_f[b])
-    _matmul4(D, T2, roll_f[b])
-    for q in range(2):
-        for i in range(3):
-            jaws[b, q, i] = D[i, 0] * jaws_l[q, 0] + D[i, 1] * jaws_l[q, 1] + D[i, 2] * jaws_l[q, 2] + D[i, 3]
-
-
-def _outputs(phi0, H0):
-    B, k = phi0.shape
-    n = k // 2
-    return (phi0.copy(), H0.copy(), np.empty(B), np.zeros(B, dtype=np.int64), np.empty((B, n + 1, 4, 4)),
-            np.empty((B, 4, 4)), np.empty((B, 4, 4)), np.empty((B, 4, 4)), np.empty((B, 2, 3)))
+    U = np.empty((4, 4))
+    for b in range(lo, hi):
+        sc = scal[b]
+        wrist_local(sc[9], sc[10], sc[11], sc[12], sc[13], sc[14], wrist_base, tip_rot, T1, T2, tip_l, jaws_l,
+                    centroid)
+        res[b], iters[b] = solve_one(phi[b], H[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef,
+                                     per_unit[b, 1], sc[2], sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(),
+                                     centroid, tol, max_iter)
+        T = frames[b]
+        chain(phi[b], sc[0], T, U)
+        for j in range(n + 1):
+            T[j, 2, 3] += sc[15]
+        D = T[n]
+        _matmul4(D, tip_l, tip[b])
+        _matmul4(D, T1, pitch_f[b])
+        _matmul4(D, T2, roll_f[b])
+        for q in range(2):
+            for i in range(3):
+                jaws[b, q, i] = D[i, 0] * jaws_l[q, 0] + D[i, 1] * jaws_l[q, 1] + D[i, 2] * jaws_l[q, 2] + D[i, 3]
 
 
 @_jit
-def _solve_serial(phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
-                  tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
-                  max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
-    for b in range(phi.shape[0]):
-        _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight,
-                         wrist_weight, tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z,
-                         wrist_base, tip_rot, tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws)
-
-
-@numba.njit(cache=True, error_model="numpy", parallel=True)
-def _solve_parallel(phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
-                    tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
-                    max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws):  # pragma: no cover (compiled)
-    for b in numba.prange(phi.shape[0]):
-        _solve_and_frame(b, phi, H, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight,
-                         wrist_weight, tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z,
-                         wrist_base, tip_rot, tol, max_iter, res, iters, frames, tip, pitch_f, roll_f, jaws)
-
-
-def solve_batch(phi0, H0, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
-                tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, tol,
-                max_iter, parallel=False):
-    """Solve B problems (module docstring for the arguments); returns ``(phi (B, k), H (B, k, k),
-    res (B,), iterations (B,), disk_frames (B, n+1, 4, 4), tip_frame, pitch_frame, roll_frame
-    (B, 4, 4), jaw_points (B, 2, 3))``. ``parallel``: spread the problems over numba's threads."""
-    out = _outputs(phi0, H0)
-    fn = _solve_parallel if parallel else _solve_serial
-    fn(out[0], out[1], stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-       tip_couple, distal_fy, wrist, link, jaw, wrist_length, base_z, wrist_base, tip_rot, float(tol), int(max_iter),
-       *out[2:])
-    return out
-
-
-@_jit
-def residual_batch(phi, stiffness, unit_tensions, ell, radius, sum_coef, w_coef, disk_weight, wrist_weight,
-                   tip_force, tip_couple, distal_fy, wrist, link, jaw, wrist_length, wrist_base,
+def residual_batch(phi, per_unit, unit_tensions, scal, sum_coef, w_coef, wrist_base,
                    tip_rot):  # pragma: no cover (compiled)
     """(*) of B problems at φ (B, k) (for the tests: the residual alone, against the numpy one)."""
     B, k = phi.shape
@@ -527,12 +489,16 @@ def residual_batch(phi, stiffness, unit_tensions, ell, radius, sum_coef, w_coef,
     jaws_l = np.empty((2, 3))
     centroid = np.empty(3)
     for b in range(B):
-        wrist_local(wrist[b, 0], wrist[b, 1], wrist[b, 2], link[b], jaw[b], wrist_length[b], wrist_base, tip_rot,
-                    T1, T2, tip_l, jaws_l, centroid)
-        loaded = wrist_weight[b] != 0.0 or np.any(disk_weight[b] != 0.0) or np.any(tip_force[b] != 0.0) \
-            or np.any(tip_couple[b] != 0.0)
-        lateral = tip_force[b, 0] != 0.0 or tip_force[b, 2] != 0.0
-        residual(phi[b], stiffness[b], unit_tensions[b], ell[b], radius[b], sum_coef, w_coef, disk_weight[b],
-                 wrist_weight[b], tip_force[b], tip_couple[b], distal_fy[b], tip_l[:3, 3].copy(), centroid, loaded,
-                 lateral, T, U, ext, out[b])
+        sc = scal[b]
+        wrist_local(sc[9], sc[10], sc[11], sc[12], sc[13], sc[14], wrist_base, tip_rot, T1, T2, tip_l, jaws_l,
+                    centroid)
+        loaded = sc[2] != 0.0 or np.any(per_unit[b, 1] != 0.0) or np.any(sc[3:9] != 0.0)
+        lateral = sc[3] != 0.0 or sc[5] != 0.0
+        residual(phi[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef, per_unit[b, 1], sc[2],
+                 sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(), centroid, loaded, lateral, T, U, ext, out[b])
     return out
+
+
+#: the scal columns: ell, radius, wrist weight, tip force (3), tip couple (3), pitch, roll, grip,
+#: pitch link, jaw, wrist length, base z
+SCALARS = 16

@@ -1296,6 +1296,10 @@ def solve_statics(
         raise ValueError(f"tip_load must be 1-D for solve_statics, got shape {load.shape}")
     if len(wrist) != 3:
         raise ValueError(f"wrist must be (pitch, roll, grip) in rad, got {wrist!r}")
+    if resolve_engine(engine) == "numba":
+        state = _solve_single_numba(t, params, load, gravity, insertion, wrist, guess, tol, max_iter)
+        if state is not None:
+            return state
     n = params.n_units
     u0 = H0 = None
     if guess is not None:
@@ -1583,13 +1587,87 @@ def _fallback(problem: _PCCStatics, x: np.ndarray, res: float) -> tuple[np.ndarr
     return x, float(res), int(sol.nfev)
 
 
-#: batches at least this large are solved on all of numba's threads (``engine="numba"``); a
-#: smaller one on the calling thread, where starting the threads would cost more than it saves
+#: batches at least this large are spread over numba's threads (``engine="numba"``;
+#: ``NUMBA_NUM_THREADS``, default: the cores); a smaller one runs on the calling thread, where
+#: handing work to threads would cost more than it saves
 PARALLEL_MIN_BATCH = 32
+
+_POOL: dict[str, Any] = {}
 
 
 def _kernels():
     return load_kernels("cj_envs.models._hybrid_arm_kernels", "the hybrid arm")
+
+
+def _kernel_problem(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool,
+                    w: np.ndarray, ins: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The kernel's inputs ``per_unit``, ``unit_tensions``, ``scal``, ``sum_coef``, ``w_coef``
+    (:mod:`cj_envs.models._hybrid_arm_kernels`) for B problems, with the values and the
+    arithmetic of :class:`_PCCStatics`."""
+    B, n = t.shape[0], params.n_units
+    ell = _per_problem(params.disk_spacing, B)
+    per_unit = np.empty((B, 3, n))
+    per_unit[:, 0] = params.unit_EI / ell[:, None]  # N·mm/rad
+    g = 1e-3 * _per_problem(params.gravity_accel, B) * float(gravity)  # N per g
+    per_unit[:, 1] = g[:, None] * params.disk_point_masses[..., 1:]
+    scal = np.empty((B, 16))
+    scal[:, 0] = ell
+    scal[:, 1] = _per_problem(params.wiring_radius, B)
+    scal[:, 2] = g * _per_problem(params.wrist_mass, B)
+    scal[:, 3:9] = 0.0 if load is None else load
+    scal[:, 4] -= g * _per_problem(params.payload_mass, B)
+    per_unit[:, 2] = scal[:, 4:5] - (np.cumsum(per_unit[:, 1, ::-1], axis=1)[:, ::-1] + scal[:, 2:3])
+    scal[:, 9:12] = w
+    scal[:, 12] = _per_problem(params.pitch_link_length, B)
+    scal[:, 13] = _per_problem(params.jaw_length, B)
+    scal[:, 14] = scal[:, 12] + scal[:, 13]
+    scal[:, 15] = ins + _per_problem(params.base_length, B)
+    sum_coef, w_coef = _shaft_coefficients(tuple(params.shaft_angles))
+    return per_unit, np.ascontiguousarray(t[:, None, :] * params.shaft_in_unit.T), scal, sum_coef, w_coef
+
+
+def _run_rows(kern: Any, B: int, args: tuple) -> None:
+    """``kern.solve_rows`` over rows 0..B−1: on the calling thread, or for a batch of
+    :data:`PARALLEL_MIN_BATCH` or more in equal blocks on numba's number of threads (the kernel
+    releases the GIL; the first block runs here, the others in a pool made once per process)."""
+    threads = kern.numba.get_num_threads() if B >= PARALLEL_MIN_BATCH else 1
+    if threads <= 1:
+        kern.solve_rows(0, B, *args)
+        return
+    import concurrent.futures
+    import os
+
+    key = (os.getpid(), threads)  # a forked child (SubprocVecEnv) makes its own pool
+    if _POOL.get("key") != key:
+        _POOL.update(key=key, pool=concurrent.futures.ThreadPoolExecutor(threads - 1))
+    edges = [B * i // threads for i in range(threads + 1)]
+    jobs = [_POOL["pool"].submit(kern.solve_rows, edges[i], edges[i + 1], *args) for i in range(1, threads)]
+    kern.solve_rows(edges[0], edges[1], *args)
+    for job in jobs:
+        job.result()
+
+
+def _numba_outputs(B: int, n: int) -> tuple[np.ndarray, ...]:
+    """res, iterations, disk frames, tip, pitch and roll frames, jaw points: the kernel's outputs."""
+    return (np.empty(B), np.zeros(B, dtype=np.int64), np.empty((B, n + 1, 4, 4)), np.empty((B, 4, 4)),
+            np.empty((B, 4, 4)), np.empty((B, 4, 4)), np.empty((B, 2, 3)))
+
+
+def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
+                   ins: np.ndarray, phi: np.ndarray, tol: float, out: tuple[np.ndarray, ...]) -> None:
+    """The numpy engine's fallback on the problems the kernel left unconverged, in place."""
+    res, iters, disk_frames, tip, pitch, roll, jaws = out
+    failed = np.flatnonzero(~(res <= tol))
+    if not failed.size:
+        return
+    n = params.n_units
+    problem = _PCCStatics(params, t, load, gravity, w).take(failed)
+    for j, i in enumerate(failed):
+        phi[i], res[i], nfev = _fallback(problem.take(np.array([j])), phi[i], res[i])
+        iters[i] += nfev
+    again = problem.frames(phi[failed].reshape(-1, n, 2), ins[failed])
+    disk_frames[failed], tip[failed] = again["disk_frames"], again["tip_frame"]
+    pitch[failed], roll[failed], jaws[failed] = again["pitch_frame"], again["roll_frame"], again["jaw_points"]
 
 
 def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
@@ -1600,34 +1678,15 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     frames, then the numpy fallback on the problems it left unconverged."""
     kern = _kernels()
     B, n = t.shape[0], params.n_units
-    ell = _per_problem(params.disk_spacing, B)
-    stiffness = np.broadcast_to(params.unit_EI, (B, n)) / ell[:, None]  # N·mm/rad
-    unit_tensions = np.ascontiguousarray(t[:, None, :] * params.shaft_in_unit.T)
-    sum_coef, w_coef = _shaft_coefficients(tuple(params.shaft_angles))
-    g = 1e-3 * _per_problem(params.gravity_accel, B) * float(gravity)
-    disk_weight = np.ascontiguousarray(g[:, None] * params.disk_point_masses[..., 1:])
-    wrist_weight = g * _per_problem(params.wrist_mass, B)
-    loads = np.zeros((B, 6)) if load is None else np.array(np.broadcast_to(load, (B, 6)))
-    loads[:, 1] -= g * _per_problem(params.payload_mass, B)
-    distal_fy = loads[:, 1:2] - (np.cumsum(disk_weight[:, ::-1], axis=1)[:, ::-1] + wrist_weight[:, None])
-    link, jaw = _per_problem(params.pitch_link_length, B), _per_problem(params.jaw_length, B)
-    phi, H, res, iters, disk_frames, tip, pitch, roll, jaws = kern.solve_batch(
-        np.ascontiguousarray(phi0), np.ascontiguousarray(H0), stiffness, unit_tensions, ell,
-        _per_problem(params.wiring_radius, B), sum_coef, w_coef, disk_weight, wrist_weight,
-        np.ascontiguousarray(loads[:, :3]), np.ascontiguousarray(loads[:, 3:]), np.ascontiguousarray(distal_fy),
-        np.ascontiguousarray(w), link, jaw, link + jaw, ins + _per_problem(params.base_length, B), _WRIST_BASE,
-        _TIP_ROT_C, tol, max_iter, parallel=B >= PARALLEL_MIN_BATCH)
-    failed = np.flatnonzero(~(res <= tol))
-    if failed.size:  # the fallback, as the numpy engine runs it, on those problems alone
-        problem = _PCCStatics(params, t, load, gravity, w).take(failed)
-        for j, i in enumerate(failed):
-            phi[i], res[i], nfev = _fallback(problem.take(np.array([j])), phi[i], res[i])
-            iters[i] += nfev
-        again = problem.frames(phi[failed].reshape(-1, n, 2), ins[failed])
-        disk_frames[failed], tip[failed] = again["disk_frames"], again["tip_frame"]
-        pitch[failed], roll[failed], jaws[failed] = again["pitch_frame"], again["roll_frame"], again["jaw_points"]
+    per_unit, unit_tensions, scal, sum_coef, w_coef = _kernel_problem(params, t, load, gravity, w, ins)
+    phi, H = np.array(phi0, dtype=float, order="C"), np.array(H0, dtype=float, order="C")
+    out = _numba_outputs(B, n)
+    _run_rows(kern, B, (phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
+                        float(tol), int(max_iter)) + out)
+    _fallback_rows(params, t, load, gravity, w, ins, phi, tol, out)
+    res, iters, disk_frames, tip, pitch, roll, jaws = out
     return HybridArmStateBatch(
-        curvatures=phi.reshape(B, n, 2) / ell[:, None, None],
+        curvatures=phi.reshape(B, n, 2) / scal[:, 0, None, None],
         converged=res <= tol,
         residual=res,
         iterations=iters,
@@ -1640,4 +1699,90 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
         pitch_frame=pitch,
         roll_frame=roll,
         jaw_points=jaws,
+    )
+
+
+def _single_constants(params: HybridArmParams, gravity: bool) -> tuple[np.ndarray, ...] | None:
+    """The kernel inputs of one problem that depend on the params and ``gravity`` only (no tip
+    load): ``per_unit`` (1, 3, n), a ``scal`` (16,) to complete, the shaft mask (n, m) and the
+    layout; kept on the (immutable) params, so a single env's step does not rebuild them. None
+    for batched params."""
+    cache = params.__dict__.get("_numba_single")
+    if cache is None:
+        batched = any(isinstance(getattr(params, f.name), np.ndarray) for f in dataclasses.fields(params))
+        cache = params.__dict__["_numba_single"] = {} if not batched else {"batched": True}
+    if "batched" in cache:
+        return None
+    if gravity not in cache:
+        m = params.n_shafts
+        per_unit, _, scal, sum_coef, w_coef = _kernel_problem(params, np.zeros((1, m)), None, gravity,
+                                                              np.zeros((1, 3)), np.zeros(1))
+        mask = np.ascontiguousarray(params.shaft_in_unit.T, dtype=float)
+        cache[gravity] = (per_unit, scal[0].copy(), mask, sum_coef, w_coef)
+    return cache[gravity]
+
+
+def _solve_single_numba(t: np.ndarray, params: HybridArmParams, load: np.ndarray | None, gravity: bool,
+                        insertion: float, wrist: Sequence[float], guess: HybridArmState | np.ndarray | None,
+                        tol: float, max_iter: int) -> HybridArmState | None:
+    """:func:`solve_statics` on the numba engine without the batch's per-call setup: the
+    params' constants from :func:`_single_constants`, plain-float checks of the wrist and
+    insertion. None when anything is not the plain case (batched params, a tip load, a value
+    to refuse): the caller then takes the batch path, which solves it or raises its error."""
+    if load is not None or not tol > 0:
+        return None
+    c = _single_constants(params, bool(gravity))
+    if c is None:
+        return None
+    per_unit, scal0, mask, sum_coef, w_coef = c
+    try:
+        pitch, roll, grip = (float(x) for x in wrist)
+        ins = float(insertion)
+    except (TypeError, ValueError):
+        return None
+    p = params
+    if not (-p.pitch_limit - 1e-12 <= pitch <= p.pitch_limit + 1e-12 and -p.roll_limit - 1e-12 <= roll
+            <= p.roll_limit + 1e-12 and -1e-12 <= grip <= p.grip_max + 1e-12 and 0.0 <= ins <= p.insertion_max):
+        return None
+    n, k = p.n_units, 2 * p.n_units
+    ell = scal0[0]
+    H = None
+    if guess is None:
+        phi = np.zeros((1, k))
+    else:
+        u = guess.curvatures if isinstance(guess, HybridArmState) else guess
+        phi = np.asarray(u, dtype=float) * ell
+        if phi.shape != (n, 2) or not np.all(np.isfinite(phi)):
+            return None
+        phi = phi.reshape(1, k)
+        if isinstance(guess, HybridArmState) and guess.inverse_jacobian is not None:
+            H = np.array(guess.inverse_jacobian, dtype=float, order="C").reshape(1, k, k)
+    if H is None:
+        H = np.full((1, k, k), np.nan)
+    scal = scal0.copy()
+    scal[9], scal[10], scal[11] = pitch, roll, grip
+    scal[15] += ins
+    scal = scal.reshape(1, 16)
+    unit_tensions = (t * mask)[None]
+    out = _numba_outputs(1, n)
+    _kernels().solve_rows(0, 1, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
+                          float(tol), int(max_iter), *out)
+    if not out[0][0] <= tol:
+        _fallback_rows(params, t[None], None, bool(gravity), np.array([[pitch, roll, grip]]), np.array([ins]), phi,
+                       tol, out)
+    res, iters, disk_frames, tip, pitch_f, roll_f, jaws = out
+    return HybridArmState(
+        curvatures=phi.reshape(n, 2) / ell,
+        disk_frames=disk_frames[0],
+        tip_frame=tip[0],
+        jaw_points=jaws[0],
+        pitch_frame=pitch_f[0],
+        roll_frame=roll_f[0],
+        converged=bool(res[0] <= tol),
+        residual=float(res[0]),
+        iterations=int(iters[0]),
+        tensions=t.copy(),
+        insertion=ins,
+        wrist=(pitch, roll, grip),
+        inverse_jacobian=H[0] if np.isfinite(H[0, 0, 0]) else None,
     )
