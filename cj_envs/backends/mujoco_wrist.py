@@ -131,6 +131,12 @@ class MujocoWristBackend:
             "kp", "ki", "kff_dt", "integral_cap")}
         self._r = float(params.r)
         self._friction = (float(params.D), 2.0 * float(params.mu))
+        self._v0_list, self._area_list = self._v0.tolist(), self._area8.tolist()
+        self._comp_list = self._comp_k.tolist()
+        self._rest_list = self.sim.rest_lengths.tolist()
+        sim = self.sim
+        if list(sim.tendons) != [0, 1, 2, 3] or list(sim.actuators) != [0, 1, 2, 3]:
+            raise RuntimeError("the wrist MJCF's tendons and actuators must be the first four, in wire order")
 
     # --- Backend ------------------------------------------------------------------------------
     @property
@@ -216,61 +222,90 @@ class MujocoWristBackend:
     def step(self, command: np.ndarray, *, mode: str = "valve") -> None:
         """One control step of ``n_substeps`` MuJoCo steps with the command held (``"valve"``:
         spool commands in [-1, 1]; ``"force"``: force references in N, ramped from the last one
-        and tracked by the inner PI loop). Non-finite command entries count as 0."""
+        and tracked by the inner PI loop). Non-finite command entries count as 0.
+
+        Per internal step: the spools lag their commands, the cylinder forces of eq. (1) (minus
+        eq. (5)'s nonlinear wire term) go to the actuators, MuJoCo steps once, the friction
+        D e^{2μθ} follows θ, and the eight chambers are updated at the rods' new positions and
+        speeds (the same formulas as ``WristSimulator._step``'s pneumatic half). Written in
+        Python floats: on 4-8 numbers a float operation costs a tenth of a numpy call, and this
+        loop runs 20 times per control step.
+        """
         if mode not in ("valve", "force"):
             raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
         cmd = np.nan_to_num(np.asarray(command, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        cmd = np.broadcast_to(cmd, (4,))
+        cmd = np.broadcast_to(cmd, (4,)).tolist()
+        force_mode = mode == "force"
         n = self.n_substeps
-        if mode == "valve":
-            u = np.clip(cmd, -1.0, 1.0)
-            for _ in range(n):
-                self._substep(u)
-            return
-        start = self.force_ref_prev.copy()
-        ramp = (cmd - start) / n
-        ref = start
-        for k in range(1, n + 1):
-            new_ref = start + k * ramp
-            self._substep(self._force_command(ref, new_ref))
-            ref = new_ref
-        self.force_ref_prev = ref
-
-    def _force_command(self, ref_prev: np.ndarray, ref: np.ndarray) -> np.ndarray:
-        """The inner PI loop of :meth:`WristSimulator.force_loop` on this wrist's chambers."""
-        c = self._consts
-        err = ref - self.cylinder_forces()
-        self.force_integral = np.clip(self.force_integral + self.sim_dt * err, -c["integral_cap"], c["integral_cap"])
-        u = c["kp"] * err + c["ki"] * self.force_integral + c["kff_dt"] * (ref - ref_prev)
-        return np.clip(u, -1.0, 1.0)
-
-    def _substep(self, u: np.ndarray) -> None:
-        c = self._consts
-        sim = self.sim
+        c, p, sim = self._consts, self.sim.params, self.sim
         m, d = sim.model, sim.data
-        # valve spools: first-order lag
-        self.spool += c["spool_alpha"] * (u - self.spool)
-        # mechanics: the cylinder forces (eq. 1, gauge) minus eq. (5)'s nonlinear wire term, one MuJoCo step
-        force = self.pressure @ self._force_w - self._force_offset
-        corr = wire_stiffness_correction(self._b[0], self._b[1], sim.params)
-        d.ctrl[sim.actuators] = force - np.array(corr)
-        mujoco.mj_step(m, d)
+        alpha, p_feed, p_atm, vb, lam = c["spool_alpha"], c["p_feed"], c["p_atm"], c["vb"], c["lam"]
+        inv_1mvb, lam_slope, flow_k, p_floor = c["inv_1mvb"], c["lam_slope"], c["flow_k"], c["p_floor"]
+        kp, ki, kff_dt, cap, dt = c["kp"], c["ki"], c["kff_dt"], c["integral_cap"], self.sim_dt
+        A_u, A_l = float(p.A_u), float(p.A_l)
+        offset = P_ATM * (A_u - A_l)
+        v0, area, comp = self._v0_list, self._area_list, self._comp_list
+        rest = self._rest_list
+        D, two_mu = self._friction
+        two_r = 2.0 * self._r
+        ctrl, ten_length, ten_velocity, frictionloss = d.ctrl, d.ten_length, d.ten_velocity, m.tendon_frictionloss
+        P = self.pressure.tolist()
+        S = self.spool.tolist()
+        integral = self.force_integral.tolist()
+        X, Xd = self._X.tolist(), self._Xd.tolist()
+        bx, by = self._b
+        if force_mode:
+            start = self.force_ref_prev.tolist()
+            ramp = [(cmd[i] - start[i]) / n for i in range(4)]
+            ref_prev = start
+        else:
+            u = [min(max(v, -1.0), 1.0) for v in cmd]
+        step = mujoco.mj_step
+        for k in range(1, n + 1):
+            if force_mode:  # the inner PI loop with feed-forward of the ramped reference
+                ref = [start[i] + k * ramp[i] for i in range(4)]
+                u = []
+                for i in range(4):
+                    err = ref[i] - (A_u * P[i] - A_l * P[i + 4] - offset)
+                    integral[i] = min(max(integral[i] + dt * err, -cap), cap)
+                    u.append(min(max(kp * err + ki * integral[i] + kff_dt * (ref[i] - ref_prev[i]), -1.0), 1.0))
+                ref_prev = ref
+            for i in range(4):
+                S[i] += alpha * (u[i] - S[i])
+            corr = wire_stiffness_correction(bx, by, p)
+            ctrl[:] = [A_u * P[i] - A_l * P[i + 4] - offset - corr[i] for i in range(4)]
+            step(m, d)
+            L, V = ten_length.tolist(), ten_velocity.tolist()
+            X = [(L[i] - rest[i]) * 1e3 for i in range(4)]
+            Xd = [V[i] * 1e3 for i in range(4)]
+            bx, by = (X[2] - X[0]) / two_r, (X[3] - X[1]) / two_r
+            frictionloss[:] = D * math.exp(two_mu * math.hypot(bx, by))
+            for j in range(8):
+                i, sign = (j, 1.0) if j < 4 else (j - 4, -1.0)
+                x, xd, sp, pc = sign * X[i], sign * Xd[i], sign * S[i], P[j]
+                inv_v = 1.0 / (v0[j] + area[j] * x)
+                port = (p_feed if sp > 0.0 else 0.0) + p_atm
+                hi, lo = (pc, port) if pc > port else (port, pc)
+                pr = lo / hi
+                z = ((vb if pr < vb else (lam if pr > lam else pr)) - vb) * inv_1mvb
+                psi = math.sqrt(1.0 - z * z)
+                laminar = lam_slope * (1.0 - pr)
+                if laminar < psi:
+                    psi = laminar
+                reach = flow_k * (sp if sp > 0.0 else -sp) * hi * psi * inv_v
+                dp = port - pc
+                if dp > reach:
+                    dp = reach
+                elif dp < -reach:
+                    dp = -reach
+                pj = pc + dp - comp[j] * xd * pc * inv_v
+                P[j] = pj if pj > p_floor else p_floor
+        self.pressure = np.array(P)
+        self.spool = np.array(S)
+        if force_mode:
+            self.force_integral = np.array(integral)
+            self.force_ref_prev = np.array(ref_prev)
         self._read()
-        self._set_friction()
-        # pneumatics of the eight chambers (upper 1-4, lower 1-4) at the rods' new positions
-        X, Xd, pc = self._X, self._Xd, self.pressure
-        x8 = np.concatenate([X, -X])
-        inv_v = 1.0 / (self._v0 + self._area8 * x8)
-        s8 = np.concatenate([self.spool, -self.spool])
-        port = np.where(s8 > 0.0, c["p_feed"], 0.0) + c["p_atm"]
-        hi = np.maximum(pc, port)
-        pr = np.minimum(pc, port) / hi
-        x = (np.minimum(np.maximum(pr, c["vb"]), c["lam"]) - c["vb"]) * c["inv_1mvb"]
-        psi = np.minimum(np.sqrt(1.0 - x * x), c["lam_slope"] * (1.0 - pr))
-        reach = c["flow_k"] * np.abs(s8) * hi * psi * inv_v
-        dp = np.clip(port - pc, -reach, reach)
-        compression = self._comp_k * np.concatenate([Xd, -Xd]) * pc * inv_v
-        self.pressure = np.maximum(pc + dp - compression, c["p_floor"])
 
     # --- named quantities ---------------------------------------------------------------------
     def wire_positions(self, out: np.ndarray | None = None) -> np.ndarray:
