@@ -11,7 +11,7 @@ Verbs::
     cj-envs evaluate --env ID --agent cascade|random [--episodes N] [--eval-seed S]
                   [--env-kwargs JSON] [--record] [--db PATH] [--notes TEXT]
     cj-envs evaluate --agent RUN [--record]        # a run folder: cj_envs' or rl_zoo3's (logs/<algo>/<env>_<n>)
-    cj-envs leaderboard [--env ID] [--db PATH] [--add-row KEPT.json]
+    cj-envs leaderboard [--env ID] [--db PATH] [--add-row KEPT.json] [--format md|csv|html] [--out PATH]
     cj-envs demo  [--n-timesteps N] [--db PATH]    # the paper's controller vs a fresh PPO, ranked, and a picture
     cj-envs enjoy RUN [--video out.gif|out.mp4] [--episodes 1] [--seed S] [--max-steps N]
     cj-envs enjoy --agent NAME --env ID [...]      # episodes rendered, with the target and the error
@@ -236,7 +236,20 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
         )
     if args.env is not None:
         check_env_id(args.env)
-    print(lb.markdown(args.env))
+    fmt = args.format
+    if fmt == "html":
+        if args.out is None:
+            raise ValueError("--format html writes a folder (index.html and its PNGs): give --out DIR")
+        page = lb.html(args.out, args.env)
+        print(f"wrote {page}")
+        return 0
+    text = lb.csv(args.env) if fmt == "csv" else lb.markdown(args.env)
+    if args.out is not None:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    else:
+        print(text)
     return 0
 
 
@@ -513,8 +526,12 @@ def build_parser() -> argparse.ArgumentParser:
     common_eval(e)
     e.set_defaults(func=cmd_evaluate)
 
-    lb = sub.add_parser("leaderboard", help="print the leaderboard as Markdown")
+    lb = sub.add_parser("leaderboard", help="the leaderboard as Markdown, CSV or a static HTML page with figures")
     lb.add_argument("--env", default=None)
+    lb.add_argument("--format", choices=["md", "csv", "html"], default="md",
+                    help="md (default) or csv to stdout (or --out FILE); html: a folder --out DIR with index.html, a "
+                    "bar chart per metric and the RL rows' learning curves")
+    lb.add_argument("--out", default=None, help="file (md, csv) or folder (html) to write")
     lb.add_argument("--db", default=None, help="the store to print (it must exist; default $CJ_ENVS_LEADERBOARD "
                     "or results/leaderboard.sqlite under the current directory)")
     lb.add_argument("--add-row", action="append", default=None, metavar="FILE",

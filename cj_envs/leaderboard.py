@@ -332,6 +332,8 @@ class Leaderboard:
                 "seeds": list(by_seed),
                 "n_episodes": sum(r["n_episodes"] for r in rows), "metrics": {},
                 "latest": max(r["created_at"] for r in rows),
+                "wall_s": [r["config"].get("train_wall_s") for r in rows],
+                "runs": rows,
             }
             for r in rows:
                 for k, v in r["metrics"].items():
@@ -339,34 +341,49 @@ class Leaderboard:
             out.append(g)
         return out
 
-    def markdown(self, env_id: str | None = None, *, metrics: Iterable[str] | None = None) -> str:
-        """The leaderboard as Markdown: one table per env, best first by the env's primary metric."""
+    def tables(self, env_id: str | None = None, *, metrics: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """The leaderboard's content, one dict per env (sorted by ID): ``env_id``, ``primary``,
+        ``higher_is_better``, ``columns`` (its metric columns), and ``entries`` ranked best first
+        by the primary metric's IQM, each entry with its ``label`` (the agent, plus its config
+        fingerprint where two entries would print alike) and ``wall_s`` (the per-seed training wall
+        times recorded, s). What :meth:`markdown`, :meth:`csv` and :meth:`html` show."""
         entries = self.entries(env_id)
-        if not entries:
-            return "_no runs recorded_" + (f" for {env_id}" if env_id else "") + "\n"
         out = []
         for env in sorted({e["env_id"] for e in entries}):
             rows = [e for e in entries if e["env_id"] == env]
             primary, higher, report = _primary_metric(env)
             cols = list(metrics) if metrics is not None else (list(report) or _default_columns(rows, primary))
             rows.sort(key=lambda e, p=primary, h=higher: _rank_value(e, p, h))
-            out.append(f"### {env}\n")
-            out.append(f"ranked by `{primary}` ({'higher' if higher else 'lower'} is better); "
-                       "several seeds: IQM [95 % bootstrap CI]\n")
-            head = ["agent", "algo", "train rand.", "eval domain", "timesteps", "seeds", "episodes", *cols]
-            out.append("| " + " | ".join(head) + " |")
-            out.append("|" + "|".join("---" for _ in head) + "|")
             # entries that would print alike but differ in configuration get its fingerprint
             alike: dict[tuple, set[str]] = {}
             for e in rows:
                 alike.setdefault(_shown_key(e), set()).add(e["config_fingerprint"])
             for e in rows:
-                agent = e["agent"]
-                if len(alike[_shown_key(e)]) > 1:
-                    agent += f" (config {e['config_fingerprint']})"
+                e["label"] = e["agent"] + (f" (config {e['config_fingerprint']})"
+                                           if len(alike[_shown_key(e)]) > 1 else "")
+            out.append({"env_id": env, "primary": primary, "higher_is_better": higher, "columns": cols,
+                        "entries": rows})
+        return out
+
+    def markdown(self, env_id: str | None = None, *, metrics: Iterable[str] | None = None) -> str:
+        """The leaderboard as Markdown: one table per env, best first by the env's primary metric."""
+        tables = self.tables(env_id, metrics=metrics)
+        if not tables:
+            return "_no runs recorded_" + (f" for {env_id}" if env_id else "") + "\n"
+        out = []
+        for t in tables:
+            primary, higher, cols = t["primary"], t["higher_is_better"], t["columns"]
+            out.append(f"### {t['env_id']}\n")
+            out.append(f"ranked by `{primary}` ({'higher' if higher else 'lower'} is better); "
+                       "several seeds: IQM [95 % bootstrap CI]\n")
+            head = ["agent", "algo", "train rand.", "eval domain", "timesteps", "train wall", "seeds", "episodes",
+                    *cols]
+            out.append("| " + " | ".join(head) + " |")
+            out.append("|" + "|".join("---" for _ in head) + "|")
+            for e in t["entries"]:
                 cells = [
-                    agent, e["algo"] or "–", e["train_randomization"], e["eval_domain"],
-                    _fmt_steps(e["n_timesteps"]), str(len(e["seeds"])), str(e["n_episodes"]),
+                    e["label"], e["algo"] or "–", e["train_randomization"], e["eval_domain"],
+                    _fmt_steps(e["n_timesteps"]), _fmt_wall(e["wall_s"]), str(len(e["seeds"])), str(e["n_episodes"]),
                 ]
                 for c in cols:
                     vals = e["metrics"].get(c)
@@ -374,6 +391,43 @@ class Leaderboard:
                 out.append("| " + " | ".join(cells) + " |")
             out.append("")
         return "\n".join(out)
+
+    def csv(self, env_id: str | None = None, *, metrics: Iterable[str] | None = None) -> str:
+        """The leaderboard as CSV: one line per entry (ranked as in :meth:`markdown`), each metric
+        column as its IQM over seeds with ``<metric>_lo`` / ``<metric>_hi`` (the 95 % bootstrap
+        interval; equal to the value for one seed, empty where the entry lacks the metric)."""
+        import csv as _csv
+        import io
+
+        tables = self.tables(env_id, metrics=metrics)
+        cols: list[str] = []
+        for t in tables:
+            cols += [c for c in t["columns"] if c not in cols]
+        buf = io.StringIO()
+        w = _csv.writer(buf, lineterminator="\n")
+        w.writerow(["env_id", "rank", "agent", "algo", "train_randomization", "eval_domain", "n_timesteps",
+                    "train_wall_s", "seeds", "n_episodes", "config_fingerprint", "primary_metric",
+                    *[f"{c}{s}" for c in cols for s in ("", "_lo", "_hi")]])
+        for t in tables:
+            for rank, e in enumerate(t["entries"], 1):
+                wall = [w for w in e["wall_s"] if w is not None]
+                cells = [t["env_id"], rank, e["label"], e["algo"] or "", e["train_randomization"], e["eval_domain"],
+                         "" if e["n_timesteps"] is None else e["n_timesteps"],
+                         f"{float(np.median(wall)):.1f}" if wall else "", len(e["seeds"]), e["n_episodes"],
+                         e["config_fingerprint"], t["primary"]]
+                for c in cols:
+                    vals = e["metrics"].get(c)
+                    cells += [f"{v:.6g}" for v in bootstrap_ci(vals)] if vals else ["", "", ""]
+                w.writerow(cells)
+        return buf.getvalue()
+
+    def html(self, out_dir: str | os.PathLike, env_id: str | None = None, *, title: str = "cj_envs leaderboard",
+             intro: str = "") -> Path:
+        """Write a static HTML page (``<out_dir>/index.html``) with its PNG figures; returns its path.
+        See :mod:`cj_envs.leaderboard_html`."""
+        from cj_envs.leaderboard_html import write_html
+
+        return write_html(self, Path(out_dir), env_id=env_id, title=title, intro=intro)
 
 
 _VOLATILE_CONFIG_KEYS = {"algo", "env_id", "seed", "n_timesteps", "conf_file", "cj_envs_version", "created",
@@ -404,7 +458,9 @@ def _rank_value(entry: dict[str, Any], primary: str, higher: bool) -> float:
     vals = entry["metrics"].get(primary)
     if not vals:
         return math.inf
-    v = bootstrap_ci(vals)[0]
+    from cj_envs.stats import iqm
+
+    v = iqm(vals)
     return -v if higher else v
 
 
@@ -412,6 +468,15 @@ def _fmt_steps(n: int | None) -> str:
     if n is None:
         return "–"
     return f"{n / 1e6:.2g}M" if n >= 1e6 else (f"{n / 1e3:.3g}k" if n >= 1e3 else str(n))
+
+
+def _fmt_wall(walls: Sequence[float | None]) -> str:
+    """The median training wall time of an entry's seeds (min or h), "–" when none was recorded."""
+    known = [float(w) for w in walls if w is not None and math.isfinite(float(w))]
+    if not known:
+        return "–"
+    w = float(np.median(known))
+    return f"{w / 3600:.2g} h" if w >= 3600 else f"{w / 60:.2g} min"
 
 
 def _fmt_metric(vals: Sequence[float] | None) -> str:

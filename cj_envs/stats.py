@@ -106,7 +106,12 @@ def stratified_bootstrap_ci(
     if np.isfinite(x).sum(axis=0).max() < 2:
         return point, point, point
     reps_x = _resample(x, np.random.default_rng(seed), int(reps))
-    stats = np.array([func(r) for r in reps_x], dtype=float)
+    if func is iqm and np.isfinite(x).all():  # the same numbers, sorted and trimmed for all replicates at once
+        flat = np.sort(reps_x.reshape(int(reps), -1), axis=1)
+        cut = flat.shape[1] // 4
+        stats = flat[:, cut:flat.shape[1] - cut].mean(axis=1)
+    else:
+        stats = np.array([func(r) for r in reps_x], dtype=float)
     lo, hi = np.quantile(stats, [alpha / 2, 1 - alpha / 2])
     return point, float(lo), float(hi)
 

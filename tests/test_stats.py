@@ -91,3 +91,10 @@ def test_bad_inputs_are_refused():
         performance_profile([1, 2], [])
     with pytest.raises(ValueError, match="at least one"):
         score_matrix([[1.0], []])
+
+
+def test_the_vectorized_iqm_bootstrap_equals_the_general_one():
+    x = np.random.default_rng(3).normal(size=(7, 2))
+    fast = stratified_bootstrap_ci(x, reps=300, seed=5)
+    slow = stratified_bootstrap_ci(x, func=lambda m: iqm(m), reps=300, seed=5)
+    assert fast == pytest.approx(slow, abs=1e-12)
