@@ -99,6 +99,11 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
   ``pip install 'cj_envs[fast]'``, else the numpy reference; the two agree to 1e-9);
   ``"threads": k`` (numba only, default 1): the native vector env's batch (≥ 256 envs) steps
   on k of numba's threads, with the same trajectories; it pays on idle cores only.
+* ``backend="mujoco"`` (the ``mujoco`` extra): the spring as ball-jointed links, the wires as
+  spatial tendons, the valves and chambers of the analytic model driving them in real time
+  (:mod:`cj_envs.backends.mujoco_wrist`; ``backend_kwargs``: ``n_links``, ``rod_dynamics``,
+  ``gravity``); the same spaces; ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame
+  with the reference tip as an orange marker.
 
 ## Version History
 
@@ -636,6 +641,10 @@ class WristSutureEnv(CJEnv):
     def _render_frame(self) -> np.ndarray:
         from cj_envs.rendering import set_line_3d
 
+        mujoco_render = getattr(self.backend, "render", None)
+        if self.backend_name == "mujoco" and callable(mujoco_render):
+            # MuJoCo's own 3D frame, with the reference pose's tip as its orange marker
+            return mujoco_render(640, 480, target=self._tip_points(self.reference.q(self._t))[-1])
         canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
         if not canvas.has_scene:
             self._make_scene(canvas)
