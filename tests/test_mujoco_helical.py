@@ -133,7 +133,7 @@ def test_displacement_mode_meets_the_pulls():
     assert not be.solver_failed()
     np.testing.assert_allclose(be.cable_pulls(), pulls, atol=1e-12)
     sim = be.batch.sim
-    shortening = (sim.rest_lengths - be.data.ten_length[sim.tendons]) / 1e-3
+    shortening = ((sim.rest_lengths - be.data.ten_length[sim.tendons]) / 1e-3)[0]  # +x, +y, −x, −y
     np.testing.assert_allclose([shortening[0], -shortening[3]], pulls, atol=2e-4)
 
 

@@ -68,6 +68,7 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("helical", "analytic", "cj_envs.backends.helical:AnalyticHelicalBackend", None),
     ("helical_series", "analytic", "cj_envs.backends.helical:AnalyticHelicalSeriesBackend", None),
     ("helical", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalBackend", "mujoco"),
+    ("helical_series", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalSeriesBackend", "mujoco"),
     ("hybrid_arm", "learned", "cj_envs.backends.learned:LearnedHybridArmBackend", "learn"),
     ("notched_tube", "learned", "cj_envs.backends.learned:LearnedNotchedTubeBackend", "learn"),
     ("wrist", "mujoco", "cj_envs.backends.mujoco_wrist:MujocoWristBackend", "mujoco"),

@@ -40,17 +40,31 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
-from cj_envs.backends.helical import AnalyticHelicalBackend, AnalyticHelicalBatch
+from cj_envs.backends.helical import (
+    AnalyticHelicalBackend,
+    AnalyticHelicalBatch,
+    AnalyticHelicalSeriesBackend,
+    AnalyticHelicalSeriesBatch,
+)
 from cj_envs.models import helical_joint as hj
-from cj_envs.models.helical_joint import HelicalJointParams
-from cj_envs.models.mjcf.helical import CABLE_NAMES, chain_constants, helical_joint_mjcf
+from cj_envs.models.helical_joint import HelicalJointParams, HelicalSeriesParams
+from cj_envs.models.mjcf.helical import (
+    CABLE_NAMES,
+    chain_constants,
+    helical_joint_mjcf,
+    helical_series_mjcf,
+    series_chain_constants,
+)
 
-__all__ = ["MujocoHelicalBackend", "MujocoHelicalBatch", "MATERIAL_FIELDS"]
+__all__ = ["MujocoHelicalBackend", "MujocoHelicalBatch", "MujocoHelicalSeriesBackend", "MujocoHelicalSeriesBatch",
+           "MATERIAL_FIELDS", "SERIES_FACTOR_FIELDS"]
 
 _MM = 1e-3  # m per mm
 #: params fields that change only stiffnesses (set as model fields, no rebuild); any other rebuilds
 MATERIAL_FIELDS = frozenset({"E", "G", "lambda_theta", "lambda_y", "yield_strength", "stress_concentration",
                              "material"})
+#: the series' own fields that change only stiffnesses (its joints' MATERIAL_FIELDS too)
+SERIES_FACTOR_FIELDS = frozenset({"modulus_factor", "lambda_theta_factor", "lambda_y_factor"})
 
 
 class _Sim:
@@ -69,8 +83,8 @@ class _Sim:
         self.slides = np.array([m.joint(f"axial{i}").id for i in range(self.n_links + 1)])
         self.ball_qpos = np.array([m.jnt_qposadr[j] for j in self.balls])
         self.slide_qpos = m.jnt_qposadr[self.slides]
-        self.tendons = np.array([m.tendon(c).id for c in CABLE_NAMES])
-        self.actuators = np.array([m.actuator(c.replace("cable_", "motor_")).id for c in CABLE_NAMES])
+        self.tendons = np.array([[m.tendon(c).id for c in CABLE_NAMES]])  # (joints, 4): +x, +y, −x, −y
+        self.actuators = np.array([[m.actuator(c.replace("cable_", "motor_")).id for c in CABLE_NAMES]])
         self.tip_site = m.site("tip").id
         self.tip_body = m.body(f"link{self.n_links}_distal").id
         self.target_mocap = m.body_mocapid[m.body("target").id]
@@ -88,6 +102,16 @@ class _Sim:
         self.dof_stiffness = k
         self.inv_stiffness = 1.0 / k
 
+    def check(self, params: HelicalJointParams) -> None:
+        """Raise ``ValueError`` for params the chain cannot model (cable friction)."""
+        chain_constants(params, self.n_links)
+
+    def material_only(self, params: HelicalJointParams) -> bool:
+        """Whether ``params`` differ from the compiled ones in stiffness only (set as fields)."""
+        old = self.params
+        return {f.name for f in dataclasses.fields(params)
+                if getattr(params, f.name) != getattr(old, f.name)} <= MATERIAL_FIELDS
+
     def set_material(self, params: HelicalJointParams) -> None:
         """New stiffnesses (and the armature and damping that scale with them) as model fields."""
         c = chain_constants(params, self.n_links)
@@ -101,33 +125,44 @@ class _Sim:
         self.params = params
 
 
-class MujocoHelicalBatch(AnalyticHelicalBatch):
-    """The analytic backend's cable drive (a batch of one) over MuJoCo's equilibria."""
+class _MujocoDrive:
+    """The analytic backend's cable drive (a batch of one) over MuJoCo's equilibria: mixed in
+    before the analytic batch class it replaces the statics of (``_analytic``), with the compiled
+    model of ``_sim_class``. Subclasses read the rest state (``_read``)."""
 
-    def __init__(self, params: HelicalJointParams, num_envs: int = 1, *, control_dt: float, force_rate: float,
+    _analytic: Any = None  # the analytic batch class (its closed forms seed the pull → tension solve)
+    _sim_class: Any = None
+
+    def __init__(self, params: Any, num_envs: int = 1, *, control_dt: float, force_rate: float,
                  pull_rate: float, settle_tol: float = 1e-6, max_settle_steps: int = 500, pull_tol: float = 1e-4,
                  **mjcf: Any) -> None:
         if num_envs != 1:
-            raise BackendError("the mujoco backend of 'helical' simulates one env; use "
+            raise BackendError(f"the mujoco backend of {self._system!r} simulates one env; use "
                                "gym.make_vec(..., vectorization_mode='sync') for several")
-        if not isinstance(params, HelicalJointParams):
-            raise TypeError(f"expected HelicalJointParams, got {type(params).__name__}")
+        if not isinstance(params, self._params_class):
+            raise TypeError(f"expected {self._params_class.__name__}, got {type(params).__name__}")
         if not (settle_tol > 0 and pull_tol > 0) or int(max_settle_steps) < 1:
             raise ValueError("settle_tol and pull_tol must be > 0 and max_settle_steps >= 1")
         self.settle_tol = float(settle_tol)
         self.max_settle_steps = int(max_settle_steps)
         self.pull_tol = float(pull_tol)
-        self.sim = _Sim(params, mjcf)
+        self.sim = self._sim_class(params, mjcf)
         self.settle_steps = 0
         self.settled = True
         self.total_settle_steps = 0
         super().__init__(params, 1, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
 
+    _system = "helical"
+
     # --- MuJoCo to rest ---------------------------------------------------------------------
     def _apply(self, forces: np.ndarray) -> None:
+        """Tensions of the signed forces (per pair of cables, its sign picks the cable) as the
+        motors' controls; the tip load on the last body."""
         sim, d = self.sim, self.sim.data
-        fx, fy = float(forces[0, 0]), float(forces[0, 1])
-        d.ctrl[sim.actuators] = (max(fx, 0.0), max(fy, 0.0), max(-fx, 0.0), max(-fy, 0.0))
+        f = forces[0]
+        joints = sim.actuators.shape[0]  # (J, 4) motors of +x, +y, −x, −y per joint
+        d.ctrl[sim.actuators[:, :2]] = np.maximum(f, 0.0).reshape(joints, 2)
+        d.ctrl[sim.actuators[:, 2:]] = np.maximum(-f, 0.0).reshape(joints, 2)
         load = self.tip_load[0]
         d.xfrc_applied[sim.tip_body, :3] = load[:3]
         d.xfrc_applied[sim.tip_body, 3:] = load[3:] * _MM  # N·mm → N·m
@@ -151,34 +186,24 @@ class MujocoHelicalBatch(AnalyticHelicalBatch):
         self.settle_steps, self.settled = steps, settled
         self.total_settle_steps += steps
 
-    def _read(self, forces: np.ndarray) -> hj.JointStatics:
+    def _pulled_of(self, forces: np.ndarray) -> np.ndarray:
+        """(1, n_cables) signed shortening (mm) of the cable each force's sign selects (negated for
+        the −x, −y cables), as the analytic statics' ``pulled``."""
         sim, d = self.sim, self.sim.data
-        tip = d.site_xpos[sim.tip_site] / _MM
-        axis = d.site_xmat[sim.tip_site].reshape(3, 3)[:, 2].copy()
-        chord = math.sqrt((axis[0]) ** 2 + (axis[1]) ** 2 + (axis[2] - 1.0) ** 2)
-        theta = 2.0 * math.asin(min(0.5 * chord, 1.0))
-        compression = -float(np.sum(d.qpos[sim.slide_qpos])) / _MM
-        q = d.qpos[sim.ball_qpos[:, None] + np.arange(4)]
-        angles = 2.0 * np.arctan2(np.linalg.norm(q[:, 1:], axis=1), np.abs(q[:, 0]))
-        # the peak bending moment of the chain (N·mm) as the F_xy that would give it, M = F_xy D/2
-        moment = float(np.max(angles)) * sim.model.jnt_stiffness[sim.balls[0]] / _MM
-        c = self.coefficients
-        f_equiv = moment / (0.5 * float(c.D[0]))
-        shortening = (sim.rest_lengths - d.ten_length[sim.tendons]) / _MM  # +x, +y, −x, −y (mm)
-        f = forces[0]
-        pulled = np.array([[shortening[0] if f[0] >= 0 else -shortening[2],
-                            shortening[1] if f[1] >= 0 else -shortening[3]]])
-        return hj.JointStatics(theta=np.array([theta]), compression=np.array([compression]),
-                               yield_ratio=np.array([float(c.yield_per_newton[0]) * f_equiv]),
-                               tip_position=tip[None].copy(), tip_axis=axis[None], pulled=pulled)
+        shortening = (sim.rest_lengths - d.ten_length[sim.tendons]) / _MM  # (J, 4): +x, +y, −x, −y
+        f = forces[0].reshape(-1, 2)
+        return np.where(f >= 0, shortening[:, :2], -shortening[:, 2:]).reshape(1, -1)
 
-    def _statics(self, forces: np.ndarray, coefficients: Any, friction: bool) -> hj.JointStatics:  # type: ignore[override]
+    def _read(self, forces: np.ndarray) -> Any:
+        raise NotImplementedError
+
+    def _statics(self, forces: np.ndarray, coefficients: Any, friction: bool) -> Any:  # type: ignore[override]
         self._apply(forces)
         self._settle()
         return self._read(forces)
 
     def _solve(self, forces: np.ndarray, idx: np.ndarray | None, *, warm: bool = False,
-               strict: bool = True) -> hj.JointStatics:
+               strict: bool = True) -> Any:
         # the tip load is MuJoCo's (xfrc_applied at the tip), not the analytic loaded chain
         return self._statics(forces, None, False)
 
@@ -187,23 +212,27 @@ class MujocoHelicalBatch(AnalyticHelicalBatch):
         mujoco.mj_resetData(self.sim.model, d)
 
     def _forces_of(self, pulls: np.ndarray, coefficients: Any, taut: Any) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[override]
-        """Tensions (1, 2) N whose MuJoCo rest state pulls the taut cables in by ``pulls`` (1, 2) mm."""
+        """Tensions (1, n_cables) N whose MuJoCo rest state pulls the taut cables in by ``pulls``
+        (1, n_cables) mm: the analytic inverse of the pulls corrected by the MuJoCo − analytic pull
+        of the last iterate (module docstring)."""
         c = coefficients
-        target = pulls.copy()
         correction = np.zeros_like(pulls)
         forces = None
         ok = False
         for _ in range(8):
-            fx, fy = hj.forces_from_cable_pulls(target[:, 0] - correction[:, 0], target[:, 1] - correction[:, 1], c)
-            forces = np.stack([fx, fy], axis=-1)
+            forces, solved = self._analytic._forces_of(pulls - correction, c, taut)
+            if not np.all(solved):
+                break
             statics = self._statics(forces, c, False)
-            taut = forces[0] != 0.0
-            miss = statics.pulled[0] - target[0]
-            if self.settled and np.all(np.abs(miss[taut]) < self.pull_tol):
+            taut = forces != 0.0
+            miss = statics.pulled[0] - pulls[0]
+            if self.settled and np.all(np.abs(miss[taut[0]]) < self.pull_tol):
                 ok = True
                 break
-            analytic = hj.joint_statics(forces, c).pulled
-            correction = statics.pulled - analytic
+            analytic = self._analytic._statics(forces, c, False).pulled
+            # only the taut cables' targets move: a slack cable's pull is not met (it is slack),
+            # and moving its target flips the series' taut set between iterates
+            correction = np.where(taut, statics.pulled - analytic, 0.0)
         return forces, np.array([ok and self.settled])
 
     # --- the drive, with MuJoCo's state handled ------------------------------------------------
@@ -235,60 +264,157 @@ class MujocoHelicalBatch(AnalyticHelicalBatch):
         if len(params) != 1:
             raise ValueError(f"set_params: {len(params)} params for a batch of one")
         p = params[0]
-        if not isinstance(p, HelicalJointParams):
-            raise TypeError(f"expected HelicalJointParams, got {type(p).__name__}")
-        chain_constants(p, self.sim.n_links)  # rejects what the chain cannot model (cable friction)
-        old = self.sim.params
-        changed = {f.name for f in dataclasses.fields(p) if getattr(p, f.name) != getattr(old, f.name)}
-        if changed <= MATERIAL_FIELDS:
+        if not isinstance(p, self._params_class):
+            raise TypeError(f"expected {self._params_class.__name__}, got {type(p).__name__}")
+        self.sim.check(p)  # rejects what the chain cannot model (cable friction)
+        if self.sim.material_only(p):
             self.sim.set_material(p)
         else:
             d = self.sim.data
             qpos, ctrl = d.qpos.copy(), d.ctrl.copy()
-            self.sim = _Sim(p, self.sim.mjcf)
+            self.sim = self._sim_class(p, self.sim.mjcf)
             self.sim.data.qpos[:], self.sim.data.ctrl[:] = qpos, ctrl
         super().set_params([p], idx)
 
 
-class MujocoHelicalBackend(AnalyticHelicalBackend):
-    """One helical joint simulated by MuJoCo (see the module docstring); the analytic backend's
-    protocol and cable drive.
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle (rad) between unit vectors a and b, from their chord (accurate near 0)."""
+    chord = math.sqrt(float(np.sum((a - b) ** 2)))
+    return 2.0 * math.asin(min(0.5 * chord, 1.0))
 
-    ``backend_kwargs``: ``n_links`` (20), ``gravity`` (False), ``settle_tol`` (1e-6),
-    ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm) and the generator's ``timestep``,
-    ``omega``, ``damping_ratio``, ``density`` (:func:`~cj_envs.models.mjcf.helical.helical_joint_mjcf`).
-    """
+
+def _ball_angles(q: np.ndarray) -> np.ndarray:
+    """Rotation angles (rad) of ball joints from their quaternions (k, 4)."""
+    return 2.0 * np.arctan2(np.linalg.norm(q[:, 1:], axis=1), np.abs(q[:, 0]))
+
+
+class MujocoHelicalBatch(_MujocoDrive, AnalyticHelicalBatch):
+    """The analytic backend's cable drive (a batch of one) over MuJoCo's equilibria."""
+
+    _analytic = AnalyticHelicalBatch
+    _sim_class = _Sim
+
+    def _read(self, forces: np.ndarray) -> hj.JointStatics:
+        sim, d = self.sim, self.sim.data
+        tip = d.site_xpos[sim.tip_site] / _MM
+        axis = d.site_xmat[sim.tip_site].reshape(3, 3)[:, 2].copy()
+        theta = _angle(axis, np.array([0.0, 0.0, 1.0]))
+        compression = -float(np.sum(d.qpos[sim.slide_qpos])) / _MM
+        angles = _ball_angles(d.qpos[sim.ball_qpos[:, None] + np.arange(4)])
+        # the peak bending moment of the chain (N·mm) as the F_xy that would give it, M = F_xy D/2
+        moment = float(np.max(angles)) * sim.model.jnt_stiffness[sim.balls[0]] / _MM
+        c = self.coefficients
+        f_equiv = moment / (0.5 * float(c.D[0]))
+        return hj.JointStatics(theta=np.array([theta]), compression=np.array([compression]),
+                               yield_ratio=np.array([float(c.yield_per_newton[0]) * f_equiv]),
+                               tip_position=tip[None].copy(), tip_axis=axis[None], pulled=self._pulled_of(forces))
+
+
+class _SeriesSim(_Sim):
+    """The two-joint series' compiled model and its data, with the named indices the backend reads."""
+
+    def __init__(self, params: HelicalSeriesParams, mjcf: dict[str, Any]) -> None:  # noqa: D107
+        self.params = params
+        self.mjcf = dict(mjcf)
+        self.xml = helical_series_mjcf(params, **self.mjcf)
+        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(m)
+        self.n_links = n = int(self.mjcf.get("n_links", 20))
+        self.omega = float(self.mjcf.get("omega", 1500.0))
+        self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.5))
+        prefixes = ("proximal_", "distal_")
+        self.chain_balls = np.array([[m.joint(f"{p}bend{i}").id for i in range(1, n + 1)] for p in prefixes])
+        self.chain_slides = np.array([[m.joint(f"{p}axial{i}").id for i in range(n + 1)] for p in prefixes])
+        self.balls = self.chain_balls.ravel()
+        self.slides = self.chain_slides.ravel()
+        self.ball_qpos = m.jnt_qposadr[self.chain_balls]  # (2, n)
+        self.chain_slide_qpos = m.jnt_qposadr[self.chain_slides]  # (2, n + 1)
+        self.slide_qpos = self.chain_slide_qpos.ravel()
+        self.tendons = np.array([[m.tendon(f"cable{j}_{c[6:]}").id for c in CABLE_NAMES] for j in (1, 2)])
+        self.actuators = np.array([[m.actuator(f"motor{j}_{c[6:]}").id for c in CABLE_NAMES] for j in (1, 2)])
+        self.tip_site = m.site("tip").id
+        self.end_site = m.site("proximal_end").id
+        self.mount_body = m.body("distal_mount").id
+        self.tip_body = m.body(f"distal_link{n}_distal").id
+        self.target_mocap = m.body_mocapid[m.body("target").id]
+        self.link_bodies = np.array([m.body(f"{p}{b}").id for p in prefixes
+                                     for b in ["base"] + [f"link{i}" for i in range(1, n + 1)]])
+        mujoco.mj_forward(m, self.data)
+        self.rest_lengths = self.data.ten_length[self.tendons].copy()
+        self._dof_stiffness()
+
+    def check(self, params: HelicalSeriesParams) -> None:
+        series_chain_constants(params, self.n_links)
+
+    def material_only(self, params: HelicalSeriesParams) -> bool:
+        old = self.params
+        for f in dataclasses.fields(params):
+            new_v, old_v = getattr(params, f.name), getattr(old, f.name)
+            if f.name in ("proximal", "distal"):
+                if {g.name for g in dataclasses.fields(new_v)
+                        if getattr(new_v, g.name) != getattr(old_v, g.name)} - MATERIAL_FIELDS:
+                    return False
+            elif new_v != old_v and f.name not in SERIES_FACTOR_FIELDS:
+                return False
+        return True
+
+    def set_material(self, params: HelicalSeriesParams) -> None:  # type: ignore[override]
+        m = self.model
+        for j, c in enumerate(series_chain_constants(params, self.n_links)):
+            m.jnt_stiffness[self.chain_balls[j]] = c.bend_stiffness
+            m.jnt_stiffness[self.chain_slides[j]] = c.axial_stiffness
+            m.jnt_stiffness[self.chain_slides[j][[0, -1]]] = 2.0 * c.axial_stiffness
+        self._dof_stiffness()
+        m.dof_armature[:] = self.dof_stiffness / self.omega**2
+        m.dof_damping[:] = 2.0 * self.damping_ratio * self.dof_stiffness / self.omega
+        self.params = params
+
+
+class MujocoHelicalSeriesBatch(_MujocoDrive, AnalyticHelicalSeriesBatch):
+    """The analytic series backend's cable drive (a batch of one) over MuJoCo's equilibria."""
+
+    _analytic = AnalyticHelicalSeriesBatch
+    _sim_class = _SeriesSim
+    _system = "helical_series"
+
+    def _read(self, forces: np.ndarray) -> hj.SeriesStatics:
+        sim, d = self.sim, self.sim.data
+        tip = d.site_xpos[sim.tip_site] / _MM
+        axis = d.site_xmat[sim.tip_site].reshape(3, 3)[:, 2].copy()
+        end = d.site_xpos[sim.end_site] / _MM
+        end_axis = d.site_xmat[sim.end_site].reshape(3, 3)[:, 2].copy()
+        theta = np.array([_angle(end_axis, np.array([0.0, 0.0, 1.0])), _angle(axis, end_axis)])
+        compression = -np.sum(d.qpos[sim.chain_slide_qpos], axis=1) / _MM
+        c = self.coefficients
+        ratios = []
+        for j, joint in enumerate((c.proximal, c.distal)):
+            angles = _ball_angles(d.qpos[sim.ball_qpos[j][:, None] + np.arange(4)])
+            moment = float(np.max(angles)) * sim.model.jnt_stiffness[sim.chain_balls[j][0]] / _MM  # N·mm
+            ratios.append(float(joint.yield_per_newton[0]) * moment / (0.5 * float(joint.D[0])))
+        return hj.SeriesStatics(theta=theta[None], compression=compression[None], yield_ratio=np.array([ratios]),
+                                proximal_end=end[None].copy(), tip_position=tip[None].copy(), tip_axis=axis[None],
+                                pulled=self._pulled_of(forces))
+
+
+class _MujocoViews:
+    """MuJoCo's own queries and pictures of a backend whose ``batch.sim`` holds the model."""
 
     name = "mujoco"
+    system = ""
 
-    def __init__(self, params: HelicalJointParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
-                 pull_rate: float | None = None, **options: Any) -> None:
-        chain_constants(params, int(options.get("n_links", 20)))  # a clear error before compiling
-        self._options = dict(options)
-        self._batch_class = functools.partial(MujocoHelicalBatch, **options)  # type: ignore[assignment]
-        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+    def _init_views(self) -> None:
         self._renderer: Any = None
         self._renderer_model: Any = None
         self._renderer_size: tuple[int, int] | None = None
 
     def batched(self, num_envs: int) -> Any:
-        raise BackendError("backend 'mujoco' of 'helical' has no batched form (one MuJoCo model per env): use "
-                           "gym.make_vec(..., vectorization_mode='sync') or 'async'")
+        raise BackendError(f"backend 'mujoco' of {self.system!r} has no batched form (one MuJoCo model per env): "
+                           "use gym.make_vec(..., vectorization_mode='sync') or 'async'")
 
-    def check_params(self, params: HelicalJointParams) -> None:
-        """Raise ``ValueError`` when this backend cannot simulate ``params`` (the env calls it on
-        the corners of its randomization when it is made, so a preset the MJCF chain cannot follow
-        fails there, not at a later reset)."""
-        if params.cable_mu != 0.0:
-            raise ValueError(f"cable_mu = {params.cable_mu}: cable friction is not modelled in the MJCF chain yet "
-                             "(the analytic backend has it); randomize without 'friction'/'cable_mu'")
-
-    def set_params(self, params: HelicalJointParams) -> None:
-        super().set_params(params)
+    def _after_set_params(self) -> None:
         if self._renderer is not None and self._renderer_model is not self.model:
             self._close_renderer()  # a rebuilt model needs a new renderer
 
-    # --- MuJoCo's own queries -------------------------------------------------------------------
     @property
     def model(self) -> Any:
         """The compiled ``mujoco.MjModel`` (rebuilt by :meth:`set_params` when the geometry changes)."""
@@ -309,23 +435,19 @@ class MujocoHelicalBackend(AnalyticHelicalBackend):
         return {"settle_steps": int(self.batch.settle_steps), "settled": bool(self.batch.settled)}
 
     def link_positions(self) -> np.ndarray:
-        """The centre line at the base, every ball joint and the tip (n_links + 2, 3), mm."""
+        """The centre line at the base of every link body (each chain's base, its ball joints) and
+        the tip, (k, 3) mm."""
         sim = self.batch.sim
         pts = sim.data.xpos[sim.link_bodies]
         return np.vstack([pts, sim.data.site_xpos[sim.tip_site]]) / _MM
 
-    def joint_frames(self) -> np.ndarray:
-        sim = self.batch.sim
+    def _site_frame(self, site: int) -> np.ndarray:
+        d = self.batch.sim.data
         T = np.eye(4)
-        T[:3, :3] = sim.data.site_xmat[sim.tip_site].reshape(3, 3)
-        T[:3, 3] = sim.data.site_xpos[sim.tip_site] / _MM
-        return T[None]
+        T[:3, :3] = d.site_xmat[site].reshape(3, 3)
+        T[:3, 3] = d.site_xpos[site] / _MM
+        return T
 
-    def bending_planes(self) -> np.ndarray:
-        axis = self.tip_axis()
-        return np.array([math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 0 else 0.0])
-
-    # --- pictures ---------------------------------------------------------------------------------
     def render(self, width: int = 640, height: int = 480, *, camera: str = "side",
                target: np.ndarray | None = None) -> np.ndarray:
         """An RGB picture (height, width, 3) uint8 of the rest state through ``mujoco.Renderer``
@@ -338,7 +460,7 @@ class MujocoHelicalBackend(AnalyticHelicalBackend):
             self._renderer_model, self._renderer_size = sim.model, (width, height)
         d = sim.data
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
-                                         else (0.0, 0.0, -10.0 * sim.params.l_0 * _MM))
+                                         else (0.0, 0.0, -10.0 * float(sim.model.stat.extent)))
         mujoco.mj_kinematics(sim.model, d)
         self._renderer.update_scene(d, camera=camera)
         return self._renderer.render().copy()
@@ -354,3 +476,90 @@ class MujocoHelicalBackend(AnalyticHelicalBackend):
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
         state.update(_renderer=None, _renderer_model=None, _renderer_size=None)
         return state
+
+
+class MujocoHelicalBackend(_MujocoViews, AnalyticHelicalBackend):
+    """One helical joint simulated by MuJoCo (see the module docstring); the analytic backend's
+    protocol and cable drive.
+
+    ``backend_kwargs``: ``n_links`` (20), ``gravity`` (False), ``settle_tol`` (1e-6),
+    ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm) and the generator's ``timestep``,
+    ``omega``, ``damping_ratio``, ``density`` (:func:`~cj_envs.models.mjcf.helical.helical_joint_mjcf`).
+    """
+
+    system = "helical"
+
+    def __init__(self, params: HelicalJointParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
+                 pull_rate: float | None = None, **options: Any) -> None:
+        chain_constants(params, int(options.get("n_links", 20)))  # a clear error before compiling
+        self._options = dict(options)
+        self._batch_class = functools.partial(MujocoHelicalBatch, **options)  # type: ignore[assignment]
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+        self._init_views()
+
+    def check_params(self, params: HelicalJointParams) -> None:
+        """Raise ``ValueError`` when this backend cannot simulate ``params`` (the env calls it on
+        the corners of its randomization when it is made, so a preset the MJCF chain cannot follow
+        fails there, not at a later reset)."""
+        if params.cable_mu != 0.0:
+            raise ValueError(f"cable_mu = {params.cable_mu}: cable friction is not modelled in the MJCF chain yet "
+                             "(the analytic backend has it); randomize without 'friction'/'cable_mu'")
+
+    def set_params(self, params: HelicalJointParams) -> None:
+        super().set_params(params)
+        self._after_set_params()
+
+    def joint_frames(self) -> np.ndarray:
+        return self._site_frame(self.batch.sim.tip_site)[None]
+
+    def bending_planes(self) -> np.ndarray:
+        axis = self.tip_axis()
+        return np.array([math.atan2(axis[1], axis[0]) if math.hypot(axis[0], axis[1]) > 0 else 0.0])
+
+
+class MujocoHelicalSeriesBackend(_MujocoViews, AnalyticHelicalSeriesBackend):
+    """The two-joint series of Fig. 16 simulated by MuJoCo (:func:`~cj_envs.models.mjcf.helical.helical_series_mjcf`:
+    two ball-jointed chains, the distal cables through both); the analytic series backend's
+    protocol and cable drive, so ``cj_envs/HelicalReach2-v0`` takes ``backend="mujoco"``.
+
+    ``backend_kwargs`` as :class:`MujocoHelicalBackend`'s. In displacement mode the pulls are met
+    by the same fixed point, seeded by the analytic series' LCP inverse.
+    """
+
+    system = "helical_series"
+
+    def __init__(self, params: HelicalSeriesParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
+                 pull_rate: float | None = None, **options: Any) -> None:
+        if not isinstance(params, HelicalSeriesParams):
+            raise TypeError(f"expected HelicalSeriesParams, got {type(params).__name__}")
+        series_chain_constants(params, int(options.get("n_links", 20)))  # a clear error before compiling
+        self._options = dict(options)
+        self._batch_class = functools.partial(MujocoHelicalSeriesBatch, **options)  # type: ignore[assignment]
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+        self._init_views()
+
+    def check_params(self, params: HelicalSeriesParams) -> None:
+        """Raise ``ValueError`` when the chains cannot simulate ``params`` (cable friction), naming it."""
+        for name, joint in (("proximal", params.effective_proximal), ("distal", params.effective_distal)):
+            if joint.cable_mu != 0.0:
+                raise ValueError(f"cable_mu = {joint.cable_mu} ({name} joint): cable friction is not modelled in the "
+                                 "MJCF chain yet (the analytic backend has it); randomize without "
+                                 "'friction'/'cable_mu'")
+
+    def set_params(self, params: HelicalSeriesParams) -> None:
+        super().set_params(params)
+        self._after_set_params()
+
+    def joint_frames(self) -> np.ndarray:
+        sim = self.batch.sim
+        return np.stack([self._site_frame(sim.end_site), self._site_frame(sim.tip_site)])
+
+    def bending_planes(self) -> np.ndarray:
+        """Each joint's bending plane (rad) in its own frame (the distal one's turned by the offset)."""
+        d = self.batch.sim.data
+        sim = self.batch.sim
+        end_R = d.site_xmat[sim.end_site].reshape(3, 3)
+        mount_R = d.xmat[sim.mount_body].reshape(3, 3)
+        a1 = end_R[:, 2]
+        a2 = mount_R.T @ d.site_xmat[sim.tip_site].reshape(3, 3)[:, 2]
+        return np.array([math.atan2(a[1], a[0]) if math.hypot(a[0], a[1]) > 0 else 0.0 for a in (a1, a2)])

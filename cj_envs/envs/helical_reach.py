@@ -113,6 +113,9 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   target and the tip's trail, with a legend and the errors, tensions and σ/σ_y as a caption;
   with ``backend="mujoco"``, MuJoCo's own 640×480 frame of the rest state with the target as a
   green marker, ~0.2 s each through EGL on a CPU).
+  ``backend="mujoco"`` (the ``mujoco`` extra) for both IDs: the joint(s) as chains of ball-jointed
+  links run to rest every step (:mod:`cj_envs.backends.mujoco_helical`; ``backend_kwargs``
+  ``n_links``, 20 per joint); the series' distal cables run through the proximal chain.
   The params' ``cable_mu`` (default 0, the paper's frictionless cables) adds capstan friction.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
   a bool) raises ``TypeError`` and one out of its range (or NaN, ±inf) ``ValueError``, each naming

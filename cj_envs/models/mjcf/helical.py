@@ -70,13 +70,15 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from cj_envs.models.helical_joint import CABLE_ANGLES, HelicalJointParams
+from cj_envs.models.helical_joint import CABLE_ANGLES, HelicalJointParams, HelicalSeriesParams
 
-__all__ = ["CABLE_NAMES", "ChainConstants", "chain_constants", "helical_joint_mjcf", "DEFAULT_DENSITY",
-           "MASSLESS_DENSITY"]
+__all__ = ["CABLE_NAMES", "SERIES_CABLE_NAMES", "ChainConstants", "chain_constants", "helical_joint_mjcf",
+           "helical_series_mjcf", "series_chain_constants", "DEFAULT_DENSITY", "MASSLESS_DENSITY"]
 
 #: tendon (and, with ``motor_`` for ``cable_``, actuator) names of the holes at +x, +y, −x, −y
 CABLE_NAMES = ("cable_px", "cable_py", "cable_nx", "cable_ny")
+#: the series' tendons: the proximal joint's own cables, then the distal joint's (``motor1_*``, ``motor2_*``)
+SERIES_CABLE_NAMES = tuple(f"cable{j}_{c[6:]}" for j in (1, 2) for c in CABLE_NAMES)
 #: kg/m³, TC4 (Ti-6Al-4V); only the masses under gravity depend on it (assumption: the paper
 #: gives no densities)
 DEFAULT_DENSITY = 4430.0
@@ -160,7 +162,8 @@ def _dof(k: float, omega: float, damping_ratio: float) -> str:
 
 def _write_chain(w: _Writer, params: HelicalJointParams, c: ChainConstants, *, prefix: str,
                  cables: list[tuple[str, float, float, bool]], site_names: dict[str, list[str]],
-                 omega: float, damping_ratio: float, tip_site: str, mass_at_tip: bool) -> int:
+                 omega: float, damping_ratio: float, tip_site: str, mass_at_tip: bool,
+                 colours: tuple[str, str] = ("0.55 0.6 0.7 1", "0.45 0.5 0.62 1")) -> int:
     """The bodies of one joint's chain (module docstring) into ``w``, left open (returns how many
     to close). ``cables``: (tendon name, x, y, ends here) of every cable through this joint, in its
     frame; each gets a site δ before and after every ball joint (appended to ``site_names``), those
@@ -192,7 +195,7 @@ def _write_chain(w: _Writer, params: HelicalJointParams, c: ChainConstants, *, p
         mass = c.coil_mass * half / L  # kg, the coil's mass spread by length over the 2n + 2 halves
         w.add(half_inertial(half, 0.5 * half, mass))
         w.add(f'<geom name="{name}_coil" type="cylinder" fromto="0 0 {0.02 * half:.9g} 0 0 {half:.9g}" '
-              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.55 0.6 0.7 1" mass="0"/>')
+              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="{colours[0]}" mass="0"/>')
         if k > 0:
             for cable, x, y, _ in cables:
                 site(f"{cable}_{name}_proximal", x, y, delta)
@@ -202,7 +205,7 @@ def _write_chain(w: _Writer, params: HelicalJointParams, c: ChainConstants, *, p
         # the last body's centre of mass at the tip: a tip load (xfrc_applied, at the com) acts there
         w.add(half_inertial(half, half if last and mass_at_tip else 0.5 * half, mass))
         w.add(f'<geom name="{name}_distal_coil" type="cylinder" fromto="0 0 0 0 0 {0.98 * half:.9g}" '
-              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="0.45 0.5 0.62 1" mass="0"/>')
+              f'size="{coil_r:.9g}" contype="0" conaffinity="0" group="1" rgba="{colours[1]}" mass="0"/>')
         for cable, x, y, _ in cables:
             z = half if last else half - delta  # the last link: the termination (or the way on) at the end face
             site(f"{cable}_{name}_distal", x, y, z)
@@ -316,3 +319,92 @@ def _document(label: str, source: str, *, timestep: float, gravity: bool, centre
         "  </actuator>",
         "</mujoco>",
     ])
+
+
+def series_chain_constants(params: HelicalSeriesParams, n_links: int,
+                           density: float = DEFAULT_DENSITY) -> tuple[ChainConstants, ChainConstants]:
+    """The proximal and distal chains' constants (:func:`chain_constants` of the effective joints:
+    the series' modulus and λ factors applied)."""
+    return (chain_constants(params.effective_proximal, n_links, density),
+            chain_constants(params.effective_distal, n_links, density))
+
+
+def helical_series_mjcf(
+    params: HelicalSeriesParams,
+    *,
+    n_links: int = 20,
+    gravity: bool = False,
+    density: float | None = None,
+    timestep: float = 1e-3,
+    omega: float = 1500.0,
+    damping_ratio: float = 1.5,
+    max_tension: float = 100.0,
+    model_name: str | None = None,
+) -> str:
+    """The MJCF (XML text) of the two-joint series of Fig. 16 (:class:`HelicalSeriesParams`).
+
+    Each joint is the chain of :func:`helical_joint_mjcf` (``n_links`` ball joints and axial
+    slides with its own stiffness, of the *effective* joint: the series' modulus and λ factors
+    applied). The proximal chain's bodies are ``proximal_base``, ``proximal_link{i}`` (joints
+    ``proximal_bend{i}``, ``proximal_axial{i}``), ending at the site ``proximal_end``; on its
+    end face sits ``distal_mount``, the rigid spacer (``spacer_length``) turned about z by
+    ``cable_offset``, which carries the distal chain ``distal_base``, ``distal_link{i}`` …
+    ending at ``tip``. Cables: the proximal joint's own ``cable1_px``, ``cable1_py``,
+    ``cable1_nx``, ``cable1_ny`` (holes at +x, +y, −x, −y of the base frame, radius D₁/2) end at
+    the proximal end face; the distal joint's ``cable2_*`` (holes at the same angles in the
+    distal joint's turned frame) start at the base plate at ``cable_offset`` + those angles,
+    radius D₁/2, run through every link of the proximal joint (so they load it, as the analytic
+    series has it) and of the distal joint at D₂/2, and end at the tip. Motors ``motor1_*``,
+    ``motor2_*`` (ctrl = tension N). Gravity, density, timestep, omega, damping_ratio and
+    max_tension as :func:`helical_joint_mjcf` (one density for both joints: an assumption).
+    """
+    if not isinstance(params, HelicalSeriesParams):
+        raise TypeError(f"expected HelicalSeriesParams, got {type(params).__name__}")
+    if density is None:
+        density = DEFAULT_DENSITY if gravity else MASSLESS_DENSITY
+    _check_positive(density=density, timestep=timestep, omega=omega, damping_ratio=damping_ratio,
+                    max_tension=max_tension)
+    prox, dist = params.effective_proximal, params.effective_distal
+    for name, joint in (("proximal", prox), ("distal", dist)):
+        if joint.cable_mu != 0.0:
+            raise ValueError(f"cable_mu = {joint.cable_mu} ({name} joint, with the series' own): cable friction "
+                             "is not modelled in the MJCF chain yet (the analytic backend has it); use cable_mu = 0")
+    c1, c2 = series_chain_constants(params, n_links, density)
+    offset, spacer = float(params.cable_offset), float(params.spacer_length) * _MM
+    r1, r2 = c1.cable_radius, c2.cable_radius
+    own = [(f"cable1_{cb[6:]}", r1 * math.cos(a), r1 * math.sin(a)) for cb, a in zip(CABLE_NAMES, CABLE_ANGLES,
+                                                                                      strict=True)]
+    through = [(f"cable2_{cb[6:]}", r1 * math.cos(a + offset), r1 * math.sin(a + offset))
+               for cb, a in zip(CABLE_NAMES, CABLE_ANGLES, strict=True)]
+    in_distal = [(f"cable2_{cb[6:]}", r2 * math.cos(a), r2 * math.sin(a)) for cb, a in zip(CABLE_NAMES, CABLE_ANGLES,
+                                                                                           strict=True)]
+    w = _Writer()
+    site_names: dict[str, list[str]] = {name: [f"{name}_anchor"] for name, _, _ in own + through}
+    for name, x, y in own + through:
+        w.add(f'<site name="{name}_anchor" pos="{_v(x, y, 0.0)}" size="{0.15 * _MM:g}" rgba="0.2 0.2 0.2 1"/>')
+    opened = _write_chain(w, prox, c1, prefix="proximal_",
+                          cables=[(n, x, y, True) for n, x, y in own] + [(n, x, y, False) for n, x, y in through],
+                          site_names=site_names, omega=omega, damping_ratio=damping_ratio, tip_site="proximal_end",
+                          mass_at_tip=False)
+    end = 0.25 * c1.segment  # the proximal joint's end face in its last body's frame
+    w.open_body(f'<body name="distal_mount" pos="0 0 {end + spacer:.9g}" '
+                f'quat="{_v(math.cos(0.5 * offset), 0.0, 0.0, math.sin(0.5 * offset))}">')
+    if spacer > 0:
+        w.add(f'<geom name="spacer" type="cylinder" fromto="0 0 {-spacer:.9g} 0 0 0" '
+              f'size="{0.5 * prox.D_o * _MM:.9g}" contype="0" conaffinity="0" group="1" mass="0" '
+              'rgba="0.3 0.3 0.3 1"/>')
+    opened += 1 + _write_chain(w, dist, c2, prefix="distal_", cables=[(n, x, y, True) for n, x, y in in_distal],
+                               site_names=site_names, omega=omega, damping_ratio=damping_ratio, tip_site="tip",
+                               mass_at_tip=True, colours=("0.78 0.62 0.42 1", "0.7 0.54 0.36 1"))
+    for _ in range(opened):
+        w.close_body()
+    L = (prox.l_0 + dist.l_0) * _MM + spacer
+    target = np.array([0.0, 0.0, 0.55 * L])
+    cameras = [
+        _camera("side", target + np.array([1.3, -1.3, 0.6]) * L, target, 45),
+        _camera("top", np.array([0.0, -0.05 * L, 3.2 * L]), np.array([0.0, 0.0, 0.5 * L]), 45),
+    ]
+    label = model_name or f"helical_series_{prox.material}_{dist.material}_{c1.n_links}links"
+    return _document(label, "HelicalSeriesParams", timestep=timestep, gravity=gravity, centre=target, length=L,
+                     mount_radius=0.35 * prox.D_o * _MM, cameras=cameras, bodies=w.lines, site_names=site_names,
+                     max_tension=max_tension)
