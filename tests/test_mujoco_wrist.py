@@ -1,0 +1,163 @@
+"""The MuJoCo backend of the pneumatic wrist (issue 11, W): env checkers, spaces, determinism, a
+short cross-validation of the chain's statics against K(q) of eq. (5) and of its dynamics against
+the analytic backend, the generated XML, the missing-extra error. The full tables:
+scripts/bench_mujoco_wrist.py."""
+
+from __future__ import annotations
+
+import builtins
+import importlib
+import sys
+import warnings
+import xml.etree.ElementTree as ET
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cj_envs  # noqa: F401 - registers the envs
+from cj_envs.backends import BackendError, available_backends, make_backend
+from cj_envs.models import pneumatic_wrist as pw
+from cj_envs.models.mjcf.wrist import ACTUATOR_NAMES, WIRE_NAMES, wire_stiffness_correction, wrist_mjcf
+
+mujoco = pytest.importorskip("mujoco", reason="the mujoco extra is not installed (pip install cj_envs[mujoco])")
+
+IDS = ("cj_envs/WristSuture-v0", "cj_envs/WristSutureForce-v0")
+
+
+def test_registered_with_its_extra():
+    from cj_envs.backends import _REQUIRES
+
+    assert "mujoco" in available_backends("wrist")
+    assert _REQUIRES[("wrist", "mujoco")] == "mujoco"
+
+
+def test_missing_mujoco_is_a_clear_error(monkeypatch):
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *args, **kwargs):
+        if name == "mujoco" or name.startswith("mujoco."):
+            raise ImportError("No module named 'mujoco'", name="mujoco")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "cj_envs.backends.mujoco_wrist", raising=False)
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    with pytest.raises(BackendError, match=r"needs 'mujoco'.*pip install cj_envs\[mujoco\]"):
+        make_backend("wrist", "mujoco", pw.WristParams())
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    importlib.import_module("cj_envs.backends.mujoco_wrist")
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_checkers_spaces_and_determinism(env_id):
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    env = gym.make(env_id, backend="mujoco")
+    analytic = gym.make(env_id)
+    assert env.observation_space == analytic.observation_space
+    assert env.action_space == analytic.action_space
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(env.unwrapped, skip_render_check=True)
+    sb3_check(env.unwrapped, warn=True)
+
+    def rollout(seed):
+        e = gym.make(env_id, backend="mujoco", randomization="moderate")
+        obs, _ = e.reset(seed=seed)
+        e.action_space.seed(seed)
+        out = [obs]
+        for _ in range(5):
+            out.append(e.step(e.action_space.sample())[0])
+        return np.array(out)
+
+    a, b = rollout(3), rollout(3)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, rollout(4))
+
+
+def test_xml_names_units_and_links():
+    xml = wrist_mjcf(pw.WristParams(), n_links=5)
+    root = ET.fromstring(xml)
+    assert [t.get("name") for t in root.iter("spatial")] == list(WIRE_NAMES)
+    assert [a.get("name") for a in root.iter("motor")] == list(ACTUATOR_NAMES)
+    assert len([j for j in root.iter("joint") if j.get("type") == "ball"]) == 5
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    np.testing.assert_allclose(d.site_xpos[m.site("tip").id], [0, 0, 0.020], atol=1e-12)  # L = 20 mm in m
+    np.testing.assert_allclose(d.ten_length[:4], 0.020, atol=1e-12)  # the wires run the spring's length
+    with pytest.raises(ValueError, match="n_links"):
+        wrist_mjcf(pw.WristParams(), n_links=1)
+    with pytest.raises(ValueError, match="rod_dynamics"):
+        make_backend("wrist", "mujoco", pw.WristParams(), rod_dynamics="pistons")
+
+
+def test_wire_correction_is_the_nonlinear_part_of_K():
+    p = pw.WristParams()
+    q = np.array([0.7, 1.2])
+    b = pw.bending_vector(q)
+    linear = (p.EsIs + 4 * p.EwIw) / p.L * (b @ np.array([[-1, 0, 1, 0], [0, -1, 0, 1]])) / (2 * p.r)
+    np.testing.assert_allclose(np.array(wire_stiffness_correction(*b, p)) + linear, pw.elastic_force(q, p),
+                               rtol=1e-12, atol=1e-12)
+
+
+def test_statics_against_K_of_q():
+    """MuJoCo's chain held by the analytic wire forces K(q) rests at q: a few poses, 6 links."""
+    p = pw.WristParams()
+    be = make_backend("wrist", "mujoco", p)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        q = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(0.2, 1.5)])
+        res = be.equilibrium(pw.elastic_force(q, p), q0=q)
+        assert res["settled"]
+        db = np.linalg.norm(pw.bending_vector(res["q"]) - pw.bending_vector(q))
+        assert np.degrees(db) < 1.0  # the bench: p95 0.7 deg at 6 links
+        k_mj = pw.elastic_force(res["q"], p)
+        assert np.linalg.norm(k_mj - pw.elastic_force(q, p)) < 0.015 * np.linalg.norm(k_mj)
+
+
+def test_dynamics_follow_the_analytic_backend():
+    """A valve step drives both backends to the same friction-held bend (within 1 deg)."""
+    p = pw.WristParams()
+    mj = make_backend("wrist", "mujoco", p)
+    an = make_backend("wrist", "analytic", p, engine="numpy")
+    for be in (mj, an):
+        be.reset(q=np.zeros(2))
+    u = np.array([-0.05, 0.0, 0.05, 0.0])
+    for _ in range(12):
+        mj.step(u)
+        an.step(u)
+    assert abs(mj.joint_position()[1] - an.joint_position()[1]) < np.radians(1.0)
+    # the driven pair; the idle pair's rods follow the chain's small common shortening (0.1 N here)
+    np.testing.assert_allclose(mj.cylinder_forces()[[0, 2]], an.cylinder_forces()[[0, 2]], atol=0.05)
+    assert np.all(np.abs(mj.cylinder_forces()[[1, 3]]) < 0.3)
+    # the force mode holds a bent start: it stays within a degree
+    q = np.array([0.4, 0.9])
+    mj.reset(q=q)
+    for _ in range(10):
+        mj.step(pw.elastic_force(q, p), mode="force")
+    assert np.degrees(np.linalg.norm(mj.bending_vector() - pw.bending_vector(q))) < 1.0
+
+
+def test_reset_rows_and_bad_inputs_are_refused():
+    be = make_backend("wrist", "mujoco", pw.WristParams())
+    with pytest.raises(BackendError, match="one wrist"):
+        be.reset(q=np.zeros((2, 2)), rows=np.array([0, 1]))
+    with pytest.raises(ValueError, match="theta_max"):
+        be.reset(q=np.array([0.0, 2.0]))
+    with pytest.raises(ValueError, match="mode"):
+        be.step(np.zeros(4), mode="pressure")
+    with pytest.raises(ValueError, match="sim_dt"):
+        make_backend("wrist", "mujoco", pw.WristParams(), control_dt=0.0205, sim_dt=1e-3)
+
+
+def test_rgb_array_frames(tmp_path):
+    env = gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5.0  # not a blank picture
+    env.close()
