@@ -19,6 +19,8 @@ Verbs::
                   [--serial] [--num-cpus 2] [--eval-freq N] [--db PATH]   # Ray tasks, rows into the store
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
+    cj-envs dataset --system hybrid_arm|notched_tube --out DIR [--train N --val N --test N] [--workers 2]
+    cj-envs fit --system hybrid_arm|notched_tube --data DIR --out PATH.pt [--log-dir TB] [--max-minutes M]
 
 Config paths (``--conf-file configs/ppo.yml``) are found relative to the working directory, else
 among the configs the package ships, so the commands work from any directory. Training draws a
@@ -599,6 +601,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--md", default=None, help="write the Markdown tables here")
     b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=cmd_bench)
+
+    from cj_envs.learned.cli import add_parsers as add_learned_parsers
+
+    add_learned_parsers(sub)  # dataset, fit: the learned estimators (cj_envs.learned)
     return p
 
 
