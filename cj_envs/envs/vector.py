@@ -44,10 +44,22 @@ A system's vector env implements three hooks, batched over the envs they are giv
   about to be reset (next-step autoreset): their result is discarded, and they must not draw from
   their generators; ``infos`` is a dict of arrays with a leading ``num_envs`` axis;
 * optionally ``_setup()``, called at the end of ``__init__`` (allocate batched state).
+
+Memory: a batched step makes numpy temporaries of hundreds of kB each (thousands of envs ×
+a few float64); glibc's allocator returns the top of its heap to the system when more than
+its trim threshold is free, so every step faults the same pages in again (~10 % of a helical
+step at N = 4096). A vector env of at least :data:`HEAP_PAD_MIN_ENVS` envs therefore asks
+glibc, once per process, to keep :data:`HEAP_PAD_BYTES` of padding at the heap top
+(``mallopt(M_TOP_PAD)``; elsewhere than glibc nothing happens). ``CJ_ENVS_HEAP_PAD=0`` in the
+environment turns that off.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import os
+import sys
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
@@ -59,7 +71,32 @@ from gymnasium.vector.utils import batch_space
 
 from cj_envs.envs.base import CJEnv
 
-__all__ = ["CJVectorEnv", "stack_rows"]
+__all__ = ["CJVectorEnv", "stack_rows", "HEAP_PAD_BYTES", "HEAP_PAD_MIN_ENVS"]
+
+#: bytes of heap-top padding glibc is asked to keep (module docstring, "Memory")
+HEAP_PAD_BYTES = 64 << 20
+#: vector envs this large ask for it
+HEAP_PAD_MIN_ENVS = 256
+_M_TOP_PAD = -2  # glibc's mallopt parameter number
+_heap_padded = False
+
+
+def _pad_heap() -> bool:
+    """``mallopt(M_TOP_PAD, HEAP_PAD_BYTES)`` once per process on glibc (module docstring);
+    False where it is not glibc, or ``CJ_ENVS_HEAP_PAD=0``."""
+    global _heap_padded
+    if _heap_padded:
+        return True
+    if os.environ.get("CJ_ENVS_HEAP_PAD", "1") == "0" or not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    _heap_padded = bool(mallopt(_M_TOP_PAD, HEAP_PAD_BYTES))
+    return _heap_padded
 
 _MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 
@@ -146,6 +183,8 @@ class CJVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._has_reset = False
         self._obs: Any = None
+        if self.num_envs >= HEAP_PAD_MIN_ENVS:
+            _pad_heap()
         self._setup()
 
     # --- hooks ------------------------------------------------------------------------------
