@@ -1,11 +1,14 @@
-"""The MuJoCo backend of the helical joint (issue 11, H): env checkers, spaces, determinism, a
-short cross-validation against the analytic model, the generated XML, the missing-extra error and
-the vector env's refusal. The full table: scripts/bench_mujoco_helical.py."""
+"""The MuJoCo backends of the helical joint and of the two-joint series (issue 11, H): env
+checkers, spaces, determinism, a short cross-validation against the analytic models, the
+generated XML, the missing-extra error and the vector env's refusal. The full tables:
+scripts/bench_mujoco_helical.py."""
 
 from __future__ import annotations
 
 import builtins
+import dataclasses
 import importlib
+import math
 import sys
 import warnings
 import xml.etree.ElementTree as ET
@@ -17,7 +20,13 @@ import pytest
 import cj_envs  # noqa: F401 - registers the envs
 from cj_envs.backends import BackendError, available_backends, make_backend
 from cj_envs.models import helical_joint as hj
-from cj_envs.models.mjcf.helical import CABLE_NAMES, chain_constants, helical_joint_mjcf
+from cj_envs.models.mjcf.helical import (
+    CABLE_NAMES,
+    SERIES_CABLE_NAMES,
+    chain_constants,
+    helical_joint_mjcf,
+    helical_series_mjcf,
+)
 
 mujoco = pytest.importorskip("mujoco", reason="the mujoco extra is not installed (pip install cj_envs[mujoco])")
 
@@ -239,4 +248,131 @@ def test_env_render_mode_gives_mujoco_frames_with_the_target():
     be = env.unwrapped.backend
     hidden = be.render(640, 480)  # the same view with the target marker hidden: the env's frame shows it
     assert np.abs(frame.astype(int) - hidden.astype(int)).sum() > 0
+    env.close()
+
+
+# --- the two-joint series (HelicalReach2-v0) --------------------------------------------------
+SERIES_ID = "cj_envs/HelicalReach2-v0"
+
+
+def _make_series(**kwargs):
+    return gym.make(SERIES_ID, backend="mujoco", backend_kwargs={"n_links": N_LINKS}, **kwargs)
+
+
+def test_series_registered_checkers_pass_and_spaces_are_the_analytic_ones():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    assert "mujoco" in available_backends("helical_series")
+    env, an = _make_series(), gym.make(SERIES_ID)
+    assert env.observation_space == an.observation_space and env.action_space == an.action_space
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(env.unwrapped, skip_render_check=True)
+        sb3_check(env.unwrapped, warn=True)
+    env.close()
+
+
+def _series_rollout(seed: int, n: int = 6, **kwargs):
+    env = _make_series(**kwargs)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(n):
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        assert not info["solver_failed"]
+        out.append(np.append(obs, reward))
+        if term or trunc:
+            break
+    return out
+
+
+@pytest.mark.parametrize("mode", ["force", "displacement"])
+def test_series_seeded_determinism(mode):
+    a, b = _series_rollout(2, action_mode=mode), _series_rollout(2, action_mode=mode)
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert not np.array_equal(a[0], _series_rollout(3, n=0, action_mode=mode)[0])
+
+
+@pytest.mark.parametrize("forces", [(10.0, 0.0, 0.0, 0.0), (0.0, 0.0, 10.0, 0.0), (5.0, -8.0, 12.0, 6.0),
+                                    (-20.0, 10.0, -15.0, -10.0)])
+def test_series_rest_state_matches_the_analytic_series(forces):
+    """20 links per joint: the tip within 0.5 % of the series' length (86.3 mm) of series_statics
+    and both bending angles within 0.4°; a distal cable alone bends the proximal joint too (it runs
+    through it), by the analytic amount."""
+    p = hj.HelicalSeriesParams()
+    be = make_backend("helical_series", "mujoco", p)
+    f = np.array(forces)
+    be.reset(forces=f)
+    an = hj.series_statics(f[None], p)
+    length = p.proximal.l_0 + p.distal.l_0
+    assert be.settle_info()["settled"] and not be.solver_failed()
+    assert np.linalg.norm(be.tip_position() - an.tip_position[0]) < 0.005 * length
+    np.testing.assert_allclose(be.bending_angles(), an.theta[0], atol=np.radians(0.4))
+    np.testing.assert_allclose(be.yield_ratios(), an.yield_ratio[0], rtol=0.03, atol=1e-3)
+    np.testing.assert_allclose(be.cable_pulls(), an.pulled[0], rtol=0.03, atol=0.015)
+    np.testing.assert_allclose(be.batch.proximal_end[0], an.proximal_end[0], atol=0.005 * length)
+    assert be.joint_frames().shape == (2, 4, 4)
+    np.testing.assert_allclose(be.joint_frames()[-1][:3, 3], be.tip_position())
+
+
+def test_series_displacement_meets_the_taut_cables_pulls():
+    p = hj.HelicalSeriesParams()
+    be = make_backend("helical_series", "mujoco", p, n_links=N_LINKS)
+    pulls = np.array([0.2, -0.3, 0.5, 0.1])
+    be.reset(pulls=pulls)
+    assert not be.solver_failed()
+    taut = be.cable_forces() != 0.0
+    assert taut.sum() >= 2
+    np.testing.assert_allclose(be.cable_pulls()[taut], pulls[taut], atol=2e-4)
+
+
+def test_series_set_params_by_fields_and_by_rebuild():
+    p = hj.HelicalSeriesParams()
+    be = make_backend("helical_series", "mujoco", p, n_links=N_LINKS)
+    f = np.array([8.0, 3.0, 6.0, -4.0])
+    be.reset(forces=f)
+    model = be.model
+    length = p.proximal.l_0 + p.distal.l_0
+    for new in (dataclasses.replace(p, modulus_factor=1.15), p.with_distal_material("In718")):
+        be.set_params(new)
+        assert be.model is model  # stiffness only: model fields
+        assert np.linalg.norm(be.tip_position() - hj.series_statics(f[None], new).tip_position[0]) < 0.01 * length
+    spaced = dataclasses.replace(p, spacer_length=5.0)
+    be.set_params(spaced)
+    assert be.model is not model  # the geometry rebuilds
+    assert np.linalg.norm(be.tip_position() - hj.series_statics(f[None], spaced).tip_position[0]) < 0.01 * length
+
+
+def test_series_xml_names_and_stiffness():
+    p = hj.HelicalSeriesParams()
+    xml = helical_series_mjcf(p, n_links=5)
+    root = ET.fromstring(xml)
+    elements = [*list(root.find("worldbody").iter())[1:], *root.find("tendon"), *root.find("actuator")]
+    for el in elements:
+        if el.tag != "inertial":
+            assert el.get("name"), f"an unnamed <{el.tag}>"
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert m.nu == 8 and m.ntendon == 8
+    assert [m.tendon(i).name for i in range(8)] == list(SERIES_CABLE_NAMES)
+    for prefix, joint in (("proximal_", p.effective_proximal), ("distal_", p.effective_distal)):
+        k = m.jnt_stiffness[[m.joint(f"{prefix}bend{i}").id for i in range(1, 6)]]
+        assert 1.0 / np.sum(1.0 / k) / 1e-3 == pytest.approx(0.5 * joint.D / joint.bending_compliance)
+    # the distal cables pass the proximal joint at its holes turned by the offset
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    anchor = d.site_xpos[m.site("cable2_px_anchor").id]
+    assert math.atan2(anchor[1], anchor[0]) == pytest.approx(p.cable_offset)
+    with pytest.raises(ValueError, match="cable friction"):
+        helical_series_mjcf(dataclasses.replace(p, cable_mu=0.05))
+
+
+def test_series_friction_preset_is_refused_and_modulus_runs():
+    with pytest.raises(ValueError, match="cable_mu"):
+        gym.make(SERIES_ID, backend="mujoco", randomization="moderate")
+    env = _make_series(randomization={"modulus": {"dist": "uniform", "low": 0.9, "high": 1.1}})
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
     env.close()
