@@ -221,7 +221,7 @@ def wrist_mjcf(
     L = params.L * _MM
     lengths = [0.5 * h] + [h] * (n - 1) + [0.5 * h]  # base, link1..link(n-1), link n
     names = ["base"] + [f"link{i}" for i in range(1, n + 1)]
-    coil_r = 1.25 * r  # visual radius of the spring (the wires run inside its outline)
+    coil_r = 0.85 * r  # visual radius of the spring (thinner than the wires' circle: the wires stay visible)
     wire_xy = [(r * math.cos(a), r * math.sin(a)) for a in WIRE_ANGLES]
     link_mass = spring_mass / n
     dof = (f'stiffness="{c.bend_stiffness:.9g}" damping="{c.joint_damping:.9g}" '
@@ -277,7 +277,7 @@ def wrist_mjcf(
     tendons = [
         f'    <spatial name="{w}" armature="{c.tendon_armature:.9g}" damping="{c.tendon_damping:.9g}" '
         f'frictionloss="{params.D:.9g}" solreffriction="{2 * timestep:g} 1" solimpfriction="{_v(*SOLIMP)}" '
-        f'width="{0.1 * _MM:g}" rgba="0.15 0.35 0.9 1">'
+        f'width="{0.35 * _MM:g}" rgba="0.15 0.35 0.9 1">'
         + "".join(f'<site site="{s}"/>' for s in sites[w]) + "</spatial>"
         for w in WIRE_NAMES
     ]
@@ -286,7 +286,7 @@ def wrist_mjcf(
     shaft_r = 5.0 * _MM  # the 10 mm shaft
     centre = np.array([0.0, 0.0, 0.55 * L])
     cameras = [
-        _camera("side", centre + np.array([2.2, -2.4, 1.1]) * L, centre + np.array([0.0, 0.0, 0.1 * L]), 45),
+        _camera("side", centre + np.array([2.1, -2.3, 0.9]) * L, centre + np.array([0.0, 0.0, -0.05 * L]), 40),
         _camera("top", np.array([0.0, -0.05 * L, 4.5 * L]), np.array([0.0, 0.0, 0.5 * L]), 45),
     ]
     g = "0 0 -9.81" if gravity else "0 0 0"
@@ -301,6 +301,8 @@ def wrist_mjcf(
         f'  <statistic center="{_v(*centre)}" extent="{1.6 * L:.9g}"/>',
         '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.45 0.45 0.45"/>'
         '<map znear="0.01"/></visual>',
+        '  <asset><texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.8" rgb2="0.97 0.97 0.97" '
+        'width="64" height="64"/></asset>',
         "  <worldbody>",
         '    <light name="key" pos="0.1 -0.1 0.2" dir="-1 1 -2" directional="true"/>',
         f'    <geom name="floor" type="plane" size="{_v(3 * L, 3 * L, 0.01)}" pos="0 0 {-1.2 * L:.9g}" '
