@@ -1,13 +1,14 @@
-"""Cross-validation and speed of the MuJoCo helical joint against the analytic model (issue 11, H).
+"""Cross-validation and speed of the MuJoCo helical joint and two-joint series against the analytic models (issue 11, H).
 
 For ``--samples`` random static actuations within the env's limits (|F_x|, |F_y| ≤ 30 N, TC4),
 MuJoCo is run to rest from the straight joint and compared with eqs. (16)-(20): tip position
 difference (mm and % of l_0) and bending-angle difference (deg), per number of links, with the
 MuJoCo cost (settle steps, ms per equilibrium). Then the env's steps/s on the mujoco backend
 (random actions) next to Gymnasium's Reacher-v5 in the same run, and set_params by fields vs by
-rebuild.
+rebuild. The same for the two-joint series of Fig. 16 (18Ni300-HT + TC4, ``cj_envs/HelicalReach2-v0``'s
+physics) against :func:`~cj_envs.models.helical_joint.series_statics`, per number of links per joint.
 
-    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_helical.py [--samples 200] [--links 5 10 20 40]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_helical.py [--samples 200] [--links 5 10 20 40] [--series-links 5 10 20]
 """
 
 from __future__ import annotations
@@ -47,6 +48,30 @@ def cross_validate(params: hj.HelicalJointParams, forces: np.ndarray, n_links: i
             "worst_force": forces[worst], "worst_theta_deg": np.degrees(an.theta[worst])}
 
 
+def cross_validate_series(params: hj.HelicalSeriesParams, forces: np.ndarray, n_links: int) -> dict[str, float]:
+    """The two-joint series: MuJoCo from straight vs :func:`~cj_envs.models.helical_joint.series_statics`."""
+    be = make_backend("helical_series", "mujoco", params, n_links=n_links)
+    batch = be.batch
+    tips, thetas, steps = [], [], []
+    t0 = time.perf_counter()
+    for f in forces:
+        batch.reset(np.array([0]), forces=f[None])
+        tips.append(be.tip_position())
+        thetas.append(be.bending_angles())
+        steps.append(be.settle_info()["settle_steps"])
+    elapsed = time.perf_counter() - t0
+    an = hj.series_statics(forces, params)
+    length = params.proximal.l_0 + params.spacer_length + params.distal.l_0
+    d_tip = np.linalg.norm(np.array(tips) - an.tip_position, axis=1)
+    d_theta = np.degrees(np.abs(np.array(thetas) - an.theta))  # (N, 2)
+    pct = 100.0 * d_tip / length
+    worst = int(np.argmax(d_tip))
+    return {"links": n_links, "median_mm": np.median(d_tip), "p95_mm": np.percentile(d_tip, 95),
+            "median_pct": np.median(pct), "p95_pct": np.percentile(pct, 95), "max_pct": pct.max(),
+            "theta_p95_deg": np.percentile(d_theta, 95, axis=0), "settle_steps": np.mean(steps),
+            "ms": 1e3 * elapsed / len(forces), "worst_force": forces[worst], "worst_theta_deg": np.degrees(an.theta[worst])}
+
+
 def env_rate(env_id: str, n_steps: int, **kwargs) -> float:
     env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
@@ -65,6 +90,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--links", type=int, nargs="+", default=[5, 10, 20, 40])
+    ap.add_argument("--series-links", type=int, nargs="+", default=[5, 10, 20], help="links per joint of the series")
     ap.add_argument("--material", default="TC4")
     ap.add_argument("--max-force", type=float, default=30.0)
     ap.add_argument("--env-steps", type=int, default=400)
@@ -101,6 +127,41 @@ def main() -> None:
     for n in args.links:
         rate = env_rate("cj_envs/HelicalReach-v0", args.env_steps, backend="mujoco", backend_kwargs={"n_links": n})
         print(f"| HelicalReach-v0 mujoco, {n} links | {rate:.0f} | {rate / reacher:.3f} |", flush=True)
+
+    series = hj.HelicalSeriesParams()
+    # within the env's limits: every tension ≤ max_force and both joints elastic (the env ends an
+    # episode when a joint yields), by rejection
+    draws = rng.uniform(-args.max_force, args.max_force, size=(40 * args.samples, 4))
+    f_series = draws[np.all(hj.series_statics(draws, series).yield_ratio <= 1.0, axis=1)][:args.samples]
+    th = np.degrees(hj.series_statics(f_series, series).theta)
+    length = series.proximal.l_0 + series.spacer_length + series.distal.l_0
+    print(f"\n## Two-joint series (HelicalReach2-v0's physics): {args.samples} random actuations, all four "
+          f"|F| <= {args.max_force} N and both joints elastic, {series.proximal.material} + {series.distal.material}, length {length:.1f} mm "
+          f"(proximal bends {th[:, 0].min():.1f}-{th[:, 0].max():.1f} deg, distal {th[:, 1].min():.1f}-"
+          f"{th[:, 1].max():.1f} deg)\n")
+    print("| links per joint | tip median mm | tip p95 mm | median % | p95 % | max % | θ₁ p95 deg | θ₂ p95 deg | "
+          "settle steps | ms / equilibrium |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    srows = []
+    for n in args.series_links:
+        r = cross_validate_series(series, f_series, n)
+        srows.append(r)
+        print(f"| {n} | {r['median_mm']:.3f} | {r['p95_mm']:.3f} | {r['median_pct']:.2f} | {r['p95_pct']:.2f} | "
+              f"{r['max_pct']:.2f} | {r['theta_p95_deg'][0]:.2f} | {r['theta_p95_deg'][1]:.2f} | "
+              f"{r['settle_steps']:.1f} | {r['ms']:.2f} |", flush=True)
+    for r in srows:
+        print(f"worst at {r['links']} links: forces {np.round(r['worst_force'], 1)} N, "
+              f"θ {np.round(r['worst_theta_deg'], 1)} deg")
+    print("\n| env | steps/s | × Reacher-v5 |")
+    print("|---|---|---|")
+    reacher2 = env_rate("Reacher-v5", 4 * args.env_steps)
+    print(f"| Reacher-v5 | {reacher2:.0f} | 1.00 |")
+    analytic2 = env_rate("cj_envs/HelicalReach2-v0", 4 * args.env_steps)
+    print(f"| HelicalReach2-v0 analytic | {analytic2:.0f} | {analytic2 / reacher2:.2f} |")
+    for n in args.series_links:
+        rate = env_rate("cj_envs/HelicalReach2-v0", args.env_steps // 2, backend="mujoco",
+                        backend_kwargs={"n_links": n})
+        print(f"| HelicalReach2-v0 mujoco, {n} links per joint | {rate:.0f} | {rate / reacher2:.3f} |", flush=True)
 
     print("\n## set_params: model fields vs rebuild (20 links)\n")
     be = make_backend("helical", "mujoco", params, n_links=20)
