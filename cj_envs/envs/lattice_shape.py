@@ -104,6 +104,12 @@ tip within ``position_tolerance_mm`` = 1 mm and (``goal="tip_pose"``) the normal
 * ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``mode``: "displacement" or
   "tension"; the control period is ``dt``, not a backend kwarg), ``randomization`` (preset name
   or spec), ``render_mode``.
+* ``backend="mujoco"`` (the ``mujoco`` extra): a hinge per candidate axis, locks as equality
+  constraints re-armed when a zone solidifies, the tendon as a spatial tendon, run to rest every
+  step (:mod:`cj_envs.backends.mujoco_lattice`; ``backend_kwargs``: ``mode``, ``settle_tol``,
+  ``max_settle_steps``); the same spaces and thermal model; ``"channel"`` routing refused;
+  ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame with the target shape's
+  vertices as orange markers.
 
 All are checked when the env is made, each error naming its argument: a wrong type is a
 ``TypeError`` (a string, ``None``, a bool or an array for a number; a float for the integers
@@ -1023,6 +1029,10 @@ class LatticeShapeEnv(CJEnv):
     def _render_frame(self) -> np.ndarray:
         from cj_envs.rendering import set_line_3d
 
+        mujoco_render = getattr(self.backend, "render", None)
+        if self.backend_name == "mujoco" and callable(mujoco_render):
+            # MuJoCo's own 3D frame of the rest state, the target shape's vertices as markers
+            return mujoco_render(640, 480, target=self._target_shape.vertices)
         canvas = self._get_canvas(projection="3d", size=(600, 480))
         if not canvas.has_scene:
             self._make_scene(canvas)
