@@ -17,6 +17,8 @@ Verbs::
     cj-envs enjoy --agent NAME --env ID [...]      # episodes rendered, with the target and the error
     cj-envs sweep --envs ID ... --algos sac tqc --seeds 0 1 2 [--n-timesteps N] [--address ray://HOST:10001]
                   [--serial] [--num-cpus 2] [--eval-freq N] [--db PATH]   # Ray tasks, rows into the store
+    cj-envs tune --algo sac --env ID [--n-trials 20] [--n-timesteps 20000] [--storage sqlite:///…]
+                  [--study-name S] [--out best.yml]   # Optuna search; best config in zoo format
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
     cj-envs dataset --system hybrid_arm|notched_tube --out DIR [--train N --val N --test N] [--workers 2]
@@ -588,6 +590,24 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--notes", default="", help="free text stored with every row")
     sw.set_defaults(func=cmd_sweep)
 
+    tu = sub.add_parser("tune", help="Optuna hyperparameter search (study in SQLite), the best config in zoo format")
+    tu.add_argument("--algo", required=True)
+    tu.add_argument("--env", required=True, metavar="ID")
+    tu.add_argument("--n-trials", type=int, default=20, help="trials to add to the study (default 20)")
+    tu.add_argument("--n-timesteps", type=int, default=20_000, help="training steps of each trial (default 20000)")
+    tu.add_argument("--eval-episodes", type=int, default=10, help="protocol episodes scoring a trial (default 10)")
+    tu.add_argument("--seed", type=int, default=0)
+    tu.add_argument("--conf-file", default=None, help="the config whose entry the trials start from "
+                    "(default configs/<algo>.yml)")
+    tu.add_argument("--env-kwargs", type=_json_arg, default=None)
+    tu.add_argument("--storage", default=None, help="Optuna storage URL (default sqlite:///<log-dir>/<study>.db)")
+    tu.add_argument("--study-name", default=None, help="default <env>__<algo>; an existing study is continued")
+    tu.add_argument("--log-dir", default="runs/tune")
+    tu.add_argument("--out", default=None, help="best config file (default <log-dir>/<study>/best_<algo>.yml)")
+    tu.add_argument("--num-threads", type=int, default=1)
+    tu.add_argument("--timeout", type=float, default=None, help="stop starting trials after this many seconds")
+    tu.set_defaults(func=cmd_tune)
+
     b = sub.add_parser("bench", help="steps/s of every env (single and native vector) against Gymnasium's envs")
     b.add_argument("--env", action="append", default=None, help="an env ID (repeatable; default: all)")
     b.add_argument("--backend", action="append", default=None, help="a backend (repeatable; default: all)")
@@ -633,6 +653,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for job, err in report.failed:
         print(f"  failed: {job.env_id} {job.algo} seed {job.seed}: {err}", file=sys.stderr)
     return 1 if report.failed else 0
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from cj_envs.tune import tune
+
+    env_id = check_env_id(args.env)
+    result = tune(args.algo, env_id, n_trials=args.n_trials, n_timesteps=args.n_timesteps,
+                  eval_episodes=args.eval_episodes, seed=args.seed, conf_file=args.conf_file,
+                  env_kwargs=args.env_kwargs, storage=args.storage, study_name=args.study_name,
+                  log_dir=args.log_dir, out=args.out, num_threads=args.num_threads, timeout_s=args.timeout)
+    print(f"study {result.study.study_name} ({result.storage}): {len(result.study.trials)} trials; best "
+          f"{result.metric} = {result.best_value:.6g} with {result.best_params}")
+    print(f"best config (zoo format): {result.config_path}")
+    return 0
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
