@@ -56,7 +56,8 @@ Elements (every one named): bodies ``piece{j}`` (j = 0…3), ``seg{i}_axis{k}_bo
 ``seg{i}_axis{k}``, ``seg{i}_flap{k}_hinge``; sites ``v{v}`` (the 21 vertices, index 3·row +
 col), ``eyelet{r}``, ``anchor``, ``frame{i}`` (g_SU, g_SV, g_SW at the segment centres),
 ``tip`` (g_ST); equalities ``seg{i}_axis{k}_lock``, ``seg{i}_flap{k}_coupling``; tendon
-``tendon``; actuator ``pull``; cameras ``oblique``, ``side`` and ``top``.
+``tendon`` (and ``bar_{u}_{w}``: two-site tendons drawing the lattice bars between bodies,
+pictures only); actuator ``pull``; cameras ``oblique``, ``side`` and ``top``.
 """
 
 from __future__ import annotations
@@ -158,7 +159,7 @@ def lattice_mjcf(
         for name in (f"seg{i}_axis1_body", f"seg{i}_axis2_body", f"piece{i + 1}", f"seg{i}_flap1", f"seg{i}_flap2"):
             origin[name] = centres[i]
     bar_pairs = [(u, u + 1) for u in range(fl.N_VERTICES) if u % 3 != 2] + [(u, u + 3) for u in range(18)]
-    vr = 0.06 * a  # vertex sphere radius
+    vr = 0.1 * a  # vertex sphere radius (visual)
 
     def content(body: str, pad: str) -> list[str]:
         """Sites and visual geoms of the points that ride on ``body``."""
@@ -167,11 +168,13 @@ def lattice_mjcf(
         for v in range(fl.N_VERTICES):
             if vb[v] == body:
                 p = flat[v] - o
-                out.append(f'{pad}<site name="v{v}" pos="{_v(*p)}" size="{vr:.9g}" rgba="0.15 0.3 0.75 1"/>')
+                out.append(f'{pad}<site name="v{v}" pos="{_v(*p)}" size="{0.3 * vr:.9g}" rgba="0.15 0.3 0.75 1"/>')
+                out.append(f'{pad}<geom name="vertex{v}" type="sphere" pos="{_v(*p)}" size="{vr:.9g}" contype="0" '
+                           'conaffinity="0" rgba="0.15 0.3 0.75 1" mass="0"/>')
         for u, w in bar_pairs:
             if vb[u] == body and vb[w] == body:
                 out.append(f'{pad}<geom name="bar_{u}_{w}" type="capsule" fromto="{_v(*(flat[u] - o), *(flat[w] - o))}" '
-                           f'size="{0.025 * a:.9g}" contype="0" conaffinity="0" rgba="0.72 0.72 0.76 1" mass="0"/>')
+                           f'size="{0.045 * a:.9g}" contype="0" conaffinity="0" rgba="0.55 0.57 0.62 1" mass="0"/>')
         for r in range(fl.N_EYELETS):
             if eb[r] == body:
                 name = "anchor" if r == fl.N_EYELETS - 1 else f"eyelet{r}"
@@ -226,18 +229,23 @@ def lattice_mjcf(
     eq += [f'    <joint name="{flap[:-6]}_coupling" joint1="{flap}" joint2="{main}" polycoef="0 1 0 0 0" '
            f'solref="{2 * timestep:g} 1" solimp="{_v(*SOLIMP)}"/>' for flap, main in COUPLINGS]
     path = "".join(f'<site site="eyelet{r}"/>' for r in range(fl.N_EYELETS - 1)) + '<site site="anchor"/>'
+    # the bars between two bodies (across a crease, to a flap) as two-site tendons: pictures only
+    cross_bars = [
+        f'    <spatial name="bar_{u}_{w}" width="{0.045 * a:.9g}" rgba="0.55 0.57 0.62 1">'
+        f'<site site="v{u}"/><site site="v{w}"/></spatial>' for u, w in bar_pairs if vb[u] != vb[w]
+    ]
     L_flat = fl.tendon_length_flat(params) * _MM
     target_markers = [
         f'    <body name="target_v{v}" mocap="true" pos="{_v(*(flat[v] + np.array([0.0, 0.0, -10 * a])))}">'
-        f'<geom name="target_v{v}_marker" type="sphere" size="{1.3 * vr:.9g}" contype="0" conaffinity="0" '
-        'rgba="1 0.55 0.1 0.55"/></body>' for v in range(fl.N_VERTICES)
+        f'<geom name="target_v{v}_marker" type="sphere" size="{1.7 * vr:.9g}" contype="0" conaffinity="0" '
+        'rgba="1 0.55 0.1 0.3"/></body>' for v in range(fl.N_VERTICES)
     ]
     span = 6 * a
     centre = np.array([a, 0.5 * span, 0.25 * span])
     cameras = [
-        _camera("oblique", centre + np.array([2.3, -1.4, 1.5]) * span, centre, 45),
-        _camera("side", centre + np.array([2.8, 0.0, 0.3]) * span, centre, 45),
-        _camera("top", centre + np.array([0.0, -0.02, 3.0]) * span, centre, 45),
+        _camera("oblique", centre + np.array([1.35, -0.95, 0.85]) * span, centre, 45),
+        _camera("side", centre + np.array([1.9, 0.0, 0.25]) * span, centre, 45),
+        _camera("top", centre + np.array([0.0, -0.02, 2.0]) * span, centre, 45),
     ]
     label = model_name or "fm_lattice"
     return "\n".join([
@@ -250,8 +258,10 @@ def lattice_mjcf(
         f'  <statistic center="{_v(*centre)}" extent="{1.5 * span:.9g}"/>',
         '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.45 0.45 0.45"/>'
         '<map znear="0.01"/></visual>',
+        '  <asset><texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.65 0.8" rgb2="0.97 0.97 0.97" '
+        'width="64" height="64"/></asset>',
         "  <worldbody>",
-        '    <light name="key" pos="0.1 -0.1 0.3" dir="-1 1 -2" directional="true"/>',
+        '    <light name="key" pos="0.1 -0.1 0.3" dir="-1 1 -2" directional="true" castshadow="false"/>',
         f'    <geom name="floor" type="plane" size="{_v(2 * span, 2 * span, 0.01)}" pos="{_v(a, 0.5 * span, -0.6 * span)}" '
         'contype="0" conaffinity="0" rgba="0.92 0.92 0.9 1"/>',
         f'    <geom name="clamp" type="box" pos="{_v(a, -0.06 * a, 0.0)}" size="{_v(1.3 * a, 0.08 * a, 0.15 * a)}" '
@@ -264,8 +274,9 @@ def lattice_mjcf(
         *eq,
         "  </equality>",
         "  <tendon>",
-        f'    <spatial name="tendon" limited="true" range="0 {L_flat:.9g}" {ref} width="{0.02 * a:.9g}" '
-        f'rgba="0.1 0.1 0.1 1">{path}</spatial>',
+        f'    <spatial name="tendon" limited="true" range="0 {L_flat:.9g}" {ref} width="{0.035 * a:.9g}" '
+        f'rgba="0.85 0.15 0.1 1">{path}</spatial>',
+        *cross_bars,
         "  </tendon>",
         "  <actuator>",
         f'    <motor name="pull" tendon="tendon" gear="-1" ctrllimited="true" ctrlrange="0 {fmax:g}"/>',
