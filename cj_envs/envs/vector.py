@@ -257,7 +257,7 @@ class CJVectorEnv(VectorEnv):
             obs, reward, terminated, step_infos = self._step_envs(actions, active)
             reward = np.where(active, np.asarray(reward, dtype=np.float64), 0.0)
             terminated = np.asarray(terminated, dtype=bool) & active
-            self._elapsed[active] += 1
+            self._elapsed += active  # (bools add as 0 and 1; a masked increment costs a gather)
             truncated = self._truncations(active) & ~terminated
             infos = self._masked(step_infos, active)
             self._write(self._obs, slice(None), obs)
@@ -323,13 +323,19 @@ class CJVectorEnv(VectorEnv):
         return a
 
     def _masked(self, step_infos: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
+        """The step infos in Gymnasium's vector format: each value copied (a hook may hand out
+        its own buffers), each key with its own copy of ``mask``. Run at every step, so the
+        common types are tested first (an ``isinstance`` against the ``Mapping`` ABC costs more
+        than copying a small array)."""
         out: dict[str, Any] = {}
         for key, value in step_infos.items():
-            if isinstance(value, Mapping):
+            if type(value) is np.ndarray:
+                out[key] = value.copy()
+            elif isinstance(value, Mapping):
                 out[key] = self._masked(value, mask)
             else:
                 out[key] = np.array(value, copy=True)
-            out[f"_{key}"] = mask.copy()
+            out["_" + key] = mask.copy()
         return out
 
     def _merge_reset_infos(self, infos: dict[str, Any], idx: np.ndarray, env_infos: Any) -> dict[str, Any]:
