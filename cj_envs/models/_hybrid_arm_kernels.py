@@ -123,12 +123,35 @@ def chain(phi, ell, T, U):  # pragma: no cover (compiled)
 
 @_jit
 def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, out):  # pragma: no cover
-    """(*) of one problem at φ (k,) into ``out`` (k,), N·mm; ``T`` (n+1, 4, 4), ``U`` (4, 4) and
-    ``ext`` (n, 6) are scratch (the chain and the external loads)."""
+             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, out):  # pragma: no cover
+    """(*) of one problem at φ (k,) into ``out`` (k,), N·mm; ``T`` (n+1, 4, 4), ``cf`` (n, 5) and
+    ``ext`` (n, 6) are scratch (the chain, each unit's arc coefficients, the external loads)."""
     n, m = unit_tensions.shape
+    for j in range(n):  # each unit's S, A, B, A1, B1 once, for the chain and the equations
+        px, py = phi[2 * j], phi[2 * j + 1]
+        cf[j, 0], cf[j, 1], cf[j, 2], cf[j, 3], cf[j, 4] = arc_coefficients(px * px + py * py)
     if loaded:
-        chain(phi, ell, T, U)
+        # the chain (_chain4 of _unit_transforms) on rotations and centres only: the 4 × 4
+        # products' last row is (0, 0, 0, 1)
+        for i in range(4):
+            for c in range(4):
+                T[0, i, c] = 1.0 if i == c else 0.0
+        for j in range(n):
+            px, py = phi[2 * j], phi[2 * j + 1]
+            t = px * px + py * py
+            S, A, Bc = cf[j, 0], cf[j, 1], cf[j, 2]
+            Apx, Apy = A * px, A * py
+            u00, u01, u02 = 1.0 - Apy * py, Apx * py, S * py
+            u10, u11, u12 = Apx * py, 1.0 - Apx * px, -S * px
+            u20, u21, u22 = -S * py, S * px, 1.0 - A * t
+            u03, u13, u23 = ell * A * py, -ell * A * px, ell * (1.0 - Bc * t)
+            a, o = T[j], T[j + 1]
+            for i in range(3):
+                a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+                o[i, 0] = a0 * u00 + a1 * u10 + a2 * u20
+                o[i, 1] = a0 * u01 + a1 * u11 + a2 * u21
+                o[i, 2] = a0 * u02 + a1 * u12 + a2 * u22
+                o[i, 3] = a0 * u03 + a1 * u13 + a2 * u23 + a[i, 3]
         # moments of the distal weights about the base frame's origin, then about disk j−1
         mx_acc = 0.0
         mz_acc = 0.0
@@ -162,7 +185,7 @@ def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weigh
     for j in range(n):
         px, py = phi[2 * j], phi[2 * j + 1]
         t = px * px + py * py
-        S, A, Bc, A1, B1 = arc_coefficients(t)
+        S, A, Bc, A1, B1 = cf[j, 0], cf[j, 1], cf[j, 2], cf[j, 3], cf[j, 4]
         Apx, Apy = A * px, A * py
         one_Bt = 1.0 - Bc * t
         pux, puy, puz = ell * Apy, -ell * Apx, ell * one_Bt
@@ -172,6 +195,8 @@ def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weigh
         b2 = 2.0 * r * ell * E
         k0 = k1 = k2 = k3 = k4 = k5 = 0.0
         for s in range(m):
+            if unit_tensions[j, s] == 0.0:  # a shaft that ends before this unit (or is slack) adds exactly 0
+                continue
             w = py * w_coef[0, s] + px * w_coef[1, s]
             g = unit_tensions[j, s] / math.sqrt(pp + w * (a2 * w - b2))
             k0 += g * sum_coef[s, 0]
@@ -269,11 +294,12 @@ def _newton_step(H, r, dx):  # pragma: no cover (compiled)
 
 
 @_jit
-def _broyden_update(H, s, y):  # pragma: no cover (compiled)
-    """Broyden's good update of the inverse estimate H in place (Sherman-Morrison); skipped when near-singular."""
+def _broyden_update(H, s, y, Hy, sH):  # pragma: no cover (compiled)
+    """Broyden's good update of the inverse estimate H in place (Sherman-Morrison); skipped when
+    near-singular. ``Hy``, ``sH`` (k,) are scratch."""
     k = s.shape[0]
-    Hy = np.zeros(k)
-    sH = np.zeros(k)
+    Hy[:] = 0.0
+    sH[:] = 0.0
     for i in range(k):
         for j in range(k):
             Hy[i] += H[i, j] * y[j]
@@ -364,8 +390,10 @@ def wrist_local(pitch, roll, grip, link, jaw, wrist_length, wrist_base, tip_rot,
 
 @_jit
 def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter):  # pragma: no cover (compiled)
-    """_newton_batch for one problem: iterates φ (k,) and H (k, k) in place; returns (max |r|, iterations)."""
+              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter, T, cf, ext, vec,
+              J):  # pragma: no cover (compiled)
+    """_newton_batch for one problem: iterates φ (k,) and H (k, k) in place; returns (max |r|,
+    iterations). Scratch: ``T`` (n+1, 4, 4), ``cf`` (n, 5), ``ext`` (n, 6), ``vec`` (8, k), ``J`` (k, k)."""
     n = unit_tensions.shape[0]
     k = 2 * n
     loaded = wrist_weight != 0.0
@@ -374,22 +402,14 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
     for a in range(3):
         loaded = loaded or tip_force[a] != 0.0 or tip_couple[a] != 0.0
     lateral = tip_force[0] != 0.0 or tip_force[2] != 0.0
-    T = np.empty((n + 1, 4, 4))
-    U = np.empty((4, 4))
-    ext = np.empty((n, 6))
     has_h = _all_finite(H.ravel())
-    r_ = np.empty(k)
-    rn = np.empty(k)
-    dx = np.empty(k)
-    xt = np.empty(k)
+    r_, rn, dx, xt, Fc, y, Hy, sH = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
     residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, r_)
+             tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, r_)
     if not _all_finite(r_):
         return math.inf, 0
     res = _max_abs(r_)
     iters = 0
-    J = np.empty((k, k))
-    Fc = np.empty(k)
     for _ in range(max_iter):
         if not res > tol:
             break
@@ -401,9 +421,11 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
             for i in range(k):
                 xt[i] = phi[i] + dx[i]
             residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-                     tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, rn)
+                     tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, rn)
             if _all_finite(rn) and _norm(rn) < 0.5 * norm0:
-                _broyden_update(H, dx, rn - r_)
+                for i in range(k):
+                    y[i] = rn[i] - r_[i]
+                _broyden_update(H, dx, y, Hy, sH)
                 phi[:] += dx
                 r_[:] = rn
                 res = _max_abs(rn)
@@ -414,7 +436,7 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
                 xt[:] = phi
                 xt[c] = phi[c] + _FD_STEP
                 residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight,
-                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, Fc)
+                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, Fc)
                 for i in range(k):
                     J[i, c] = (Fc[i] - r_[i]) / _FD_STEP
             _inverse(J, H)
@@ -426,16 +448,18 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
                 for i in range(k):
                     xt[i] = phi[i] + step * dx[i]
                 residual(xt, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight,
-                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, U, ext, rn)
+                         tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, rn)
                 if _all_finite(rn) and _norm(rn) < (1.0 - 1e-4 * step) * norm0:
                     found = True
                     break
                 step /= 2.0
             if not found:
                 break  # no descent along the Newton direction: give up here
-            s = step * dx
-            _broyden_update(H, s, rn - r_)
-            phi[:] += s
+            for i in range(k):
+                dx[i] *= step
+                y[i] = rn[i] - r_[i]
+            _broyden_update(H, dx, y, Hy, sH)
+            phi[:] += dx
             r_[:] = rn
             res = _max_abs(rn)
     return res, iters
@@ -453,13 +477,19 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
     jaws_l = np.empty((2, 3))
     centroid = np.empty(3)
     U = np.empty((4, 4))
+    k = phi.shape[1]
+    T = np.empty((n + 1, 4, 4))
+    cf = np.empty((n, 5))
+    ext = np.empty((n, 6))
+    vec = np.empty((8, k))
+    J = np.empty((k, k))
     for b in range(lo, hi):
         sc = scal[b]
         wrist_local(sc[9], sc[10], sc[11], sc[12], sc[13], sc[14], wrist_base, tip_rot, T1, T2, tip_l, jaws_l,
                     centroid)
         res[b], iters[b] = solve_one(phi[b], H[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef,
                                      per_unit[b, 1], sc[2], sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(),
-                                     centroid, tol, max_iter)
+                                     centroid, tol, max_iter, T, cf, ext, vec, J)
         T = frames[b]
         chain(phi[b], sc[0], T, U)
         for j in range(n + 1):
@@ -481,7 +511,7 @@ def residual_batch(phi, per_unit, unit_tensions, scal, sum_coef, w_coef, wrist_b
     n = k // 2
     out = np.empty((B, k))
     T = np.empty((n + 1, 4, 4))
-    U = np.empty((4, 4))
+    cf = np.empty((n, 5))
     ext = np.empty((n, 6))
     T1 = np.empty((4, 4))
     T2 = np.empty((4, 4))
@@ -495,7 +525,7 @@ def residual_batch(phi, per_unit, unit_tensions, scal, sum_coef, w_coef, wrist_b
         loaded = sc[2] != 0.0 or np.any(per_unit[b, 1] != 0.0) or np.any(sc[3:9] != 0.0)
         lateral = sc[3] != 0.0 or sc[5] != 0.0
         residual(phi[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef, per_unit[b, 1], sc[2],
-                 sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(), centroid, loaded, lateral, T, U, ext, out[b])
+                 sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(), centroid, loaded, lateral, T, cf, ext, out[b])
     return out
 
 

@@ -1679,7 +1679,8 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     kern = _kernels()
     B, n = t.shape[0], params.n_units
     per_unit, unit_tensions, scal, sum_coef, w_coef = _kernel_problem(params, t, load, gravity, w, ins)
-    phi, H = np.array(phi0, dtype=float, order="C"), np.array(H0, dtype=float, order="C")
+    # iterated in place: solve_statics_batch made both (a product, a copy or np.full), so no copies here
+    phi, H = np.ascontiguousarray(phi0, dtype=float), np.ascontiguousarray(H0, dtype=float)
     out = _numba_outputs(B, n)
     _run_rows(kern, B, (phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
                         float(tol), int(max_iter)) + out)
