@@ -32,6 +32,13 @@ _SPECS: list[tuple[str, str, int, dict]] = [
     ("cj_envs/HelicalReach2-v0", "cj_envs.envs.helical_reach:HelicalReach2Env", 50, {}),
 ]
 
+# MuJoCo-only IDs (need the `mujoco` extra; no native vector env, so not in ENV_IDS, whose tests
+# make every ID on the analytic backend): registered all the same
+_MUJOCO_SPECS: list[tuple[str, str, int, dict]] = [
+    # the hybrid arm through a trocar port, reaching round a soft tissue block (contact penalty)
+    ("cj_envs/HybridArmReachPort-v0", "cj_envs.envs.hybrid_arm_reach_port:HybridArmReachPortEnv", 100, {}),
+]
+
 # single-env entry point -> its native vector env, in the same module
 _VECTOR: dict[str, str] = {
     "cj_envs.envs.wrist_suture:WristSutureEnv": "cj_envs.envs.wrist_suture:WristSutureVectorEnv",
@@ -53,6 +60,9 @@ def register_all() -> None:
             continue
         gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=dict(kwargs),
                      vector_entry_point=_VECTOR[entry_point])
+    for env_id, entry_point, max_steps, kwargs in _MUJOCO_SPECS:
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs=dict(kwargs))
 
 
 def env_class(env_id: str) -> type:

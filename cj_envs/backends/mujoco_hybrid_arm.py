@@ -25,6 +25,10 @@ generalized force of the arm's rotational DOFs in N·mm (the analytic backend's 
 Steps start from the previous rest state; ``reset`` and ``equilibrium(warm_start=False)`` from
 the straight arm.
 
+In the port scene's sustained contact with the tissue the loop does not reach its tolerance
+(the contact chatters between nearby states; the force then varies by ~±20 % from step to
+step): the step ends at the cap with ``settled`` False and its state is accepted, not refused.
+
 Dynamic (``backend_kwargs={"dynamic": True}``): the model's real masses and gravity, a
 frequency cap and a light damping (see the generator's docstring); a control step advances
 ``control_dt`` (default 0.02 s) of simulated time at the new set point -- no settle, so the
@@ -65,6 +69,7 @@ from cj_envs.models.mjcf.hybrid_arm import (
     TORSION_MODES,
     PortScene,
     arm_chain_constants,
+    carrier_mass,
     hybrid_arm_mjcf,
     motor_name,
     shaft_name,
@@ -202,13 +207,15 @@ class _Sim:
         else:
             m.jnt_stiffness[self.bend_joints] = c.bend_stiffness[:, None]
         old = arm_chain_constants(self.params, self.links_per_unit, self.torsion)
-        for j, body in enumerate(self.disk_bodies[1:], start=1):
-            ratio = c.disk_masses[j] / old.disk_masses[j] if old.disk_masses[j] > 0 else 1.0
-            m.body_mass[body] = c.disk_masses[j] * self.mass_scale
-            m.body_inertia[body] *= ratio
-        if self.has_wrist and c.wrist_mass > 0 and old.wrist_mass > 0:
-            m.body_mass[self.pitch_body] = c.wrist_mass * self.mass_scale
-            m.body_inertia[self.pitch_body] *= c.wrist_mass / old.wrist_mass
+        bodies = list(zip(self.disk_bodies[1:], c.disk_masses[1:], old.disk_masses[1:], strict=True))
+        if self.has_wrist:
+            bodies.append((self.pitch_body, c.wrist_mass, old.wrist_mass))
+        for body, new_kg, old_kg in bodies:  # each: its real mass (scaled) + the weightless carrier
+            eps = carrier_mass(self.options.get("scene"))
+            total, before = new_kg * self.mass_scale + eps, old_kg * self.mass_scale + eps
+            m.body_mass[body] = total
+            m.body_inertia[body] *= total / before
+            m.body_gravcomp[body] = eps / total
         g = float(params.gravity_accel) / self.mass_scale if self.gravity else 0.0
         m.opt.gravity[:] = (0.0, -g, 0.0)
         joints = [j for j in range(m.njnt)
@@ -407,10 +414,17 @@ class MujocoHybridArmBackend:
         self._apply(sim, actuation)
         return self._settle(sim, contact=contact)
 
+    def _touching_tissue(self, sim: _Sim) -> bool:
+        d = sim.data
+        return sim.tissue_geom >= 0 and any(sim.tissue_geom in (d.contact[i].geom1, d.contact[i].geom2)
+                                            for i in range(d.ncon))
+
     def _record(self, report: tuple[int, bool, float], actuation: Actuation) -> None:
         self.settle_steps, self.settled, self._residual = report
         self.total_steps += report[0]
-        self._converged = report[1]
+        # pressed on the tissue the settle chatters and ends at its cap: the state is kept as the
+        # step's answer (settled False in settle_info), not refused as a solver failure
+        self._converged = report[1] or self._touching_tissue(self.sim)
         if self._converged:
             self._actuation = actuation
             self._state = self._read(self.live, actuation, report)

@@ -97,7 +97,7 @@ import numpy as np
 from cj_envs.models.hybrid_arm import HybridArmParams, wrist_kinematics
 from cj_envs.models.hybrid_arm_cosserat import torsional_stiffness
 
-__all__ = ["TORSION_MODES", "ArmChainConstants", "PortScene", "arm_chain_constants", "hybrid_arm_mjcf",
+__all__ = ["carrier_mass", "TORSION_MODES", "ArmChainConstants", "PortScene", "arm_chain_constants", "hybrid_arm_mjcf",
            "shaft_name", "motor_name"]
 
 #: ``torsion=`` choices: the Cosserat rod's finite GJ, or the PCC model's torsion-free arcs
@@ -105,7 +105,24 @@ TORSION_MODES = ("elastic", "rigid")
 
 _MM = 1e-3  # m per mm
 _G = 1e-3  # kg per g
-_EPS_KG = 1e-8  # kg, the links, jaws and carriage (MuJoCo needs positive inertia), weightless
+# Contacts with the tissue (the block's geom has priority, so its parameters decide): a 2 ms
+# time constant (2 timesteps, MuJoCo's stability floor) and impedance 0.9999. MuJoCo's soft
+# contacts are springs relative to the contact's effective mass, which the settle's rescaled
+# dynamics make tiny: with 1e-8 kg carriers a jaw sank 4 mm into the tissue at 0.016 N, and a
+# shorter time constant chattered and never settled. The contact bodies therefore carry 10 mg
+# of weightless mass (gravcomp cancels exactly its weight, so no rest state changes), which puts
+# the contact's own compliance well below the tissue springs' 2 mm/N. The cannula is
+# frictionless (condim 1) with MuJoCo's default 20 ms: with friction, or stiffer, the disks
+# sliding in it chattered and never settled.
+_CONTACT = 'solref="0.002 1" solimp="0.99 0.9999 0.0005"'
+_EPS_KG = 1e-8  # kg, weightless (gravcomp): carriers of the links, jaws, carriage and disks
+_SCENE_EPS_KG = 1e-5  # kg, the same with a scene (contact needs the mass; it slows the settle ~5x)
+
+
+def carrier_mass(scene: PortScene | None) -> float:
+    """kg of weightless mass every arm body carries (see the contact note above)."""
+    return _EPS_KG if scene is None else _SCENE_EPS_KG
+
 
 
 def shaft_name(label: int) -> str:
@@ -270,18 +287,19 @@ def hybrid_arm_mjcf(
     if scene is not None and not isinstance(scene, PortScene):
         raise TypeError(f"scene must be a PortScene or None, got {type(scene).__name__}")
     n, k, N, h = params.n_units, c.links_per_unit, c.n_links, c.link_length
+    eps_kg = carrier_mass(scene)
 
     def dof(stiff: float, spring: bool = True) -> str:
         s = f'stiffness="{stiff:.9g}" ' if spring else ""
         return f'{s}armature="{stiff / omega**2:.9g}" damping="{2 * damping_ratio * stiff / omega:.9g}"'
 
-    def inertial(m: float | None, radius: float, length: float, pos_z: float = 0.0) -> str:
+    def inertial(m: float | None, radius: float, length: float, pos_z: float = 0.0, extra: bool = False) -> str:
         # None: a carrier body of no mass in the analytic model (a link, a jaw): 1e-8 kg, its weight
         # cancelled (gravcomp on the body), so it adds inertia only -- far below the armatures
         if m is None:
-            m, radius, length = _EPS_KG, max(radius, 5 * _MM), max(length, 5 * _MM)
+            m, radius, length = eps_kg, max(radius, 5 * _MM), max(length, 5 * _MM)
         else:
-            m = m * scale
+            m = m * scale + (eps_kg if extra else 0.0)
         izz = m * radius**2 / 2
         ixx = max(m * (radius**2 / 4 + length**2 / 12), 0.51 * izz)  # A + B >= C with rounding
         return f'<inertial pos="0 0 {pos_z:.9g}" mass="{m:.9g}" diaginertia="{_v(ixx, ixx, izz)}"/>'
@@ -351,13 +369,14 @@ def hybrid_arm_mjcf(
                 f'size="{r_env:.9g}" {arm_contact} rgba="0 0 0 0" mass="0"/>')
         if i % k == 0:
             j = i // k
-            open_body(f'<body name="disk{j}" pos="0 0 {0.5 * h:.9g}">')
-            add(inertial(float(c.disk_masses[j]), r_d, t_d))
+            gc = eps_kg / (eps_kg + float(c.disk_masses[j]) * scale)  # cancels the carrier's weight only
+            open_body(f'<body name="disk{j}" pos="0 0 {0.5 * h:.9g}" gravcomp="{gc:.9g}">')
+            add(inertial(float(c.disk_masses[j]), r_d, t_d, extra=True))
             add(f'<geom name="disk{j}_geom" type="cylinder" size="{r_d:.9g} {0.5 * t_d:.9g}" {arm_contact} '
                 f'group="0" rgba="0.55 0.6 0.7 1" mass="0"/>')
             hole_sites(j)
             if last:
-                _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_contact, scale)
+                _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_contact, scale, eps_kg)
             close_body()
     for _ in range(N):
         close_body()
@@ -418,7 +437,7 @@ def hybrid_arm_mjcf(
     ])
 
 
-def _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_contact, scale) -> None:  # noqa: PLR0913
+def _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_contact, scale, eps_kg) -> None:  # noqa: PLR0913
     """The rigid wrist on the distal disk (or the tip site alone when the arm has none)."""
     if not params.has_wrist:
         add(f'<site name="tip" pos="0 0 0" size="{0.6 * _MM:g}" rgba="0.85 0.1 0.1 1"/>')
@@ -430,9 +449,9 @@ def _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_c
     tip_rot = zero["tip_frame"][:3, :3]
     Lp, Lj = params.pitch_link_length * _MM, params.jaw_length * _MM
     jaw_axis, jaw_dir = R2[:, 2], R2[:, 1]  # jaw hinges about z2; closed jaws along y2
-    open_body('<body name="wrist_pitch" pos="0 0 0">')
+    m_w = c.wrist_mass * scale + eps_kg  # at the centroid, on the pitch link's axis
+    open_body(f'<body name="wrist_pitch" pos="0 0 0" gravcomp="{eps_kg / m_w:.9g}">')
     add(f'<joint name="pitch" type="hinge" axis="1 0 0" {dof(wrist_kp, spring=False)}/>')
-    m_w = max(c.wrist_mass * scale, _EPS_KG)  # at the centroid, on the pitch link's axis
     add(f'<inertial pos="0 0 {0.5 * params.wrist_length * _MM:.9g}" mass="{m_w:.9g}" '
         f'diaginertia="{_v(*([m_w * (1.5 * _MM) ** 2] * 3))}"/>')
     add(f'<geom name="pitch_link_geom" type="capsule" fromto="0 0 0 0 0 {Lp:.9g}" size="{1.6 * _MM:.9g}" '
@@ -467,7 +486,8 @@ def _scene(scene: PortScene) -> list[str]:
         x, y = (r_in + wall) * math.cos(a), (r_in + wall) * math.sin(a)
         out.append(f'    <geom name="cannula{q}" type="box" pos="{_v(x, y, z0)}" euler="0 0 {a:.9g}" '
                    f'size="{_v(wall, half_w, 0.5 * scene.cannula_length * _MM)}" contype="0" conaffinity="1" '
-                   f'friction="0.05 0.005 0.0001" rgba="0.55 0.55 0.6 0.35"/>')
+                   'priority="1" solref="0.02 1" '
+                   f'condim="1" rgba="0.55 0.55 0.6 0.35"/>')
     cx, cy, cz = (v * _MM for v in scene.tissue_centre)
     hx, hy, hz = (v * _MM for v in scene.tissue_half_size)
     k = scene.tissue_stiffness / _MM  # N/m
@@ -481,7 +501,7 @@ def _scene(scene: PortScene) -> list[str]:
           for a, axis in (("x", "1 0 0"), ("y", "0 1 0"), ("z", "0 0 1"))],
         f'      <inertial pos="0 0 0" mass="{mass:.9g}" diaginertia="{_v(*([mass * hx * hx] * 3))}"/>',
         f'      <geom name="tissue_block" type="box" size="{_v(hx, hy, hz)}" contype="0" conaffinity="1" '
-        f'condim="3" friction="{mu:g} 0.005 0.0001" solref="0.002 1" solimp="0.99 0.999 0.0005" '
+        f'condim="3" priority="1" friction="{mu:g} 0.005 0.0001" {_CONTACT} '
         'rgba="0.85 0.45 0.45 0.85" mass="0"/>',
         "    </body>",
     ]
