@@ -182,19 +182,17 @@ def test_tip_force_acts_at_the_tip_like_the_analytic_one():
     assert np.linalg.norm(be.tip_position() - an) < 0.005 * REACH
 
 
-def test_dynamic_mode_lags_then_comes_to_rest():
-    """The tip approaches over several steps and stops; where it stops differs from the one
-    quasi-static step by ~1 mm because the friction memory follows the transient (friction is
-    path dependent: the backend's module docstring)."""
+def test_dynamic_mode_lags_then_comes_to_the_quasi_static_rest():
+    """The tip approaches over several steps and stops where one quasi-static step from rest
+    ends (the wire slides toward the base all the way: the deforming edge of every cone)."""
     env = gym.make(IDS[0], backend="mujoco", backend_kwargs={"dynamic": True})
     env.reset(seed=0, options={"history": "rest"})
     xs = [env.step(np.array([1.0, 0.0], np.float32))[4]["tip_position_mm"][0] for _ in range(12)]
     assert xs[0] < xs[1] < xs[2]  # still moving after the first steps
     assert abs(xs[-1] - xs[-2]) < 1e-3
-    assert env.unwrapped.backend.solver_residual() < 1e-5
     static = make_backend("notched_tube", "mujoco", NotchedTubeParams())
     static.step(env.unwrapped.wire_pulls(np.array([1.0, 0.0])))
-    assert xs[-1] == pytest.approx(static.tip_position()[0], abs=1.5)
+    assert xs[-1] == pytest.approx(static.tip_position()[0], abs=0.02)
     env.close()
 
 
@@ -242,3 +240,33 @@ def test_randomization_presets_run_on_the_mujoco_backend():
     _, _, _, _, info = env.step(np.array([0.5, -0.5], np.float32))
     assert info["settled"]
     env.close()
+
+
+def test_vector_env_refuses_it_and_sync_vectorization_runs():
+    with pytest.raises(ValueError, match="vectorization_mode='sync'"):
+        gym.make_vec(IDS[0], num_envs=2, backend="mujoco")
+    envs = gym.make_vec(IDS[0], num_envs=2, vectorization_mode="sync", backend="mujoco")
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, 12)
+    envs.close()
+
+
+def test_missing_mujoco_names_the_extra(monkeypatch):
+    import builtins
+    import importlib
+    import sys
+
+    real_import = builtins.__import__
+
+    def no_mujoco(name, *args, **kwargs):
+        if name == "mujoco" or name.startswith("mujoco."):
+            raise ImportError("No module named 'mujoco'", name="mujoco")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.delitem(sys.modules, "cj_envs.backends.mujoco_notched_tube", raising=False)
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    monkeypatch.setattr(builtins, "__import__", no_mujoco)
+    with pytest.raises(BackendError, match=r"needs 'mujoco'.*pip install cj_envs\[mujoco\]"):
+        make_backend("notched_tube", "mujoco", NotchedTubeParams())
+    monkeypatch.setattr(builtins, "__import__", real_import)
+    importlib.import_module("cj_envs.backends.mujoco_notched_tube")

@@ -32,13 +32,14 @@ simulated time instead of settling, so the tip lags and approaches the commanded
 few steps. The dynamics are the rescaled ones of the MJCF (every hinge an oscillator of
 ω_a = √(k/a), ≈ 85 rad/s, overdamped with ζ = 2; :mod:`cj_envs.models.mjcf.notched_tube`): the
 time scale is the generator's choice, not the NiTi tube's, whose real first mode (~100 Hz) and
-ring modes (~4 kHz) need a ~20 µs timestep, not real time with the friction rule in Python.
-``converged`` is then always True and ``solver_residual`` the unbalanced torque at the step's
-end (rad of spring). The friction memory is then the tensions at the end of each control step,
-mid-motion, so a large jump of the pulls comes to rest elsewhere than one quasi-static step
-(+0.9 mm at the full +x pull from rest, measured): the stiff-wire rule holds a tension by its
-value, not by the direction the wire slides, and the transient's tensions are not the rest
-state's. A velocity-directed Coulomb rule would be the better dynamic model (not done).
+ring modes (~4 kHz) would need a ~20 µs timestep, not real time with the friction rule in
+Python. The friction memory is the last rest state's and is renewed when the chain has come to
+rest (the settle's criterion at the end of a step), so a motion ends where one quasi-static
+step from the last rest state ends. (Renewing it mid-motion makes the end state depend on the
+transient: +0.9 mm at the full +x pull from rest, measured; a velocity-directed Coulomb rule at
+this ~37 ms model timestep chattered between the two edges of the cones, a limit cycle of
+±1.5 mm, measured — both rejected.) ``converged`` is always True, ``settled`` says whether the
+step ended at rest and ``solver_residual`` is the unbalanced torque then (rad of spring).
 
 One env at a time: the native vector env of the tube batches the analytic backend only (use
 ``gym.make_vec(..., vectorization_mode="sync")``).
@@ -403,18 +404,23 @@ class MujocoNotchedTubeBackend:
         self._converged = settled
 
     def _run_for(self, pulls: np.ndarray, duration: float) -> None:
-        m, d = self.sim.model, self.sim.data
+        """``duration`` s of the rescaled dynamics under the stiff-wire friction rule with the
+        memory of the last rest state, which becomes the rest state's tensions once the chain has
+        come to rest (the settle's criterion) — the quasi-static rule's memory, so a motion ends
+        where one quasi-static step from the last rest state ends."""
+        sim = self.sim
+        m, d = sim.model, sim.data
         steps = max(1, int(round(duration / m.opt.timestep)))
         for _ in range(steps):
             mujoco.mj_step1(m, d)
             self._forces(pulls)
             mujoco.mj_step2(m, d)
-        mujoco.mj_forward(m, d)
-        # the memory follows the moving wire: what friction holds now is what it held a step ago
-        self._memory = self.gap_tensions(pulls, self._memory)
-        self._pull = pulls.copy()
-        self.settle_steps, self.settled = steps, True
         self._residual = self._residual_of()
+        mujoco.mj_forward(m, d)
+        if self._residual < self.settle_tol:
+            self._memory = self.gap_tensions(pulls, self._memory)
+        self._pull = pulls.copy()
+        self.settle_steps, self.settled = steps, self._residual < self.settle_tol
         self._converged = True
 
     def _rest(self) -> None:
