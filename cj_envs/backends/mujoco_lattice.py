@@ -20,7 +20,11 @@ Each ``step`` (``dt`` s of the thermal model):
    stay locked (a locked hinge also gets 1e4 × the armature: it does not move, and its soft
    lock then deflects 1e4 × less under the tendon's moment);
 4. the tendon: ``mode="displacement"`` (the paper's case) sets the tendon's length limit to
-   L_flat − d (the tendon can only pull; the limit's constraint force is the tension). A pull
+   L_flat − d (the tendon can only pull; the limit's constraint force is the tension). A soft
+   limit rests a little beyond its bound (µm: (1 − d)·d·τ² times its load's acceleration),
+   which near the tendon's reach, where a crease's span barely shortens any more, is worth a
+   newton of tension: the bound is moved by the miss and the lattice settled again until the
+   length is within ``length_tol`` (default 1e-4 mm; at most 4 more settles, each a few steps). A pull
    that needs more than ``tendon_force_max`` stalls: as soon as the limit's force passes it the
    settle stops, the limit is dropped and the motor pulls with the stall force
    (``tendon_saturated()``; if that pulls past the command, the transient overshot and the limit
@@ -118,7 +122,8 @@ class MujocoLatticeBackend:
     :class:`~cj_envs.backends.lattice.LatticeBackend` protocol.
 
     ``backend_kwargs``: ``mode`` (``"displacement"`` or ``"tension"``), ``settle_tol`` (1e-7
-    rad), ``max_settle_steps`` (2000) and the generator's ``timestep``, ``omega``,
+    rad), ``max_settle_steps`` (2000), ``length_tol`` (1e-4 mm, the tendon length the
+    displacement mode meets) and the generator's ``timestep``, ``omega``,
     ``damping_ratio`` (:func:`~cj_envs.models.mjcf.lattice.lattice_mjcf`); ``dt`` (s) comes from
     the env.
     """
@@ -127,7 +132,8 @@ class MujocoLatticeBackend:
     name = "mujoco"
 
     def __init__(self, params: LatticeParams, *, dt: float = 1.0, mode: str = "displacement",
-                 settle_tol: float = 1e-7, max_settle_steps: int = 2000, **mjcf: Any) -> None:
+                 settle_tol: float = 1e-7, max_settle_steps: int = 2000, length_tol: float = 1e-4,
+                 **mjcf: Any) -> None:
         if not isinstance(params, LatticeParams):
             raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
@@ -136,17 +142,21 @@ class MujocoLatticeBackend:
             raise ValueError(f"mode must be 'displacement' or 'tension', got {mode!r}")
         if not (isinstance(settle_tol, (int, float)) and math.isfinite(settle_tol) and settle_tol > 0):
             raise ValueError(f"settle_tol must be a number > 0 (rad), got {settle_tol!r}")
+        if not (isinstance(length_tol, (int, float)) and math.isfinite(length_tol) and length_tol > 0):
+            raise ValueError(f"length_tol must be a number > 0 (mm), got {length_tol!r}")
         if isinstance(max_settle_steps, bool) or not isinstance(max_settle_steps, (int, np.integer)) \
                 or max_settle_steps < 1:
             raise ValueError(f"max_settle_steps must be an integer >= 1, got {max_settle_steps!r}")
         unknown = set(mjcf) - {"timestep", "omega", "damping_ratio"}
         if unknown:
             raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for the lattice's mujoco backend; known: "
-                             "['damping_ratio', 'max_settle_steps', 'mode', 'omega', 'settle_tol', 'timestep']")
+                             "['damping_ratio', 'length_tol', 'max_settle_steps', 'mode', 'omega', 'settle_tol', "
+                             "'timestep']")
         self.check_params(params)
         self.dt = float(dt)
         self.mode = mode
         self.settle_tol = float(settle_tol)
+        self.length_tol = float(length_tol)
         self.max_settle_steps = int(max_settle_steps)
         self.sim = _Sim(params, mjcf)
         self.total_settle_steps = 0
@@ -294,20 +304,42 @@ class MujocoLatticeBackend:
         d.ctrl[sim.actuator] = 0.0
         over = self._settle(fmax)
         steps = self.settle_steps
+        if not over:
+            over, more = self._meet_limit(L_cmd, fmax)
+            steps += more
         if over:  # the limit needs more than the stall force: the motor pulls with it instead
             m.tendon_limited[sim.tendon] = 0
             d.ctrl[sim.actuator] = fmax
             self._settle()
             steps += self.settle_steps
             if d.ten_length[sim.tendon] < L_cmd:  # it pulled past the command (the limit's transient overshot)
+                m.tendon_range[sim.tendon] = (0.0, L_cmd)
                 m.tendon_limited[sim.tendon] = 1
                 d.ctrl[sim.actuator] = 0.0
                 self._settle()
-                steps += self.settle_steps
+                steps += self.settle_steps + self._meet_limit(L_cmd, None)[1]
             else:
                 self._saturated = True
         self.settle_steps = steps
         self._tension = fmax if self._saturated else self._limit_force()
+
+    def _meet_limit(self, L_cmd: float, force_cap: float | None) -> tuple[bool, int]:
+        """Move the soft limit's bound by what the rest length missed until the tendon is within
+        ``length_tol`` of ``L_cmd`` (m), at most 4 settles; returns (the force passed the cap, steps)."""
+        sim = self.sim
+        m, d = sim.model, sim.data
+        limit_at, steps = L_cmd, 0
+        for _ in range(4):
+            miss = float(d.ten_length[sim.tendon]) - L_cmd
+            if self._limit_force() <= 0.0 or abs(miss) < self.length_tol * _MM:
+                break
+            limit_at -= miss
+            m.tendon_range[sim.tendon] = (0.0, limit_at)
+            over = self._settle(force_cap)
+            steps += self.settle_steps
+            if over:
+                return True, steps
+        return False, steps
 
     def _limit_force(self) -> float:
         d = self.sim.data
