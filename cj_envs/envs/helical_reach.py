@@ -323,7 +323,7 @@ class _HelicalReachBase(CJEnv):
         :meth:`_uniform` of these rows gives the very doubles of k ``uniform`` calls."""
         out = np.empty((len(rngs), k))
         for j, rng in enumerate(rngs):
-            out[j] = rng.random(k)
+            rng.random(out=out[j])  # the k doubles of rng.random(k), written in place
         return out
 
     @staticmethod

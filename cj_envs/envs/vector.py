@@ -351,6 +351,13 @@ class CJVectorEnv(VectorEnv):
     def _merge_columns(self, infos: dict[str, Any], idx: np.ndarray, columns: Mapping[str, Any]) -> dict[str, Any]:
         n = len(idx)
         for key, value in columns.items():
+            if type(value) is np.ndarray:  # the common case first: a column of numbers or flags
+                target = infos.get(key)
+                if (type(target) is np.ndarray and target.shape[1:] == value.shape[1:] and len(value) == n
+                        and target.dtype == value.dtype):
+                    target[idx] = value
+                    infos["_" + key] = self._mask(infos, key, idx)
+                    continue
             if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
                 keys = value[0].keys()
                 if all(v.keys() == keys for v in value):
