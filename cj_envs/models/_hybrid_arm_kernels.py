@@ -490,11 +490,11 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
         res[b], iters[b] = solve_one(phi[b], H[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef,
                                      per_unit[b, 1], sc[2], sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(),
                                      centroid, tol, max_iter, T, cf, ext, vec, J)
-        T = frames[b]
-        chain(phi[b], sc[0], T, U)
+        F = frames[b]
+        chain(phi[b], sc[0], F, U)
         for j in range(n + 1):
-            T[j, 2, 3] += sc[15]
-        D = T[n]
+            F[j, 2, 3] += sc[15]
+        D = F[n]
         _matmul4(D, tip_l, tip[b])
         _matmul4(D, T1, pitch_f[b])
         _matmul4(D, T2, roll_f[b])
