@@ -1,4 +1,4 @@
-"""Cross-validation and speed of the MuJoCo helical joint and two-joint series against the analytic models (issue 11, H).
+"""Cross-validation and speed of the MuJoCo helical joint and series against the analytic models (issue 11, H).
 
 For ``--samples`` random static actuations within the env's limits (|F_x|, |F_y| ≤ 30 N, TC4),
 MuJoCo is run to rest from the straight joint and compared with eqs. (16)-(20): tip position
@@ -8,7 +8,8 @@ MuJoCo cost (settle steps, ms per equilibrium). Then the env's steps/s on the mu
 rebuild. The same for the two-joint series of Fig. 16 (18Ni300-HT + TC4, ``cj_envs/HelicalReach2-v0``'s
 physics) against :func:`~cj_envs.models.helical_joint.series_statics`, per number of links per joint.
 
-    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_helical.py [--samples 200] [--links 5 10 20 40] [--series-links 5 10 20]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_helical.py [--samples 200] [--links 5 10 20 40] \\
+        [--series-links 5 10 20]
 """
 
 from __future__ import annotations
@@ -69,7 +70,8 @@ def cross_validate_series(params: hj.HelicalSeriesParams, forces: np.ndarray, n_
     return {"links": n_links, "median_mm": np.median(d_tip), "p95_mm": np.percentile(d_tip, 95),
             "median_pct": np.median(pct), "p95_pct": np.percentile(pct, 95), "max_pct": pct.max(),
             "theta_p95_deg": np.percentile(d_theta, 95, axis=0), "settle_steps": np.mean(steps),
-            "ms": 1e3 * elapsed / len(forces), "worst_force": forces[worst], "worst_theta_deg": np.degrees(an.theta[worst])}
+            "ms": 1e3 * elapsed / len(forces), "worst_force": forces[worst],
+            "worst_theta_deg": np.degrees(an.theta[worst])}
 
 
 def env_rate(env_id: str, n_steps: int, **kwargs) -> float:
@@ -136,7 +138,8 @@ def main() -> None:
     th = np.degrees(hj.series_statics(f_series, series).theta)
     length = series.proximal.l_0 + series.spacer_length + series.distal.l_0
     print(f"\n## Two-joint series (HelicalReach2-v0's physics): {args.samples} random actuations, all four "
-          f"|F| <= {args.max_force} N and both joints elastic, {series.proximal.material} + {series.distal.material}, length {length:.1f} mm "
+          f"|F| <= {args.max_force} N and both joints elastic, {series.proximal.material} + "
+          f"{series.distal.material}, length {length:.1f} mm "
           f"(proximal bends {th[:, 0].min():.1f}-{th[:, 0].max():.1f} deg, distal {th[:, 1].min():.1f}-"
           f"{th[:, 1].max():.1f} deg)\n")
     print("| links per joint | tip median mm | tip p95 mm | median % | p95 % | max % | θ₁ p95 deg | θ₂ p95 deg | "

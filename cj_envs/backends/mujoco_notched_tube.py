@@ -19,9 +19,10 @@ tendon ``frictionloss`` cannot do this (one force over the whole tendon, no memo
 
 Quasi-static: every ``step`` runs MuJoCo to rest. The settle loop stops when every hinge's
 unbalanced torque (the smooth force without the damping term) is below what its own spring
-exerts at ``settle_tol`` rad (default 1e-7: ≈ 1e-5 mm at the tip), or after ``max_settle_steps``
-(default 2000). :meth:`MujocoNotchedTubeBackend.settle_info` reports the last step's MuJoCo steps
-and whether it settled; a step that does not settle keeps the previous rest state (and its
+exerts at ``settle_tol`` rad (default 1e-7; a rest state settled again moves the tip by < 1e-3
+mm, measured), or after ``max_settle_steps`` (default 2000).
+:meth:`MujocoNotchedTubeBackend.settle_info` reports the last step's MuJoCo steps and whether it
+settled; a step that does not settle keeps the previous rest state (and its
 friction memory) and :meth:`converged` is False (the env's ``info["solver_failed"]``);
 :meth:`solver_residual` is the settle's last residual (rad). Resets start from the straight,
 unloaded tube and apply ``pull_history`` in order; :meth:`tip_from_rest` settles a copy of the
@@ -59,12 +60,11 @@ from cj_envs.backends import BackendError
 from cj_envs.models.mjcf.notched_tube import notched_tube_mjcf, tube_constants, wire_names
 from cj_envs.models.notched_tube import NotchedTubeParams
 
-__all__ = ["MujocoNotchedTubeBackend", "MODULUS_FIELDS"]
+__all__ = ["MujocoNotchedTubeBackend", "NO_REBUILD_FIELDS"]
 
 _MM = 1e-3  # m per mm
-#: params fields set as model fields or used by the friction rule without a rebuild
-MODULUS_FIELDS = frozenset({"E"})
-_NO_REBUILD = frozenset({"E", "mu"})
+#: params fields that change without a rebuild: the modulus (model fields) and μ (the friction rule's)
+NO_REBUILD_FIELDS = frozenset({"E", "mu"})
 
 
 def _edge(mu_tau: np.ndarray) -> np.ndarray:
@@ -168,7 +168,8 @@ class MujocoNotchedTubeBackend:
         unknown = set(mjcf) - {"links_per_beam", "timestep", "omega", "damping_ratio", "omega_dt"}
         if unknown:
             raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for backend 'mujoco' of 'notched_tube'; "
-                             "known: links_per_beam, timestep, omega, damping_ratio, omega_dt, settle_tol, max_settle_steps, "
+                             "known: links_per_beam, timestep, omega, damping_ratio, omega_dt, settle_tol, "
+                             "max_settle_steps, "
                              "tip_force, dynamic, control_dt")
         if tip_force is not None:
             try:
@@ -176,7 +177,8 @@ class MujocoNotchedTubeBackend:
             except (TypeError, ValueError):
                 raise TypeError(f"backend_kwargs tip_force must be 3 numbers (N), got {tip_force!r}") from None
             if tip.shape != (3,) or not np.all(np.isfinite(tip)):
-                raise ValueError(f"backend_kwargs tip_force must be 3 finite numbers (N, base frame), got {tip_force!r}")
+                raise ValueError(f"backend_kwargs tip_force must be 3 finite numbers (N, base frame), "
+                                 f"got {tip_force!r}")
             tip_force = tip.copy()
         self.check_params(params)
         self.tip_force = tip_force
@@ -218,7 +220,7 @@ class MujocoNotchedTubeBackend:
         self._params = params
         if not changed:
             return
-        if changed <= _NO_REBUILD:
+        if changed <= NO_REBUILD_FIELDS:
             self.sim.set_modulus(params)
         else:
             d = self.sim.data

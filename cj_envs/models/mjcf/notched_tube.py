@@ -212,7 +212,7 @@ def notched_tube_mjcf(
             raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     c = tube_constants(params, links_per_beam)
     n, m = int(params.n_beams), c.links_per_beam
-    L, h, lr = c.beam_length, c.beam_length / m, c.ring_length
+    h, lr = c.beam_length / m, c.ring_length
     ro, ri = float(params.outer_radius) * _MM, float(params.inner_radius) * _MM
     r = float(params.wire_radius) * _MM
     names = wire_names(params)
@@ -237,7 +237,8 @@ def notched_tube_mjcf(
         add(text)
         depth += 1
 
-    # the path of each wire (site names, base to anchor) and its gap segments (i, distal-of-ring-i+1, proximal-of-ring-i)
+    # the path of each wire (site names, base to anchor) and its gap segments
+    # (beam i, the hole in ring i+1's distal face, the hole in ring i's proximal face)
     path: dict[str, list[str]] = {w: [f"{w}_base"] for w in names}
     gaps: dict[str, list[tuple[int, str, str]]] = {w: [] for w in names}
     previous_hole = {w: f"{w}_base" for w in names}
@@ -261,7 +262,8 @@ def notched_tube_mjcf(
             # the strip of beam i from this hinge to the next (or to the ring), visual only
             seg_end = 0.5 * h if last else h
             half_w = 0.5 * thick
-            size = (half_w, 0.9 * ro, 0.5 * (seg_end + 0.5 * h)) if odd else (0.9 * ro, half_w, 0.5 * (seg_end + 0.5 * h))
+            half_len = 0.5 * (seg_end + 0.5 * h)
+            size = (half_w, 0.9 * ro, half_len) if odd else (0.9 * ro, half_w, half_len)
             add(f'<geom name="beam{i}_link{j}_geom" type="box" size="{_v(*size)}" '
                 f'pos="0 0 {0.5 * (seg_end - 0.5 * h):.9g}" contype="0" conaffinity="0" group="1" mass="0" '
                 'rgba="0.75 0.75 0.8 1"/>')
@@ -272,7 +274,8 @@ def notched_tube_mjcf(
             zp, zd = 0.5 * h, 0.5 * h + lr
             izz = 0.5 * c.ring_mass * (ro**2 + ri**2)
             ixx = 0.25 * c.ring_mass * (ro**2 + ri**2) + c.ring_mass * lr**2 / 12
-            add(f'<inertial pos="0 0 {0.5 * (zp + zd):.9g}" mass="{c.ring_mass:.9g}" diaginertia="{_v(ixx, ixx, izz)}"/>')
+            add(f'<inertial pos="0 0 {0.5 * (zp + zd):.9g}" mass="{c.ring_mass:.9g}" '
+                f'diaginertia="{_v(ixx, ixx, izz)}"/>')
             add(f'<geom name="ring{i}_geom" type="cylinder" fromto="0 0 {zp:.9g} 0 0 {zd:.9g}" size="{ro:.9g}" '
                 'contype="0" conaffinity="0" group="1" mass="0" rgba="0.55 0.6 0.72 1"/>')
             add(f'<site name="ring{i}_proximal" pos="0 0 {zp:.9g}" size="{0.2 * _MM:g}" rgba="0.2 0.2 0.2 1"/>')
