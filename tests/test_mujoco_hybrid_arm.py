@@ -114,7 +114,8 @@ def test_chord_correction_is_what_makes_one_link_per_unit_accurate():
     errors = {}
     for corrected in (False, True):
         be = MujocoHybridArmBackend(p, torsion="rigid", chord_correction=corrected)
-        errors[corrected] = np.linalg.norm(be.equilibrium(act, warm_start=False).tip_frame[:3, 3] - ref.tip_frame[:3, 3])
+        tip = be.equilibrium(act, warm_start=False).tip_frame[:3, 3]
+        errors[corrected] = np.linalg.norm(tip - ref.tip_frame[:3, 3])
     assert errors[False] > 10.0 > 1.0 > errors[True]
 
 

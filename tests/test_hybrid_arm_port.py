@@ -1,0 +1,76 @@
+"""cj_envs/HybridArmReachPort-v0 (issue 11): checkers, targets behind the tissue block, the
+contact penalty when the arm pushes into the tissue, determinism, and the MuJoCo-only rule."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import cj_envs  # noqa: F401 - registers the envs
+
+pytest.importorskip("mujoco", reason="the mujoco extra is not installed (pip install cj_envs[mujoco])")
+
+ENV_ID = "cj_envs/HybridArmReachPort-v0"
+
+
+def test_checkers_pass():
+    from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
+
+    env = gym.make(ENV_ID)
+    assert env.observation_space == gym.make("cj_envs/HybridArmReach-v0").observation_space
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check(env.unwrapped, skip_render_check=True)
+        sb3_check(env.unwrapped, warn=True)
+
+
+def test_targets_lie_behind_the_block_and_clear_of_it():
+    env = gym.make(ENV_ID).unwrapped
+    scene = env.scene
+    near_face = scene.tissue_centre[2] - scene.tissue_half_size[2]
+    for seed in range(3):
+        env.reset(seed=seed)
+        assert env._target[2] > near_face
+        assert not env._inside(env._target, env.target_clearance_mm)
+
+
+def test_pushing_into_the_tissue_fires_the_contact_penalty():
+    env = gym.make(ENV_ID, contact_threshold_n=0.3)
+    _, info = env.reset(seed=0)
+    assert info["tissue_force_n"] == 0.0 and info["reward_contact"] == 0.0
+    push = np.zeros(9, dtype=np.float32)
+    push[8] = 1.0  # straight in, the block sits in front of the straight arm
+    forces, penalties = [], []
+    for _ in range(30):
+        _, reward, _, _, info = env.step(push)
+        forces.append(info["tissue_force_n"])
+        penalties.append(info["reward_contact"])
+        assert reward == pytest.approx(info["reward_distance"] + info["reward_contact"])
+    assert max(forces) > 0.3
+    k = int(np.argmax(forces))
+    assert penalties[k] == pytest.approx(-2.0 * (forces[k] - 0.3))
+    assert all(p == 0.0 for f, p in zip(forces, penalties, strict=True) if f <= 0.3)
+
+
+def test_seeded_determinism():
+    runs = []
+    for _ in range(2):
+        env = gym.make(ENV_ID)
+        obs, _ = env.reset(seed=2)
+        env.action_space.seed(2)
+        trace = [obs] + [env.step(env.action_space.sample())[0] for _ in range(3)]
+        runs.append(np.array(trace))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_mujoco_only_and_arguments_checked():
+    with pytest.raises(ValueError, match="backend='mujoco'"):
+        gym.make(ENV_ID, backend="analytic")
+    with pytest.raises(ValueError, match="contact_threshold_n"):
+        gym.make(ENV_ID, contact_threshold_n=-1.0)
+    with pytest.raises(ValueError, match="env's argument"):
+        gym.make(ENV_ID, backend_kwargs={"dynamic": True})
