@@ -143,6 +143,12 @@ class MujocoWristBackend:
     def params(self) -> WristParams:
         return self.sim.params
 
+    def check_params(self, params: WristParams) -> None:
+        """Raise ``ValueError`` for params this chain cannot simulate (the env calls it on its
+        randomization's corners when it is made): with ``rod_dynamics="tendons"`` a moving mass or
+        viscous coefficient smaller than the chain's own armature or damping."""
+        wrist_chain_constants(params, self.sim.n_links, self.sim_dt, self.sim.mjcf["rod_dynamics"])
+
     def set_params(self, params: WristParams) -> None:
         """New physics (domain randomization at reset): the model is generated and compiled again
         (~1 ms); the joint configuration and the chambers' state are kept."""
