@@ -194,6 +194,7 @@ class MujocoNotchedTubeBackend:
         self.settled = True
         self._residual = 0.0
         self._converged = True
+        self._rest_state: tuple[Any, ...] | None = None
         self._rest()
 
     # --- Backend ------------------------------------------------------------------------
@@ -220,6 +221,7 @@ class MujocoNotchedTubeBackend:
         self._params = params
         if not changed:
             return
+        self._rest_state = None  # the droop depends on the params
         if changed <= NO_REBUILD_FIELDS:
             self.sim.set_modulus(params)
         else:
@@ -426,12 +428,20 @@ class MujocoNotchedTubeBackend:
         self._converged = True
 
     def _rest(self) -> None:
+        """The unloaded tube at rest: drooped under its weight (settled once per params and kept),
+        no pull, no friction memory."""
         m, d = self.sim.model, self.sim.data
         mujoco.mj_resetData(m, d)
         self._memory = np.zeros((self.sim.W, self.sim.n))
         self._pull = np.zeros(self.sim.W)
-        # the unloaded tube droops under its weight: settle it (the memory stays zero, no pull)
+        cached = self._rest_state
+        if cached is not None and cached[0] is m:
+            d.qpos[:] = cached[1]
+            mujoco.mj_forward(m, d)
+            self.settle_steps, self.settled, self._residual, self._converged = cached[2:]
+            return
         self._settle(self._pull)
+        self._rest_state = (m, d.qpos.copy(), self.settle_steps, self.settled, self._residual, self._converged)
 
     def _save(self) -> tuple[Any, ...]:
         d = self.sim.data
