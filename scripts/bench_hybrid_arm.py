@@ -12,6 +12,15 @@ The sequence is an env-like random walk of the six base tensions (steps of up to
 [2, 20] N), wrist pitch/roll and insertion, with gravity; the walk's RNG is seeded here, the
 model itself has none.
 
+The speed table has a row per engine (``--engines``, default numpy and numba when installed),
+measured alternately on the same sequence.
+
+``scaling`` prints the statics solve time against the number of disks (``--disks``, default
+5 10 20 30 40, two equal segments) on each engine: one problem, and a batch of ``--batch``
+(1024) problems, each a warm-started step of an env-like walk (:func:`time_walk`); medians of
+``--repeats`` windows. A batch on numba runs on ``NUMBA_NUM_THREADS`` threads (the script says
+how many); run it with ``NUMBA_NUM_THREADS=1`` and ``=2`` to see what the second core gives.
+
 ``env`` evaluates agents on the reach envs' fixed evaluation seeds (the protocol's 100
 episodes unless ``--episodes``): the DLS inverse kinematics baseline (nominal plant, the
 ``moderate`` randomization, and the goal variant), a random agent, and SB3 policies trained
@@ -19,7 +28,8 @@ here (``--train sac``, ``--train td3``, ``--train her``, budget ``--n-timesteps`
 config's) or given as run directories (``--runs``). Every evaluation is stored in the
 leaderboard (``--db``) and the table prints success rate, median and mean final tip error.
 
-    python scripts/bench_hybrid_arm.py solver [--steps 400] [--seed 0]
+    python scripts/bench_hybrid_arm.py solver [--steps 400] [--seed 0] [--engines numpy numba]
+    python scripts/bench_hybrid_arm.py scaling [--disks 5 10 20 30 40] [--batch 1024] [--seconds 1] [--repeats 3]
     python scripts/bench_hybrid_arm.py env [--train sac --train td3 --train her] [--n-timesteps N]
                                            [--runs runs/<dir> ...] [--db results/leaderboard.sqlite]
 """
@@ -27,12 +37,19 @@ leaderboard (``--db``) and the table prints success rate, median and mean final 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import importlib.util
+import statistics
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, solve_statics
+from cj_envs.models.hybrid_arm import DEFAULT_TOL, HybridArmParams, solve_statics, solve_statics_batch
+
+#: the engines measured by default: numpy, and numba when it is installed
+ENGINES = ("numpy", "numba") if importlib.util.find_spec("numba") is not None else ("numpy",)
 
 FINE_TOL = 1e-10
 
@@ -55,21 +72,23 @@ def tension_walk(params: HybridArmParams, steps: int, seed: int) -> list[tuple[n
     return out
 
 
-def run(params: HybridArmParams, walk, *, warm: bool, tol: float):
+def run(params: HybridArmParams, walk, *, warm: bool, tol: float, engine: str = "numpy"):
     times, states, prev = [], [], None
     for t, wrist, insertion in walk:
         start = time.perf_counter()
-        state = solve_statics(t, params, wrist=wrist, insertion=insertion, guess=prev if warm else None, tol=tol)
+        state = solve_statics(t, params, wrist=wrist, insertion=insertion, guess=prev if warm else None, tol=tol,
+                              engine=engine)
         times.append(time.perf_counter() - start)
         states.append(state)
         prev = state
     return np.array(times), states
 
 
-def solver_tables(steps: int, seed: int) -> None:
+def solver_tables(steps: int, seed: int, engines: Sequence[str] = ENGINES) -> None:
     params = HybridArmParams()
     walk = tension_walk(params, steps, seed)
-    solve_statics(walk[0][0], params)  # imports and first-call costs out of the timings
+    for engine in engines:
+        solve_statics(walk[0][0], params, engine=engine)  # imports, compiles, first-call costs out of the timings
 
     runs = {}
     for name, warm, tol in [
@@ -78,7 +97,9 @@ def solver_tables(steps: int, seed: int) -> None:
         ("cold, fine tol", False, FINE_TOL),
         ("warm, fine tol", True, FINE_TOL),
     ]:
-        runs[name] = run(params, walk, warm=warm, tol=tol)
+        for engine in engines:  # alternately, so that a change of load hits both alike
+            label = name if engine == "numpy" else f"{name}, numba"
+            runs[label] = run(params, walk, warm=warm, tol=tol, engine=engine)
 
     base = np.median(runs["cold, default tol"][0])
     print(
@@ -88,7 +109,7 @@ def solver_tables(steps: int, seed: int) -> None:
     print()
     print("| solver | tol (N·mm) | median ms/solve | solves/s | median iters | converged | speed-up vs cold |")
     print("|---|---|---|---|---|---|---|")
-    for name, (times, states) in runs.items():
+    for name, (times, states) in sorted(runs.items(), key=lambda kv: "numba" in kv[0]):
         tol = FINE_TOL if "fine" in name else DEFAULT_TOL
         med = np.median(times)
         iters = np.median([s.iterations for s in states])
@@ -117,6 +138,81 @@ def solver_tables(steps: int, seed: int) -> None:
         res = max(s.residual for s in states)
         res_fine = max(s.residual for s in fine)
         print(f"| {name} | {np.median(disk):.2e} | {disk.max():.2e} | {tip.max():.2e} | {res:.1e} | {res_fine:.1e} |")
+
+
+# --- solve time against the number of disks ----------------------------------------------------
+
+
+def time_walk(params: HybridArmParams, size: int, seconds: float, seed: int, gravity: bool = False,
+              engine: str = "numpy") -> float:
+    """Median seconds per warm-started solve of ``size`` problems along a random walk of the
+    tensions and the pitch (±0.05 rad), like an env's delta actions. The tensions (6 N start,
+    ±0.5 N steps, within [2, 20] N) are scaled by 10 / disks, so that every arm bends about as
+    far as the 10-disk one (at full tension a 40-disk arm coils past 2π and finds no nearby
+    equilibrium: that would time the fallback, not the solver). Without ``gravity`` by default:
+    a 40-disk arm sags under its own weight (~1 N of disks on a 500 mm cantilever) into the same
+    coiled regime, whatever the tensions."""
+    rng = np.random.default_rng(seed)
+    m = params.n_shafts
+    scale = 10.0 / params.n_units
+    t = np.full((size, m), 6.0 * scale)
+    wrist = np.zeros((size, 3))
+    one = solve_statics_batch(t[:1], params, wrist=wrist[:1], gravity=gravity, engine=engine)  # one cold solve
+    state = dataclasses.replace(one, curvatures=np.repeat(one.curvatures, size, axis=0),
+                                inverse_jacobian=np.repeat(one.inverse_jacobian, size, axis=0))
+    times: list[float] = []
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds or len(times) < 3:
+        t = np.clip(t + rng.uniform(-0.5, 0.5, (size, m)) * scale, 2.0 * scale, 20.0 * scale)
+        wrist[:, 0] = np.clip(wrist[:, 0] + rng.uniform(-0.05, 0.05, size), -1.5, 1.5)
+        t0 = time.perf_counter()
+        state = solve_statics_batch(t, params, wrist=wrist, guess=state, gravity=gravity, engine=engine)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def solve_scaling(disks: Sequence[int], batch: int, seconds: float, repeats: int, seed: int = 0,
+                  engines: Sequence[str] = ("numpy",)) -> dict[int, dict[str, float]]:
+    """Median time of one warm-started statics solve for ``k`` disks in two segments (k // 2
+    proximal), k in ``disks``: one problem (``"<engine> N=1"``) and a batch
+    (``"<engine> N=<batch>"``), seconds; the engines measured alternately."""
+    out: dict[int, dict[str, float]] = {}
+    for total in disks:
+        per = total // 2
+        params = dataclasses.replace(HybridArmParams(), disks_per_segment=(per, total - per))
+        row: dict[str, list[float]] = {}
+        for _ in range(repeats):
+            for engine in engines:
+                for size in (1, batch):
+                    row.setdefault(f"{engine} N={size}", []).append(
+                        time_walk(params, size, seconds, seed, engine=engine))
+        out[total] = {key: statistics.median(v) for key, v in row.items()}
+    return out
+
+
+def scaling_table(disks: Sequence[int], batch: int, seconds: float, repeats: int,
+                  engines: Sequence[str] = ENGINES) -> None:
+    """Print :func:`solve_scaling` as a Markdown table (ms per call, µs per problem in the batch)."""
+    if "numba" in engines:
+        import numba
+
+        threads = f"; numba's batch on {numba.get_num_threads()} thread(s) (NUMBA_NUM_THREADS)"
+    else:
+        threads = ""
+    res = solve_scaling(disks, batch, seconds, repeats, engines=engines)
+    print(f"warm-started statics solve vs disks (two equal segments, no gravity), medians of {repeats} x "
+          f"{seconds:g} s{threads}\n")
+    head = ["disks"]
+    for e in engines:
+        head += [f"{e}: 1 problem (ms)", f"{e}: batch of {batch} (ms)", f"{e}: per problem in the batch (us)"]
+    print("| " + " | ".join(head) + " |")
+    print("|" + "|".join("---:" for _ in head) + "|")
+    for total, row in res.items():
+        cells = [str(total)]
+        for e in engines:
+            one, many = row[f"{e} N=1"], row[f"{e} N={batch}"]
+            cells += [f"{one * 1e3:.3f}", f"{many * 1e3:.2f}", f"{many / batch * 1e6:.2f}"]
+        print("| " + " | ".join(cells) + " |")
 
 
 # --- agents on the reach envs ----------------------------------------------------------------
@@ -208,6 +304,13 @@ def main() -> None:
     sp = sub.add_parser("solver", help="statics solver speed and accuracy (default)")
     sp.add_argument("--steps", type=int, default=400)
     sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--engines", nargs="+", default=list(ENGINES), choices=["numpy", "numba"])
+    sc = sub.add_parser("scaling", help="statics solve time against the number of disks")
+    sc.add_argument("--disks", type=int, nargs="+", default=[5, 10, 20, 30, 40])
+    sc.add_argument("--batch", type=int, default=1024)
+    sc.add_argument("--seconds", type=float, default=1.0)
+    sc.add_argument("--repeats", type=int, default=3)
+    sc.add_argument("--engines", nargs="+", default=list(ENGINES), choices=["numpy", "numba"])
     ep = sub.add_parser("env", help="agents on the reach envs, into the leaderboard")
     ep.add_argument("--train", action="append", default=[], choices=sorted(TRAIN_SPECS))
     ep.add_argument("--n-timesteps", type=int, default=None, help="training budget (default: the config's)")
@@ -220,8 +323,10 @@ def main() -> None:
     args = parser.parse_args()
     if args.what == "env":
         env_table(args)
+    elif args.what == "scaling":
+        scaling_table(args.disks, args.batch, args.seconds, args.repeats, args.engines)
     else:
-        solver_tables(getattr(args, "steps", 400), getattr(args, "seed", 0))
+        solver_tables(getattr(args, "steps", 400), getattr(args, "seed", 0), getattr(args, "engines", ENGINES))
 
 
 if __name__ == "__main__":

@@ -4,16 +4,17 @@ numba is optional (``pip install 'cj_envs[fast]'``); this module imports it at t
 imported only when the numba engine is asked for (or ``engine="auto"`` finds numba installed).
 
 :func:`solve_rows` solves rows of a batch, one problem at a time in scalar loops, without
-the GIL (the caller spreads a large batch over threads). It is a *mirror* of the numpy reference in :mod:`cj_envs.models.hybrid_arm`, not a
-second model: each function below carries the name of the numpy code whose formulas it
-evaluates, in the same order and with the same special cases -- ``_arc_coefficients`` (its
-Taylor series below θ = 0.25 rad), ``_PCCStatics.residual`` and ``_external`` (shafts through
-the chord lengths; weights and tip load through the kinematic chain), ``_fd_jacobian``,
-``_inverse`` (a singular Jacobian gets its pseudo-inverse), ``_newton_step``,
-``_broyden_update``, the iteration of ``_newton_batch`` (estimated-inverse trial step kept when
-it halves |r|, else a fresh Jacobian and a backtracking line search), and the frames of
-``_PCCStatics.frames`` with the wrist's D-H chain of ``wrist_kinematics``. MINPACK's fallback
-for the problems left unconverged is not here: the caller runs the numpy one on those.
+the GIL (the caller spreads a large batch over threads). It is a *mirror* of the numpy
+reference in :mod:`cj_envs.models.hybrid_arm`, not a second model: each function below carries
+the name of the numpy code whose formulas it evaluates, in the same order and with the same
+special cases -- ``_arc_coefficients`` (its Taylor series below θ = 0.25 rad),
+``_PCCStatics.residual`` and ``_external`` (shafts through the chord lengths; weights and tip
+load through the kinematic chain), ``_fd_jacobian``, ``_inverse`` (a singular Jacobian gets its
+pseudo-inverse), ``_newton_step``, ``_broyden_update``, the iteration of ``_newton_batch``
+(estimated-inverse trial step kept when it halves |r|, else a fresh Jacobian and a backtracking
+line search), and the frames of ``_PCCStatics.frames`` with the wrist's D-H chain of
+``wrist_kinematics``. MINPACK's fallback for the problems left unconverged is not here: the
+caller runs the numpy one on those.
 ``tests/test_hybrid_arm_numba.py`` checks residuals, whole solves (cold, warm-started walks,
 batched randomized params, loads) and the envs against the numpy engine: that test is what
 keeps the two the same, so a change to the physics is made in both places and the test shows
@@ -25,8 +26,8 @@ ones load the machine code.
 Arguments of :func:`solve_rows` (float64 C-contiguous; B problems, n units, m shafts,
 k = 2n): the rows ``lo``..``hi`` to solve; ``phi`` (B, k) rad, the starting rotation vectors,
 and ``H`` (B, k, k), the inverse-Jacobian estimates (a non-finite entry: none), both iterated in
-place; ``per_unit`` (B, 3, n): stiffness EI/ℓ (N·mm/rad), disk weights (N) and the y force
-distal to each unit (N); ``unit_tensions`` (B, n, m) N; ``scal`` (B, 16): ℓ, wiring radius (mm),
+place; ``per_unit`` (B, 3, n) or (1, 3, n) for all alike: stiffness EI/ℓ (N·mm/rad), disk
+weights (N) and the y force distal to each unit (N); ``unit_tensions`` (B, n, m) N; ``scal`` (B, 16): ℓ, wiring radius (mm),
 wrist weight (N), tip force (N) and couple (N·mm) in the base frame, wrist pitch, roll, grip
 (rad), pitch link, jaw and wrist lengths, base z (insertion + base length) (mm); the layout
 ``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed wrist
@@ -483,13 +484,15 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
     ext = np.empty((n, 6))
     vec = np.empty((8, k))
     J = np.empty((k, k))
+    shared = per_unit.shape[0] == 1  # one row for every problem
     for b in range(lo, hi):
         sc = scal[b]
+        pu = per_unit[0] if shared else per_unit[b]
         wrist_local(sc[9], sc[10], sc[11], sc[12], sc[13], sc[14], wrist_base, tip_rot, T1, T2, tip_l, jaws_l,
                     centroid)
-        res[b], iters[b] = solve_one(phi[b], H[b], per_unit[b, 0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef,
-                                     per_unit[b, 1], sc[2], sc[3:6], sc[6:9], per_unit[b, 2], tip_l[:3, 3].copy(),
-                                     centroid, tol, max_iter, T, cf, ext, vec, J)
+        res[b], iters[b] = solve_one(phi[b], H[b], pu[0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef, pu[1],
+                                     sc[2], sc[3:6], sc[6:9], pu[2], tip_l[:3, 3].copy(), centroid, tol, max_iter, T,
+                                     cf, ext, vec, J)
         F = frames[b]
         chain(phi[b], sc[0], F, U)
         for j in range(n + 1):

@@ -1678,7 +1678,16 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     frames, then the numpy fallback on the problems it left unconverged."""
     kern = _kernels()
     B, n = t.shape[0], params.n_units
-    per_unit, unit_tensions, scal, sum_coef, w_coef = _kernel_problem(params, t, load, gravity, w, ins)
+    c = None if load is not None else _single_constants(params, gravity)
+    if c is None:
+        per_unit, unit_tensions, scal, sum_coef, w_coef = _kernel_problem(params, t, load, gravity, w, ins)
+    else:  # one set of params for the whole batch: its per-unit constants once (rows of 1 broadcast)
+        per_unit, scal0, mask, sum_coef, w_coef = c
+        scal = np.empty((B, 16))
+        scal[:] = scal0
+        scal[:, 9:12] = w
+        scal[:, 15] += ins
+        unit_tensions = t[:, None, :] * mask
     # iterated in place: solve_statics_batch made both (a product, a copy or np.full), so no copies here
     phi, H = np.ascontiguousarray(phi0, dtype=float), np.ascontiguousarray(H0, dtype=float)
     out = _numba_outputs(B, n)
