@@ -87,7 +87,8 @@ FIELD_PARAMS = frozenset({
 })
 _OWN_KEYS = ("gravity", "tip_load", "links_per_unit", "torsion", "dynamic", "control_dt", "settle_tol",
              "max_settle_steps", "chord_correction")
-_MJCF_KEYS = ("timestep", "omega", "damping_ratio", "mass_scale", "wrist_kp", "insertion_kp", "scene", "max_tension")
+_MJCF_KEYS = ("timestep", "omega", "damping_ratio", "mass_scale", "sway_omega", "wrist_kp", "insertion_kp", "scene",
+              "max_tension")
 
 
 def _rotvec(R: np.ndarray) -> np.ndarray:
@@ -116,6 +117,7 @@ class _Sim:
         self.omega = float(o.get("omega") or (1500.0 if self.quasi_static else 400.0))
         self.damping_ratio = float(o.get("damping_ratio") or (1.5 if self.quasi_static else 0.05))
         self.mass_scale = float(o.get("mass_scale", 1e-4)) if self.quasi_static else 1.0
+        self.damping_omega = self.omega if self.quasi_static else float(o.get("sway_omega", 27.0))
         self.gravity = bool(o.get("gravity", True))
         n = params.n_units
         c = arm_chain_constants(params, self.links_per_unit, self.torsion)
@@ -160,6 +162,13 @@ class _Sim:
         arm_dofs += [m.jnt_dofadr[j] for j in self.twist_joints]
         self.arm_dofs = np.array(sorted(arm_dofs or arm))
         self.joint_unit = c.joint_unit
+        adr = m.jnt_dofadr
+        if self.torsion == "elastic":
+            self.bend_dofs = adr[self.bend_joints][:, None] + np.arange(3)  # (N, 3): the ball's
+            self.twist_dofs = adr[self.twist_joints]
+        else:
+            self.bend_dofs = adr[self.bend_joints]  # (N, 2): the hinge pair's
+            self.twist_dofs = np.zeros(0, dtype=int)
         self.shaft_in_unit = np.asarray(params.shaft_in_unit, dtype=float)  # (m, n)
         self._constants = c
         self._dof_springs()
@@ -178,9 +187,19 @@ class _Sim:
         if self.torsion == "elastic":
             m.jnt_stiffness[self.bend_joints] = bend
             # the ball's torsion stiffens with it: the twist hinge keeps the joint's h/GJ
-            m.jnt_stiffness[self.twist_joints] = 1.0 / (1.0 / c.twist_stiffness + 1.0 / c.bend_stiffness - 1.0 / bend)
+            twist = 1.0 / (1.0 / c.twist_stiffness + 1.0 / c.bend_stiffness - 1.0 / bend)
+            m.jnt_stiffness[self.twist_joints] = twist
+            self._rescale(self.twist_dofs, twist)
         else:
             m.jnt_stiffness[self.bend_joints] = bend[:, None]
+        # armature and damping follow the springs, so every DOF keeps its frequency ω (up to +45 %
+        # stiffer under 6 × 15 N, ω·dt rose past 2 and a 1 ms step spun the first twist hinge)
+        self._rescale(self.bend_dofs, bend[:, None])
+
+    def _rescale(self, dofs: np.ndarray, stiffness: np.ndarray) -> None:
+        m = self.model
+        m.dof_armature[dofs] = stiffness / self.omega**2
+        m.dof_damping[dofs] = 2.0 * self.damping_ratio * stiffness / self.damping_omega
 
     def _dof_springs(self) -> None:
         """Each DOF's spring (joint stiffness or position-drive kp): the settle's yardstick."""
@@ -225,7 +244,7 @@ class _Sim:
             a = m.jnt_dofadr[j]
             sl = slice(a, a + (3 if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL else 1))
             m.dof_armature[sl] = self.dof_spring[sl] / self.omega**2
-            m.dof_damping[sl] = 2.0 * self.damping_ratio * self.dof_spring[sl] / self.omega
+            m.dof_damping[sl] = 2.0 * self.damping_ratio * self.dof_spring[sl] / self.damping_omega
         self.params = params
 
 

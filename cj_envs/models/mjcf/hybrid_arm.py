@@ -70,9 +70,11 @@ Dynamics. Two uses, chosen by ``quasi_static``:
 * dynamic (``quasi_static=False``, the envs' ``dynamic=True``): real masses and gravity; an
   armature a = k/ω² with ω = ``omega`` (default there 400 rad/s) caps the frequency of the
   stiff small-link modes (the arm's first modes, a few Hz, keep their real inertia: the
-  armature adds < 1 % to it) so a 2 ms ``timestep`` is stable, and a damping ratio ζ
-  (default 0.05 of the capped frequency; material and bearing damping are not in the paper)
-  gives a visible but decaying sway.
+  armature adds < 1 % to it) so a 2 ms ``timestep`` is stable, and a stiffness-proportional
+  damping c = 2ζk/ω_s (ζ = ``damping_ratio`` 0.05 at ω_s = ``sway_omega`` 27 rad/s, the arm's
+  first sway mode, 4.3 Hz measured from the tip's spectrum; material and bearing damping are not
+  in the paper) gives a visible sway that decays in about a second; the faster modes are
+  damped more (ζ grows with their frequency).
 
 Elements (every one named): bodies ``carriage``, ``link{i}``, ``disk{j}``, ``wrist_pitch``,
 ``wrist_roll``, ``jaw_left``, ``jaw_right``, ``target`` (a mocap marker), ``tissue`` (scene);
@@ -259,6 +261,7 @@ def hybrid_arm_mjcf(
     omega: float | None = None,
     damping_ratio: float | None = None,
     mass_scale: float = 1e-4,
+    sway_omega: float = 27.0,
     wrist_kp: float = 100.0,
     insertion_kp: float = 1e5,
     max_tension: float = 100.0,
@@ -270,7 +273,8 @@ def hybrid_arm_mjcf(
     ``links_per_unit`` links per 12.5 mm unit (≥ 1); ``torsion`` ``"elastic"`` (GJ) or
     ``"rigid"``; ``gravity`` along −y; ``quasi_static`` the rescaled dynamics for settling
     (``mass_scale``, ``omega`` default 1500 rad/s, ``damping_ratio`` 1.5, ``timestep`` 1 ms) or,
-    False, real-time dynamics (``omega`` 400 rad/s, ``damping_ratio`` 0.05, ``timestep`` 2 ms);
+    False, real-time dynamics (``omega`` 400 rad/s, ``damping_ratio`` 0.05 at ``sway_omega``,
+    ``timestep`` 2 ms);
     ``wrist_kp`` N·m/rad and ``insertion_kp`` N/m the position drives' stiffnesses;
     ``max_tension`` N the shaft motors' control range; ``scene`` a :class:`PortScene`.
     """
@@ -280,7 +284,8 @@ def hybrid_arm_mjcf(
     damping_ratio = (1.5 if quasi_static else 0.05) if damping_ratio is None else damping_ratio
     scale = mass_scale if quasi_static else 1.0
     for name, value in (("timestep", timestep), ("omega", omega), ("damping_ratio", damping_ratio),
-                        ("mass_scale", scale), ("wrist_kp", wrist_kp), ("insertion_kp", insertion_kp),
+                        ("mass_scale", scale), ("sway_omega", sway_omega), ("wrist_kp", wrist_kp),
+                        ("insertion_kp", insertion_kp),
                         ("max_tension", max_tension)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be finite and > 0, got {value!r}")
@@ -289,9 +294,11 @@ def hybrid_arm_mjcf(
     n, k, N, h = params.n_units, c.links_per_unit, c.n_links, c.link_length
     eps_kg = carrier_mass(scene)
 
+    damping_omega = omega if quasi_static else sway_omega
+
     def dof(stiff: float, spring: bool = True) -> str:
         s = f'stiffness="{stiff:.9g}" ' if spring else ""
-        return f'{s}armature="{stiff / omega**2:.9g}" damping="{2 * damping_ratio * stiff / omega:.9g}"'
+        return f'{s}armature="{stiff / omega**2:.9g}" damping="{2 * damping_ratio * stiff / damping_omega:.9g}"'
 
     def inertial(m: float | None, radius: float, length: float, pos_z: float = 0.0, extra: bool = False) -> str:
         # None: a carrier body of no mass in the analytic model (a link, a jaw): 1e-8 kg, its weight
