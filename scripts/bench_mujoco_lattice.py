@@ -94,12 +94,13 @@ def main() -> None:
     print(f"\nsettle steps: median {np.median([r['steps'] for r in rows]):.0f}, max "
           f"{max(r['steps'] for r in rows)}; ms per equilibrium: median {np.median([r['ms'] for r in rows]):.1f}; "
           f"unsettled: {unsettled}; stalled (20 N): {sum(r['saturated'] for r in rows)}")
-    print(f"worst: axes {worst['axes']}, {worst['mode']} {worst['cmd']:.3f}, tension MuJoCo {worst['tension_mj']:.3f} N "
-          f"vs analytic {worst['tension_an']:.3f} N, largest vertex Δ {worst['vertex_mm']:.4f} mm")
+    print(f"worst: axes {worst['axes']}, {worst['mode']} {worst['cmd']:.3f}, "
+          f"tension MuJoCo {worst['tension_mj']:.3f} N vs analytic {worst['tension_an']:.3f} N, "
+          f"largest vertex Δ {worst['vertex_mm']:.4f} mm")
     big = [r for r in rows if r["vertex_mm"] > 0.05]
     if big:
-        print(f"vertex Δ > 0.05 mm in {len(big)} cases, of which {sum(r['saturated'] or r['tension_mj'] > 5 for r in big)} "
-              "at tensions above 5 N or stalled")
+        hard = sum(r["saturated"] or r["tension_mj"] > 5 for r in big)
+        print(f"vertex Δ > 0.05 mm in {len(big)} cases, of which {hard} at tensions above 5 N or stalled")
 
     print("\n## Successive melting through the full step (heaters → phase → locks → statics), tendon at 2 mm\n")
     print("| sequence | max vertex Δ (mm) | tip bend MuJoCo / analytic (deg) |")

@@ -145,7 +145,7 @@ def lattice_mjcf(
                         ("max_tension", fmax)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    a, h = params.grid_pitch * _MM, params.tendon_height * _MM
+    a = params.grid_pitch * _MM  # the eyelets' height comes in with fl.eyelet_material_points
     k = params.joint_stiffness * _MM  # N·mm/rad → N·m/rad
     dof = f'stiffness="{k:.9g}" armature="{k / omega**2:.9g}" damping="{2 * damping_ratio * k / omega:.9g}"'
     ref = f'solreflimit="{2 * timestep:g} 1" solimplimit="{_v(*SOLIMP)}"'
@@ -173,7 +173,8 @@ def lattice_mjcf(
                            'conaffinity="0" rgba="0.15 0.3 0.75 1" mass="0"/>')
         for u, w in bar_pairs:
             if vb[u] == body and vb[w] == body:
-                out.append(f'{pad}<geom name="bar_{u}_{w}" type="capsule" fromto="{_v(*(flat[u] - o), *(flat[w] - o))}" '
+                ends = _v(*(flat[u] - o), *(flat[w] - o))
+                out.append(f'{pad}<geom name="bar_{u}_{w}" type="capsule" fromto="{ends}" '
                            f'size="{0.045 * a:.9g}" contype="0" conaffinity="0" rgba="0.55 0.57 0.62 1" mass="0"/>')
         for r in range(fl.N_EYELETS):
             if eb[r] == body:
@@ -225,7 +226,8 @@ def lattice_mjcf(
 
     eq = [f'    <joint name="{lock}" joint1="{joint}" polycoef="0 0 0 0 0" active="true" '
           f'solref="{2 * timestep:g} 1" solimp="{_v(*SOLIMP)}"/>'
-          for row_j, row_l in zip(AXIS_JOINTS, LOCK_NAMES, strict=True) for joint, lock in zip(row_j, row_l, strict=True)]
+          for row_j, row_l in zip(AXIS_JOINTS, LOCK_NAMES, strict=True)
+          for joint, lock in zip(row_j, row_l, strict=True)]
     eq += [f'    <joint name="{flap[:-6]}_coupling" joint1="{flap}" joint2="{main}" polycoef="0 1 0 0 0" '
            f'solref="{2 * timestep:g} 1" solimp="{_v(*SOLIMP)}"/>' for flap, main in COUPLINGS]
     path = "".join(f'<site site="eyelet{r}"/>' for r in range(fl.N_EYELETS - 1)) + '<site site="anchor"/>'
@@ -262,7 +264,8 @@ def lattice_mjcf(
         'width="64" height="64"/></asset>',
         "  <worldbody>",
         '    <light name="key" pos="0.1 -0.1 0.3" dir="-1 1 -2" directional="true" castshadow="false"/>',
-        f'    <geom name="floor" type="plane" size="{_v(2 * span, 2 * span, 0.01)}" pos="{_v(a, 0.5 * span, -0.6 * span)}" '
+        f'    <geom name="floor" type="plane" size="{_v(2 * span, 2 * span, 0.01)}" '
+        f'pos="{_v(a, 0.5 * span, -0.6 * span)}" '
         'contype="0" conaffinity="0" rgba="0.92 0.92 0.9 1"/>',
         f'    <geom name="clamp" type="box" pos="{_v(a, -0.06 * a, 0.0)}" size="{_v(1.3 * a, 0.08 * a, 0.15 * a)}" '
         'contype="0" conaffinity="0" rgba="0.25 0.25 0.27 1"/>',

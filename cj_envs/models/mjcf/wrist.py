@@ -129,7 +129,8 @@ ROD_DYNAMICS = ("joints", "tendons")
 
 def wrist_chain_constants(params: WristParams, n_links: int, timestep: float = 1e-3,
                           rod_dynamics: str = "joints") -> WristChainConstants:
-    """The chain's stiffness, dynamics and geometry for ``params`` cut into ``n_links`` links (see the module docstring)."""
+    """The chain's stiffness, dynamics and geometry for ``params`` cut into ``n_links`` links (see
+    the module docstring)."""
     if rod_dynamics not in ROD_DYNAMICS:
         raise ValueError(f"rod_dynamics must be one of {ROD_DYNAMICS}, got {rod_dynamics!r}")
     if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 2:
@@ -225,7 +226,8 @@ def wrist_mjcf(
     wire_xy = [(r * math.cos(a), r * math.sin(a)) for a in WIRE_ANGLES]
     link_mass = spring_mass / n
     dof = (f'stiffness="{c.bend_stiffness:.9g}" damping="{c.joint_damping:.9g}" '
-           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{2 * timestep:g} 1" solimplimit="{_v(*SOLIMP)}"')
+           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{2 * timestep:g} 1" '
+           f'solimplimit="{_v(*SOLIMP)}"')
 
     lines: list[str] = []
     sites: dict[str, list[str]] = {w: [f"{w}_anchor"] for w in WIRE_NAMES}
