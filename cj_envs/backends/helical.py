@@ -384,7 +384,7 @@ class AnalyticHelicalSeriesBatch(_CableDriveBatch):
 
     @staticmethod
     def _statics(forces: np.ndarray, coefficients: SeriesCoefficients, friction: bool) -> hj.SeriesStatics:
-        return hj.series_statics(forces, coefficients)
+        return hj.series_statics(forces, coefficients, friction=friction)
 
     @property
     def theta(self) -> np.ndarray:

@@ -462,7 +462,8 @@ def _rot_z(angle: np.ndarray) -> np.ndarray:
 def _stack_last(*columns: np.ndarray) -> np.ndarray:
     """``np.stack(columns, axis=-1)`` for same-shaped arrays, without its per-call overhead
     (the simulator's step stacks a few small arrays; the first column gives the shape)."""
-    out = np.empty(np.shape(columns[0]) + (len(columns),))
+    first = columns[0]
+    out = np.empty((first.shape if type(first) is np.ndarray else np.shape(first)) + (len(columns),))
     for k, column in enumerate(columns):
         out[..., k] = column
     return out
@@ -618,7 +619,10 @@ class JointCoefficients:
     @property
     def has_friction(self) -> bool:
         """True when any joint of the batch has cable friction (the statics then take its path)."""
-        return bool(np.any(self.cable_mu))
+        mu = self.cable_mu  # the common types first: np.any's dispatch costs more than the test
+        if type(mu) is float:
+            return mu != 0.0
+        return bool(mu.any()) if type(mu) is np.ndarray else bool(np.any(mu))
 
 
 class JointStatics(NamedTuple):
@@ -1028,13 +1032,14 @@ class _SeriesLoads(NamedTuple):
     friction: bool
 
 
-def _series_loads(f: np.ndarray, c: SeriesCoefficients) -> _SeriesLoads:
+def _series_loads(f: np.ndarray, c: SeriesCoefficients, friction: bool | None = None) -> _SeriesLoads:
     """What each joint of the series carries under forces f (…, 4) (see :func:`series_configuration`).
 
     With cable friction every tension falls by the same factor e^{−μ₁φ} over the proximal joint
     (all cables wrap its bend), so its bend stays planar and :func:`friction_ratio` holds for it;
     the distal cables enter the distal joint with e^{−μ₁θ₁} = 1/(1 + μ₁θ₁₀) of their tension.
     At μ = 0 every factor is 1.0 and the values are those of the frictionless path, bit for bit.
+    ``friction`` (default: whether either joint has a non-zero ``cable_mu``) picks the path.
     """
     fx2, fy2 = f[..., 2], f[..., 3]
     bx = f[..., 0] + c.cos_offset * fx2 - c.sin_offset * fy2
@@ -1044,7 +1049,9 @@ def _series_loads(f: np.ndarray, c: SeriesCoefficients) -> _SeriesLoads:
     fxy1, fxy2 = np.hypot(bx, by), np.hypot(fx2, fy2)
     th1, th2 = c.proximal.bending_compliance * fxy1, c.distal.bending_compliance * fxy2
     y1, y2 = c.proximal.axial_compliance * axial1, c.distal.axial_compliance * axial2
-    if not (c.proximal.has_friction or c.distal.has_friction):
+    if friction is None:
+        friction = c.proximal.has_friction or c.distal.has_friction
+    if not friction:
         return _SeriesLoads(
             bx=bx, by=by, fx2=fx2, fy2=fy2, axial=_stack_last(axial1, axial2), bending=_stack_last(fxy1, fxy2),
             theta=_stack_last(th1, th2), compression=_stack_last(y1, y2), b1x=bx, b1y=by, b2x=fx2, b2y=fy2,
@@ -1135,14 +1142,16 @@ class SeriesStatics(NamedTuple):
     pulled: np.ndarray  # (…, 4) mm, signed path shortening of the cable each force's sign selects
 
 
-def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoefficients) -> SeriesStatics:
+def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoefficients, *,
+                   friction: bool | None = None) -> SeriesStatics:
     """The series' equilibrium under forces (…, 4) (N), batched: :func:`series_configuration`
     without the 4×4 frames or the bending-plane angles, and without input checks (the
     simulator's hot path: finite float arrays). ``pulled`` as in :func:`joint_statics`: the
     shortening :func:`series_cable_displacements` gives for the cable each force's sign selects
-    (negated for the −x, −y cables)."""
+    (negated for the −x, −y cables). ``friction``: as in :func:`joint_statics` (default: whether
+    any ``cable_mu`` is non-zero; the friction path at μ = 0 gives the same bits)."""
     c = SeriesCoefficients.of(params)
-    loads = _series_loads(forces, c)
+    loads = _series_loads(forces, c, friction)
     y = loads.compression
     arc1, arc2 = _series_arcs(loads, c)
     co, so = c.cos_offset, c.sin_offset
