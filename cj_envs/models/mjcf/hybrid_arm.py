@@ -402,11 +402,12 @@ def hybrid_arm_mjcf(
             actuators.append(f'    <position name="{joint}_drive" joint="{joint}" kp="{wrist_kp:.9g}"/>')
 
     L = (params.overall_length + params.wrist_length) * _MM
-    centre = np.array([0.0, -0.15 * L, 0.6 * L])
+    # the arm reaches ~L sideways at full bend; its insertion adds up to 60 mm along z
+    centre = np.array([0.0, -0.1 * L, 0.75 * L])
     cameras = [
-        _camera("side", centre + np.array([1.25 * L, 0.35 * L, 0.1 * L]), centre, 45, (0.0, 1.0, 0.0)),
-        _camera("top", centre + np.array([0.0, 1.4 * L, 0.05 * L]), centre, 45, (1.0, 0.0, 0.0)),
-        _camera("front", centre + np.array([0.9 * L, 0.6 * L, 1.3 * L]), centre, 45, (0.0, 1.0, 0.0)),
+        _camera("side", centre + np.array([1.8 * L, 0.4 * L, 0.15 * L]), centre, 45, (0.0, 1.0, 0.0)),
+        _camera("top", centre + np.array([0.0, 2.4 * L, 0.05 * L]), centre, 45, (1.0, 0.0, 0.0)),
+        _camera("front", centre + np.array([1.5 * L, 1.0 * L, 2.0 * L]), centre, 45, (0.0, 1.0, 0.0)),
     ]
     scene_lines = _scene(scene) if scene is not None else []
     g = float(params.gravity_accel) / scale if gravity else 0.0  # the weights m·g stay the paper's
@@ -422,10 +423,12 @@ def hybrid_arm_mjcf(
         f'  <statistic center="{_v(*centre)}" extent="{1.2 * L:.9g}"/>',
         '  <visual><global offwidth="1280" offheight="960"/><headlight ambient="0.45 0.45 0.45"/>'
         '<map znear="0.005"/></visual>',
+        '  <asset><texture name="sky" type="skybox" builtin="gradient" rgb1="0.93 0.95 0.97" rgb2="0.62 0.68 0.75" '
+        'width="64" height="64"/></asset>',
         "  <worldbody>",
         '    <light name="key" pos="0.2 0.4 0.2" dir="-0.5 -1 -0.3" directional="true"/>',
         f'    <geom name="floor" type="plane" size="{_v(2 * L, 2 * L, 0.01)}" pos="0 {floor_y:.9g} {0.5 * L:.9g}" '
-        f'quat="0.7071068 -0.7071068 0 0" contype="0" conaffinity="0" rgba="0.9 0.9 0.88 1"/>',
+        f'quat="0.7071068 -0.7071068 0 0" contype="0" conaffinity="0" rgba="0.72 0.72 0.7 1"/>',
         *["    " + cam for cam in cameras],
         '    <body name="target" mocap="true" pos="0 0 -1">',
         f'      <geom name="target_marker" type="sphere" size="{2.5 * _MM:.9g}" contype="0" conaffinity="0" '
@@ -509,7 +512,7 @@ def _scene(scene: PortScene) -> list[str]:
         f'      <inertial pos="0 0 0" mass="{mass:.9g}" diaginertia="{_v(*([mass * hx * hx] * 3))}"/>',
         f'      <geom name="tissue_block" type="box" size="{_v(hx, hy, hz)}" contype="0" conaffinity="1" '
         f'condim="3" priority="1" friction="{mu:g} 0.005 0.0001" {_CONTACT} '
-        'rgba="0.85 0.45 0.45 0.85" mass="0"/>',
+        'rgba="0.85 0.45 0.45 0.55" mass="0"/>',
         "    </body>",
     ]
     return out

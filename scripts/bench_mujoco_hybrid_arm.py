@@ -1,0 +1,106 @@
+"""Cross-validation and speed of the hybrid arm's MuJoCo backend (issue 11, S).
+
+Rest states of random static actuations (motor tensions 2-50 N through the guide tubes, wrist
+pitch ±90°, roll ±180°, insertion 0-60 mm, gravity on, a payload of 0-200 g at the jaw tip) from
+the straight arm, MuJoCo against ``solve_statics`` (PCC, the paper's model) and the Cosserat rod;
+tip and disk differences in mm and % of the 143 mm arm (backbone + wrist), for each chain
+(links per unit, torsion). Then env steps per second of HybridArmReach-v0 on the mujoco backend
+(quasi-static and dynamic) next to Gymnasium's Reacher-v5, in the same run.
+
+    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_mujoco_hybrid_arm.py [--n 200] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import cj_envs
+from cj_envs.backends.hybrid_arm import Actuation
+from cj_envs.backends.mujoco_hybrid_arm import MujocoHybridArmBackend
+from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics, transmitted_tension
+
+CHAINS = [("elastic", 1), ("elastic", 2), ("rigid", 1), ("rigid", 2), ("rigid", 4)]
+
+
+def cases(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield (Actuation(tensions=rng.uniform(2, 50, 6), pitch=rng.uniform(-np.pi / 2, np.pi / 2),
+                         roll=rng.uniform(-np.pi, np.pi), insertion=rng.uniform(0, 60)), rng.uniform(0, 200))
+
+
+def cross_validate(n: int, seed: int) -> None:
+    p0 = HybridArmParams()
+    length = p0.backbone_length + p0.wrist_length
+    refs = {"pcc": [], "cosserat": []}
+    todo = list(cases(n, seed))
+    for act, payload in todo:
+        p = dataclasses.replace(p0, payload_mass=payload)
+        for kin in refs:
+            refs[kin].append(solve_statics(transmitted_tension(act.tensions, p), p, insertion=act.insertion,
+                                           wrist=act.wrist, kinematics=kin))
+    print(f"{n} actuations, gravity on, payload 0-200 g; % of {length:.0f} mm")
+    print("| chain (torsion, links/unit) | vs | tip median | tip p95 | tip max | disks p95 | unsettled | ms/solve |")
+    print("|---|---|---|---|---|---|---|---|")
+    for torsion, k in CHAINS:
+        be = MujocoHybridArmBackend(p0, torsion=torsion, links_per_unit=k)
+        states, t0 = [], time.perf_counter()
+        for act, payload in todo:
+            be.set_params(dataclasses.replace(p0, payload_mass=payload))
+            states.append(be.equilibrium(act, warm_start=False))
+        ms = (time.perf_counter() - t0) / n * 1e3
+        unsettled = sum(not s.converged for s in states)
+        for kin, ref in refs.items():
+            ok = [(s, r) for s, r in zip(states, ref, strict=True) if r.converged]
+            tip = np.array([np.linalg.norm(s.tip_frame[:3, 3] - r.tip_frame[:3, 3]) for s, r in ok])
+            disk = np.array([np.max(np.linalg.norm(s.disk_frames[:, :3, 3] - r.disk_frames[:, :3, 3], axis=-1))
+                             for s, r in ok])
+            q = [np.median(tip), np.percentile(tip, 95), tip.max()]
+            print(f"| {torsion}, {k} | {kin} ({len(ok)}) | " + " | ".join(f"{v:.2f} mm ({100 * v / length:.2f} %)"
+                                                                        for v in q)
+                  + f" | {np.percentile(disk, 95):.2f} mm | {unsettled} | {ms:.1f} |")
+
+
+def steps_per_second(make, steps: int = 300) -> float:
+    env = make()
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def speed() -> None:
+    gym.register_envs(cj_envs)
+    rows = {
+        "Reacher-v5": lambda: gym.make("Reacher-v5"),
+        "HybridArmReach-v0 mujoco (quasi-static)": lambda: gym.make("cj_envs/HybridArmReach-v0", backend="mujoco"),
+        "HybridArmReach-v0 mujoco (dynamic, 0.02 s/step)": lambda: gym.make(
+            "cj_envs/HybridArmReach-v0", backend="mujoco", backend_kwargs={"dynamic": True}),
+        "HybridArmReach-v0 analytic": lambda: gym.make("cj_envs/HybridArmReach-v0"),
+    }
+    rates = {name: np.median([steps_per_second(make) for _ in range(3)]) for name, make in rows.items()}
+    print("| env | steps/s (median of 3) | × Reacher-v5 |")
+    print("|---|---|---|")
+    for name, rate in rates.items():
+        print(f"| {name} | {rate:.0f} | {rate / rates['Reacher-v5']:.3f} |")
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    cross_validate(args.n, args.seed)
+    speed()
