@@ -270,3 +270,22 @@ def test_missing_mujoco_names_the_extra(monkeypatch):
         make_backend("notched_tube", "mujoco", NotchedTubeParams())
     monkeypatch.setattr(builtins, "__import__", real_import)
     importlib.import_module("cj_envs.backends.mujoco_notched_tube")
+
+
+def test_numba_friction_rule_mirrors_the_numpy_one():
+    pytest.importorskip("numba", reason="the fast extra is not installed")
+    p = NotchedTubeParams()
+    history = [np.array([14.0, 0.0, 0.0, 9.0]), np.array([6.0, 0.0, 0.0, 3.0])]
+    tips = []
+    for engine in ("numpy", "numba"):
+        be = make_backend("notched_tube", "mujoco", p, engine=engine)
+        assert be.engine == engine
+        be.reset(pull_history=history)
+        memory = be.segment_tensions()
+        for pulls in (history[-1], np.array([3.0, 2.0, 0.0, 0.0]), np.array([14.0, 0.0, 0.0, 9.0])):
+            np.testing.assert_allclose(be.gap_tensions(pulls, memory, engine="numba"),
+                                       be.gap_tensions(pulls, memory, engine="numpy"), rtol=1e-12, atol=1e-12)
+        tips.append(be.tip_position())
+    np.testing.assert_allclose(tips[0], tips[1], atol=1e-9)
+    with pytest.raises(ValueError, match="unknown engine"):
+        make_backend("notched_tube", "mujoco", p, engine="cuda")

@@ -57,6 +57,7 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.models.mjcf.notched_tube import notched_tube_mjcf, tube_constants, wire_names
 from cj_envs.models.notched_tube import NotchedTubeParams
 
@@ -142,7 +143,8 @@ class MujocoNotchedTubeBackend:
 
     ``backend_kwargs``: ``links_per_beam`` (2), ``settle_tol`` (1e-7 rad), ``max_settle_steps``
     (2000), ``tip_force`` ((3,) N, base frame, at the tip, as the analytic backend's),
-    ``dynamic`` (False), ``control_dt`` (0.05 s, dynamic only) and the generator's
+    ``dynamic`` (False), ``control_dt`` (0.05 s, dynamic only), ``engine`` (``"auto"``: the
+    friction rule compiled by numba when it is installed, else ``"numpy"``) and the generator's
     ``timestep``, ``omega``, ``damping_ratio``, ``omega_dt``
     (:func:`~cj_envs.models.mjcf.notched_tube.notched_tube_mjcf`).
     """
@@ -151,7 +153,8 @@ class MujocoNotchedTubeBackend:
     name = "mujoco"
 
     def __init__(self, params: NotchedTubeParams, *, settle_tol: float = 1e-7, max_settle_steps: int = 2000,
-                 tip_force=None, dynamic: bool = False, control_dt: float = 0.05, **mjcf: Any) -> None:
+                 tip_force=None, dynamic: bool = False, control_dt: float = 0.05, engine: str = "auto",
+                 **mjcf: Any) -> None:
         if not isinstance(params, NotchedTubeParams):
             raise TypeError(f"expected NotchedTubeParams, got {type(params).__name__}")
         for name, value in (("settle_tol", settle_tol), ("control_dt", control_dt)):
@@ -170,7 +173,7 @@ class MujocoNotchedTubeBackend:
             raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for backend 'mujoco' of 'notched_tube'; "
                              "known: links_per_beam, timestep, omega, damping_ratio, omega_dt, settle_tol, "
                              "max_settle_steps, "
-                             "tip_force, dynamic, control_dt")
+                             "tip_force, dynamic, control_dt, engine")
         if tip_force is not None:
             try:
                 tip = np.asarray(tip_force, dtype=float)
@@ -181,6 +184,14 @@ class MujocoNotchedTubeBackend:
                                  f"got {tip_force!r}")
             tip_force = tip.copy()
         self.check_params(params)
+        #: "numpy" or "numba": how the friction rule runs (``engine``: "auto" is numba when installed)
+        self.engine = resolve_engine(engine)
+        self._kernels: Any = None
+        if self.engine == "numba":
+            try:
+                self._kernels = load_kernels("cj_envs.backends._mujoco_notched_tube_kernels", "the MuJoCo notched tube")
+            except ImportError as exc:
+                raise BackendError(f"backend 'mujoco' of 'notched_tube': {exc}") from exc
         self.tip_force = tip_force
         self.settle_tol = float(settle_tol)
         self.max_settle_steps = int(max_settle_steps)
@@ -322,14 +333,21 @@ class MujocoNotchedTubeBackend:
                            "use gym.make_vec(..., vectorization_mode='sync') or 'async'")
 
     # --- the friction rule and the settle -------------------------------------------------
-    def gap_tensions(self, pulls: np.ndarray, memory: np.ndarray) -> np.ndarray:
+    def gap_tensions(self, pulls: np.ndarray, memory: np.ndarray, *, engine: str | None = None) -> np.ndarray:
         """Each wire's tension across each gap (W, n) N at the current geometry: the pulls (W,)
         through eq. (8)'s cones ring by ring, ``memory`` (W, n) kept where a cone allows it.
+        ``engine`` (default: the backend's) ``"numpy"``, this reference, or ``"numba"``, its
+        compiled mirror (:mod:`cj_envs.backends._mujoco_notched_tube_kernels`).
 
         A hole edge where the wire turns by α between the unit vectors u (wire) and a (ring axis)
         has τ = tan(α/2) = √((1 − cos α)/(1 + cos α)), cos α = u·a; its corner ratio is
         (1 + μτ)/(1 − μτ) (eq. 8, as the analytic ``_ring_ratios``)."""
         sim, d = self.sim, self.sim.data
+        if (engine or self.engine) == "numba":
+            if self._kernels is None:
+                self._kernels = load_kernels("cj_envs.backends._mujoco_notched_tube_kernels", "the MuJoCo notched tube")
+            return self._kernels.gap_tensions(d.site_xpos, d.xmat, sim.site_a, sim.site_b, sim.axis_body,
+                                              sim.crosses, pulls, memory, float(self._params.mu))
         pos = d.site_xpos
         s = pos[sim.site_b] - pos[sim.site_a]  # (W, n, 3), toward the tip
         s /= np.sqrt(np.sum(s * s, axis=-1, keepdims=True))

@@ -102,7 +102,8 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
 * ``backend="mujoco"`` (the ``mujoco`` extra; :mod:`cj_envs.backends.mujoco_notched_tube`): the
   tube as a MuJoCo hinge chain with eq. (8)'s ring friction, run to rest every step (the same
   spaces and task; ``info`` adds ``settle_steps`` and ``settled``); ``backend_kwargs``:
-  ``links_per_beam`` (2), ``settle_tol``, ``max_settle_steps``, ``tip_force``, and
+  ``links_per_beam`` (2), ``settle_tol``, ``max_settle_steps``, ``tip_force``, ``engine`` (the
+  friction rule at every MuJoCo step: ``"auto"``, numba when installed, or ``"numpy"``), and
   ``dynamic=True``: each step advances ``control_dt`` (0.05 s) of the chain's rescaled dynamics
   instead of settling, so the tip sways.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
@@ -386,6 +387,7 @@ class NotchedTubeReachEnv(CJEnv):
             "command": self._command.copy(),
             "solver_failed": solver_failed,
             "solver_residual": self.backend.solver_residual(),
+            **({"learned_out_of_range": self.backend.out_of_range()} if hasattr(self.backend, "out_of_range") else {}),
         }
 
     def step(self, action: np.ndarray):
@@ -411,6 +413,8 @@ class NotchedTubeReachEnv(CJEnv):
                                self._command.copy(), failed, self.backend.solver_residual())
         info["is_success"] = bool(info["is_success"])
         info["hold_end"] = False
+        if hasattr(self.backend, "out_of_range"):  # a learned backend: outside its training ranges
+            info["learned_out_of_range"] = self.backend.out_of_range()
         for key, value in terms.items():
             info[key] = float(value)
         if self._step % self.steps_per_target == 0:  # the hold ends: judge it, draw the next target
@@ -553,14 +557,19 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
 
     def _setup(self) -> None:
         env: NotchedTubeReachEnv = self.template  # type: ignore[assignment]
-        if env.backend_name != "analytic":
-            raise ValueError(f"the native vector env of the tube steps the analytic backend only, not "
+        if env.backend_name not in ("analytic", "learned"):
+            raise ValueError(f"the native vector env of the tube steps the analytic and learned backends only, not "
                              f"{env.backend_name!r}; use vectorization_mode='sync'")
         n = self.num_envs
         p = env.nominal_params
         self._params: list[NotchedTubeParams] = [p] * n
         self._stacked: NotchedTubeParams = p  # the params of every env, as one stacked object
-        self.backend = AnalyticNotchedTubeBatch(p, n, **env.backend_kwargs)
+        if env.backend_name == "learned":  # one GRU step for all tubes
+            from cj_envs.backends.learned import LearnedNotchedTubeBatch
+
+            self.backend = LearnedNotchedTubeBatch(p, n, **env.backend_kwargs)
+        else:
+            self.backend = AnalyticNotchedTubeBatch(p, n, **env.backend_kwargs)
         self._command = np.zeros((n, 2))
         self._target = np.tile([0.0, 0.0, p.tube_length], (n, 1))
         self._tip_seen = self._target.copy()
@@ -638,6 +647,8 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
                 "obs_clipped": bool(clipped[j]),
                 "randomized": draws[j],
             })
+            if hasattr(state, "out_of_range"):
+                infos[-1]["learned_out_of_range"] = bool(state.out_of_range[i])
         return rows, infos
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray):
@@ -665,4 +676,6 @@ class NotchedTubeReachVectorEnv(CJVectorEnv):
             self._draw_targets(ends)
         self._observe_tips(np.flatnonzero(active), tip)
         obs, info["obs_clipped"] = env._observation(self._tip_seen, self._target, self._command, self._step)
+        if hasattr(state, "out_of_range"):  # the learned backend: outside its training ranges
+            info["learned_out_of_range"] = state.out_of_range.copy()
         return obs, reward, np.zeros(self.num_envs, dtype=bool), info
