@@ -39,9 +39,10 @@ rescaled as in :mod:`cj_envs.models.mjcf.helical`: each hinge gets an armature a
 c = 2ζ k/ω (``damping_ratio`` ζ = 1, critical), with ``timestep`` 1 ms (ω·dt = 0.2) and
 ``integrator="implicitfast"``. Why so slow an ω (the helical chain runs at ω·dt = 1.5): with the
 tendon limit active the constraint solver and the explicit joint springs couple, and at
-ω·dt ≥ 0.3-0.4 the settle can lock into a limit cycle that never comes to rest (measured on the
-three Fig. 1 selections at 1-4 mm: ω = 200, ζ = 1 settles in 40-90 steps; ω = 300, ζ = 1.5 and
-every ω ≥ 400 tried left some of them oscillating after 3000 steps). Constraints (locks, flap
+ω·dt ≥ 0.3-0.4 the settle can lock into a limit cycle that never comes to rest (measured on four
+Fig. 1 equilibria, (a) at 1 and 4 mm, (b) and (c) at 2 mm: ω = 200, ζ = 1 settles them in 55-90
+steps, ω = 300, ζ = 1 in 38-67; ω = 300, ζ = 1.5 and ω = 400 and 600 at ζ = 1 or 1.5 left some
+oscillating after 3000 steps). Constraints (locks, flap
 couplings, the tendon limit) use ``solref`` = (2 dt, 1) and ``solimp`` = (0.9999, 0.9999,
 0.001): a soft constraint held still deflects by (1 − d)·d·τ²·(its load's acceleration), so
 an impedance at MuJoCo's maximum keeps a lock's deflection small; the backend also gives a

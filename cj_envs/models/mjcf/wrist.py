@@ -41,8 +41,8 @@ m (rod, piston, wire) and viscous coefficient C enter in one of two ways (``rod_
   kinetic energy ½ m |Ẋ|² = ½ (2 r² m) |ḃ|² is what n joints turning by b/n each carry with
   armature a_j (Σ ½ a_j |ḃ/n|² = ½ (a_j/n) |ḃ|²), and the same for the damping: the bend the
   wires impose (the same moment at every joint) has exactly the analytic model's inertia and
-  damping. The mass matrix stays diagonal in the joints, which makes a step ~2.5× cheaper than
-  the coupled form below (measured: 17 vs 42 µs at 6 links on 2 shared cores);
+  damping. The mass matrix stays diagonal in the joints, which makes a step ~2.3× cheaper than
+  the coupled form below (measured at 10 links on 2 shared cores: 42 vs 97 µs per MuJoCo step);
 * ``"tendons"``: the mass as each tendon's **armature** (kg: the kinetic energy ½ m Ẋ²), C as
   its **damping** (N·s/m = 1e3 N·s/mm) — the physical coupling, for any bend. The chain's own
   DOFs then get a little armature and damping so that its internal modes (bends that change no
