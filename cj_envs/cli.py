@@ -133,7 +133,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     from cj_envs.training import train
 
     runtime = {"verbose": args.verbose, "progress_bar": _show_progress(args), "tensorboard": args.tensorboard,
-               "num_threads": args.num_threads, "save_freq": args.save_freq}
+               "num_threads": args.num_threads, "save_freq": args.save_freq, "eval_freq": args.eval_freq,
+               "eval_episodes": args.eval_episodes}
     if args.resume is not None:
         # the run's config.yml says what it trains; only options of this process may be given
         given = [flag for flag, value in (
@@ -517,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--verbose", type=int, default=0)
     progress_flag(t)
     t.add_argument("--tensorboard", action="store_true", help="log to <run>/tb")
+    t.add_argument("--eval-freq", type=int, default=None, help="env steps between evaluations during training "
+                   "(<run>/evaluations.jsonl: the learning curve of the leaderboard's HTML page)")
+    t.add_argument("--eval-episodes", type=int, default=10, help="protocol episodes of each such evaluation")
     t.add_argument("--evaluate", action="store_true", help="evaluate the trained model and record it")
     common_eval(t)
     t.set_defaults(func=cmd_train)
