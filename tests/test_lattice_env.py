@@ -393,14 +393,22 @@ def test_obs_clipped_flags_what_the_observation_bounds_hide():
     for _ in range(20):
         *_, info = env.step(rng.uniform(-1, 1, 7))
         assert info["obs_clipped"] is False  # nominal params stay within the bounds
-    # a room colder than the nominal 25 °C: the scaled temperatures lie below 0 and are clipped to it
-    cold = gym.make(ENV_ID, randomization={"T_ambient": {"dist": "uniform", "low": 20.0, "high": 21.0}})
+    # temperatures are observed as T / 100 °C: the presets' rooms (19-31 °C) stay within [0, 1]
+    for preset in ("moderate", "wide"):
+        env = gym.make(ENV_ID, randomization=preset)
+        _, info = env.reset(seed=2)
+        clipped = [info["obs_clipped"]]
+        for _ in range(200):
+            *_, term, trunc, info = env.step(rng.uniform(-1, 1, 7))
+            clipped.append(info["obs_clipped"])
+            if term or trunc:
+                clipped.append(env.reset()[1]["obs_clipped"])
+        assert not any(clipped), preset
+    # a room below 0 °C lies outside them: clipped to 0 and flagged
+    cold = gym.make(ENV_ID, randomization={"T_ambient": {"dist": "uniform", "low": -10.0, "high": -5.0}})
     obs, info = cold.reset(seed=0)
     sl = cold.unwrapped.obs_slices["temperature"]
     assert info["obs_clipped"] is True and np.all(obs[sl] == 0.0)
-    *_, info = cold.step(np.array([1, 1, 1, 1, 1, 1, -1.0]))  # heating lifts every zone above the nominal 25 °C
+    *_, info = cold.step(np.array([1, 1, 1, 1, 1, 1, -1.0]))  # heating lifts every zone above 0 °C
     obs = cold.unwrapped._obs()[0]
     assert np.all(obs[sl] > 0.0) and info["obs_clipped"] is False
-    warm = gym.make(ENV_ID, randomization={"T_ambient": {"dist": "uniform", "low": 27.0, "high": 28.0}})
-    _, info = warm.reset(seed=0)
-    assert info["obs_clipped"] is False

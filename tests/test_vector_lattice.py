@@ -155,17 +155,27 @@ def test_actions_are_checked_as_in_the_single_env():
 
 
 def test_obs_clipped_per_env():
-    venv = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=6, randomization="wide")
+    # the wide preset's rooms (19-31 °C) stay within the temperature bounds (T / 100 °C); a
+    # room below 0 °C does not: the envs that draw one are flagged, the others not
+    spec = {"T_ambient": {"dist": "uniform", "low": -10.0, "high": 30.0}}
+    venv = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=6, randomization=spec)
     obs, info = venv.reset(seed=1)
     sl = venv.unwrapped.template.obs_slices["temperature"]
-    # a room colder than the nominal 25 °C reads below 0 on the scaled temperatures: clipped to 0
-    cold = np.asarray(info["randomized"]["T_ambient"]) < 25.0
+    cold = np.asarray(info["randomized"]["T_ambient"]) < 0.0
     assert info["obs_clipped"].dtype == bool and 0 < cold.sum() < 6, cold
     np.testing.assert_array_equal(info["obs_clipped"], cold)
     np.testing.assert_array_equal(info["obs_clipped"], np.all(obs[:, sl] == 0.0, axis=1))
     _, _, _, _, info = venv.step(np.zeros((6, 7)))
     assert info["obs_clipped"].dtype == bool and info["obs_clipped"].shape == (6,)
+    np.testing.assert_array_equal(info["obs_clipped"], cold)  # the compiled task code flags the same
     venv.close()
+    wide = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=16, randomization="wide")
+    _, info = wide.reset(seed=1)
+    assert not info["obs_clipped"].any()
+    for _ in range(30):
+        *_, info = wide.step(wide.action_space.sample())
+        assert not info["obs_clipped"].any()
+    wide.close()
 
 
 # ------------------------------------------------------------------------------------------

@@ -12,7 +12,8 @@ implementation (:func:`~cj_envs.models.fm_lattice.step_batch` on frozen states);
 compiled call per step over every lattice (``_fm_lattice_kernels.step_rows``: the same
 transition, the state kept in arrays the kernel updates; the two agree to 1e-9,
 ``tests/test_lattice_numba.py``); ``"auto"`` (default) is numba when it is installed (the
-``fast`` extra), else numpy.
+``fast`` extra), else numpy. ``threads`` (numba only, default 1): a batch of at least 256
+lattices per thread is split into that many chunks run on numba's threads (``prange``).
 """
 
 from __future__ import annotations
@@ -90,6 +91,15 @@ def _check_mode(dt: float, mode: str) -> None:
 
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(LatticeParams))
+_MIN_CHUNK_ROWS = 256
+
+
+def _check_threads(threads, engine: str) -> int:
+    if isinstance(threads, bool) or not isinstance(threads, int | np.integer) or threads < 1:
+        raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+    if threads > 1 and engine != "numba":
+        raise ValueError(f"threads={threads} needs engine='numba' (the numpy engine runs on one thread)")
+    return int(threads)
 
 
 class AnalyticLatticeBatch:
@@ -107,7 +117,7 @@ class AnalyticLatticeBatch:
     name = "analytic"
 
     def __init__(self, params: LatticeParams, num: int = 1, *, dt: float = 1.0, mode: str = "displacement",
-                 engine: str = "auto") -> None:
+                 engine: str = "auto", threads: int = 1) -> None:
         _check_mode(dt, mode)
         if not isinstance(params, LatticeParams):
             raise TypeError(f"expected LatticeParams, got {type(params).__name__}")
@@ -117,6 +127,9 @@ class AnalyticLatticeBatch:
         self.dt = float(dt)
         self.mode = mode
         self.engine = fl.resolve_engine(engine)
+        self.threads = _check_threads(threads, self.engine)
+        # chunks of rows for numba's threads; a chunk below _MIN_CHUNK_ROWS costs more to launch than it saves
+        self._chunks = max(1, min(self.threads, self.num // _MIN_CHUNK_ROWS))
         self._kern = fl._numba_kernels() if self.engine == "numba" else None
         self._state = None
         self.set_params(params)
@@ -223,8 +236,11 @@ class AnalyticLatticeBatch:
     def step(self, heaters: np.ndarray, tendon: np.ndarray) -> None:
         """Advance ``dt``: heater power fractions (N, 6) in [0, 1] and the tendon command (N,)
         (mm pulled in displacement mode, N in tension mode)."""
-        if self.engine == "numba":
-            self._step_arrays(*fl._checked_step_inputs(self.num, heaters, tendon, self.dt, self.mode))
+        if self.engine == "numba":  # the kernel checks the values before it changes anything
+            u, cmd = fl._checked_step_inputs(self.num, heaters, tendon, self.dt, self.mode, values=False)
+            bad = self._step_arrays(u, cmd)
+            if bad:
+                fl._bad_step_inputs(bad, heaters, tendon)
             return
         old = self._state
         new = fl.step_batch(old, heaters, tendon, self.dt, self._params, mode=self.mode)
@@ -288,29 +304,38 @@ class AnalyticLatticeBatch:
         self._tables = (fl._W, fl._W2, np.ascontiguousarray(fl._U1), np.ascontiguousarray(fl._U2), fl._LEVELS,
                         np.ascontiguousarray(fl._UNIT_GRID), np.ascontiguousarray(fl._UNIT_FRAMES))
         self._state = None  # built from the arrays when asked for (:attr:`state`)
+        #: the queries return new arrays after every step and reset (False: the same arrays, updated)
+        self.fresh_arrays = True
         #: the statics' tol (N·mm), length_tol (mm) and max_iter, as :func:`fl._solve_rows` has them
         self._limits = (1e-9, 1e-8, 100 if self.mode == "tension" else 60)
 
     def _fresh_arrays(self) -> None:
-        """New arrays for everything a query returns (an info of an earlier step keeps its values)."""
+        """New arrays for everything a query returns (an info of an earlier step keeps its values),
+        unless the owner copies what it keeps (``fresh_arrays`` False: the single backend)."""
+        self._state = None
+        self._eyelets = None
+        if not self.fresh_arrays:
+            return
         self._T, self._melted, self._axes = self._T.copy(), self._melted.copy(), self._axes.copy()
         self._angles, self._ra, self._rb, self._tension = (self._angles.copy(), self._ra.copy(), self._rb.copy(),
                                                            self._tension.copy())
         self._displacement, self._saturated = self._displacement.copy(), self._saturated.copy()
         self._converged, self._A, self._theta = self._converged.copy(), self._A.copy(), self._theta.copy()
         self._verts, self._frames = self._verts.copy(), self._frames.copy()
-        self._state = None
-        self._eyelets = None
 
-    def _step_arrays(self, heaters: np.ndarray, cmd: np.ndarray) -> None:
+    def _step_arrays(self, heaters: np.ndarray, cmd: np.ndarray) -> int:
+        """One step of the kernel; its input check's code (0: stepped)."""
         self._fresh_arrays()
-        self._kern.step_rows(
-            np.ascontiguousarray(heaters), np.ascontiguousarray(cmd), self.dt, self.mode == "tension", self._channel,
-            self._consts, *self._limits, self._T, self._melted, self._axes, self._angles, self._ra, self._rb,
-            self._tension, self._command, *self._st, self._displacement, self._saturated, self._converged, self._A,
-            self._theta, self._verts, self._frames, *self._tables)
-        self._time = self._time + self.dt
-        self._commanded = True
+        k = self._kern
+        step, chunks = (k.step_rows, ()) if self._chunks == 1 else (k.step_rows_threaded, (self._chunks,))
+        bad = step(*chunks, np.ascontiguousarray(heaters), np.ascontiguousarray(cmd), self.dt, self.mode == "tension",
+             self._channel, self._consts, *self._limits, self._T, self._melted, self._axes, self._angles, self._ra,
+             self._rb, self._tension, self._command, *self._st, self._displacement, self._saturated, self._converged,
+             self._A, self._theta, self._verts, self._frames, *self._tables)
+        if not bad:
+            self._time = self._time + self.dt
+            self._commanded = True
+        return bad
 
     def _reset_arrays(self, idx: np.ndarray, ra: np.ndarray, rb: np.ndarray) -> None:
         self._fresh_arrays()
@@ -351,7 +376,11 @@ class AnalyticLatticeBatch:
         return self._verts if self.engine == "numba" else self._shape.vertices
 
     def tip_frame(self) -> np.ndarray:
-        return (self._frames if self.engine == "numba" else self._shape.frames)[:, fl.N_SEGMENTS]
+        return self.segment_frames()[:, fl.N_SEGMENTS]
+
+    def segment_frames(self) -> np.ndarray:
+        """(N, 4, 4, 4) g_SU, g_SV, g_SW and g_ST (the tip), mm."""
+        return self._frames if self.engine == "numba" else self._shape.frames
 
     def eyelet_positions(self) -> np.ndarray:
         if self._eyelets is None:
@@ -399,11 +428,14 @@ class AnalyticLatticeBackend:
     name = "analytic"
 
     def __init__(self, params: LatticeParams, *, dt: float = 1.0, mode: str = "displacement",
-                 engine: str = "auto") -> None:
+                 engine: str = "auto", threads: int = 1) -> None:
         self.batch = AnalyticLatticeBatch(params, 1, dt=dt, mode=mode, engine=engine)
+        self.batch.fresh_arrays = False  # the queries below copy what they return
         self.dt = self.batch.dt
         self.mode = mode
         self.engine = self.batch.engine
+        #: numba threads of a native vector env made from this env (one lattice runs on one)
+        self.threads = _check_threads(threads, self.engine)
 
     # --- Backend ------------------------------------------------------------------------
     @property
@@ -417,8 +449,10 @@ class AnalyticLatticeBackend:
         self.batch.reset(reference=reference)
 
     def step(self, command: np.ndarray) -> None:
-        c = np.asarray(command, dtype=float).reshape(1, fl.N_HEATERS + 1)
-        self.batch.step(c[:, : fl.N_HEATERS], c[:, fl.N_HEATERS])
+        c = np.asarray(command, dtype=float)
+        if c.shape != (fl.N_HEATERS + 1,):
+            raise ValueError(f"command must have shape (7,) (six heater powers and the tendon), got {c.shape}")
+        self.batch.step(c[None, : fl.N_HEATERS], c[fl.N_HEATERS:])
 
     # --- named quantities ---------------------------------------------------------------
     @property

@@ -156,6 +156,7 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models import fm_lattice as fl
+from cj_envs.models._engines import load_kernels
 from cj_envs.models._params import stack_params
 from cj_envs.models.fm_lattice import LatticeParams, LatticeReference
 
@@ -173,12 +174,19 @@ __all__ = [
 
 GOALS = ("tip_pose", "tip_position", "vertices")
 _SCALE_MM = 60.0  # positions in the observation are divided by the lattice length
+#: zone temperatures are observed as T / 100 °C: an absolute scale (the melting point is always
+#: 0.62), within [0, 1] for every ambient and full-power temperature the presets draw
+_TEMPERATURE_SCALE_C = 100.0
 _SELECTIONS = np.array([c for c in itertools.product(range(4), repeat=3) if any(c)])  # 63 selections
 #: grid lines of the lattice (row neighbours, then column neighbours), vertex index pairs
 _ONE_HOT = np.vstack([np.zeros(3), np.eye(3)])  # compliant axis 0..3 → one-hot over ω_i,1..3
 _VERTEX_MEAN = np.full(fl.N_VERTICES, 1.0 / fl.N_VERTICES)
 _HEATER_MEAN = np.full(fl.N_HEATERS, 1.0 / fl.N_HEATERS)
 _ONES_HEATERS = np.ones(fl.N_HEATERS, dtype=np.int64)
+#: the info's error and reward terms, in the order of the compiled task code's columns
+_ERROR_NAMES = ("tip_error_mm", "normal_error_deg", "vertex_rms_error_mm", "vertex_max_error_mm", "error_mm",
+                "within_tolerance", "shape_frozen", "is_success")
+_TERM_NAMES = ("reward_error", "reward_energy", "reward_time", "reward_success")
 GRID_BARS = [(v, v + 1) for v in range(fl.N_VERTICES) if v % 3 != 2] + [(v, v + 3) for v in range(18)]
 
 
@@ -341,6 +349,12 @@ def _flatten(lists) -> tuple[np.ndarray, np.ndarray]:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     idx = np.concatenate([np.asarray(x, dtype=np.int64) for x in lists if len(x)])
     return idx, np.repeat(np.arange(len(lists)), sizes)
+
+
+@functools.cache
+def _task_kernels():
+    """The compiled task code (imports numba; only for envs whose backend runs numba)."""
+    return load_kernels("cj_envs.envs._lattice_shape_kernels", "LatticeShape's task code")
 
 
 @functools.lru_cache(maxsize=2)
@@ -645,13 +659,17 @@ class LatticeShapeEnv(CJEnv):
         self._heater_seconds = 0.0
         self._heaters = np.zeros(fl.N_HEATERS)  # the last step's heater powers (for the frames)
         self._trail: list[np.ndarray] = []  # tip positions of the episode, mm (kept when rendering)
+        #: the task code runs compiled (``_lattice_shape_kernels``) when the physics does
+        self.compiled_task = getattr(self.backend, "engine", "numpy") == "numba" and hasattr(self.backend, "batch")
+        self._task = self._task_constants() if self.compiled_task else None
+        self._score_out = (np.empty(1, dtype=bool), np.empty((1, 8)), np.empty((1, 4)), np.empty(1))
         self._check_targets_drawable()
 
     # --- task code on batches (the single env is the batch of one; the vector env calls it too)
     def _decode_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Heater powers (B, 6) and tendon commands (B,) mm of checked actions (B, 7)."""
         if self.action_mode == "continuous":
-            a = np.clip(a, -1.0, 1.0)
+            a = np.minimum(np.maximum(a, -1.0), 1.0)  # finite (checked): np.clip's wrapper costs more
             return (a[:, :6] > 0).astype(float), 0.5 * (a[:, 6] + 1.0) * self.max_tendon_mm
         if np.any((a < 0) | (a >= self.action_space.nvec)):
             bad = np.flatnonzero(np.any((a < 0) | (a >= self.action_space.nvec), axis=1))
@@ -676,7 +694,7 @@ class LatticeShapeEnv(CJEnv):
         B = temperature.shape[0]
         sl = self.obs_slices
         obs = np.empty((B, self.observation_space.shape[0]), dtype=np.float32)
-        obs[:, sl["temperature"]] = (temperature - p.T_ambient) * (1.0 / (p.T_full - p.T_ambient))
+        obs[:, sl["temperature"]] = temperature * (1.0 / _TEMPERATURE_SCALE_C)
         obs[:, sl["melted"]] = melted
         obs[:, sl["axes"]] = _ONE_HOT[axes].reshape(B, 9)
         t0 = sl["tendon"].start
@@ -748,6 +766,36 @@ class LatticeShapeEnv(CJEnv):
     def _reward_sum(terms: Mapping[str, np.ndarray]) -> np.ndarray:
         return terms["reward_error"] + terms["reward_energy"] + terms["reward_time"] + terms["reward_success"]
 
+    def _task_constants(self) -> np.ndarray:
+        """The task's numbers for ``_lattice_shape_kernels.score_rows`` (its ``TASK_NAMES``)."""
+        k = _task_kernels()
+        goal = {"tip_pose": k.GOAL_TIP_POSE, "tip_position": k.GOAL_TIP_POSITION, "vertices": k.GOAL_VERTICES}
+        values = {"goal": goal[self.goal], "observe_vertices": float(self.observe == "vertices"),
+                  "max_tendon_mm": self.max_tendon_mm, "tendon_force_max": self.nominal_params.tendon_force_max,
+                  "position_tolerance_mm": self.position_tolerance_mm,
+                  "normal_tolerance_deg": self.normal_tolerance_deg, "vertex_tolerance_mm": self.vertex_tolerance_mm,
+                  "normal_weight_mm": self.normal_weight_mm, "error_weight": self.error_weight,
+                  "energy_weight": self.energy_weight, "time_weight": self.time_weight,
+                  "success_bonus": self.success_bonus, "temperature_scale": _TEMPERATURE_SCALE_C}
+        return np.array([values[name] for name in k.TASK_NAMES], dtype=float)
+
+    def _score(self, batch: AnalyticLatticeBatch, command: np.ndarray, target_vertices: np.ndarray,
+               target_tip: np.ndarray, goal_scaled: np.ndarray, heaters: np.ndarray, out=None):
+        """The compiled :meth:`_observe`, :meth:`_errors_batch` and :meth:`_reward_terms` of every
+        lattice of ``batch``: (obs (B, n) float32, clipped (B,), errors (B, 8) in the columns of
+        ``ERROR_NAMES``, reward terms (B, 4), rewards (B,)); ``out``: arrays for all but obs
+        (a new array every call)."""
+        B = batch.num
+        obs = np.empty((B, self.observation_space.shape[0]), dtype=np.float32)
+        clipped, errors, terms, reward = out or (np.empty(B, dtype=bool), np.empty((B, 8)), np.empty((B, 4)),
+                                                 np.empty(B))
+        _task_kernels().score_rows(
+            self._task, batch.temperatures(), batch.melted(), batch.compliant_axes(), command,
+            batch.tendon_displacement(), batch.tendon_tension(), batch.segment_bends(), batch.vertex_positions(),
+            batch.segment_frames(), target_vertices, target_tip, goal_scaled, heaters, self._obs_low,
+            self._obs_high, obs, clipped, errors, terms, reward)
+        return obs, clipped, errors, terms, reward
+
     # --- helpers --------------------------------------------------------------------------
     def _decode(self, action: Any) -> tuple[np.ndarray, float]:
         """Heater powers (6,) and the tendon command (mm) of one action, checked (see the Action
@@ -761,7 +809,7 @@ class LatticeShapeEnv(CJEnv):
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape} ({what}), got shape {a.shape}")
         if self.action_mode == "continuous":
-            if not np.all(np.isfinite(a)):
+            if not np.isfinite(a).all():
                 raise ValueError(f"action must be finite, got {a}")
         else:
             a = self._integer_actions(a)[None]
@@ -822,6 +870,7 @@ class LatticeShapeEnv(CJEnv):
         self.target_reference = ref
         self.target_cycles = cycles
         self._target_shape = fl.lattice_shape((0, 0, 0), np.zeros(3), self.params, ref)
+        self._target_rows = (self._target_shape.vertices[None], np.ascontiguousarray(self._target_shape.tip[None]))
         self._target = goal_features(self._target_shape, self.goal)
         self._goal_row = self._goal_scaled(fl.LatticeShape(self._target_shape.vertices[None],
                                                            self._target_shape.frames[None], None))
@@ -915,12 +964,17 @@ class LatticeShapeEnv(CJEnv):
         heaters, tendon_mm = self._decode(action)
         self._command_mm = tendon_mm
         be = self.backend
-        be.step(np.concatenate([heaters, [tendon_mm]]))
+        command = np.empty(fl.N_HEATERS + 1)
+        command[: fl.N_HEATERS] = heaters
+        command[fl.N_HEATERS] = tendon_mm
+        be.step(command)
         self._t += self.dt
         self._heater_seconds += float(heaters.sum()) * self.dt
         self._heaters = heaters
         if self.render_mode is not None:
             self._trail.append(be.tip_frame()[:3, 3].copy())
+        if self.compiled_task:
+            return self._step_compiled(heaters, tendon_mm)
         info = self._errors()
         terms = self._reward_terms({"error_mm": np.array([info["error_mm"]]),
                                     "is_success": np.array([info["is_success"]])}, heaters[None])
@@ -935,6 +989,25 @@ class LatticeShapeEnv(CJEnv):
         obs, info["obs_clipped"] = self._obs()
         reward = float(self._reward_sum(terms)[0])
         return obs, reward, info["is_success"], False, info
+
+    def _step_compiled(self, heaters: np.ndarray, tendon_mm: float):
+        """The rest of :meth:`step` with the compiled task code, on the backend's batch of one
+        (the same observation, reward and info as the numpy code: tests/test_lattice_numba.py)."""
+        b = self.backend.batch
+        obs, clipped, errors, terms, reward = self._score(b, np.array([tendon_mm]), *self._target_rows,
+                                                          self._goal_row, heaters[None], self._score_out)
+        e, t = errors[0].tolist(), terms[0].tolist()
+        success = e[7] != 0.0
+        info = {"tip_error_mm": e[0], "normal_error_deg": e[1], "vertex_rms_error_mm": e[2],
+                "vertex_max_error_mm": e[3], "error_mm": e[4], "within_tolerance": e[5] != 0.0,
+                "shape_frozen": e[6] != 0.0, "is_success": success,
+                "reward_error": t[0], "reward_energy": t[1], "reward_time": t[2], "reward_success": t[3],
+                "tendon_command_mm": tendon_mm, "tendon_displacement_mm": b.tendon_displacement()[0].item(),
+                "tension_N": b.tendon_tension()[0].item(), "tendon_saturated": bool(b.tendon_saturated()[0]),
+                "solver_failed": not b.converged()[0], "n_melted": int(np.count_nonzero(b.melted()[0])),
+                "compliant_axes": b.compliant_axes()[0].copy(), "segment_bends_rad": b.segment_bends()[0].copy(),
+                "t_s": self._t, "heater_seconds": self._heater_seconds, "obs_clipped": bool(clipped[0])}
+        return obs[0], reward[0].item(), success, False, info
 
     # --- evaluation ---------------------------------------------------------------------
     def episode_metrics(self, infos: Sequence[Mapping[str, Any]]) -> dict[str, float]:
@@ -1104,7 +1177,7 @@ class LatticeShapeVectorEnv(CJVectorEnv):
                              "use gym.make_vec(..., vectorization_mode='sync')")
         n = self.num_envs
         self.batch = AnalyticLatticeBatch(t.nominal_params, n, dt=t.backend.dt, mode=t.backend.mode,
-                                          engine=t.backend.engine)
+                                          engine=t.backend.engine, threads=t.backend.threads)
         flat = fl.lattice_shape((0, 0, 0), np.zeros(3), t.nominal_params)
         self._target_vertices = np.repeat(flat.vertices[None], n, axis=0)
         self._target_tip = np.repeat(flat.tip[None], n, axis=0)
@@ -1166,9 +1239,25 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         self._command = tendon
         self._time = self._time + b.dt
         self._heater_seconds = self._heater_seconds + (heaters @ _ONES_HEATERS.astype(float)) * b.dt
+        if t.compiled_task:
+            obs, clipped, errors, terms, reward = t._score(b, tendon, self._target_vertices, self._target_tip,
+                                                           self._goal, heaters)
+            info = {name: errors[:, j] for j, name in enumerate(_ERROR_NAMES)}
+            for name in ("within_tolerance", "shape_frozen", "is_success"):
+                info[name] = info[name] != 0.0
+            info.update({name: terms[:, j] for j, name in enumerate(_TERM_NAMES)})
+            self._info_tail(info, tendon)
+            info["obs_clipped"] = clipped
+            return obs, reward, info["is_success"], info
         info = self._errors(slice(None))
         terms = t._reward_terms(info, heaters)
         info.update(terms)
+        self._info_tail(info, tendon)
+        obs, info["obs_clipped"] = self._observations(slice(None))
+        return obs, t._reward_sum(terms), info["is_success"], info
+
+    def _info_tail(self, info: dict[str, np.ndarray], tendon: np.ndarray) -> None:
+        b = self.batch
         info.update(
             tendon_command_mm=tendon, tendon_displacement_mm=b.tendon_displacement(),
             tension_N=b.tendon_tension(), tendon_saturated=b.tendon_saturated(),
@@ -1176,8 +1265,6 @@ class LatticeShapeVectorEnv(CJVectorEnv):
             compliant_axes=b.compliant_axes(), segment_bends_rad=b.segment_bends(), t_s=self._time,
             heater_seconds=self._heater_seconds,
         )
-        obs, info["obs_clipped"] = self._observations(slice(None))
-        return obs, t._reward_sum(terms), info["is_success"], info
 
     def _errors(self, idx) -> dict[str, np.ndarray]:
         b = self.batch

@@ -51,6 +51,14 @@ _FLAT_SPANS = 6.0  # N_EYELETS − 1: the flat tendon length in pitches
 _BEND_TOL = 1e-9  # fm_lattice._BEND_TOL
 
 
+# per-row workspace (no allocation per row: a small array costs ~0.1 µs, the row's work ~1 µs):
+# rows of ``w`` (float, 6 columns; 3-vectors use the first 3) and of ``wi`` (int64, 3 columns)
+(W_ON, W_OMX, W_BENDS, W_REST, W_Q, W_D1, W_D2, W_QS, W_QK, W_KQ, W_LN, W_R1, W_H, W_DQ, W_SQ, W_SQF, W_T, W_M,
+ W_RB, W_ANG) = range(20)
+N_W = 20
+I_AX, I_RA = 0, 1
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _crease(th, omx, a, h, channel):  # pragma: no cover (compiled)
     """ℓ, ℓ', ℓ'' of the span over one crease at total angle ``th`` (``fm_lattice._crease``)."""
@@ -66,11 +74,11 @@ def _crease(th, omx, a, h, channel):  # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _length(bends, q, omx, a, h, channel):  # pragma: no cover (compiled)
-    """``fm_lattice._length`` of one row: the tendon length at the total angles bends + q."""
-    l0 = _crease(bends[0] + q[0], omx[0], a, h, channel)[0]
-    l1 = _crease(bends[1] + q[1], omx[1], a, h, channel)[0]
-    l2 = _crease(bends[2] + q[2], omx[2], a, h, channel)[0]
+def _length(w, iq, a, h, channel):  # pragma: no cover (compiled)
+    """``fm_lattice._length`` of one row: the tendon length at the total angles bends + w[iq]."""
+    l0 = _crease(w[W_BENDS, 0] + w[iq, 0], w[W_OMX, 0], a, h, channel)[0]
+    l1 = _crease(w[W_BENDS, 1] + w[iq, 1], w[W_OMX, 1], a, h, channel)[0]
+    l2 = _crease(w[W_BENDS, 2] + w[iq, 2], w[W_OMX, 2], a, h, channel)[0]
     return l0 + l1 + l2 + _RIGID_SPANS * a
 
 
@@ -119,57 +127,52 @@ def _newton_joint(f, k, rest, b, omx, a, h, q, tol, max_iter, channel):  # pragm
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _tension_row(on, omx, bends, rest, q, f, k, a, h, tol, max_iter, channel, d1, d2):  # pragma: no cover
-    """``_tension_rows`` of one row at tension f: ``q`` (3,) is updated in place, ℓ' and ℓ''
-    written into ``d1``, ``d2``; returns (|∇U|∞, iterations, tendon length)."""
+def _tension_row(w, iq, f, k, a, h, tol, max_iter, channel):  # pragma: no cover (compiled)
+    """``_tension_rows`` of one row at tension f from the angles ``w[iq]`` (updated in place);
+    ℓ' and ℓ'' into ``w[W_D1]``, ``w[W_D2]``; returns (|∇U|∞, iterations, tendon length)."""
     res = 0.0
     it = 0
     for j in range(3):
-        if on[j]:
-            qj, gj, ij, d1j, d2j = _newton_joint(f, k, rest[j], bends[j], omx[j], a, h, q[j], tol, max_iter,
-                                                 channel)
-            q[j] = qj
+        if w[W_ON, j] != 0.0:
+            qj, gj, ij, d1j, d2j = _newton_joint(f, k, w[W_REST, j], w[W_BENDS, j], w[W_OMX, j], a, h, w[iq, j], tol,
+                                                 max_iter, channel)
+            w[iq, j] = qj
             res = max(res, gj)
             it = max(it, ij)
-            d1[j], d2[j] = d1j, d2j
+            w[W_D1, j], w[W_D2, j] = d1j, d2j
         else:
-            d1[j], d2[j] = 0.0, 0.0
-    return res, it, _length(bends, q, omx, a, h, channel)
+            w[W_D1, j], w[W_D2, j] = 0.0, 0.0
+    return res, it, _length(w, iq, a, h, channel)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _kkt_row(on, omx, bends, rest, q0, f0, Lf, k, a, h, tol, length_tol, max_iter, f_stop, channel,
-             q_out):  # pragma: no cover (compiled)
-    """``_newton_kkt`` of one row: returns (status, f, |∂U/∂q|∞, |L − L_free|, iterations, L)
-    and writes the angles into ``q_out`` (the warm start where status is 0)."""
-    q = q0.copy()
-    q_out[:] = q0
+def _kkt_row(w, f0, Lf, k, a, h, tol, length_tol, max_iter, f_stop, channel):  # pragma: no cover (compiled)
+    """``_newton_kkt`` of one row from the warm start ``w[W_Q]``: returns (status, f,
+    |∂U/∂q|∞, |L − L_free|, iterations, L); the angles into ``w[W_QK]`` (the warm start where
+    status is 0)."""
+    for j in range(3):
+        w[W_KQ, j] = w[W_Q, j]
+        w[W_QK, j] = w[W_Q, j]
     fv = f0
-    ln = np.empty(3)
-    d1 = np.empty(3)
-    d2 = np.empty(3)
-    r1 = np.empty(3)
-    H = np.empty(3)
-    dq = np.empty(3)
     Lc = _RIGID_SPANS * a
     for it in range(max_iter + 1):
         for j in range(3):
-            ln[j], d1[j], d2[j] = _crease(bends[j] + q[j], omx[j], a, h, channel)
-        L = ln[0] + ln[1] + ln[2] + Lc
+            w[W_LN, j], w[W_D1, j], w[W_D2, j] = _crease(w[W_BENDS, j] + w[W_KQ, j], w[W_OMX, j], a, h, channel)
+        L = w[W_LN, 0] + w[W_LN, 1] + w[W_LN, 2] + Lc
         res = 0.0
         for j in range(3):
-            onf = 1.0 if on[j] else 0.0
-            r1[j] = (k * (q[j] - rest[j]) + fv * d1[j]) * onf
-            H[j] = k + fv * d2[j]
-            res = max(res, abs(r1[j]))
+            w[W_R1, j] = (k * (w[W_KQ, j] - w[W_REST, j]) + fv * w[W_D1, j]) * w[W_ON, j]
+            w[W_H, j] = k + fv * w[W_D2, j]
+            res = max(res, abs(w[W_R1, j]))
         r2 = L - Lf
         if res <= tol and abs(r2) <= length_tol:
             h_min = np.inf
             for j in range(3):
-                if on[j]:
-                    h_min = min(h_min, H[j])
+                if w[W_ON, j] != 0.0:
+                    h_min = min(h_min, w[W_H, j])
             if fv > 0.0 and h_min > 0.0:
-                q_out[:] = q
+                for j in range(3):
+                    w[W_QK, j] = w[W_KQ, j]
                 return 1, fv, res, abs(r2), it, L
             return 0, f0, 0.0, 0.0, 0, 0.0
         if it == max_iter:
@@ -177,38 +180,39 @@ def _kkt_row(on, omx, bends, rest, q0, f0, Lf, k, a, h, tol, length_tol, max_ite
         s_rg = 0.0
         s_gg = 0.0
         for j in range(3):
-            g = d1[j] if on[j] else 0.0
-            hs = H[j] if on[j] else 1.0
-            gh = g / hs
-            s_rg += r1[j] * gh
+            on = w[W_ON, j] != 0.0
+            g = w[W_D1, j] if on else 0.0
+            gh = g / (w[W_H, j] if on else 1.0)
+            s_rg += w[W_R1, j] * gh
             s_gg += g * gh
         df = (r2 - s_rg) / s_gg
         step = 0.0
         for j in range(3):
-            g = d1[j] if on[j] else 0.0
-            hs = H[j] if on[j] else 1.0
-            dq[j] = -(r1[j] + g * df) / hs
-            step = max(step, abs(dq[j]))
+            on = w[W_ON, j] != 0.0
+            g = w[W_D1, j] if on else 0.0
+            w[W_DQ, j] = -(w[W_R1, j] + g * df) / (w[W_H, j] if on else 1.0)
+            step = max(step, abs(w[W_DQ, j]))
         scale = min(1.0, 0.3 / (step if step > 0.0 else 1.0))  # rad; keep the steps local
         fn = fv + scale * df
         for j in range(3):
-            q[j] = q[j] + scale * dq[j]
-        if not (math.isfinite(fn) and math.isfinite(q[0] + q[1] + q[2])):
+            w[W_KQ, j] = w[W_KQ, j] + scale * w[W_DQ, j]
+        if not (math.isfinite(fn) and math.isfinite(w[W_KQ, 0] + w[W_KQ, 1] + w[W_KQ, 2])):
             break
         if fn > f_stop:
-            q_out[:] = q
-            L = _length(bends, q, omx, a, h, channel)
+            for j in range(3):
+                w[W_QK, j] = w[W_KQ, j]
+            L = _length(w, W_KQ, a, h, channel)
             return 2, fn, np.inf, abs(L - Lf), it + 1, L
         fv = fn
     return 0, f0, 0.0, 0.0, 0, 0.0
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _put(e, angles, tension, length, residual, length_residual, iterations, converged, saturated,
+def _put(e, w, iq, tension, length, residual, length_residual, iterations, converged, saturated,
          o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat):  # pragma: no cover
-    """``_Results.put`` of row e."""
+    """``_Results.put`` of row e, the angles from ``w[iq]``."""
     for j in range(3):
-        o_angles[e, j] = angles[j]
+        o_angles[e, j] = w[iq, j]
     o_tension[e] = tension
     o_length[e] = length
     o_residual[e] = residual
@@ -219,38 +223,39 @@ def _put(e, angles, tension, length, residual, length_residual, iterations, conv
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _search_row(e, on, omx, bends, rest, q0, f0, Lf, fmax, k, a, h, tol, length_tol, max_iter, channel,
+def _search_row(e, w, f0, Lf, fmax, k, a, h, tol, length_tol, max_iter, channel,
                 o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat):  # pragma: no cover
-    """``_search_tension`` of one row (the fallback of the displacement solve)."""
+    """``_search_tension`` of one row from the warm start ``w[W_Q]`` (the displacement solve's
+    fallback)."""
     f = f0
     lo, hi = 0.0, np.inf
-    q = q0.copy()
-    qf = np.empty(3)
-    d1 = np.empty(3)
-    d2 = np.empty(3)
+    for j in range(3):
+        w[W_SQ, j] = w[W_Q, j]
     iters = 0
     for _ in range(max_iter):
-        qf[:] = q
-        res, it, L = _tension_row(on, omx, bends, rest, qf, f, k, a, h, tol, 100, channel, d1, d2)
+        for j in range(3):
+            w[W_SQF, j] = w[W_SQ, j]
+        res, it, L = _tension_row(w, W_SQF, f, k, a, h, tol, 100, channel)
         iters += it
         err = L - Lf
         if abs(err) <= length_tol:
-            _put(e, qf, f, L, res, abs(err), iters, res <= tol, False,
+            _put(e, w, W_SQF, f, L, res, abs(err), iters, res <= tol, False,
                  o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
             return
         if err > 0:
             lo = f
-            q[:] = qf  # the next solve starts from the taut side
+            for j in range(3):
+                w[W_SQ, j] = w[W_SQF, j]  # the next solve starts from the taut side
             if f >= fmax:
-                _put(e, qf, fmax, L, res, err, iters, res <= tol, True,
+                _put(e, w, W_SQF, fmax, L, res, err, iters, res <= tol, True,
                      o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
                 return
         else:
             hi = f
         slope = 0.0  # dL/df, mm/N
         for j in range(3):
-            if on[j]:
-                slope -= d1[j] ** 2 / (k + f * d2[j])
+            if w[W_ON, j] != 0.0:
+                slope -= w[W_D1, j] ** 2 / (k + f * w[W_D2, j])
         fn = f - err / slope if slope < 0 else np.nan
         upper = min(hi, fmax)
         if not (math.isfinite(fn) and lo < fn and fn < upper):
@@ -261,78 +266,74 @@ def _search_row(e, on, omx, bends, rest, q0, f0, Lf, fmax, k, a, h, tol, length_
             break
         f = fn
     # stuck or out of iterations (``_finish_search``)
-    qf[:] = q
-    res, it, L = _tension_row(on, omx, bends, rest, qf, f, k, a, h, tol, 100, channel, d1, d2)
-    _put(e, qf, f, L, res, abs(L - Lf), iters + it, False, False,
+    for j in range(3):
+        w[W_SQF, j] = w[W_SQ, j]
+    res, it, L = _tension_row(w, W_SQF, f, k, a, h, tol, 100, channel)
+    _put(e, w, W_SQF, f, L, res, abs(L - Lf), iters + it, False, False,
          o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
 
 
+_SQRT_HALF = 1.0 / math.sqrt(2.0)
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _solve_row(e, mode_tension, channel, ax, ra, rb, angles0, tension0, cmd, ck, tol, length_tol, max_iter,
+def _solve_row(e, w, wi, mode_tension, channel, tension0, cmd, ck, tol, length_tol, max_iter,
                o_angles, o_tension, o_length, o_slack, o_sat, o_conv, o_residual, o_lres,
                o_iters):  # pragma: no cover (compiled)
     """The statics of row e (``fm_lattice._solve_rows`` → ``_problem`` and ``_displacement_core``
-    or ``_tension_core``), warm-started from its angles and tension; results into the ``o_*``."""
+    or ``_tension_core``) for the axes ``wi[I_AX]``, reference ``wi[I_RA]``, ``w[W_RB]``,
+    warm-started from the angles ``w[W_ANG]`` and ``tension0``; results into the ``o_*``."""
     a, h, k = ck[C_A], ck[C_H], ck[C_K]
-    on = np.empty(3, dtype=np.bool_)
-    omx = np.empty(3)
-    rest = np.empty(3)
-    q = np.empty(3)
-    bends = np.empty(3)
     for j in range(3):
-        on[j] = ax[j] > 0
-        rest[j] = -ck[C_MEMORY] * rb[j] if (on[j] and ax[j] == ra[j]) else 0.0
-        q[j] = angles0[j] if on[j] else 0.0
+        ax, ra = wi[I_AX, j], wi[I_RA, j]
+        on = ax > 0
+        w[W_ON, j] = 1.0 if on else 0.0
+        w[W_REST, j] = -ck[C_MEMORY] * w[W_RB, j] if (on and ax == ra) else 0.0
+        w[W_Q, j] = w[W_ANG, j] if on else 0.0
         # the x component of the flat-sheet axis: (1, 1, 0)/√2, (−1, 1, 0)/√2, (1, 0, 0)
-        a_flat = ax[j] if on[j] else ra[j]
-        omx[j] = 0.0 if a_flat == 0 else (1.0 / math.sqrt(2.0) if a_flat == 1 else
-                                          (-1.0 / math.sqrt(2.0) if a_flat == 2 else 1.0))
-        bends[j] = rb[j]
-    d1 = np.empty(3)
-    d2 = np.empty(3)
+        a_flat = ax if on else ra
+        w[W_OMX, j] = 0.0 if a_flat == 0 else (_SQRT_HALF if a_flat == 1 else (-_SQRT_HALF if a_flat == 2 else 1.0))
+        w[W_BENDS, j] = w[W_RB, j]
+    outs = (o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
     if mode_tension:
         f = cmd
-        res, it, L = _tension_row(on, omx, bends, rest, q, f, k, a, h, tol, max_iter, channel, d1, d2)
-        _put(e, q, f, L, res, 0.0, it, res <= tol, False,
-             o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+        res, it, L = _tension_row(w, W_Q, f, k, a, h, tol, max_iter, channel)
+        _put(e, w, W_Q, f, L, res, 0.0, it, res <= tol, False, *outs)
         o_slack[e] = f == 0.0
         return
     fm = ck[C_FMAX]
     Lf = _FLAT_SPANS * a - cmd
-    L_rest = _length(bends, rest, omx, a, h, channel)
-    _put(e, rest, 0.0, L_rest, 0.0, 0.0, 0, True, False,
-         o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+    L_rest = _length(w, W_REST, a, h, channel)
+    _put(e, w, W_REST, 0.0, L_rest, 0.0, 0.0, 0, True, False, *outs)
     slack = L_rest <= Lf + length_tol
     o_slack[e] = slack
     if slack:
         return
-    if not (on[0] or on[1] or on[2]):  # all solid and the tendon is taut: the actuator stalls at once
+    if w[W_ON, 0] + w[W_ON, 1] + w[W_ON, 2] == 0.0:  # all solid and the tendon is taut: the actuator stalls
         o_tension[e] = fm
         o_sat[e] = True
         o_lres[e] = L_rest - Lf
         return
     t0 = tension0 if tension0 > 0.0 else np.nan
     known = math.isfinite(t0)
-    qs = np.empty(3)
     before = known and t0 >= fm  # stalled before: still short?
     if not channel:
         # beyond the tendon's geometric reach (every melted crease at its shortest span)
         L_reach = _RIGID_SPANS * a
         for j in range(3):
-            if on[j]:
-                L_reach += math.sqrt(a * a + 2.0 * h * h - 2.0 * h * math.sqrt(h * h + (a * omx[j]) ** 2))
+            if w[W_ON, j] != 0.0:
+                L_reach += math.sqrt(a * a + 2.0 * h * h - 2.0 * h * math.sqrt(h * h + (a * w[W_OMX, j]) ** 2))
             else:
-                L_reach += _crease(bends[j] + q[j], omx[j], a, h, channel)[0]
+                L_reach += _crease(w[W_BENDS, j] + w[W_Q, j], w[W_OMX, j], a, h, channel)[0]
         before = before or Lf < L_reach - length_tol
     if before:
-        qs[:] = q
-        res, it, L = _tension_row(on, omx, bends, rest, qs, fm, k, a, h, tol, 100, channel, d1, d2)
+        for j in range(3):
+            w[W_QS, j] = w[W_Q, j]
+        res, it, L = _tension_row(w, W_QS, fm, k, a, h, tol, 100, channel)
         if L > Lf + length_tol:
-            _put(e, qs, fm, L, res, L - Lf, it, res <= tol, True,
-                 o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+            _put(e, w, W_QS, fm, L, res, L - Lf, it, res <= tol, True, *outs)
             return
-    warm = known and t0 > 0.0 and t0 < fm
-    if warm:
+    if known and t0 > 0.0 and t0 < fm:  # warm
         f = t0
     else:
         # linearisation at the warm start: q = rest − f K⁻¹g, L(q) ≈ L0 + gᵀ(q − q0) = L_free
@@ -340,101 +341,99 @@ def _solve_row(e, mode_tension, channel, ax, ra, rb, angles0, tension0, cmd, ck,
         gk = 0.0
         gdq = 0.0
         for j in range(3):
-            l0, g0, _ = _crease(bends[j] + q[j], omx[j], a, h, channel)
-            g0 = g0 if on[j] else 0.0
+            l0, g0, _ = _crease(w[W_BENDS, j] + w[W_Q, j], w[W_OMX, j], a, h, channel)
+            g0 = g0 if w[W_ON, j] != 0.0 else 0.0
             L0 += l0
             gk += g0 * g0
-            gdq += g0 * (rest[j] - q[j])
+            gdq += g0 * (w[W_REST, j] - w[W_Q, j])
         gk = gk / k
         f_lin = (L0 + gdq - Lf) / gk if gk > 0.0 else fm
         f = min(max(f_lin, 1e-3), fm)
-    qk = np.empty(3)
-    status, fk, rk, lk, itk, Lk = _kkt_row(on, omx, bends, rest, q, f, Lf, k, a, h, tol, length_tol,
-                                           min(max_iter, 15), 1.5 * fm, channel, qk)
+    status, fk, rk, lk, itk, Lk = _kkt_row(w, f, Lf, k, a, h, tol, length_tol, min(max_iter, 15), 1.5 * fm, channel)
     if status > 0:
         if fk <= fm:
-            _put(e, qk, fk, Lk, rk, lk, itk, True, False,
-                 o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+            _put(e, w, W_QK, fk, Lk, rk, lk, itk, True, False, *outs)
             return
         # more than the stall force is needed (or Newton ran off above it)
-        qs[:] = qk
-        res, it, L = _tension_row(on, omx, bends, rest, qs, fm, k, a, h, tol, 100, channel, d1, d2)
+        for j in range(3):
+            w[W_QS, j] = w[W_QK, j]
+        res, it, L = _tension_row(w, W_QS, fm, k, a, h, tol, 100, channel)
         if L > Lf + length_tol:
-            _put(e, qs, fm, L, res, L - Lf, itk + it, res <= tol, True,
-                 o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+            _put(e, w, W_QS, fm, L, res, L - Lf, itk + it, res <= tol, True, *outs)
             return
         f = fk
-    _search_row(e, on, omx, bends, rest, q, f, Lf, fm, k, a, h, tol, length_tol, max_iter, channel,
-                o_angles, o_tension, o_length, o_residual, o_lres, o_iters, o_conv, o_sat)
+    _search_row(e, w, f, Lf, fm, k, a, h, tol, length_tol, max_iter, channel, *outs)
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@numba.njit(cache=True, error_model="numpy")
+def _solve_range(lo, hi, mode_tension, channel, consts, axes, ref_axes, ref_bends, angles, tension, cmd, tol,
+                 length_tol, max_iter, o_angles, o_tension, o_length, o_slack, o_sat, o_conv, o_residual, o_lres,
+                 o_iters):  # pragma: no cover (compiled)
+    per_row = consts.shape[0] == axes.shape[0]
+    w = np.zeros((N_W, 6))
+    wi = np.zeros((2, 3), dtype=np.int64)
+    for e in range(lo, hi):
+        for j in range(3):
+            wi[I_AX, j], wi[I_RA, j] = axes[e, j], ref_axes[e, j]
+            w[W_RB, j], w[W_ANG, j] = ref_bends[e, j], angles[e, j]
+        _solve_row(e, w, wi, mode_tension, channel, tension[e], cmd[e], consts[e] if per_row else consts[0], tol,
+                   length_tol, max_iter, o_angles, o_tension, o_length, o_slack, o_sat, o_conv, o_residual, o_lres,
+                   o_iters)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def solve_rows(mode_tension, channel, consts, axes, ref_axes, ref_bends, angles, tension, cmd, tol, length_tol,
                max_iter, o_angles, o_tension, o_length, o_slack, o_sat, o_conv, o_residual, o_lres,
                o_iters):  # pragma: no cover (compiled)
-    """``fm_lattice._solve_rows`` for every row (``prange``: rows are independent)."""
-    n = axes.shape[0]
-    per_row = consts.shape[0] == n
-    for e in numba.prange(n):
-        ck = consts[e] if per_row else consts[0]
-        _solve_row(e, mode_tension, channel, axes[e], ref_axes[e], ref_bends[e], angles[e], tension[e], cmd[e],
-                   ck, tol, length_tol, max_iter, o_angles, o_tension, o_length, o_slack, o_sat, o_conv,
-                   o_residual, o_lres, o_iters)
+    """``fm_lattice._solve_rows`` for every row (warm starts ``angles``, ``tension``), into the ``o_*``."""
+    _solve_range(0, axes.shape[0], mode_tension, channel, consts, axes, ref_axes, ref_bends, angles, tension, cmd,
+                 tol, length_tol, max_iter, o_angles, o_tension, o_length, o_slack, o_sat, o_conv, o_residual,
+                 o_lres, o_iters)
 
 
 # ----------------------------------------------------------------------------------------------
 # kinematics
 
 @numba.njit(cache=True, error_model="numpy")
-def _shape_row(e, A, th, a, W, W2, U1, U2, levels, unit_grid, unit_frames, verts, frames):  # pragma: no cover
+def _shape_row(e, A, th, a, W, W2, U1, U2, levels, unit_grid, unit_frames, sR, sp, verts,
+               frames):  # pragma: no cover (compiled)
     """``_shape_core`` of row e without eyelets: vertices (21, 3) and frames (4, 4, 4) of the
-    flat-sheet axes ``A`` (3,) at total angles ``th`` (3,)."""
-    Rl = np.empty((4, 3, 3))
-    pl = np.empty((4, 3))
-    R = np.empty((3, 3))
-    p = np.empty(3)
+    flat-sheet axes ``A[e]`` at total angles ``th[e]``; ``sR`` (5, 3, 3) and ``sp`` (5, 3) the
+    workspace (rows 0-3: the prefix products, row 4: the joint's own rotation)."""
     for r in range(3):
         for c in range(3):
-            Rl[0, r, c] = 1.0 if r == c else 0.0
-        pl[0, r] = 0.0
+            sR[0, r, c] = 1.0 if r == c else 0.0
+        sp[0, r] = 0.0
     for i in range(3):
-        ai = A[i]
-        s = math.sin(th[i])
-        c1 = 1.0 - math.cos(th[i])
+        ai = A[e, i]
+        s = math.sin(th[e, i])
+        c1 = 1.0 - math.cos(th[e, i])
         for r in range(3):
             for c in range(3):
-                R[r, c] = (1.0 if r == c else 0.0) + s * W[ai, r, c] + c1 * W2[ai, r, c]
-            p[r] = (s * U1[ai, i, r] + c1 * U2[ai, i, r]) * -a
-        if i == 0:
-            for r in range(3):
-                for c in range(3):
-                    Rl[1, r, c] = R[r, c]
-                pl[1, r] = p[r]
-        else:
-            for r in range(3):
-                acc = 0.0
-                for c in range(3):
-                    # Rl[i] @ R (matmul: sum over the inner index in order)
-                    Rl[i + 1, r, c] = Rl[i, r, 0] * R[0, c] + Rl[i, r, 1] * R[1, c] + Rl[i, r, 2] * R[2, c]
-                    acc += Rl[i, r, c] * p[c]
-                pl[i + 1, r] = acc + pl[i, r]
-    code = A[0] * 16 + A[1] * 4 + A[2]
+                sR[4, r, c] = (1.0 if r == c else 0.0) + s * W[ai, r, c] + c1 * W2[ai, r, c]
+            sp[4, r] = (s * U1[ai, i, r] + c1 * U2[ai, i, r]) * -a
+        for r in range(3):
+            acc = 0.0
+            for c in range(3):
+                # R_{i+1} = R_i R (matmul), p_{i+1} = R_i p + p_i
+                sR[i + 1, r, c] = sR[i, r, 0] * sR[4, 0, c] + sR[i, r, 1] * sR[4, 1, c] + sR[i, r, 2] * sR[4, 2, c]
+                acc += sR[i, r, c] * sp[4, c]
+            sp[i + 1, r] = acc + sp[i, r]
+    code = A[e, 0] * 16 + A[e, 1] * 4 + A[e, 2]
     for v in range(levels.shape[1]):
         lev = levels[code, v]
         x = unit_grid[v, 0] * a
         y = unit_grid[v, 1] * a
         for r in range(3):
-            verts[e, v, r] = Rl[lev, r, 0] * x + Rl[lev, r, 1] * y + pl[lev, r]
+            verts[e, v, r] = sR[lev, r, 0] * x + sR[lev, r, 1] * y + sp[lev, r]
     for j in range(4):
         ox = unit_frames[j, 0] * a
         oy = unit_frames[j, 1] * a
-        for r in range(4):
-            for c in range(4):
-                frames[e, j, r, c] = 0.0
         for r in range(3):
             for c in range(3):
-                frames[e, j, r, c] = Rl[j, r, c]
-            frames[e, j, r, 3] = Rl[j, r, 0] * ox + Rl[j, r, 1] * oy + pl[j, r]
+                frames[e, j, r, c] = sR[j, r, c]
+            frames[e, j, r, 3] = sR[j, r, 0] * ox + sR[j, r, 1] * oy + sp[j, r]
+            frames[e, j, 3, r] = 0.0
         frames[e, j, 3, 3] = 1.0
 
 
@@ -453,24 +452,98 @@ def _combine_row(e, axes, angles, ref_axes, ref_bends, A, theta):  # pragma: no 
     return changed
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@numba.njit(cache=True, error_model="numpy")
 def update_shapes(consts, axes, angles, ref_axes, ref_bends, A, theta, verts, frames, W, W2, U1, U2, levels,
                   unit_grid, unit_frames):  # pragma: no cover (compiled)
     """``AnalyticLatticeBatch._update_shape``: the shapes of the rows whose flat-sheet axes or
     total angles changed (NaN in ``theta`` forces a row)."""
     n = axes.shape[0]
     per_row = consts.shape[0] == n
-    for e in numba.prange(n):
+    sR = np.empty((5, 3, 3))
+    sp = np.empty((5, 3))
+    for e in range(n):
         if _combine_row(e, axes, angles, ref_axes, ref_bends, A, theta):
             a = consts[e, C_A] if per_row else consts[0, C_A]
-            _shape_row(e, A[e], theta[e], a, W, W2, U1, U2, levels, unit_grid, unit_frames, verts, frames)
+            _shape_row(e, A, theta, a, W, W2, U1, U2, levels, unit_grid, unit_frames, sR, sp, verts, frames)
 
 
 # ----------------------------------------------------------------------------------------------
 # the transition
 
 
-@numba.njit(cache=True, error_model="numpy", parallel=True)
+@numba.njit(cache=True, error_model="numpy")
+def _step_range(lo, hi, heaters, cmd, dt, mode_tension, channel, consts, tol, length_tol, max_iter,
+                temperature, melted, axes, angles, ref_axes, ref_bends, tension, command,
+                st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters,
+                displacement, saturated, converged,
+                A, theta, verts, frames, W, W2, U1, U2, levels, unit_grid, unit_frames):  # pragma: no cover
+    """:func:`step_rows` for the rows lo..hi−1 (one workspace for them all)."""
+    per_row = consts.shape[0] == axes.shape[0]
+    w = np.zeros((N_W, 6))
+    wi = np.zeros((2, 3), dtype=np.int64)
+    sR = np.empty((5, 3, 3))
+    sp = np.empty((5, 3))
+    for e in range(lo, hi):
+        ck = consts[e] if per_row else consts[0]
+        # heater zones (``_heater_core``)
+        Ta, Tf = ck[C_T_AMBIENT], ck[C_T_FULL]
+        for z in range(6):
+            target = Ta + heaters[e, z] * (Tf - Ta)
+            tau = ck[C_TAU_HEAT] if target > temperature[e, z] else ck[C_TAU_COOL]
+            T_new = target + (temperature[e, z] - target) * math.exp(-dt / tau)
+            w[W_T, z] = T_new
+            w[W_M, z] = 1.0 if (T_new >= ck[C_T_MELT] or (melted[e, z] and T_new > ck[C_T_SOLIDIFY])) else 0.0
+        # commits (``_solidify_core``) and the new axes (locked segments solid)
+        any_commit = False
+        same_axes = True
+        for j in range(3):
+            raw = (1 if w[W_M, 2 * j] != 0.0 else 0) + (2 if w[W_M, 2 * j + 1] != 0.0 else 0)
+            wi[I_RA, j], w[W_RB, j], w[W_ANG, j] = ref_axes[e, j], ref_bends[e, j], angles[e, j]
+            if axes[e, j] > 0 and raw != axes[e, j]:
+                any_commit = True
+                total = w[W_RB, j] + w[W_ANG, j]
+                if abs(total) >= _BEND_TOL:
+                    wi[I_RA, j], w[W_RB, j] = axes[e, j], total
+                else:
+                    wi[I_RA, j], w[W_RB, j] = 0, 0.0
+                w[W_ANG, j] = 0.0
+            wi[I_AX, j] = 0 if (wi[I_RA, j] > 0 and raw != wi[I_RA, j]) else raw
+            same_axes = same_axes and wi[I_AX, j] == axes[e, j]
+        if same_axes and cmd[e] == command[e] and st_conv[e] and not any_commit:
+            st_iters[e] = 0  # the last solution is the equilibrium
+        else:
+            _solve_row(e, w, wi, mode_tension, channel, tension[e], cmd[e], ck, tol, length_tol, max_iter,
+                       st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters)
+        command[e] = cmd[e]
+        converged[e] = st_conv[e]
+        if st_conv[e]:
+            for z in range(6):
+                temperature[e, z] = w[W_T, z]
+                melted[e, z] = w[W_M, z] != 0.0
+            for j in range(3):
+                axes[e, j], angles[e, j] = wi[I_AX, j], st_angles[e, j]
+                ref_axes[e, j], ref_bends[e, j] = wi[I_RA, j], w[W_RB, j]
+            tension[e] = st_tension[e]
+            displacement[e] = _FLAT_SPANS * ck[C_A] - st_length[e]
+            saturated[e] = st_sat[e]
+        if _combine_row(e, axes, angles, ref_axes, ref_bends, A, theta):
+            _shape_row(e, A, theta, ck[C_A], W, W2, U1, U2, levels, unit_grid, unit_frames, sR, sp, verts, frames)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _bad_inputs(heaters, cmd, mode_tension):  # pragma: no cover (compiled)
+    """``fm_lattice._checked_step_inputs``' value checks: 1 for a heater power outside [0, 1]
+    (or NaN), 2 for a tendon command that is not finite (or < 0 in tension mode), else 0."""
+    for e in range(heaters.shape[0]):
+        for z in range(heaters.shape[1]):
+            if not (heaters[e, z] >= 0.0 and heaters[e, z] <= 1.0):
+                return 1
+        if not math.isfinite(cmd[e]) or (mode_tension and cmd[e] < 0.0):
+            return 2
+    return 0
+
+
+@numba.njit(cache=True, error_model="numpy")
 def step_rows(heaters, cmd, dt, mode_tension, channel, consts, tol, length_tol, max_iter,
               temperature, melted, axes, angles, ref_axes, ref_bends, tension, command,
               st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters,
@@ -482,57 +555,37 @@ def step_rows(heaters, cmd, dt, mode_tension, channel, consts, tol, length_tol, 
     last solve) then the shapes. ``command`` holds the last tendon commands (NaN: solve
     afresh); ``displacement``, ``saturated``, ``converged`` are the backend's queries;
     ``tol``, ``length_tol``, ``max_iter`` those of ``_solve_rows`` (1e-9 N·mm, 1e-8 mm, 60
-    in displacement mode and 100 in tension mode there)."""
+    in displacement mode and 100 in tension mode there). The inputs are checked first, and
+    nothing changes where they are bad: returns :func:`_bad_inputs`' code (0: stepped)."""
+    bad = _bad_inputs(heaters, cmd, mode_tension)
+    if bad:
+        return bad
+    _step_range(0, axes.shape[0], heaters, cmd, dt, mode_tension, channel, consts, tol, length_tol, max_iter,
+                temperature, melted, axes, angles, ref_axes, ref_bends, tension, command,
+                st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters,
+                displacement, saturated, converged, A, theta, verts, frames, W, W2, U1, U2, levels, unit_grid,
+                unit_frames)
+    return 0
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def step_rows_threaded(n_chunks, heaters, cmd, dt, mode_tension, channel, consts, tol, length_tol, max_iter,
+                       temperature, melted, axes, angles, ref_axes, ref_bends, tension, command,
+                       st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters,
+                       displacement, saturated, converged,
+                       A, theta, verts, frames, W, W2, U1, U2, levels, unit_grid, unit_frames):  # pragma: no cover
+    """:func:`step_rows` in ``n_chunks`` chunks of rows run on numba's threads (``prange``: the
+    rows are independent). A parallel launch costs some µs and, on a busy machine, much more:
+    the serial :func:`step_rows` is the default."""
+    bad = _bad_inputs(heaters, cmd, mode_tension)
+    if bad:
+        return bad
     n = axes.shape[0]
-    per_row = consts.shape[0] == n
-    for e in numba.prange(n):
-        ck = consts[e] if per_row else consts[0]
-        # heater zones (``_heater_core``)
-        T_new = np.empty(6)
-        m_new = np.empty(6, dtype=np.bool_)
-        Ta, Tf = ck[C_T_AMBIENT], ck[C_T_FULL]
-        for z in range(6):
-            target = Ta + heaters[e, z] * (Tf - Ta)
-            tau = ck[C_TAU_HEAT] if target > temperature[e, z] else ck[C_TAU_COOL]
-            T_new[z] = target + (temperature[e, z] - target) * math.exp(-dt / tau)
-            m_new[z] = T_new[z] >= ck[C_T_MELT] or (melted[e, z] and T_new[z] > ck[C_T_SOLIDIFY])
-        # commits (``_solidify_core``) and the new axes (locked segments solid)
-        ra = np.empty(3, dtype=np.int64)
-        rb = np.empty(3)
-        ang = np.empty(3)
-        ax = np.empty(3, dtype=np.int64)
-        any_commit = False
-        same_axes = True
-        for j in range(3):
-            raw = (1 if m_new[2 * j] else 0) + 2 * (1 if m_new[2 * j + 1] else 0)
-            ra[j], rb[j], ang[j] = ref_axes[e, j], ref_bends[e, j], angles[e, j]
-            if axes[e, j] > 0 and raw != axes[e, j]:
-                any_commit = True
-                total = rb[j] + ang[j]
-                if abs(total) >= _BEND_TOL:
-                    ra[j], rb[j] = axes[e, j], total
-                else:
-                    ra[j], rb[j] = 0, 0.0
-                ang[j] = 0.0
-            ax[j] = 0 if (ra[j] > 0 and raw != ra[j]) else raw
-            same_axes = same_axes and ax[j] == axes[e, j]
-        if same_axes and cmd[e] == command[e] and st_conv[e] and not any_commit:
-            st_iters[e] = 0  # the last solution is the equilibrium
-        else:
-            _solve_row(e, mode_tension, channel, ax, ra, rb, ang, tension[e], cmd[e], ck, tol, length_tol,
-                       max_iter, st_angles, st_tension, st_length, st_slack, st_sat, st_conv,
-                       st_residual, st_lres, st_iters)
-        command[e] = cmd[e]
-        converged[e] = st_conv[e]
-        if st_conv[e]:
-            for z in range(6):
-                temperature[e, z] = T_new[z]
-                melted[e, z] = m_new[z]
-            for j in range(3):
-                axes[e, j], angles[e, j] = ax[j], st_angles[e, j]
-                ref_axes[e, j], ref_bends[e, j] = ra[j], rb[j]
-            tension[e] = st_tension[e]
-            displacement[e] = _FLAT_SPANS * ck[C_A] - st_length[e]
-            saturated[e] = st_sat[e]
-        if _combine_row(e, axes, angles, ref_axes, ref_bends, A, theta):
-            _shape_row(e, A[e], theta[e], ck[C_A], W, W2, U1, U2, levels, unit_grid, unit_frames, verts, frames)
+    size = (n + n_chunks - 1) // n_chunks
+    for c in numba.prange(n_chunks):
+        _step_range(c * size, min(n, (c + 1) * size), heaters, cmd, dt, mode_tension, channel, consts, tol,
+                    length_tol, max_iter, temperature, melted, axes, angles, ref_axes, ref_bends, tension, command,
+                    st_angles, st_tension, st_length, st_slack, st_sat, st_conv, st_residual, st_lres, st_iters,
+                    displacement, saturated, converged, A, theta, verts, frames, W, W2, U1, U2, levels, unit_grid,
+                    unit_frames)
+    return 0

@@ -1697,21 +1697,32 @@ def step_batch(
     return _step_core(state, u, cmd, dt, params, mode, engine)
 
 
-def _checked_step_inputs(B: int, heater_power, tendon, dt: float, mode: str) -> tuple[np.ndarray, np.ndarray]:
-    """The heater powers (B, 6) and tendon commands (B,) of :func:`step_batch`, checked."""
+def _checked_step_inputs(B: int, heater_power, tendon, dt: float, mode: str, *, values: bool = True
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """The heater powers (B, 6) and tendon commands (B,) of :func:`step_batch`, checked
+    (``values=False``: the types and shapes only; the caller checks the values, as the numba
+    kernel does, with :func:`_bad_step_inputs` for the message)."""
     if mode not in ("displacement", "tension"):
         raise ValueError(f"mode = {mode!r} must be 'displacement' or 'tension'")
     u = np.asarray(heater_power, dtype=float)
     cmd = np.asarray(tendon, dtype=float).reshape(-1)
     if u.shape != (B, N_HEATERS) or cmd.shape != (B,):
         raise ValueError(f"heater_power must have shape ({B}, 6) and tendon ({B},); got {u.shape}, {cmd.shape}")
-    if not np.all((u >= 0.0) & (u <= 1.0)):
-        raise ValueError(f"power must lie in [0, 1] (fraction of full heater power); got {heater_power!r}")
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt = {dt!r} must be > 0 (s)")
-    if not np.all(np.isfinite(cmd)) or (mode == "tension" and np.any(cmd < 0.0)):
-        raise ValueError(f"tendon = {tendon!r} must be finite (and >= 0 N in tension mode)")
+    if values:
+        if not ((u >= 0.0) & (u <= 1.0)).all():
+            _bad_step_inputs(1, heater_power, tendon)
+        if not np.isfinite(cmd).all() or (mode == "tension" and (cmd < 0.0).any()):
+            _bad_step_inputs(2, heater_power, tendon)
     return u, cmd
+
+
+def _bad_step_inputs(code: int, heater_power, tendon) -> None:
+    """The ``ValueError`` of a failed value check of :func:`_checked_step_inputs` (1: power, 2: tendon)."""
+    if code == 1:
+        raise ValueError(f"power must lie in [0, 1] (fraction of full heater power); got {heater_power!r}")
+    raise ValueError(f"tendon = {tendon!r} must be finite (and >= 0 N in tension mode)")
 
 
 def _step_core(state: LatticeBatchState, u: np.ndarray, cmd: np.ndarray, dt: float, params: LatticeParams,
