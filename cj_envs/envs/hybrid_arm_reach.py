@@ -158,7 +158,7 @@ from cj_envs.envs.base import CJEnv
 from cj_envs.envs.vector import CJVectorEnv
 from cj_envs.evaluation import EvalProtocol
 from cj_envs.models._params import stack_params
-from cj_envs.models.hybrid_arm import ENGINES, HybridArmParams, solve_statics_batch, transmitted_tension
+from cj_envs.models.hybrid_arm import ENGINES, HybridArmParams, _cross, solve_statics_batch, transmitted_tension
 
 __all__ = ["HybridArmReachEnv", "HybridArmReachGoalEnv", "HybridArmReachVectorEnv", "HybridArmReachGoalVectorEnv"]
 
@@ -168,7 +168,7 @@ _MAX_TARGET_TRIES = 20
 
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3), degrees (atan2 form: accurate near 0 and 180°)."""
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    cross = np.linalg.norm(_cross(a, b), axis=-1)  # (np.cross costs ~10 µs a call on small arrays)
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
 
 
@@ -452,6 +452,8 @@ class HybridArmReachEnv(CJEnv):
         be = self.backend
         info = self._task_info(obs, arm, target, target_approach, np.array([be.converged()]),
                                np.array([be.residual()]), clipped)
+        if hasattr(be, "out_of_range"):  # a learned backend: outside its training ranges
+            info["learned_out_of_range"] = np.array([be.out_of_range()])
         return _row(obs, 0), _row(info, 0)
 
     def _obs(self) -> Any:
@@ -946,12 +948,16 @@ class HybridArmReachVectorEnv(CJVectorEnv):
     def _setup(self) -> None:
         t = self.template
         be = t.backend
-        if not isinstance(be, AnalyticHybridArmBackend):
-            raise ValueError(f"{type(self).__name__} batches the analytic backend only, got {type(be).__name__}")
-        self._solver = {"gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter,
-                        "kinematics": be.kinematics, "engine": be.engine}
+        #: the learned backend's batch (one forward pass for all envs a step), or None
+        self._learned = be.batch if getattr(be, "name", None) == "learned" else None
+        if self._learned is None and not isinstance(be, AnalyticHybridArmBackend):
+            raise ValueError(f"{type(self).__name__} batches the analytic and learned backends only, got "
+                             f"{type(be).__name__}")
+        self._solver = {} if self._learned is not None else {
+            "gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter,
+            "kinematics": be.kinematics, "engine": be.engine}
         #: the Cosserat solver is warm-started from the previous shape (disk frames), as the backend does
-        self._cosserat = be.kinematics == "cosserat"
+        self._cosserat = self._learned is None and be.kinematics == "cosserat"
         p = t.nominal_params
         N, n, m = self.num_envs, p.n_units, p.n_shafts
         self._markers = list(t.marker_disks)
@@ -970,8 +976,9 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         self.target_commands = np.full((N, m + 3), np.nan)
         self._curvatures = np.zeros((N, n, 2))
         self._frames = np.tile(np.eye(4), (N, n + 1, 1, 1))
-        k = (6 if self._cosserat else 2) * n
+        k = 0 if self._learned is not None else (6 if self._cosserat else 2) * n
         self._inverse_jacobian = np.full((N, k, k), np.nan)
+        self._out_of_range = np.zeros(N, dtype=bool)
         self._arm = {"tip": np.zeros((N, 3)), "approach": np.zeros((N, 3)),
                      "markers": np.zeros((N, len(self._markers), 3))}
         self._converged = np.ones(N, dtype=bool)
@@ -980,6 +987,8 @@ class HybridArmReachVectorEnv(CJVectorEnv):
     # --- physics ------------------------------------------------------------------------
     def _solve(self, commands: np.ndarray, params: HybridArmParams, guess: Any = None, inverse_jacobian: Any = None):
         """Equilibria of set points (B, m + 3) under (batched) params; cold when no guess."""
+        if self._learned is not None:
+            return self._learned.solve(commands, params)
         m = self.template.nominal_params.n_shafts
         wrist = np.zeros((len(commands), 3))
         wrist[:, :2] = commands[:, m:m + 2]
@@ -995,6 +1004,8 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         (converged, residual) of every row."""
         self._converged[rows] = sol.converged
         self._residual[rows] = sol.residual
+        if self._learned is not None:
+            self._out_of_range[rows] = sol.out_of_range
         if len(rows) == self.num_envs and keep.all():  # the usual step: adopt the new arrays, no copies
             self._curvatures, self._inverse_jacobian = sol.curvatures, sol.inverse_jacobian
             self._frames = sol.disk_frames
@@ -1071,6 +1082,8 @@ class HybridArmReachVectorEnv(CJVectorEnv):
         target, target_approach = self._target[rows], self._target_approach[rows]
         obs, clipped = t._observe(arm, target, target_approach, self._command[rows])
         info = t._task_info(obs, arm, target, target_approach, self._converged[rows], self._residual[rows], clipped)
+        if self._learned is not None:
+            info["learned_out_of_range"] = self._out_of_range[rows].copy()
         return obs, info
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray) -> tuple[Any, np.ndarray, np.ndarray, dict]:

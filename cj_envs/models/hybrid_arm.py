@@ -103,25 +103,42 @@ finite-difference Jacobian (all columns in one batched residual call) is inverte
 damped by a backtracking line search. A problem left unconverged gets MINPACK's hybrid method
 on its own; non-convergence is reported (``converged``, ``residual``), never hidden, never NaN.
 
-Cost (``scripts/bench_vector_hybrid_arm.py``; warm-started steps of an env-like walk, two equal
-segments; one shared 2-core machine under load, so read the ratios):
+Two engines run this solve (``engine=`` of :func:`solve_statics` and :func:`solve_statics_batch`,
+the envs' ``backend_kwargs={"engine": ...}``, whose default ``"auto"`` takes numba when it is
+installed): ``"numpy"``, the reference written here, and ``"numba"``
+(:mod:`cj_envs.models._hybrid_arm_kernels`, the ``fast`` extra), the same residual and the same
+iteration compiled, one problem at a time, a batch of :data:`PARALLEL_MIN_BATCH` or more split
+over ``NUMBA_NUM_THREADS`` threads; MINPACK's fallback stays numpy. They agree to rounding
+(1e-12 mm here, the same iteration counts: ``tests/test_hybrid_arm_numba.py``). Compiling the
+kernel takes 25-45 s once (on these shared cores), then loads from numba's cache in ~1-3 s.
 
-======  =================  ===================  =========================
-disks   1 problem (ms)     batch of 1024 (ms)   per problem in batch (µs)
-======  =================  ===================  =========================
-5       0.95               9.8                  9.6
-10      0.82               15.4                 15.1
-20      0.84               45.4                 44.3
-30      0.89               119.7                116.9
-40      0.94               200.2                195.5
-======  =================  ===================  =========================
+Cost (``python scripts/bench_hybrid_arm.py scaling``: warm-started steps of an env-like walk, two
+equal segments, no gravity, tensions scaled by 10 / disks so that every arm bends about as far;
+medians of 3 × 1 s; "1 problem" through :func:`solve_statics_batch`; the numba batch on 2
+threads; one shared 2-core machine under heavy load (Pendulum-v1 stepped at a quarter of its
+quiet rate), so read the ratios):
 
-(no gravity; tensions scaled by 10 / disks so that every arm bends about as far.) One problem
-costs about the same at any size: numpy's per-call overhead. In a batch the cost per problem
-grows like n^1.8, not n: the dense 2n × 2n inverse Jacobian (its matrix-vector products and
-rank-one Broyden updates, O(n²) per iteration) outgrows the residual (O(n), one chain).
-With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where warm-started
-steps stop converging and fall back, which costs ~25× more.
+======  ==========  ===================  ==================  ==========  ==================  ==================
+disks   numpy: 1    numpy: batch of      numpy: per problem  numba: 1    numba: batch of     numba: per problem
+        (ms)        1024 (ms)            in batch (µs)       (ms)        1024 (ms)           in batch (µs)
+======  ==========  ===================  ==================  ==========  ==================  ==================
+5       1.02        34.9                 34.1                0.072       14.1                13.7
+10      1.04        60.6                 59.2                0.077       25.1                24.5
+20      0.94        93.9                 91.7                0.086       44.7                43.7
+30      1.01        215                  210                 0.105       130                 127
+40      1.13        543                  531                 0.133       328                 320
+======  ==========  ===================  ==================  ==========  ==================  ==================
+
+One numpy problem costs about the same at any size: numpy's per-call overhead (~150 small array
+operations per residual, 4-5 residuals per solve), which the compiled kernel removes (14× at 10
+disks; the envs' single step takes :func:`solve_statics`' own lean path, ~25 µs of which ~10 µs
+kernel). Per problem in a batch the cost grows faster than n, n^1.5 here (numba: ×23 from 5 to
+40 disks, while the iterations per solve fall from 3.0 to 1.9): every iteration's step and
+rank-one Broyden update work on the dense 2n × 2n inverse-Jacobian estimate, O(n²) per
+iteration against O(n) for the residual (one chain), and a batch of those estimates (52 MB at
+40 disks for 1024 problems, 3.3 MB at 10) outgrows the caches, so the large batches wait on
+memory too. With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where
+warm-started steps stop converging and fall back, which costs ~25× more.
 
 Bending and torsion: ``kinematics="cosserat"``
 ------------------------------------------------
