@@ -72,7 +72,8 @@ def _no_analytic_kwargs(system: str, given: dict[str, Any], allowed: dict[str, A
             raise ValueError(f"backend 'learned' of {system!r} does not take backend_kwargs[{key!r}]; it takes "
                              f"'checkpoint', 'inference', 'threads' (and {sorted(allowed)} at their trained values)")
         ok = allowed[key]
-        if not (value is ok or value == ok):
+        same = value is None if ok is None else (not isinstance(value, np.ndarray) and value == ok)
+        if not same:
             raise ValueError(f"backend 'learned' of {system!r} was trained with {key}={ok!r}, got {value!r}; use "
                              f"backend='analytic' for it")
 
@@ -92,6 +93,8 @@ class LearnedArmSolution:
     converged: np.ndarray  # (B,) True
     residual: np.ndarray  # (B,) 0
     out_of_range: np.ndarray  # (B,) bool
+    curvatures: np.ndarray  # (B, n, 2) zeros: no solver to warm-start
+    inverse_jacobian: np.ndarray  # (B, 0, 0): none
 
     @property
     def disk_positions(self) -> np.ndarray:
@@ -132,7 +135,9 @@ class LearnedArmBatch:
         y = self.estimator.predict(self.spec.features(act, values))
         frames = disk_frames(y, params, c[:, m + 2])
         tip = wrist_kinematics(frames[:, -1], self.nominal, c[:, m], c[:, m + 1], 0.0)["tip_frame"]
-        return LearnedArmSolution(frames, tip, np.ones(B, dtype=bool), np.zeros(B), out)
+        n = frames.shape[1] - 1
+        return LearnedArmSolution(frames, tip, np.ones(B, dtype=bool), np.zeros(B), out, np.zeros((B, n, 2)),
+                                  np.empty((B, 0, 0)))
 
 
 def _rotation_log(R: np.ndarray) -> np.ndarray:
