@@ -79,6 +79,7 @@ def test_rest_state_matches_the_ceis_chain(pulls):
     np.testing.assert_allclose(be.segment_tensions(), an.segment_tension, rtol=0.01, atol=1e-9)
     np.testing.assert_allclose(be.bending_angles(), an.bending_angles, atol=0.01)
     np.testing.assert_allclose(be.wire_pulls(), f)
+    np.testing.assert_allclose(be.wire_shortening(), an.wire_shortening, rtol=0.02, atol=0.02)  # mm drawn in
     assert be.backbone().shape == an.backbone.shape
     np.testing.assert_allclose(be.backbone()[-1], be.tip_position())
 

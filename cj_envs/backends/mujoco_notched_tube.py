@@ -119,10 +119,10 @@ class _TubeSim:
         self.base_distal = m.site("base_distal").id
         self.ring_proximal = np.array([m.site(f"ring{i}_proximal").id for i in range(n, 0, -1)])
         self.ring_distal = np.array([m.site(f"ring{i}_distal").id for i in range(n, 0, -1)])
-        self.wire_tendons = np.array([m.tendon(f"wire_{name}").id for name in names])
+        self.gap_tendons = np.where(self.crosses, m.actuator_trnid[np.maximum(self.motor, 0), 0], 0)  # (W, n)
         self.stiffness = m.jnt_stiffness[self.hinges[0, 0]]
         mujoco.mj_forward(m, self.data)
-        self.rest_wire_lengths = self.data.ten_length[self.wire_tendons].copy()
+        self.rest_gap_lengths = self.data.ten_length[self.gap_tendons].copy()
 
     def set_modulus(self, params: NotchedTubeParams) -> None:
         """New hinge stiffnesses (and the armature and damping that scale with them) as model fields."""
@@ -301,7 +301,8 @@ class MujocoNotchedTubeBackend:
     def wire_shortening(self) -> np.ndarray:
         """How much shorter each wire's path is than in the straight tube (W,) mm."""
         sim = self.sim
-        return (sim.rest_wire_lengths - sim.data.ten_length[sim.wire_tendons]) / _MM
+        gaps = np.where(sim.crosses, sim.rest_gap_lengths - sim.data.ten_length[sim.gap_tendons], 0.0)
+        return gaps.sum(axis=1) / _MM
 
     def converged(self) -> bool:
         return self._converged

@@ -27,14 +27,14 @@ the base (= world) frame: −y by default, the tube held horizontally.
 
 Wires: the four wires (angles ``wire_angles`` at radius ``wire_radius``, anchored in
 ``wire_anchor_rings``) run through holes in both faces of every ring and in the base tube's
-distal face. Two kinds of spatial tendons:
-
-* ``wire_{name}`` (visual and geometric): the whole path from the base tube's face to the
-  anchor ring, through every hole site; no force (its length gives the wire drawn in);
-* ``wire_{name}_gap{i}`` (hidden, tendon group 3): the straight piece across the gap of beam i,
-  from the hole in the distal face of ring i+1 (the base tube for i = n) to the hole in the
-  proximal face of ring i, each driven by a tendon motor ``tension_{name}_gap{i}`` (ctrl = the
-  segment's tension in N, gear −1: a positive force would lengthen it).
+distal face. Each wire is a spatial tendon per gap, ``wire_{name}_gap{i}``: the straight
+piece across the gap of beam i, from the hole in the distal face of ring i+1 (the base tube for
+i = n) to the hole in the proximal face of ring i, driven by a tendon motor
+``tension_{name}_gap{i}`` (ctrl = the segment's tension in N, gear −1: a positive force would
+lengthen it). Inside a ring the wire runs straight along it, of constant length and hidden in its
+wall, so the gaps are all that is drawn and all that changes length (their sum gives the wire
+drawn in). A whole-wire tendon through every hole, for the pictures, cost two thirds of
+``mj_tendon``'s 42 µs per step (measured) and was dropped.
 
 Why one motor per gap and not a tendon ``frictionloss``: with Coulomb friction at the holes the
 tension differs from gap to gap (eq. 8 multiplies it by a ratio at every hole edge) and depends
@@ -239,14 +239,12 @@ def notched_tube_mjcf(
 
     # the path of each wire (site names, base to anchor) and its gap segments
     # (beam i, the hole in ring i+1's distal face, the hole in ring i's proximal face)
-    path: dict[str, list[str]] = {w: [f"{w}_base"] for w in names}
     gaps: dict[str, list[tuple[int, str, str]]] = {w: [] for w in names}
     previous_hole = {w: f"{w}_base" for w in names}
 
     def hole_site(w: str, x: float, y: float, z: float, face: str, ring: int) -> None:
         site = f"{w}_ring{ring}_{face}"
         add(f'<site name="{site}" pos="{_v(x, y, z)}" size="{0.25 * _MM:g}" rgba="0.9 0.6 0.1 1"/>')
-        path[w].append(site)
 
     for i in range(n, 0, -1):  # beam i, proximal first
         odd = i % 2 == 1
@@ -302,10 +300,8 @@ def notched_tube_mjcf(
                   'rgba="0.2 0.2 0.2 1"/>' for w, (x, y) in zip(names, holes, strict=True)]
     tendons, actuators = [], []
     for w in names:
-        sites = "".join(f'<site site="{s}"/>' for s in path[w])
-        tendons.append(f'    <spatial name="wire_{w}" width="{0.15 * _MM:g}" rgba="0.1 0.3 0.9 1">{sites}</spatial>')
         for i, a, b in gaps[w]:
-            tendons.append(f'    <spatial name="wire_{w}_gap{i}" group="3" width="{0.1 * _MM:g}">'
+            tendons.append(f'    <spatial name="wire_{w}_gap{i}" width="{0.15 * _MM:g}" rgba="0.1 0.3 0.9 1">'
                            f'<site site="{a}"/><site site="{b}"/></spatial>')
             actuators.append(f'    <motor name="tension_{w}_gap{i}" tendon="wire_{w}_gap{i}" gear="-1" '
                              'ctrllimited="false"/>')
@@ -317,7 +313,7 @@ def notched_tube_mjcf(
     if c.gravity[1] > 0:
         up = -up
     cameras = [
-        _camera("side", centre + 2.6 * reach * _unit(np.array([1.0, 0.0, 0.12]) + 0.5 * up), centre, up, 45),
+        _camera("side", centre + 1.9 * reach * _unit(np.array([1.0, 0.0, 0.12]) + 0.5 * up), centre, up, 45),
         _camera("front", np.array([0.0, 0.0, length + 1.6 * reach]) + 0.1 * reach * up,
                 np.array([0.0, 0.0, length]), up, 50),
         _camera("top", centre + 2.2 * reach * up + np.array([0.0, 0.0, 1e-6]), centre,
