@@ -24,7 +24,9 @@ from cj_envs.backends.hybrid_arm import Actuation
 from cj_envs.backends.mujoco_hybrid_arm import MujocoHybridArmBackend
 from cj_envs.models.hybrid_arm import HybridArmParams, solve_statics, transmitted_tension
 
-CHAINS = [("elastic", 1), ("elastic", 2), ("rigid", 1), ("rigid", 2), ("rigid", 4)]
+#: (torsion, links per unit, chord correction); the uncorrected row shows what the correction buys
+CHAINS = [("elastic", 1, True), ("elastic", 2, True), ("rigid", 1, False), ("rigid", 1, True), ("rigid", 2, True),
+          ("rigid", 4, True)]
 
 
 def cases(n: int, seed: int):
@@ -45,10 +47,11 @@ def cross_validate(n: int, seed: int) -> None:
             refs[kin].append(solve_statics(transmitted_tension(act.tensions, p), p, insertion=act.insertion,
                                            wrist=act.wrist, kinematics=kin))
     print(f"{n} actuations, gravity on, payload 0-200 g; % of {length:.0f} mm")
-    print("| chain (torsion, links/unit) | vs | tip median | tip p95 | tip max | disks p95 | unsettled | ms/solve |")
+    print("| chain (torsion, links/unit, chord corr.) | vs | tip median | tip p95 | tip max | disks p95 | unsettled "
+          "| ms/solve |")
     print("|---|---|---|---|---|---|---|---|")
-    for torsion, k in CHAINS:
-        be = MujocoHybridArmBackend(p0, torsion=torsion, links_per_unit=k)
+    for torsion, k, corrected in CHAINS:
+        be = MujocoHybridArmBackend(p0, torsion=torsion, links_per_unit=k, chord_correction=corrected)
         states, t0 = [], time.perf_counter()
         for act, payload in todo:
             be.set_params(dataclasses.replace(p0, payload_mass=payload))
@@ -61,9 +64,10 @@ def cross_validate(n: int, seed: int) -> None:
             disk = np.array([np.max(np.linalg.norm(s.disk_frames[:, :3, 3] - r.disk_frames[:, :3, 3], axis=-1))
                              for s, r in ok])
             q = [np.median(tip), np.percentile(tip, 95), tip.max()]
-            print(f"| {torsion}, {k} | {kin} ({len(ok)}) | " + " | ".join(f"{v:.2f} mm ({100 * v / length:.2f} %)"
-                                                                        for v in q)
-                  + f" | {np.percentile(disk, 95):.2f} mm | {unsettled} | {ms:.1f} |")
+            cells = " | ".join(f"{v:.2f} mm ({100 * v / length:.2f} %)" for v in q)
+            label = f"{torsion}, {k}, {'yes' if corrected else 'no'}"
+            print(f"| {label} | {kin} ({len(ok)}) | {cells} | {np.percentile(disk, 95):.2f} mm | {unsettled} "
+                  f"| {ms:.1f} |")
 
 
 def steps_per_second(make, steps: int = 300) -> float:
@@ -86,7 +90,7 @@ def speed() -> None:
     rows = {
         "Reacher-v5": lambda: gym.make("Reacher-v5"),
         "HybridArmReach-v0 mujoco (quasi-static)": lambda: gym.make("cj_envs/HybridArmReach-v0", backend="mujoco"),
-        "HybridArmReach-v0 mujoco (dynamic, 0.02 s/step)": lambda: gym.make(
+        "HybridArmReach-v0 mujoco (dynamic, 0.02 s/step of 4 ms steps)": lambda: gym.make(
             "cj_envs/HybridArmReach-v0", backend="mujoco", backend_kwargs={"dynamic": True}),
         "HybridArmReach-v0 analytic": lambda: gym.make("cj_envs/HybridArmReach-v0"),
     }

@@ -31,18 +31,54 @@ step): the step ends at the cap with ``settled`` False and its state is accepted
 
 Dynamic (``backend_kwargs={"dynamic": True}``): the model's real masses and gravity, a
 frequency cap and a light damping (see the generator's docstring); a control step advances
-``control_dt`` (default 0.02 s) of simulated time at the new set point -- no settle, so the
+``control_dt`` (default 0.02 s, 5 steps of 4 ms) of simulated time at the new set point -- no settle, so the
 arm sways after every change of tension and under gravity, and the contact forces of the port
 scene are the instantaneous ones. ``reset`` and ``equilibrium`` still give rest states (a
 quasi-static twin of the same params, whose rest ``qpos`` the dynamic model starts from).
 
 ``backend_kwargs``: ``gravity`` (True), ``tip_load`` (None: a force (3,) N, or force and couple
 (6,) N / N·mm, world frame, at the jaw tip; ``params.payload_mass`` adds its weight there),
-``links_per_unit`` (1), ``torsion`` (``"elastic"``, the Cosserat rod's GJ; ``"rigid"``, the PCC
-model's), ``dynamic`` (False), ``control_dt`` (s, dynamic only), ``settle_tol``,
+``links_per_unit`` (1), ``chord_correction`` (True), ``torsion`` (``"elastic"``, the Cosserat
+rod's GJ; ``"rigid"``, the PCC model's), ``dynamic`` (False), ``control_dt`` (s, dynamic only), ``settle_tol``,
 ``max_settle_steps``, and the generator's ``timestep``, ``omega``, ``damping_ratio``,
 ``mass_scale``, ``wrist_kp``, ``insertion_kp``, ``scene``
 (:func:`~cj_envs.models.mjcf.hybrid_arm.hybrid_arm_mjcf`).
+
+Chord correction (``chord_correction``, default True). A rigid link chain bends like the rod but
+shortens differently: between two disks a shaft's straight chord over k links at the joints'
+angles θ/k is shorter than over the arc by ℓθ²/(12k²) (checked numerically to 1e-5), so every
+tension passing a unit softens it by T·ℓ/(6k) per joint: with one link per unit and 6 × 15 N,
+the uncorrected chain sagged up to 146 mm off the PCC tip (median 14 % of the length, table
+below). The backend adds ΣT·ℓ/(6k) to each joint's bending stiffness from the tensions it
+applies (the twist hinge keeping the joint's h/GJ, armature and damping following), which
+cancels the error to second order in θ.
+
+Cross-validation (``scripts/bench_mujoco_hybrid_arm.py``, seed 0): 200 rest states from the
+straight arm, motor tensions 2-50 N, pitch ±90°, roll ±180°, insertion 0-60 mm, gravity on and a
+payload of 0-200 g at the jaw tip; tip difference in % of the 143 mm arm (backbone + wrist),
+median / p95 / max (PCC: the 197 of 200 its solver converged on)::
+
+    chain (torsion, links/unit)   vs Cosserat           vs PCC               ms/solve
+    elastic, 1 (default)          0.45 / 0.57 / 0.72    2.31 / 16.3 / 31.6   17.5
+    elastic, 2                    0.27 / 0.44 / 0.78    2.32 / 16.5 / 31.9   25.0
+    rigid, 1, no chord correction 13.1 / 29.3 / 97.4    13.9 / 29.7 / 102    14.0
+    rigid, 1                      2.82 / 17.5 / 32.5    0.44 / 1.40 / 1.83    9.1
+    rigid, 2                      2.43 / 16.7 / 32.0    0.08 / 0.18 / 0.22   11.2
+    rigid, 4                      2.28 / 16.5 / 31.9    0.23 / 0.31 / 0.50   20.8
+
+Each chain agrees with the analytic model of its own physics: elastic torsion with the
+Cosserat rod (aims met: median ≤ 1 %, p95 ≤ 3 %), rigid torsion with PCC. Where MuJoCo and the
+paper's PCC model disagree (up to 32 % of the length), the PCC model is the wrong one: the
+payload hangs off a sideways bend, its moment twists the backbone and the arm sags further;
+PCC arcs cannot twist (issue 17), the Cosserat rod and the MuJoCo chain, built independently,
+agree on it to 1 mm. The rigid chain's error against PCC falls from 1 to 2 links per unit and
+rises at 4: the finer chain approaches a rod whose curvature varies within a unit, which PCC's
+one arc per unit cannot follow (the within-unit difference of issue 17, ~0.5 mm).
+
+Speed in the same run (2 shared cores, steps/s of ``HybridArmReach-v0``, median of 3 × 300
+random steps): quasi-static 218 (0.028 × Reacher-v5's 7897), dynamic 459 (0.058 ×; aim 0.5 ×
+missed), analytic 1757 (0.22 ×). A dynamic step is 5 MuJoCo steps of ~100 µs (45 DOFs) and
+~0.9 ms of the env's and backend's Python; Reacher-v5's whole step is ~0.13 ms.
 
 set_params: the fields of :data:`FIELD_PARAMS` (moduli, masses, gravity, the guide tubes) are
 written into the compiled model (joint stiffnesses with the armature and damping that scale
@@ -297,7 +333,10 @@ class MujocoHybridArmBackend:
         base = dict(mjcf, links_per_unit=links_per_unit, torsion=torsion, gravity=self.gravity)
         self._options = base
         self._params = params
-        self.sim = _Sim(params, dict(base, quasi_static=True))
+        # with dynamic, the generator's dynamics keys are the live model's; the twin keeps the settle's defaults
+        self._twin_options = {k: v for k, v in base.items()
+                              if not (dynamic and k in ("timestep", "omega", "damping_ratio"))}
+        self.sim = _Sim(params, dict(self._twin_options, quasi_static=True))
         #: the real-time model (dynamic only); ``sim`` is then its quasi-static twin for rest states
         self.live = _Sim(params, dict(base, quasi_static=False)) if dynamic else self.sim
         self.sim_steps = int(round(self.control_dt / self.live.model.opt.timestep)) if dynamic else 0
@@ -339,7 +378,7 @@ class MujocoHybridArmBackend:
             for s in sims:
                 s.set_fields(params)
         else:
-            self.sim = _Sim(params, dict(self._options, quasi_static=True))
+            self.sim = _Sim(params, dict(self._twin_options, quasi_static=True))
             self.live = _Sim(params, dict(self._options, quasi_static=False)) if self.dynamic else self.sim
         self._params = params
         self._close_renderer()
@@ -350,7 +389,10 @@ class MujocoHybridArmBackend:
         tensions = np.asarray(actuation.tensions, dtype=float)
         if tensions.shape != (p.n_shafts,) or not np.all(np.isfinite(tensions)) or np.any(tensions < 0):
             raise ValueError(f"actuation tensions must be {p.n_shafts} finite values >= 0 (N), got {tensions!r}")
-        p.check_wrist(actuation.pitch, actuation.roll, actuation.grip)
+        pitch, roll, grip = float(actuation.pitch), float(actuation.roll), float(actuation.grip)
+        if not (abs(pitch) <= p.pitch_limit + 1e-12 and abs(roll) <= p.roll_limit + 1e-12
+                and -1e-12 <= grip <= p.grip_max + 1e-12):
+            p.check_wrist(pitch, roll, grip)  # names the coordinate (and catches NaN)
         if not (0.0 <= actuation.insertion <= p.insertion_max + 1e-9):
             raise ValueError(f"insertion = {actuation.insertion!r} mm is outside [0, {p.insertion_max}]")
         d = sim.data

@@ -70,7 +70,8 @@ Dynamics. Two uses, chosen by ``quasi_static``:
 * dynamic (``quasi_static=False``, the envs' ``dynamic=True``): real masses and gravity; an
   armature a = k/ω² with ω = ``omega`` (default there 400 rad/s) caps the frequency of the
   stiff small-link modes (the arm's first modes, a few Hz, keep their real inertia: the
-  armature adds < 1 % to it) so a 2 ms ``timestep`` is stable, and a stiffness-proportional
+  armature adds < 1 % to it) so a 4 ms ``timestep`` is stable (the tip's sway after 300 random
+  steps: std 9.49 mm at 4 ms, 9.38 mm at 2 ms, 9.55 mm at 5 ms), and a stiffness-proportional
   damping c = 2ζk/ω_s (ζ = ``damping_ratio`` 0.05 at ω_s = ``sway_omega`` 27 rad/s, the arm's
   first sway mode, 4.3 Hz measured from the tip's spectrum; material and bearing damping are not
   in the paper) gives a visible sway that decays in about a second; the faster modes are
@@ -274,12 +275,12 @@ def hybrid_arm_mjcf(
     ``"rigid"``; ``gravity`` along −y; ``quasi_static`` the rescaled dynamics for settling
     (``mass_scale``, ``omega`` default 1500 rad/s, ``damping_ratio`` 1.5, ``timestep`` 1 ms) or,
     False, real-time dynamics (``omega`` 400 rad/s, ``damping_ratio`` 0.05 at ``sway_omega``,
-    ``timestep`` 2 ms);
+    ``timestep`` 4 ms);
     ``wrist_kp`` N·m/rad and ``insertion_kp`` N/m the position drives' stiffnesses;
     ``max_tension`` N the shaft motors' control range; ``scene`` a :class:`PortScene`.
     """
     c = arm_chain_constants(params, links_per_unit, torsion)
-    timestep = (1e-3 if quasi_static else 2e-3) if timestep is None else timestep
+    timestep = (1e-3 if quasi_static else 4e-3) if timestep is None else timestep
     omega = (1500.0 if quasi_static else 400.0) if omega is None else omega
     damping_ratio = (1.5 if quasi_static else 0.05) if damping_ratio is None else damping_ratio
     scale = mass_scale if quasi_static else 1.0
