@@ -132,19 +132,33 @@ def test_unconverged_problems_get_the_fallback_and_fail_alike():
 
 
 @needs_numba
-def test_singular_jacobian_gets_the_pseudo_inverse():
+def test_inverse_and_a_singular_jacobian_handed_back_to_numpy():
+    """The kernel's LU inverse equals LAPACK's to rounding; a singular Jacobian is refused (the
+    kernel then restores the problem's start and hands it back) and the numpy engine's iteration
+    and pseudo-inverse take over, giving the numpy engine's answer."""
     K = _kernels()
     rng = np.random.default_rng(6)
     J = rng.normal(size=(6, 6))
-    H = np.empty((6, 6))
-    K._inverse(J, H)
+    H, LU, perm = np.empty((6, 6)), np.empty((6, 6)), np.empty(6, dtype=np.int64)
+    assert K._inverse(J, H, LU, perm)
     np.testing.assert_allclose(H, np.linalg.inv(J), rtol=1e-12, atol=1e-12)
-    J[:, 2] = J[:, 0]  # rank 5
-    K._inverse(J, H)
-    np.testing.assert_allclose(H, np.linalg.pinv(J), rtol=1e-9, atol=1e-9)
+    before = H.copy()
+    J[:, 2] = 0.0  # rank 5: an exact zero pivot
+    assert not K._inverse(J, H, LU, perm)
+    np.testing.assert_array_equal(H, before)
     J[0, 0] = np.nan
-    K._inverse(J, H)
-    assert np.isnan(H).all()
+    assert K._inverse(J, H, LU, perm) and np.isnan(H).all()
+    # the Python half: rows marked handed back (iterations −1) are solved by the numpy engine
+    params, tensions, wrist, insertion, _ = _problems(3, seed=8)
+    ref = ha.solve_statics_batch(tensions, params, wrist=wrist, insertion=insertion, engine="numpy")
+    k = 2 * params.n_units
+    phi, H = np.zeros((3, k)), np.full((3, k, k), np.nan)
+    out = ha._numba_outputs(3, params.n_units)
+    out[0][:], out[1][:] = np.nan, -1
+    ha._fallback_rows(params, tensions, None, True, wrist, insertion, phi, H, ha.DEFAULT_TOL, 50, out)
+    np.testing.assert_allclose(out[3], ref.tip_frame, atol=AGREE)
+    np.testing.assert_array_equal(out[1], ref.iterations)
+    np.testing.assert_allclose(H, ref.inverse_jacobian, rtol=1e-12, atol=1e-12)
 
 
 @needs_numba

@@ -9,8 +9,9 @@ reference in :mod:`cj_envs.models.hybrid_arm`, not a second model: each function
 the name of the numpy code whose formulas it evaluates, in the same order and with the same
 special cases -- ``_arc_coefficients`` (its Taylor series below θ = 0.25 rad),
 ``_PCCStatics.residual`` and ``_external`` (shafts through the chord lengths; weights and tip
-load through the kinematic chain), ``_fd_jacobian``, ``_inverse`` (a singular Jacobian gets its
-pseudo-inverse), ``_newton_step``, ``_broyden_update``, the iteration of ``_newton_batch``
+load through the kinematic chain), ``_fd_jacobian``, ``_inverse`` (LU with partial pivoting,
+written out; a problem whose fresh Jacobian is singular goes back to the numpy engine, whose
+pseudo-inverse step it then takes), ``_newton_step``, ``_broyden_update``, the iteration of ``_newton_batch``
 (estimated-inverse trial step kept when it halves |r|, else a fresh Jacobian and a backtracking
 line search), and the frames of ``_PCCStatics.frames`` with the wrist's D-H chain of
 ``wrist_kinematics``. MINPACK's fallback for the problems left unconverged is not here: the
@@ -32,7 +33,7 @@ wrist weight (N), tip force (N) and couple (N·mm) in the base frame, wrist pitc
 (rad), pitch link, jaw and wrist lengths, base z (insertion + base length) (mm); the layout
 ``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed wrist
 rotations ``wrist_base`` (4, 4), ``tip_rot`` (3, 3); ``tol``, ``max_iter``; the outputs ``res``
-(B,), ``iters`` (B,) int64, ``frames`` (B, n+1, 4, 4), ``tip``, ``pitch_f``, ``roll_f``
+(B,), ``iters`` (B,) int64 (−1: handed back, singular Jacobian), ``frames`` (B, n+1, 4, 4), ``tip``, ``pitch_f``, ``roll_f``
 (B, 4, 4), ``jaws`` (B, 2, 3).
 """
 
@@ -238,13 +239,20 @@ def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weigh
 
 
 @_jit
-def _inverse(J, H):  # pragma: no cover (compiled)
-    """H = J⁻¹ (LAPACK's, as np.linalg.inv); the pseudo-inverse where J is singular (hybrid_arm._inverse)."""
+def _inverse(J, H, LU, perm):  # pragma: no cover (compiled)
+    """H = J⁻¹ by LU with partial pivoting (LAPACK's pivots, as np.linalg.inv; equal to rounding);
+    returns False, H untouched, when J is singular (an exact zero pivot: np.linalg.inv's
+    LinAlgError, where hybrid_arm._inverse takes the pseudo-inverse). A J that is not finite
+    gives H = NaN, as np.linalg.inv does. ``LU`` (k, k), ``perm`` (k,) int64 are scratch."""
     k = J.shape[0]
-    # a singular J makes LU meet an exact zero pivot, which np.linalg.inv reports; find it first
-    # (partial pivoting on a copy) so that no exception crosses the compiled loop
-    LU = J.copy()
-    singular = False
+    for i in range(k):
+        for j in range(k):
+            if not math.isfinite(J[i, j]):
+                H[:, :] = np.nan
+                return True
+    LU[:, :] = J
+    for i in range(k):
+        perm[i] = i
     for c in range(k):
         p = c
         best = abs(LU[c, c])
@@ -253,22 +261,29 @@ def _inverse(J, H):  # pragma: no cover (compiled)
                 best = abs(LU[i, c])
                 p = i
         if not best > 0.0:
-            singular = True
-            break
+            return False
         if p != c:
             for j in range(k):
                 LU[c, j], LU[p, j] = LU[p, j], LU[c, j]
+            perm[c], perm[p] = perm[p], perm[c]
+        inv_pivot = 1.0 / LU[c, c]
         for i in range(c + 1, k):
-            f = LU[i, c] / LU[c, c]
+            f = LU[i, c] * inv_pivot
+            LU[i, c] = f
             for j in range(c + 1, k):
                 LU[i, j] -= f * LU[c, j]
-            LU[i, c] = 0.0
-    if not np.all(np.isfinite(J)):  # np.linalg.inv gives NaN there (numba's refuses the input)
-        H[:, :] = np.nan
-    elif singular:
-        H[:, :] = np.linalg.pinv(J)
-    else:
-        H[:, :] = np.linalg.inv(J)
+    for col in range(k):  # solve L U x = P e_col for each column of the inverse
+        for i in range(k):
+            acc = 1.0 if perm[i] == col else 0.0
+            for j in range(i):
+                acc -= LU[i, j] * H[j, col]
+            H[i, col] = acc
+        for i in range(k - 1, -1, -1):
+            acc = H[i, col]
+            for j in range(i + 1, k):
+                acc -= LU[i, j] * H[j, col]
+            H[i, col] = acc / LU[i, i]
+    return True
 
 
 @_jit
@@ -391,10 +406,13 @@ def wrist_local(pitch, roll, grip, link, jaw, wrist_length, wrist_base, tip_rot,
 
 @_jit
 def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter, T, cf, ext, vec,
-              J):  # pragma: no cover (compiled)
+              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter, T, cf, ext, vec, J, LU, perm,
+              phi_start, H_start):  # pragma: no cover (compiled)
     """_newton_batch for one problem: iterates φ (k,) and H (k, k) in place; returns (max |r|,
-    iterations). Scratch: ``T`` (n+1, 4, 4), ``cf`` (n, 5), ``ext`` (n, 6), ``vec`` (8, k), ``J`` (k, k)."""
+    iterations), or (NaN, −1) with φ and H as they came when a fresh Jacobian is singular (the
+    caller hands that problem to the numpy engine). Scratch: ``T`` (n+1, 4, 4), ``cf`` (n, 5),
+    ``ext`` (n, 6), ``vec`` (8, k), ``J``, ``LU``, ``H_start`` (k, k), ``perm`` (k,) int64,
+    ``phi_start`` (k,)."""
     n = unit_tensions.shape[0]
     k = 2 * n
     loaded = wrist_weight != 0.0
@@ -404,6 +422,8 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
         loaded = loaded or tip_force[a] != 0.0 or tip_couple[a] != 0.0
     lateral = tip_force[0] != 0.0 or tip_force[2] != 0.0
     has_h = _all_finite(H.ravel())
+    phi_start[:] = phi
+    H_start[:, :] = H
     r_, rn, dx, xt, Fc, y, Hy, sH = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
     residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
              tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, r_)
@@ -440,7 +460,10 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
                          tip_force, tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, Fc)
                 for i in range(k):
                     J[i, c] = (Fc[i] - r_[i]) / _FD_STEP
-            _inverse(J, H)
+            if not _inverse(J, H, LU, perm):  # singular: the numpy engine solves this one (its pinv)
+                phi[:] = phi_start
+                H[:, :] = H_start
+                return math.nan, -1
             has_h = True
             _newton_step(H, r_, dx)
             step = 1.0
@@ -484,6 +507,10 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
     ext = np.empty((n, 6))
     vec = np.empty((8, k))
     J = np.empty((k, k))
+    LU = np.empty((k, k))
+    H_start = np.empty((k, k))
+    perm = np.empty(k, dtype=np.int64)
+    phi_start = np.empty(k)
     shared = per_unit.shape[0] == 1  # one row for every problem
     for b in range(lo, hi):
         sc = scal[b]
@@ -492,7 +519,7 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
                     centroid)
         res[b], iters[b] = solve_one(phi[b], H[b], pu[0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef, pu[1],
                                      sc[2], sc[3:6], sc[6:9], pu[2], tip_l[:3, 3].copy(), centroid, tol, max_iter, T,
-                                     cf, ext, vec, J)
+                                     cf, ext, vec, J, LU, perm, phi_start, H_start)
         F = frames[b]
         chain(phi[b], sc[0], F, U)
         for j in range(n + 1):

@@ -1671,17 +1671,26 @@ def _numba_outputs(B: int, n: int) -> tuple[np.ndarray, ...]:
 
 
 def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
-                   ins: np.ndarray, phi: np.ndarray, tol: float, out: tuple[np.ndarray, ...]) -> None:
-    """The numpy engine's fallback on the problems the kernel left unconverged, in place."""
+                   ins: np.ndarray, phi: np.ndarray, H: np.ndarray, tol: float, max_iter: int,
+                   out: tuple[np.ndarray, ...]) -> None:
+    """In place: the numpy engine's iteration on the problems the kernel handed back (a singular
+    fresh Jacobian, ``iterations`` −1, their starts restored), then its fallback on every
+    problem left unconverged."""
     res, iters, disk_frames, tip, pitch, roll, jaws = out
     failed = np.flatnonzero(~(res <= tol))
     if not failed.size:
         return
     n = params.n_units
     problem = _PCCStatics(params, t, load, gravity, w).take(failed)
+    back = np.flatnonzero(iters[failed] < 0)
+    if back.size:
+        rows = failed[back]
+        phi[rows], res[rows], iters[rows], H[rows] = _newton_batch(problem.take(back), phi[rows], tol, max_iter,
+                                                                   H[rows])
     for j, i in enumerate(failed):
-        phi[i], res[i], nfev = _fallback(problem.take(np.array([j])), phi[i], res[i])
-        iters[i] += nfev
+        if not res[i] <= tol:  # (a handed-back problem may have converged in the numpy iteration)
+            phi[i], res[i], nfev = _fallback(problem.take(np.array([j])), phi[i], res[i])
+            iters[i] += nfev
     again = problem.frames(phi[failed].reshape(-1, n, 2), ins[failed])
     disk_frames[failed], tip[failed] = again["disk_frames"], again["tip_frame"]
     pitch[failed], roll[failed], jaws[failed] = again["pitch_frame"], again["roll_frame"], again["jaw_points"]
@@ -1710,7 +1719,7 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     out = _numba_outputs(B, n)
     _run_rows(kern, B, (phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
                         float(tol), int(max_iter)) + out)
-    _fallback_rows(params, t, load, gravity, w, ins, phi, tol, out)
+    _fallback_rows(params, t, load, gravity, w, ins, phi, H, tol, max_iter, out)
     res, iters, disk_frames, tip, pitch, roll, jaws = out
     return HybridArmStateBatch(
         curvatures=phi.reshape(B, n, 2) / scal[:, 0, None, None],
@@ -1796,7 +1805,7 @@ def _solve_single_numba(t: np.ndarray, params: HybridArmParams, load: np.ndarray
                           float(tol), int(max_iter), *out)
     if not out[0][0] <= tol:
         _fallback_rows(params, t[None], None, bool(gravity), np.array([[pitch, roll, grip]]), np.array([ins]), phi,
-                       tol, out)
+                       H, tol, max_iter, out)
     res, iters, disk_frames, tip, pitch_f, roll_f, jaws = out
     return HybridArmState(
         curvatures=phi.reshape(n, 2) / ell,
