@@ -28,13 +28,14 @@ Arguments of :func:`solve_rows` (float64 C-contiguous; B problems, n units, m sh
 k = 2n): the rows ``lo``..``hi`` to solve; ``phi`` (B, k) rad, the starting rotation vectors,
 and ``H`` (B, k, k), the inverse-Jacobian estimates (a non-finite entry: none), both iterated in
 place; ``per_unit`` (B, 3, n) or (1, 3, n) for all alike: stiffness EI/ℓ (N·mm/rad), disk
-weights (N) and the y force distal to each unit (N); ``unit_tensions`` (B, n, m) N; ``scal`` (B, 16): ℓ, wiring radius (mm),
-wrist weight (N), tip force (N) and couple (N·mm) in the base frame, wrist pitch, roll, grip
-(rad), pitch link, jaw and wrist lengths, base z (insertion + base length) (mm); the layout
-``sum_coef`` (m, 6), ``w_coef`` (2, m) of ``hybrid_arm._shaft_coefficients``; the fixed wrist
-rotations ``wrist_base`` (4, 4), ``tip_rot`` (3, 3); ``tol``, ``max_iter``; the outputs ``res``
-(B,), ``iters`` (B,) int64 (−1: handed back, singular Jacobian), ``frames`` (B, n+1, 4, 4), ``tip``, ``pitch_f``, ``roll_f``
-(B, 4, 4), ``jaws`` (B, 2, 3).
+weights (N) and the y force distal to each unit (N); ``unit_tensions`` (B, n, m) N; ``scal``
+(B, 16): ℓ, wiring radius (mm), wrist weight (N), tip force (N) and couple (N·mm) in the base
+frame, wrist pitch, roll, grip (rad), pitch link, jaw and wrist lengths, base z (insertion +
+base length) (mm); the layout ``sum_coef`` (m, 6), ``w_coef`` (2, m) of
+``hybrid_arm._shaft_coefficients``; the fixed wrist rotations ``wrist_base`` (4, 4),
+``tip_rot`` (3, 3); ``tol``, ``max_iter``; the outputs ``res`` (B,), ``iters`` (B,) int64
+(−1: handed back, singular Jacobian), ``frames`` (B, n+1, 4, 4), ``tip``, ``pitch_f``,
+``roll_f`` (B, 4, 4), ``jaws`` (B, 2, 3).
 """
 
 from __future__ import annotations
