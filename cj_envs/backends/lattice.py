@@ -129,7 +129,8 @@ class AnalyticLatticeBatch:
         self.engine = fl.resolve_engine(engine)
         self.threads = _check_threads(threads, self.engine)
         # chunks of rows for numba's threads; a chunk below _MIN_CHUNK_ROWS costs more to launch than it saves
-        self._chunks = max(1, min(self.threads, self.num // _MIN_CHUNK_ROWS))
+        #: how many chunks of rows a threaded kernel call splits the batch into (1: serial)
+        self.chunks = max(1, min(self.threads, self.num // _MIN_CHUNK_ROWS))
         self._kern = fl._numba_kernels() if self.engine == "numba" else None
         self._state = None
         self.set_params(params)
@@ -327,7 +328,7 @@ class AnalyticLatticeBatch:
         """One step of the kernel; its input check's code (0: stepped)."""
         self._fresh_arrays()
         k = self._kern
-        step, chunks = (k.step_rows, ()) if self._chunks == 1 else (k.step_rows_threaded, (self._chunks,))
+        step, chunks = (k.step_rows, ()) if self.chunks == 1 else (k.step_rows_threaded, (self.chunks,))
         bad = step(*chunks, np.ascontiguousarray(heaters), np.ascontiguousarray(cmd), self.dt, self.mode == "tension",
              self._channel, self._consts, *self._limits, self._T, self._melted, self._axes, self._angles, self._ra,
              self._rb, self._tension, self._command, *self._st, self._displacement, self._saturated, self._converged,

@@ -135,3 +135,17 @@ def score_rows(task, temperature, melted, axes, command, displacement, tension, 
         _score_row(e, task, temperature, melted, axes, command, displacement, tension, bends, vertices, frames,
                    target_vertices, target_tip, goal_scaled, heaters, obs_low, obs_high, obs, clipped, errors,
                    terms, reward)
+
+
+@numba.njit(cache=True, error_model="numpy", parallel=True)
+def score_rows_threaded(n_chunks, task, temperature, melted, axes, command, displacement, tension, bends, vertices,
+                        frames, target_vertices, target_tip, goal_scaled, heaters, obs_low, obs_high, obs, clipped,
+                        errors, terms, reward):  # pragma: no cover (compiled)
+    """:func:`score_rows` in ``n_chunks`` chunks of rows on numba's threads (``prange``)."""
+    n = temperature.shape[0]
+    size = (n + n_chunks - 1) // n_chunks
+    for c in numba.prange(n_chunks):
+        for e in range(c * size, min(n, (c + 1) * size)):
+            _score_row(e, task, temperature, melted, axes, command, displacement, tension, bends, vertices, frames,
+                       target_vertices, target_tip, goal_scaled, heaters, obs_low, obs_high, obs, clipped, errors,
+                       terms, reward)

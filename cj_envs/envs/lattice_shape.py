@@ -51,7 +51,7 @@ the slices are in ``env.obs_slices``.
 
 | Slice       | Observation                                                       | Unit / scale                 |
 |-------------|-------------------------------------------------------------------|------------------------------|
-| temperature | 6 zone temperatures, (T − T_ambient)/(T_full − T_ambient)         | – in [0, 1]                  |
+| temperature | 6 zone temperatures, T / 100 °C (absolute: T_melt is always 0.62)  | – in [0, 1]                  |
 | melted      | 6 molten flags                                                    | 0 / 1                        |
 | axes        | compliant axis of each segment, one-hot over ω_i,1..3 (3 × 3)     | 0 / 1                        |
 | tendon      | command, actual displacement (/ max_tendon_mm), tension (/ stall) | –                            |
@@ -74,9 +74,10 @@ the slices are in ``env.obs_slices``.
 ``shape_frozen`` (no zone molten), ``is_success``, ``tendon_displacement_mm``,
 ``tendon_command_mm``, ``tension_N``, ``tendon_saturated``, ``solver_failed``, ``n_melted``,
 ``compliant_axes``, ``segment_bends_rad``, ``t_s``, and (reset and step) ``obs_clipped``:
-some observation entry lay outside the bounds of its slice and was clipped into them — e.g. the
-zone temperatures of randomized params with another ``T_ambient`` or ``T_full`` (scaled by the
-nominal ones), or a shape or target beyond 1.5 lattice lengths.
+some observation entry lay outside the bounds of its slice and was clipped into them — e.g. a
+zone temperature below 0 °C or above 100 °C (params beyond the randomization presets, whose rooms
+of 19–31 °C and full-power temperature of 83.5 °C stay inside), a tension above 1.5 × the nominal
+stall force, or a shape or target beyond 1.5 lattice lengths.
 
 ## Starting State
 
@@ -102,8 +103,10 @@ tip within ``position_tolerance_mm`` = 1 mm and (``goal="tip_pose"``) the normal
 * ``error_weight`` (0.05 per mm), ``normal_weight_mm`` (10 mm per rad), ``energy_weight`` (0.1),
   ``time_weight`` (0.02), ``success_bonus`` (10.0).
 * ``params``, ``backend`` ("analytic"), ``backend_kwargs`` (``mode``: "displacement" or
-  "tension"; the control period is ``dt``, not a backend kwarg), ``randomization`` (preset name
-  or spec), ``render_mode``.
+  "tension"; ``engine``: "auto" (default: numba when installed, the ``fast`` extra), "numpy" or
+  "numba" — the physics and the task code compiled, agreeing with numpy to 1e-9; ``threads``:
+  numba threads of the native vector env, default 1; the control period is ``dt``, not a
+  backend kwarg), ``randomization`` (preset name or spec), ``render_mode``.
 * ``backend="mujoco"`` (the ``mujoco`` extra): a hinge per candidate axis, locks as equality
   constraints re-armed when a zone solidifies, the tendon as a spatial tendon, run to rest every
   step (:mod:`cj_envs.backends.mujoco_lattice`; ``backend_kwargs``: ``mode``, ``settle_tol``,
@@ -136,7 +139,10 @@ fixes the target shape; ``{"n_cycles": k}`` the number of cycles of the drawn ta
   refused), continuous actions beyond [-1, 1] are clipped (as before, now documented); the
   arguments are checked when the env is made (their types, NaN/inf, arguments that leave no
   target; ``backend_kwargs["dt"]`` refused); the frames are a scene made once (legend, units,
-  a zone-temperature panel; 600 × 480).
+  a zone-temperature panel; 600 × 480); the zone temperatures are observed as T / 100 °C (they
+  were scaled by the nominal ambient and full-power temperatures, so a randomized room colder
+  than 25 °C read below 0 and was clipped); ``backend_kwargs`` ``engine`` ("auto": numba when
+  installed, the same dynamics to 1e-9) and ``threads`` (the native vector env's numba threads).
 """
 
 from __future__ import annotations
@@ -444,7 +450,8 @@ def sample_targets(
         for r, j in enumerate(active):
             rng, n, fr = rngs[j], n_cycles[j], free[j]
             k = int(rng.integers(1, len(fr) - (n - cycle[j] - 1) + 1))
-            segs = sorted(int(s) for s in rng.choice(fr, size=k, replace=False))
+            # choice over the count draws what choice over the list does (and skips its conversion)
+            segs = sorted(fr[i] for i in rng.choice(len(fr), size=k, replace=False).tolist())
             axes[r, segs] = rng.integers(1, 4, size=k)
             segs_of.append(segs)
         length_max = solve(act, axes, "tension", np.ascontiguousarray(f_pull[act]))[1]
@@ -460,8 +467,9 @@ def sample_targets(
             rows = act[g]
             ra[rows], rb[rows] = fl._solidify_core(ra[rows], rb[rows], axes[g], angles[g])
             d[rows] = L_flat[rows] - length[g]
+        good_rows, axes_rows, angle_rows = good.tolist(), axes.tolist(), angles.tolist()
         for r, j in enumerate(active):
-            if not good[r]:
+            if not good_rows[r]:
                 tries[j] += 1
                 if tries[j] >= max_tries:
                     raise RuntimeError(f"no feasible {n_cycles[j]}-cycle target in {max_tries} tries "
@@ -470,8 +478,8 @@ def sample_targets(
                 nxt.append(j)
                 continue
             segs = segs_of[r]
-            cycles[j].append({"axes": tuple(int(a) for a in axes[r]),
-                              "angles": tuple(float(a) for a in angles[r]), "displacement_mm": float(d[j])})
+            cycles[j].append({"axes": tuple(axes_rows[r]), "angles": tuple(angle_rows[r]),
+                              "displacement_mm": float(d[j])})
             free[j] = [s for s in free[j] if s not in segs]
             cycle[j] += 1
             if cycle[j] < n_cycles[j]:
@@ -482,8 +490,7 @@ def sample_targets(
             accept(finished, ra[finished], rb[finished])
         for j, ok in zip(finished, keep, strict=True):
             if ok:
-                results[j] = (LatticeReference(tuple(int(a) for a in ra[j]), tuple(float(b) for b in rb[j])),
-                              cycles[j])
+                results[j] = (LatticeReference(tuple(ra[j].tolist()), tuple(rb[j].tolist())), cycles[j])
                 continue
             redraws[j] += 1
             if redraws[j] >= max_redraws:
@@ -789,8 +796,10 @@ class LatticeShapeEnv(CJEnv):
         obs = np.empty((B, self.observation_space.shape[0]), dtype=np.float32)
         clipped, errors, terms, reward = out or (np.empty(B, dtype=bool), np.empty((B, 8)), np.empty((B, 4)),
                                                  np.empty(B))
-        _task_kernels().score_rows(
-            self._task, batch.temperatures(), batch.melted(), batch.compliant_axes(), command,
+        k, chunks = _task_kernels(), batch.chunks
+        score, lead = (k.score_rows, ()) if chunks == 1 else (k.score_rows_threaded, (chunks,))
+        score(
+            *lead, self._task, batch.temperatures(), batch.melted(), batch.compliant_axes(), command,
             batch.tendon_displacement(), batch.tendon_tension(), batch.segment_bends(), batch.vertex_positions(),
             batch.segment_frames(), target_vertices, target_tip, goal_scaled, heaters, self._obs_low,
             self._obs_high, obs, clipped, errors, terms, reward)
