@@ -608,7 +608,20 @@ class MujocoHybridArmBackend:
         return {"settle_steps": int(self.settle_steps), "settled": bool(self.settled)}
 
     def tissue_contact_force(self) -> float:
-        """Total normal force of the arm on the scene's tissue block now, N (0 without a scene)."""
+        """The force the tissue block carries, N: |stiffness × displacement| of its spring mount
+        (0 without a scene). At rest it is the arm's total contact force on the block; unlike
+        the contact forces of one step it does not chatter (pressed on the block, the settle
+        ends in a limit cycle whose contact forces jump between ~0 and several N from step to
+        step, while the block, averaging them, hardly moves). :meth:`contact_normal_force`
+        gives the instantaneous sum."""
+        sim = self.live
+        if sim.tissue_body < 0:
+            return 0.0
+        k = float(sim.options["scene"].tissue_stiffness)  # N/mm
+        return float(np.linalg.norm(self.tissue_displacement()) * k)
+
+    def contact_normal_force(self) -> float:
+        """Sum of the normal forces of the arm's contacts with the tissue block now, N (0 without a scene)."""
         sim = self.live
         if sim.tissue_geom < 0:
             return 0.0

@@ -26,7 +26,9 @@ friction ``tissue_friction`` 0.3 on the tissue, 0.05 on the cannula) between the
 the shaft bundle's envelope (a capsule of the wiring radius plus half a shaft round every link),
 the pitch link, the jaws and the scene; the block is rigid but mounted on three spring slides of
 ``tissue_stiffness`` (0.5 N/mm per axis), so the force grows with how far the arm pushes it and the
-quasi-static rest state is a force balance. What it is not: a deformable continuum -- no local
+quasi-static rest state is a force balance. Pressed on the block, the settle does not reach its
+tolerance (contact chatter) and ends at 600 steps (``settled`` False in ``info``, the state kept):
+such a step costs ~60 ms instead of ~2-5. What it is not: a deformable continuum -- no local
 indentation field, no tissue strain, stress, tearing, puncture or viscoelastic relaxation;
 the block's stiffness is one lumped number (soft tissue is 0.1-1 N/mm at this scale, its
 range unmeasured for this robot); no contact between the arm's own parts.
@@ -54,9 +56,13 @@ move between episodes, so a policy learns where it is; its force is in ``info``
 
 ``reward = reward_distance + reward_contact`` (``reward_orientation`` too with
 ``approach_direction``): ``reward_distance = −distance_weight · d`` (d = tip error, mm) and
-``reward_contact = −contact_weight · max(0, F − contact_threshold_n)``, F the total normal
-force of the arm on the tissue block (N). ``info`` holds every term, ``tissue_force_n``,
-``contact_penalty_active`` (F > threshold), ``tissue_displacement_mm`` (3,), ``settle_steps``,
+``reward_contact = −contact_weight · max(0, F − contact_threshold_n)``, F the force the tissue
+block carries (N): its spring mount's stiffness times its displacement, which at rest is the
+arm's total contact force on it (pressed on the block, the settle ends in a limit cycle whose
+step-by-step contact forces chatter; the block averages them; ``info["contact_normal_force_n"]``
+has the instantaneous sum). ``info`` holds every term, ``tissue_force_n``,
+``contact_normal_force_n``, ``contact_penalty_active`` (F > threshold),
+``tissue_displacement_mm`` (3,), ``settle_steps``,
 ``settled`` and the reach env's terms (``tip_error_mm``, ``is_success``, ``solver_failed``, …).
 
 ## Starting State
@@ -210,7 +216,8 @@ class HybridArmReachPortEnv(HybridArmReachEnv):
         force = float(be.tissue_contact_force())
         self._max_force = max(self._max_force, force)
         excess = max(0.0, force - self.contact_threshold_n)
-        return {"tissue_force_n": force, "contact_penalty_active": bool(excess > 0),
+        return {"tissue_force_n": force, "contact_normal_force_n": float(be.contact_normal_force()),
+                "contact_penalty_active": bool(excess > 0),
                 "reward_contact": -self.contact_weight * excess,
                 "tissue_displacement_mm": be.tissue_displacement(), **be.settle_info()}
 
