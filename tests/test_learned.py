@@ -1,0 +1,171 @@
+"""Learned estimators (issue 12): datasets, fit, checkpoints, backend="learned" for the hybrid arm
+and the notched tube. Fast: tiny datasets, few epochs; the shipped checkpoints for the rest."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+import cj_envs  # noqa: E402,F401
+from cj_envs.backends.hybrid_arm import Actuation  # noqa: E402
+from cj_envs.learned.checkpoints import CheckpointError, load_checkpoint, shipped_checkpoint  # noqa: E402
+from cj_envs.learned.datasets import generate_dataset, load_split  # noqa: E402
+from cj_envs.learned.inference import Estimator  # noqa: E402
+from cj_envs.learned.training import fit  # noqa: E402
+
+ARM, TUBE = "cj_envs/HybridArmReach-v0", "cj_envs/NotchedTubeReach-v0"
+
+
+@pytest.fixture(scope="module")
+def arm_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("arm")
+    report = generate_dataset("hybrid_arm", root, train=384, val=128, test=128, shard_size=128, seed=3, workers=1,
+                              progress=False)
+    return root, report
+
+
+def test_dataset_shards_record_their_seed_and_resume(arm_data):
+    root, report = arm_data
+    assert report["made"] == 5 and report["skipped"] == 0 and report["samples_per_s"] > 0
+    with np.load(root / "val-00000.npz") as z:
+        meta = json.loads(str(z["meta"]))
+        assert meta["seed"] == 3 and meta["split"] == "val" and meta["system"] == "hybrid_arm"
+        assert "backbone_E" in meta["fields"] and z["actuation"].shape == (128, 8)
+    train, val = load_split(root, "train"), load_split(root, "val")
+    assert len(train["outputs"]) == 384 and not np.isin(val["actuation"][:, 0], train["actuation"][:, 0]).any()
+    again = generate_dataset("hybrid_arm", root, train=384, val=128, test=128, shard_size=128, seed=3, workers=1,
+                             progress=False)
+    assert again["made"] == 0 and again["skipped"] == 5
+    with pytest.raises(ValueError, match="seed"):
+        generate_dataset("hybrid_arm", root, train=384, val=128, test=128, shard_size=128, seed=4, progress=False)
+
+
+def test_fit_lowers_the_validation_loss_deterministically(arm_data, tmp_path):
+    root, _ = arm_data
+    kw = dict(max_epochs=6, arch={"hidden": 32, "layers": 2}, batch_size=64, verbose=False)
+    a = fit("hybrid_arm", root, tmp_path / "a.pt", log_dir=tmp_path / "tb", **kw)
+    assert a["val_loss"] < 0.9 * a["first_val_loss"]
+    assert list((tmp_path / "tb").glob("events.out.tfevents.*"))
+    fit("hybrid_arm", root, tmp_path / "b.pt", **kw)
+    ca, cb = load_checkpoint(tmp_path / "a.pt"), load_checkpoint(tmp_path / "b.pt")
+    assert all(np.array_equal(ca["state_dict"][k].numpy(), cb["state_dict"][k].numpy()) for k in ca["state_dict"])
+    assert ca["dataset_hash"] == cb["dataset_hash"] and ca["system"] == "hybrid_arm"
+    assert ca["metrics"]["tip"]["mean_mm"] > 0 and ca["structure"]["disks_per_segment"] == [5, 5]
+
+
+def test_tube_sequences_fit(tmp_path):
+    generate_dataset("notched_tube", tmp_path / "d", train=24, val=8, test=8, shard_size=8, workers=1, progress=False)
+    with np.load(tmp_path / "d" / "train-00000.npz") as z:
+        assert z["actuation"].shape == (8, 40, 4) and z["outputs"].shape[:2] == (8, 40)
+    r = fit("notched_tube", tmp_path / "d", tmp_path / "t.pt", max_epochs=4, arch={"hidden": 32}, batch_size=4,
+            verbose=False)
+    assert r["val_loss"] < r["first_val_loss"]
+    assert {"tip_loading", "tip_unloading"} <= set(r["metrics"])
+
+
+def test_wrong_system_or_shape_is_a_clear_error(tmp_path):
+    from cj_envs.models.hybrid_arm import HybridArmParams
+
+    with pytest.raises(CheckpointError, match="system 'hybrid_arm', not 'notched_tube'"):
+        load_checkpoint(shipped_checkpoint("hybrid_arm"), system="notched_tube")
+    with pytest.raises(CheckpointError, match="another hybrid_arm shape"):
+        gym.make(ARM, params=HybridArmParams.single_segment(), backend="learned")
+    bad = tmp_path / "x.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a cj_envs learned checkpoint"):
+        Estimator(bad)
+    with pytest.raises(ValueError, match="tip_load"):
+        gym.make(ARM, backend="learned", backend_kwargs={"tip_load": [0.0, -0.1, 0.0]})
+
+
+def _arm_points(env):
+    rng = np.random.default_rng(7)
+    lo, hi = env.command_low, env.command_high
+    return [rng.uniform(lo, hi) for _ in range(12)]
+
+
+def test_shipped_arm_checkpoint_matches_the_model_within_its_stated_error():
+    learned, analytic = gym.make(ARM, backend="learned").unwrapped, gym.make(ARM).unwrapped
+    stated = learned.backend.estimator.metrics["tip"]
+    errors = []
+    for c in _arm_points(learned):
+        act = learned._actuation(c)
+        a = analytic.backend.equilibrium(act, warm_start=False)
+        b = learned.backend.equilibrium(act)
+        errors.append(np.linalg.norm(a.tip_frame[:3, 3] - b.tip_frame[:3, 3]))
+        assert np.allclose(b.disk_frames[:, :3, 3], a.disk_frames[:, :3, 3], atol=stated["max_mm"])
+    assert np.mean(errors) <= 2.0 * stated["mean_mm"] + 0.1 and max(errors) <= stated["max_mm"]
+
+
+def test_shipped_tube_checkpoint_matches_the_model_on_a_loop():
+    learned, analytic = gym.make(TUBE, backend="learned").unwrapped, gym.make(TUBE).unwrapped
+    stated = learned.backend.estimator.metrics["tip"]
+    for env in (learned, analytic):
+        env.reset(seed=0, options={"history": "rest"})
+    errors = []
+    for u in np.concatenate([np.linspace(0, 0.8, 6), np.linspace(0.8, 0.0, 6)]):
+        tips = []
+        for env in (learned, analytic):
+            env.backend.step(env.wire_pulls(np.array([u, -0.5 * u])))
+            tips.append(env.backend.tip_position())
+        errors.append(np.linalg.norm(tips[0] - tips[1]))
+    assert np.mean(errors) <= 3.0 * stated["mean_mm"] + 0.1 and max(errors) <= stated["max_mm"]
+
+
+@pytest.mark.parametrize("env_id", [ARM, TUBE])
+def test_learned_envs_have_the_analytic_spaces_and_pass_the_checkers(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    learned, analytic = gym.make(env_id, backend="learned"), gym.make(env_id)
+    assert learned.observation_space == analytic.observation_space
+    assert learned.action_space == analytic.action_space
+    check_env(learned.unwrapped, skip_render_check=True)
+    _, info = learned.reset(seed=1)
+    assert info["learned_out_of_range"] is False or not info["learned_out_of_range"]
+
+
+@pytest.mark.parametrize("env_id", [ARM, TUBE])
+def test_vector_env_is_one_forward_pass_and_equals_the_single_env(env_id):
+    vec = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", backend="learned",
+                       randomization="moderate")
+    single = gym.make(env_id, backend="learned", randomization="moderate")
+    obs, _ = vec.reset(seed=[5, 6, 7])
+    o1, _ = single.reset(seed=5)
+    actions = np.random.default_rng(0).uniform(-1, 1, (4,) + vec.action_space.shape).astype(np.float32)
+    for a in actions:
+        obs, _, _, _, info = vec.step(a)
+        o1, *_ = single.step(a[0])
+    np.testing.assert_allclose(obs[0], o1, atol=1e-4)
+    assert info["learned_out_of_range"].shape == (3,)
+
+
+def test_numpy_and_torch_inference_agree():
+    t = gym.make(ARM, backend="learned").unwrapped.backend
+    n = gym.make(ARM, backend="learned", backend_kwargs={"inference": "numpy"}).unwrapped.backend
+    act = Actuation(np.array([30.0, 2.0, 12.0, 2.0, 40.0, 2.0]), pitch=0.4, roll=-1.0, insertion=10.0)
+    assert np.allclose(t.equilibrium(act).disk_frames, n.equilibrium(act).disk_frames, atol=1e-4)
+
+
+def test_outside_the_training_ranges_warns_once_and_says_so_in_info():
+    from cj_envs.backends.learned import LearnedRangeWarning
+    from cj_envs.models.hybrid_arm import HybridArmParams
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gym.make(ARM, backend="learned", params=HybridArmParams(backbone_E=150e3))
+        _, info = env.reset(seed=0)
+        env.step(env.action_space.sample())
+    hits = [w for w in caught if issubclass(w.category, LearnedRangeWarning)]
+    assert len(hits) == 1 and "backbone_E" in str(hits[0].message)
+    assert info["learned_out_of_range"]
+    inside = gym.make(ARM, backend="learned")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LearnedRangeWarning)
+        _, info = inside.reset(seed=0)
+    assert not info["learned_out_of_range"]
