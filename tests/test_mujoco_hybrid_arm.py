@@ -177,3 +177,30 @@ def test_render_is_a_picture_of_the_arm_and_target():
     bent = be.render(160, 120, target=be.tip_position())
     assert straight.shape == bent.shape == (120, 160, 3) and straight.dtype == np.uint8
     assert straight.std() > 10 and np.mean(np.any(straight != bent, axis=-1)) > 0.01
+
+
+def test_dynamic_mode_sways_and_comes_to_the_quasi_static_rest():
+    """Real masses and gravity, 0.02 s a step: a step change of tension overshoots, sways and
+    decays to the rest state of the rescaled quasi-static model (so neither the mass scale nor
+    the armature moves the rest state)."""
+    be = MujocoHybridArmBackend(HybridArmParams(), dynamic=True)
+    act = Actuation(tensions=np.array([2, 30, 2, 2, 30, 2.0]), pitch=0.4, insertion=20.0)
+    rest = be.equilibrium(act, warm_start=False).tip_frame[:3, 3]
+    start = be.tip_position()
+    gaps = []
+    for _ in range(400):  # 8 s
+        be.step(act)
+        gaps.append(np.linalg.norm(be.tip_position() - rest))
+    assert np.linalg.norm(start - rest) > 20.0
+    assert max(gaps[25:60]) > 1.0  # still swaying after half a second
+    assert gaps[-1] < 0.05
+
+
+def test_wrist_and_insertion_outside_their_limits_are_refused():
+    be = MujocoHybridArmBackend(HybridArmParams())
+    for bad, name in ((dict(pitch=2.0), "pitch"), (dict(grip=-0.1), "grip"), (dict(roll=float("nan")), "roll"),
+                      (dict(insertion=61.0), "insertion")):
+        with pytest.raises(ValueError, match=name):
+            be.step(Actuation(tensions=np.full(6, 2.0), **bad))
+    with pytest.raises(ValueError, match="tensions"):
+        be.step(Actuation(tensions=np.array([2.0, -1, 2, 2, 2, 2])))

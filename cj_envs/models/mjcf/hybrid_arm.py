@@ -28,14 +28,15 @@ gravity along −y, disk 0 at z = insertion + ``base_length``):
   hole (wiring radius and angle, in the disk frame), from disk 0 to the shaft's termination
   disk: straight chords between consecutive holes, frictionless where they pass a disk (a
   spatial tendon's force is the tension along each straight span) -- exactly the analytic
-  model's shafts. Each is pulled by the tendon motor ``motor{label}`` (ctrl = tension at the
+  model's shafts. (A link chain shortens the chords more than the arc does, ℓθ²/(12k²) per
+  unit: the backend corrects the joint stiffnesses for it from the tensions it applies, see
+  :mod:`cj_envs.backends.mujoco_hybrid_arm`.) Each is pulled by the tendon motor ``motor{label}`` (ctrl = tension at the
   arm's base in N; gear −1 because a positive tendon force would push). The guide-tube friction
   (motor → base, :func:`~cj_envs.models.hybrid_arm.transmitted_tension`) is applied by the backend
   before ctrl, as the analytic backend applies it before the statics.
 * masses lumped as the analytic model lumps them: each disk body carries
   :attr:`HybridArmParams.disk_point_masses` (disk + half of each adjacent backbone unit); the
-  links and jaws carry a negligible 1e-6 of a disk's mass (MuJoCo needs positive inertias);
-  the wrist's mass sits at its centroid on the pitch link (on the pitch axis line, so roll does
+  wrist's mass sits at its centroid on the pitch link (on the pitch axis line, so roll does
   not move it).
 * the rigid wrist (when ``params.has_wrist``): body ``wrist_pitch`` on hinge ``pitch`` (the
   distal disk's x axis; positive turns the jaws from +z towards −y), ``wrist_roll`` on hinge
@@ -66,7 +67,10 @@ Dynamics. Two uses, chosen by ``quasi_static``:
   joint stiffness, or the position actuator's kp). The ``timestep`` 1 ms gives ω·dt = 1.5;
   damping is integrated implicitly (``integrator="implicitfast"``), so each step is close to a
   damped Jacobi step towards rest. Neither armature, damping nor the mass scale changes the rest
-  state (tested against the unscaled model).
+  state: the dynamic model below, with real masses and gravity, sways and comes to rest within
+  0.05 mm of the quasi-static model's rest (``tests/test_mujoco_hybrid_arm.py``). The links,
+  jaws and carriage carry 1e-8 kg of *weightless* mass (``gravcomp`` cancels their weight) since
+  MuJoCo needs positive inertias; with a scene, 1e-5 kg, which contacts need (see ``_CONTACT``).
 * dynamic (``quasi_static=False``, the envs' ``dynamic=True``): real masses and gravity; an
   armature a = k/ω² with ω = ``omega`` (default there 400 rad/s) caps the frequency of the
   stiff small-link modes (the arm's first modes, a few Hz, keep their real inertia: the
