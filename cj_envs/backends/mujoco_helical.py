@@ -1,4 +1,5 @@
-"""MuJoCo backend of one helical joint (system ``"helical"``, ``backend="mujoco"``).
+"""MuJoCo backends of one helical joint (system ``"helical"``) and of the two-joint series of
+Fig. 16 (system ``"helical_series"``), ``backend="mujoco"``.
 
 The physics is the discretised rod of :mod:`cj_envs.models.mjcf.helical` (ball joints with
 n·EI/L, axial slides, four spatial tendons pulled by tendon motors), generated from the same
@@ -6,7 +7,14 @@ n·EI/L, axial slides, four spatial tendons pulled by tendon motors), generated 
 :class:`~cj_envs.backends.helical.HelicalBackend` in the same units (mm, N), so the envs do not
 change: the cable drive (slew-rate-limited tensions or pulls, the sign convention, the tip load)
 is the analytic backend's, inherited; only the equilibrium under the drive's tensions comes from
-MuJoCo instead of eqs. (16)-(20).
+MuJoCo instead of eqs. (16)-(20). The series (:class:`MujocoHelicalSeriesBackend`,
+``cj_envs/HelicalReach2-v0``) is the same drive over
+:func:`~cj_envs.models.mjcf.helical.helical_series_mjcf`: two such chains, the distal one on a
+mount turned by ``cable_offset``, its cables run through every link of the proximal one, so they
+load it as the analytic series has them; each joint's bending angle is read between its end
+frames, its yield ratio from its most bent ball joint. Both share :class:`_MujocoDrive` (the
+settle, the pull fixed point, the state kept around target poses) and :class:`_MujocoViews`
+(named queries, pictures).
 
 Quasi-static, like the analytic model: every equilibrium is MuJoCo run to rest. The settle loop
 steps until every DOF's unbalanced generalized force (the smooth force without the damping term)
@@ -18,14 +26,16 @@ Each step starts from the previous rest state (warm); resets and target poses
 (``pose_of_forces``) start from the straight joint, so they do not depend on the history.
 
 In displacement mode the pulls are met by a fixed point on the tensions: the analytic model's
-closed-form inverse applied to the commanded pulls corrected by the MuJoCo-minus-analytic pull of
-the last iterate (each iterate one settle; converged when the taut cables' pulls are within
-``pull_tol`` mm, default 1e-4; ``solver_failed`` otherwise).
+inverse (closed form for one joint, the series' LCP) applied to the commanded pulls corrected by
+the MuJoCo-minus-analytic pull of the last iterate, for the taut cables only (correcting a slack
+cable's target flipped the series' taut set from iterate to iterate, measured); each iterate one
+settle; converged when the taut cables' pulls are within ``pull_tol`` mm (default 1e-4),
+``solver_failed`` otherwise.
 
 What it does not model: cable friction (``cable_mu`` > 0 raises; the analytic backend has it).
 Gravity is off by default (``gravity=True`` adds the coil's weight; the analytic model has none).
 
-One env at a time: :meth:`MujocoHelicalBackend.batched` raises (the native vector env batches the
+One env at a time: ``batched`` raises (the native vector env batches the
 analytic backend only; use ``gym.make_vec(..., vectorization_mode="sync")``).
 """
 
