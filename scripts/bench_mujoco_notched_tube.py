@@ -124,6 +124,18 @@ def main() -> None:
         print(f"| {links} | {r['median_mm']:.3f} | {r['max_mm']:.3f} | {r['area_analytic']:.1f} | "
               f"{r['area_mujoco']:.1f} | {r['gap_analytic']:.3f} | {r['gap_mujoco']:.3f} |", flush=True)
 
+    print("\n## set_params (2 links per beam): model fields vs rebuild, each with the re-settle\n")
+    be = MujocoNotchedTubeBackend(params)
+    be.step(env.wire_pulls(np.array([0.6, -0.3])))
+    for label, other in (("modulus E (fields)", NotchedTubeParams(E=54e3)),
+                         ("friction mu (the rule's)", NotchedTubeParams(mu=0.25)),
+                         ("beam thickness (rebuild)", NotchedTubeParams(beam_thickness=0.48)),
+                         ("payload mass (rebuild)", NotchedTubeParams(payload_mass=10.0))):
+        t0 = time.perf_counter()
+        for k in range(20):
+            be.set_params(other if k % 2 == 0 else params)
+        print(f"{label}: {1e3 * (time.perf_counter() - t0) / 20:.2f} ms per set_params")
+
     print(f"\n## Speed: env steps/s (random actions, median of 3 windows of {args.seconds:g} s), same run\n")
     reacher = measure_single("Reacher-v5", seconds=args.seconds)
     rows = [("Reacher-v5", reacher),
