@@ -115,6 +115,13 @@ def test_a_warm_started_walk_agrees_step_by_step_single_and_threaded():
         sb = ha.solve_statics(t, p, guess=sb, wrist=(0.3, -0.5, 0.2), insertion=12.0, engine="numba")
         np.testing.assert_allclose(sa.tip_frame, sb.tip_frame, atol=AGREE)
         assert sa.iterations == sb.iterations and sb.converged
+    # what the lean single path leaves to the batch path (a tip load, no gravity) agrees too
+    for kw in ({"tip_load": (0.02, -0.05, 0.01)}, {"gravity": False}, {"tip_load": (0, 0, 0, 1.0, 0, 0)}):
+        sa = ha.solve_statics(t, p, guess=sa, wrist=(-0.4, 1.0, 0.5), engine="numpy", **kw)
+        sb = ha.solve_statics(t, p, guess=sb, wrist=(-0.4, 1.0, 0.5), engine="numba", **kw)
+        np.testing.assert_allclose(sa.tip_frame, sb.tip_frame, atol=AGREE)
+        np.testing.assert_allclose(sa.curvatures, sb.curvatures, atol=AGREE * 1e-2)
+        assert sa.iterations == sb.iterations and sb.converged
 
 
 @needs_numba
