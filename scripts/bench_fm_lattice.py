@@ -7,10 +7,11 @@ Prints the median wall time per call (and per lattice for batched calls) of the 
 kinematics, the tendon statics (cold start and warm start, as the env calls them) and one
 quasi-static ``step``. Ratios are measured side by side in this run.
 
-``--numba`` is an experiment (numba is not a dependency of cj_envs): the displacement statics
-(the hot loop of a step) as one compiled loop over rows, checked against the numpy model on
-the statics calls of random-action rollouts (N = 1 and 4096), timed against it on the same
-calls, then the env step rates with it patched in (``bench_vector_lattice.measure``).
+``--numba`` times the model's two engines side by side (``engine="numpy"``, the reference, and
+``engine="numba"``, ``cj_envs/models/_fm_lattice_kernels.py``; the ``fast`` extra): the
+displacement statics and ``AnalyticLatticeBatch.step`` at N = 1, 64 and 4096, the numba step at
+N = 4096 on 1 and on all of numba's threads (set ``NUMBA_NUM_THREADS``), then the env rates of
+both engines against the yardsticks (``bench_vector_lattice.measure``).
 """
 
 from __future__ import annotations
@@ -80,281 +81,95 @@ def main() -> None:
 
 
 # ----------------------------------------------------------------------------------------------
-# numba experiment (--numba): the displacement statics compiled, row by row
-
-_NUMBA_KERNEL = None
+# --numba: the two engines side by side
 
 
-def _numba_kernel():
-    """The displacement statics of :func:`fl._displacement_core` for eyelet routing and plain
-    (unstacked) params as one numba-compiled loop over rows: slack, stall (geometric reach or
-    stalled before), the KKT Newton, the stall check after it; rows that would need the
-    safeguarded search are flagged and left to the numpy model. An experiment: numba is not a
-    dependency of cj_envs."""
-    global _NUMBA_KERNEL
-    if _NUMBA_KERNEL is not None:
-        return _NUMBA_KERNEL
-    import math as m
-
-    import numba
-
-    @numba.njit(cache=False)
-    def crease(th, omx, a, h):
-        s, c = m.sin(th), m.cos(th)
-        ha = h * a * omx
-        ln = m.sqrt(a * a + 2.0 * h * h * (1.0 - c) - 2.0 * ha * s)
-        d1 = (h * h * s - ha * c) / ln
-        return ln, d1, (h * h * c + ha * s - d1 * d1) / ln
-
-    @numba.njit(cache=False)
-    def joint_newton(f, k, rest, b, omx, a, h, q, tol):
-        """One joint of fl._newton_joints; returns q, |φ'|, iterations."""
-        ln, d1, d2 = crease(b + q, omx, a, h)
-        g = k * (q - rest) + f * d1
-        it = 0
-        while abs(g) > tol and it < 100:
-            Hs = max(k + f * d2, 0.1 * k)
-            dq = min(max(-g / Hs, -0.5), 0.5)
-            u0 = 0.5 * k * (q - rest) ** 2 + f * ln
-            slope = 1e-4 * g * dq
-            t = 1.0
-            moved = False
-            while t >= 1e-10:
-                qn = q + t * dq
-                lnn, d1n, d2n = crease(b + qn, omx, a, h)
-                un = 0.5 * k * (qn - rest) ** 2 + f * lnn
-                gn = k * (qn - rest) + f * d1n
-                if un <= u0 + t * slope or (abs(un - u0) <= 1e-12 * max(1.0, abs(u0)) and abs(gn) < abs(g)):
-                    q, ln, d1, d2, g = qn, lnn, d1n, d2n, gn
-                    moved = True
-                    break
-                t *= 0.5
-            if not moved:
-                break
-            it += 1
-        return q, abs(g), it
-
-    @numba.njit(cache=False)
-    def kernel(on, omx, bends, rest, q0, t0, d, a, h, k, fmax, tol, ltol, angles, tension, length, slack,
-               saturated, fallback):
-        B = d.shape[0]
-        Lc = 3.0 * a
-        q, qs, g, r1, H, dq = np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3)
-        for r in range(B):
-            L_free = 6.0 * a - d[r]
-            L_rest = Lc
-            n_on = 0
-            for i in range(3):
-                L_rest += crease(bends[r, i] + rest[r, i], omx[r, i], a, h)[0]
-                angles[r, i] = rest[r, i]
-                n_on += on[r, i]
-            tension[r], length[r], slack[r], saturated[r], fallback[r] = 0.0, L_rest, False, False, False
-            if L_rest <= L_free + ltol:
-                slack[r] = True
-                continue
-            if n_on == 0:
-                tension[r], saturated[r] = fmax, True
-                continue
-            reach = Lc
-            for i in range(3):
-                if on[r, i]:
-                    reach += m.sqrt(a * a + 2.0 * h * h - 2.0 * h * m.sqrt(h * h + (a * omx[r, i]) ** 2))
-                else:
-                    reach += crease(bends[r, i] + q0[r, i], omx[r, i], a, h)[0]
-            stalled = (not m.isnan(t0[r]) and t0[r] >= fmax) or L_free < reach - ltol
-            for i in range(3):
-                q[i] = q0[r, i] if on[r, i] else 0.0
-            if stalled:
-                L = Lc
-                for i in range(3):
-                    qs[i] = joint_newton(fmax, k, rest[r, i], bends[r, i], omx[r, i], a, h, q[i], tol)[0] \
-                        if on[r, i] else 0.0
-                    L += crease(bends[r, i] + qs[i], omx[r, i], a, h)[0]
-                if L > L_free + ltol:
-                    for i in range(3):
-                        angles[r, i] = qs[i]
-                    tension[r], length[r], saturated[r] = fmax, L, True
-                    continue
-            warm = not m.isnan(t0[r]) and 0.0 < t0[r] < fmax
-            if warm:
-                f = t0[r]
-            else:
-                L0, gk, gr = Lc, 0.0, 0.0
-                for i in range(3):
-                    l0, g0, _ = crease(bends[r, i] + q[i], omx[r, i], a, h)
-                    L0 += l0
-                    if on[r, i]:
-                        gk += g0 * g0
-                        gr += g0 * (rest[r, i] - q[i])
-                gk /= k
-                f = (L0 + gr - L_free) / gk if gk > 0.0 else fmax
-                f = min(max(f, 1e-3), fmax)
-            ok = False
-            for it in range(16):
-                L, res, sgg, sgr = Lc, 0.0, 0.0, 0.0
-                hmin = np.inf
-                for i in range(3):
-                    ln, d1, d2 = crease(bends[r, i] + q[i], omx[r, i], a, h)
-                    L += ln
-                    g[i], r1[i], H[i] = 0.0, 0.0, 1.0
-                    if on[r, i]:
-                        g[i] = d1
-                        r1[i] = k * (q[i] - rest[r, i]) + f * d1
-                        H[i] = k + f * d2
-                        res = max(res, abs(r1[i]))
-                        hmin = min(hmin, H[i])
-                r2 = L - L_free
-                if res <= tol and abs(r2) <= ltol:
-                    ok = f > 0.0 and hmin > 0.0
-                    break
-                if it == 15:
-                    break
-                for i in range(3):
-                    sgg += g[i] * g[i] / H[i]
-                    sgr += r1[i] * g[i] / H[i]
-                df = (r2 - sgr) / sgg
-                step = 0.0
-                for i in range(3):
-                    dq[i] = -(r1[i] + g[i] * df) / H[i]
-                    step = max(step, abs(dq[i]))
-                scale = min(1.0, 0.3 / step) if step > 0.0 else 1.0
-                for i in range(3):
-                    q[i] += scale * dq[i]
-                f += scale * df
-                if not m.isfinite(f) or f > 1.5 * fmax:
-                    break
-            if ok and f <= fmax:
-                for i in range(3):
-                    angles[r, i] = q[i]
-                tension[r], length[r] = f, L
-                continue
-            if ok or (m.isfinite(f) and f > 1.5 * fmax):  # more than the stall force: still short there?
-                L = Lc
-                for i in range(3):
-                    qs[i] = joint_newton(fmax, k, rest[r, i], bends[r, i], omx[r, i], a, h, q[i], tol)[0] \
-                        if on[r, i] else 0.0
-                    L += crease(bends[r, i] + qs[i], omx[r, i], a, h)[0]
-                if L > L_free + ltol:
-                    for i in range(3):
-                        angles[r, i] = qs[i]
-                    tension[r], length[r], saturated[r] = fmax, L, True
-                    continue
-            fallback[r] = True  # no convergence, or reachable after all: the numpy model's search
-
-    _NUMBA_KERNEL = kernel
-    return kernel
-
-
-def numba_displacement_core(pb, d, tension0, tol, length_tol, max_iter):
-    """Drop-in for ``fl._displacement_core`` (eyelets, plain params): the compiled kernel, and
-    the numpy model for the rows it flags."""
-    c = pb.c
-    if c.channel or any(isinstance(x, np.ndarray) and x.ndim for x in (c.a, c.h, c.k, c.fmax, c.memory)):
-        return _NUMPY_CORE(pb, d, tension0, tol, length_tol, max_iter)
-    B = d.shape[0]
-    angles, tension, length = np.empty((B, 3)), np.empty(B), np.empty(B)
-    slack, saturated, fallback = np.empty(B, bool), np.empty(B, bool), np.empty(B, bool)
-    _numba_kernel()(pb.on, pb.omx, pb.bends, pb.rest, pb.q, np.ascontiguousarray(tension0, dtype=float),
-                    np.ascontiguousarray(d, dtype=float), float(c.a), float(c.h), float(c.k), float(c.fmax), tol,
-                    length_tol, angles, tension, length, slack, saturated, fallback)
-    out = fl._Results(pb, length)
-    out.angles, out.tension, out.slack, out.saturated = angles, tension, slack, saturated
-    out.length = length
-    if fallback.any():
-        rows = np.flatnonzero(fallback)
-        sub = _NUMPY_CORE(pb.take(rows), d[rows], tension0[rows], tol, length_tol, max_iter)
-        for name in ("angles", "tension", "length", "slack", "saturated", "converged", "residual",
-                     "length_residual", "iterations"):
-            getattr(out, name)[rows] = getattr(sub, name)
-    return out
-
-
-_NUMPY_CORE = fl._displacement_core
-
-
-def _captured_calls(n_envs: int, steps: int) -> list[tuple]:
-    """The ``_displacement_core`` calls of a random-action rollout of the env (copies)."""
-    from unittest import mock
-
-    import gymnasium as gym
-
-    import cj_envs  # noqa: F401
-
-    calls = []
-
-    def spy(pb, d, tension0, tol, length_tol, max_iter):
-        calls.append((pb.take(np.arange(len(d))), d.copy(), np.array(tension0, dtype=float), tol, length_tol,
-                      max_iter))
-        return _NUMPY_CORE(pb, d, tension0, tol, length_tol, max_iter)
-
-    with mock.patch.object(fl, "_displacement_core", spy):
-        if n_envs == 1:
-            env = gym.make("cj_envs/LatticeShape-v0")
-            env.action_space.seed(0)
-            env.reset(seed=0)
-            for _ in range(steps):
-                *_, term, trunc, _ = env.step(env.action_space.sample())
-                if term or trunc:
-                    env.reset()
-        else:
-            venv = gym.make_vec("cj_envs/LatticeShape-v0", num_envs=n_envs, vectorization_mode="vector_entry_point")
-            venv.action_space.seed(0)
-            venv.reset(seed=0)
-            for _ in range(steps):
-                venv.step(venv.action_space.sample())
-    return [c for c in calls if len(c[1]) == n_envs]
+def _rows(rng, B: int):
+    """Statics inputs of B lattices: selections under random references (locks applied), warm
+    starts, tensions and displacement commands, as the env's steps meet them."""
+    ra = rng.integers(0, 4, (B, 3))
+    rb = np.where(ra > 0, rng.uniform(-1.0, 1.0, (B, 3)), 0.0)
+    ax = rng.integers(0, 4, (B, 3))
+    ax = np.where((ra > 0) & (ax != ra), 0, ax)
+    return ax, ra, rb, rng.uniform(-0.5, 0.5, (B, 3)), rng.uniform(0, 20, B) * (rng.random(B) < 0.5), \
+        rng.uniform(0, 8, B)
 
 
 def numba_experiment(seconds: float) -> None:
+    """The statics and the backend step on both engines (per call and per lattice), the batch
+    step against numba's threads, then the env rates of both engines against the yardsticks."""
+    import os
     import sys
     from pathlib import Path
-    from unittest import mock
+
+    from cj_envs.backends.lattice import AnalyticLatticeBatch
 
     t0 = time.perf_counter()
+    kernels = fl._numba_kernels()
+    t_import = time.perf_counter() - t0
     import numba
 
-    t_import = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    kernel = _numba_kernel()
     p = fl.LatticeParams()
-    pb = fl._problem(np.array([[3, 3, 3]]), np.zeros((1, 3), np.int64), np.zeros((1, 3)), None, fl._Consts.of(p))
-    numba_displacement_core(pb, np.array([2.0]), np.array([np.nan]), 1e-9, 1e-8, 60)
-    t_compile = time.perf_counter() - t0
-    print(f"numba {numba.__version__}: import {t_import:.2f} s, compile {t_compile:.2f} s (first call)")
-    print(f"{'statics of a rollout':28s} {'calls':>6s} {'numpy/call':>11s} {'numba/call':>11s} {'speedup':>8s} "
-          f"{'max |Δangle|':>13s} {'max |Δf|':>10s} {'fallback rows':>13s}")
-    for n_envs, steps in ((1, 600), (4096, 40)):
-        calls = _captured_calls(n_envs, steps)
-        t_np, t_nb, da, df, fb = [], [], 0.0, 0.0, 0
-        for pb, d, t0_, tol, ltol, mi in calls:
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                s0 = time.perf_counter()
-                ref = _NUMPY_CORE(pb, d, t0_, tol, ltol, mi)
-                s1 = time.perf_counter()
-                got = numba_displacement_core(pb, d, t0_, tol, ltol, mi)
-                s2 = time.perf_counter()
-            t_np.append(s1 - s0)
-            t_nb.append(s2 - s1)
-            da = max(da, float(np.abs(ref.angles - got.angles).max()))
-            df = max(df, float(np.abs(ref.tension - got.tension).max()))
-            flags = np.empty(len(d), bool)
-            kernel(pb.on, pb.omx, pb.bends, pb.rest, pb.q, t0_, d, 10.0, 3.0, 5.0, 20.0, tol, ltol,
-                   np.empty((len(d), 3)), np.empty(len(d)), np.empty(len(d)), np.empty(len(d), bool),
-                   np.empty(len(d), bool), flags)
-            fb += int(flags.sum())
-        a, b = statistics.median(t_np), statistics.median(t_nb)
-        print(f"{'N = ' + str(n_envs):28s} {len(calls):6d} {a * 1e6:9.1f}us {b * 1e6:9.1f}us {a / b:8.1f} "
-              f"{da:13.1e} {df:10.1e} {fb:13d}")
+    c = fl._Consts.of(p)
+    K = fl.kernel_constants(p, 1)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    fl._solve_rows_numba(*_rows(rng, 4), K, False, "displacement")
+    t_first = time.perf_counter() - t0
+    print(f"numba {numba.__version__} ({numba.get_num_threads()} threads, NUMBA_NUM_THREADS="
+          f"{os.environ.get('NUMBA_NUM_THREADS', 'unset')}): import {t_import:.2f} s, first call {t_first:.2f} s "
+          f"(compiles, or loads numba's cache: {kernels.__name__})")
+    print(f"{'call':44s} {'numpy/call':>11s} {'numba/call':>11s} {'speedup':>8s} {'numba/lattice':>14s}")
+    for B in (1, 64, 4096):
+        args = _rows(rng, B)
+        reps = 200 if B == 1 else (30 if B == 64 else 5)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            a = _median_time(lambda args=args: fl._solve_rows(*args, c, "displacement"), reps)
+            b = _median_time(lambda args=args: fl._solve_rows_numba(*args, K, False, "displacement"), reps)
+        print(f"{'displacement statics, N = ' + str(B):44s} {a * 1e6:9.1f}us {b * 1e6:9.1f}us {a / b:8.1f} "
+              f"{b / B * 1e6:12.2f}us")
+    for B in (1, 64, 4096):
+        heat = [(rng.random((B, 6)) < 0.5).astype(float) for _ in range(8)]
+        cmds = [rng.uniform(0, 8, B) for _ in range(8)]
+        times = {}
+        for engine in ("numpy", "numba"):
+            b = AnalyticLatticeBatch(p, B, engine=engine)
+            for k in range(20):  # heat up: zones melt, commits happen
+                b.step(heat[k % 8], cmds[k % 8])
+            state = {"k": 0}
+
+            def one(b=b, state=state, heat=heat, cmds=cmds):
+                k = state["k"] = state["k"] + 1
+                b.step(heat[k % 8], cmds[k % 8])
+
+            times[engine] = _median_time(one, 200 if B == 1 else (30 if B == 64 else 5))
+        a, b_ = times["numpy"], times["numba"]
+        print(f"{'AnalyticLatticeBatch.step, N = ' + str(B):44s} {a * 1e6:9.1f}us {b_ * 1e6:9.1f}us {a / b_:8.1f} "
+              f"{b_ / B * 1e6:12.2f}us")
+    B = 4096
+    heat = [(rng.random((B, 6)) < 0.5).astype(float) for _ in range(8)]
+    cmds = [rng.uniform(0, 8, B) for _ in range(8)]
+    for threads in sorted({1, numba.get_num_threads()}):
+        b = AnalyticLatticeBatch(p, B, engine="numba", threads=threads)
+        for k in range(20):
+            b.step(heat[k % 8], cmds[k % 8])
+        state = {"k": 0}
+
+        def one(b=b, state=state):
+            k = state["k"] = state["k"] + 1
+            b.step(heat[k % 8], cmds[k % 8])
+
+        t = _median_time(one, 9)
+        print(f"{'numba step, N = 4096, threads = ' + str(threads):44s} {'':11s} {t * 1e6:9.1f}us {'':8s} "
+              f"{t / B * 1e6:12.2f}us")
     sys.path.insert(0, str(Path(__file__).parent))
     import bench_vector_lattice as bv
 
-    for label, patch in (("numpy", None), ("numba statics", numba_displacement_core)):
-        ctx = mock.patch.object(fl, "_displacement_core", patch) if patch else mock.patch.object(fl, "N_SEGMENTS", 3)
-        with ctx:
-            res = bv.measure(seconds=seconds, repeats=3)
+    for engine in ("numpy", "numba"):
+        res = bv.measure(seconds=seconds, repeats=3, engine=engine)
         s = res["single"]
-        print(f"{label:14s} single {s['steps_per_s']:9,.0f} steps/s  ({s['ratio']:.3f} x Pendulum-v1)   " + "   ".join(
-            f"N={n}: {v['env_steps_per_s']:,.0f} ({v['ratio']:.3f} x CartPole)" for n, v in res["vector"].items()))
+        print(f"{engine:6s} single {s['steps_per_s']:9,.0f} steps/s ({s['ratio']:.3f} x Pendulum-v1)   " + "   ".join(
+            f"N={n}: {v['env_steps_per_s']:,.0f} ({v['ratio']:.4f} x CartPole)" for n, v in res["vector"].items()))
 
 
 if __name__ == "__main__":

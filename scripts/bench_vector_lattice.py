@@ -1,6 +1,7 @@
 """Step rates of the lattice envs against Gymnasium's yardsticks, side by side in one run.
 
     python scripts/bench_vector_lattice.py [--seconds 1.0] [--repeats 3] [--ns 1 64 1024 4096]
+        [--engine auto|numpy|numba] [--threads 1]
 
 * the single env through ``gym.make`` (its wrappers, random actions from a fixed pool, resets
   included) against ``gym.make("Pendulum-v1")``;
@@ -37,17 +38,20 @@ def vector_rate(env_id: str, n: int, seconds: float = 1.0, repeats: int = 3, see
 
 
 def measure(env_id: str = "cj_envs/LatticeShape-v0", n_envs_list=DEFAULT_NS, seconds: float = 1.0,
-            repeats: int = 3) -> dict[str, Any]:
-    """Rates of ``env_id`` and the yardsticks, measured side by side; ratios to the yardsticks."""
-    single = single_rate(env_id, seconds, repeats)
+            repeats: int = 3, engine: str = "auto", threads: int = 1) -> dict[str, Any]:
+    """Rates of ``env_id`` (``backend_kwargs`` engine and threads, the vector env's) and the
+    yardsticks, measured side by side; ratios to the yardsticks."""
+    single = single_rate(env_id, seconds, repeats, backend_kwargs={"engine": engine})
     pendulum = single_rate("Pendulum-v1", seconds, repeats)
     out: dict[str, Any] = {
         "env_id": env_id,
+        "engine": engine,
+        "threads": threads,
         "single": {"steps_per_s": single, "pendulum_steps_per_s": pendulum, "ratio": single / pendulum},
         "vector": {},
     }
     for n in n_envs_list:
-        rate = vector_rate(env_id, n, seconds, repeats)
+        rate = vector_rate(env_id, n, seconds, repeats, backend_kwargs={"engine": engine, "threads": threads})
         cart = vector_rate("CartPole-v1", n, seconds, repeats)
         out["vector"][int(n)] = {"env_steps_per_s": rate, "cartpole_env_steps_per_s": cart, "ratio": rate / cart}
     return out
@@ -59,10 +63,12 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ns", type=int, nargs="+", default=list(DEFAULT_NS))
+    ap.add_argument("--engine", default="auto", choices=("auto", "numpy", "numba"))
+    ap.add_argument("--threads", type=int, default=1, help="numba threads of the vector env (numba engine)")
     args = ap.parse_args()
-    res = measure(args.env_id, args.ns, args.seconds, args.repeats)
+    res = measure(args.env_id, args.ns, args.seconds, args.repeats, args.engine, args.threads)
     s = res["single"]
-    print(f"{res['env_id']}")
+    print(f"{res['env_id']}  engine={res['engine']} threads={res['threads']}")
     print(f"{'single env (gym.make)':32s} {s['steps_per_s']:>12,.0f} steps/s   "
           f"Pendulum-v1 {s['pendulum_steps_per_s']:>10,.0f}   ratio {s['ratio']:.3f}")
     print(f"{'vector env, N':32s} {'env-steps/s':>12s}   {'CartPole-v1':>22s}   ratio")
