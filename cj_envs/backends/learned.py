@@ -123,8 +123,7 @@ class LearnedArmBatch:
         """Shapes of set points (B, m + 3): motor tensions (N), pitch, roll (rad), insertion (mm),
         under ``params`` (one, or stacked per row; ``values``: their :func:`param_matrix` rows,
         when the caller has them)."""
-        from cj_envs.learned.arm import disk_frames
-        from cj_envs.models.hybrid_arm import wrist_kinematics
+        from cj_envs.learned.arm import disk_frames, tip_local
 
         c = np.asarray(commands, dtype=float)
         B, m = c.shape[0], c.shape[1] - 3
@@ -134,7 +133,7 @@ class LearnedArmBatch:
         out = self.guard.check(act, values)
         y = self.estimator.predict(self.spec.features(act, values))
         frames = disk_frames(y, params, c[:, m + 2])
-        tip = wrist_kinematics(frames[:, -1], self.nominal, c[:, m], c[:, m + 1], 0.0)["tip_frame"]
+        tip = frames[:, -1] @ tip_local(c[:, m], c[:, m + 1], self.nominal)
         n = frames.shape[1] - 1
         return LearnedArmSolution(frames, tip, np.ones(B, dtype=bool), np.zeros(B), out, np.zeros((B, n, 2)),
                                   np.empty((B, 0, 0)))

@@ -11,7 +11,7 @@ import numpy as np
 
 from cj_envs.learned.systems import ARM_PER_DISK
 
-__all__ = ["disk_frames", "tip_frames", "wrist_of"]
+__all__ = ["disk_frames", "tip_frames", "wrist_of", "tip_local"]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -60,3 +60,26 @@ def tip_frames(outputs: np.ndarray, actuation: np.ndarray, params: Any, insertio
     D = disk_frames(outputs, params, insertion)[:, -1]
     pitch, roll = wrist_of(actuation)
     return wrist_kinematics(D, params, pitch, roll, grip)["tip_frame"]
+
+
+def tip_local(pitch: np.ndarray, roll: np.ndarray, params: Any) -> np.ndarray:
+    """(B, 4, 4): the tip frame (jaws closed) in the distal disk's frame for pitch, roll (B,) rad
+    — :func:`~cj_envs.models.hybrid_arm.wrist_kinematics`'s chain written out for grip 0 (the
+    two D-H links with α = π/2, a = 0), so the learned backend's step costs a few products."""
+    from cj_envs.models.hybrid_arm import _TIP_ROT, _WRIST_BASE
+
+    pitch, roll = np.asarray(pitch, dtype=float), np.asarray(roll, dtype=float)
+    B = pitch.shape[0]
+    M1 = np.zeros((B, 4, 4))
+    c, s = np.cos(pitch + np.pi / 2), np.sin(pitch + np.pi / 2)
+    M1[:, 0, 0], M1[:, 0, 2], M1[:, 1, 0], M1[:, 1, 2], M1[:, 2, 1], M1[:, 3, 3] = c, s, s, -c, 1.0, 1.0
+    M2 = np.zeros((B, 4, 4))
+    c, s = np.cos(roll), np.sin(roll)
+    M2[:, 0, 0], M2[:, 0, 2], M2[:, 1, 0], M2[:, 1, 2], M2[:, 2, 1], M2[:, 3, 3] = c, s, s, -c, 1.0, 1.0
+    M2[:, 2, 3] = float(params.pitch_link_length)
+    T2 = _WRIST_BASE @ M1 @ M2
+    out = np.zeros((B, 4, 4))
+    out[:, :3, :3] = T2[:, :3, :3] @ _TIP_ROT
+    out[:, :3, 3] = T2[:, :3, 3] + float(params.jaw_length) * T2[:, :3, 1]
+    out[:, 3, 3] = 1.0
+    return out

@@ -198,13 +198,10 @@ def _arm_features(spec: SystemSpec, act: np.ndarray, values: np.ndarray) -> np.n
         lead = np.broadcast_shapes(act.shape[:-1], values.shape[:-1])
         act = np.broadcast_to(act, lead + act.shape[-1:])
         values = np.broadcast_to(values, lead + values.shape[-1:])
-    get = {f: values[..., i] for i, f in enumerate(fields)}
     nominal = spec.nominal()
-    mu = get.get("guide_tube_mu", nominal.guide_tube_mu)
-    ref = get.get("guide_tube_tension_ref", nominal.guide_tube_tension_ref)
-    p = get.get("guide_tube_growth_exponent", nominal.guide_tube_growth_exponent)
-    wrap = get.get("guide_tube_wrap", nominal.guide_tube_wrap)
-    mu, ref, p, wrap = (np.asarray(x, dtype=float)[..., None] for x in (mu, ref, p, wrap))
+    mu, ref, p, wrap = (values[..., fields.index(f), None] if f in fields else float(getattr(nominal, f))
+                        for f in ("guide_tube_mu", "guide_tube_tension_ref", "guide_tube_growth_exponent",
+                                  "guide_tube_wrap"))
     Q = np.exp(-p * mu * wrap)
     y = (act[..., :m] / ref) ** p
     base = ref * (Q * y / (1.0 + (1.0 - Q) * y)) ** (1.0 / p)
