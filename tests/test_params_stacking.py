@@ -99,13 +99,14 @@ def test_update_stacked_cost_does_not_grow_with_n():
     n = 4096
     params = [_wrist(rng) for _ in range(n)]
     stacked = stack_params(params)
-    t0 = time.perf_counter()
+    news = [[_wrist(rng) for _ in range(4)] for _ in range(10)]
+    t0 = time.process_time()  # CPU time: other processes on the machine do not count
     stack_params(params)
-    t_full = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    for _ in range(10):
-        update_stacked(stacked, [1, 100, 2000, 4095], [_wrist(rng) for _ in range(4)], n)
-    t_rows = (time.perf_counter() - t0) / 10
+    t_full = time.process_time() - t0
+    t0 = time.process_time()
+    for new in news:
+        update_stacked(stacked, [1, 100, 2000, 4095], new, n)
+    t_rows = (time.process_time() - t0) / 10
     assert t_rows < 0.25 * t_full, (t_rows, t_full)
 
 
