@@ -161,3 +161,38 @@ def test_unknown_engine_is_refused():
         AnalyticLatticeBatch(P, 2, engine="cuda")
     with pytest.raises(ValueError, match="engine"):
         gym.make("cj_envs/LatticeShape-v0", backend_kwargs={"engine": "fast"})
+
+
+@needs_numba
+@pytest.mark.slow  # compiles the threaded kernels (~20 s on a busy 2-core machine)
+def test_threaded_batches_step_as_the_serial_one():
+    rng = np.random.default_rng(9)
+    n = 600  # two chunks of >= 256 rows
+    serial, threaded = (AnalyticLatticeBatch(P, n, engine="numba", threads=t) for t in (1, 2))
+    assert (serial.chunks, threaded.chunks) == (1, 2)
+    for t in range(40):
+        heat = (rng.random((n, 6)) < 0.5).astype(float) * ((t % 20) < 12)
+        cmd = rng.uniform(0, 8, n)
+        serial.step(heat, cmd)
+        threaded.step(heat, cmd)
+        for q in QUERIES:
+            np.testing.assert_array_equal(getattr(serial, q)(), getattr(threaded, q)(), err_msg=f"{q} at step {t}")
+    envs = [gym.make_vec("cj_envs/LatticeShape-v0", num_envs=n, backend_kwargs={"threads": k}) for k in (1, 2)]
+    obs = [e.reset(seed=3)[0] for e in envs]
+    np.testing.assert_array_equal(*obs)
+    for _ in range(5):
+        a = envs[0].action_space.sample()
+        out = [e.step(a) for e in envs]
+        np.testing.assert_array_equal(out[0][0], out[1][0])
+        np.testing.assert_array_equal(out[0][1], out[1][1])
+    for e in envs:
+        e.close()
+
+
+def test_threads_are_checked():
+    with pytest.raises(ValueError, match="threads"):
+        AnalyticLatticeBatch(P, 2, engine="numpy", threads=2)
+    with pytest.raises(ValueError, match="threads"):
+        AnalyticLatticeBatch(P, 2, threads=0)
+    with pytest.raises(ValueError, match="threads"):
+        gym.make("cj_envs/LatticeShape-v0", backend_kwargs={"threads": 1.5})

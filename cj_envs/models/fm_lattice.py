@@ -139,8 +139,17 @@ solution (:func:`_step_core`); a displacement beyond the tendon's geometric reac
 melted crease at its shortest eyelet span, a closed form) goes straight to the stall
 equilibrium; the solvers compact their working arrays only when a row leaves, and sums and
 maxima over the three joints are taken by columns (numpy's reductions over a short last axis
-cost ~30x on large batches). ``scripts/bench_fm_lattice.py --numba`` measures the statics
-compiled by numba against this numpy code (an experiment; numba is not a dependency).
+cost ~30x on large batches).
+
+*Engines.* The numpy code here is the reference implementation. ``step_batch(engine="numba")``
+(and the lattice backends' ``engine``, "auto" by default) runs the statics — and, in the
+backends, the whole transition with the shapes — as compiled scalar loops over rows
+(``_fm_lattice_kernels``, the ``fast`` extra), which mirror the functions below formula by
+formula and agree with them to 1e-9 (``tests/test_lattice_numba.py``). What that buys
+(``scripts/bench_fm_lattice.py --numba``, a busy 2-core machine): one lattice's
+``AnalyticLatticeBatch.step`` ~10 µs instead of ~400 µs (numpy's ~1 µs per call on arrays of 3
+numbers, a few hundred calls a step); at N = 4096 ~2 µs per lattice instead of ~10 µs (numpy's
+masks and gathers per branch and Newton iteration against one pass per row).
 
 Units: mm, N, N·mm, rad, s; temperatures in °C.
 """
