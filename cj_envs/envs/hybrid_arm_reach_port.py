@@ -21,8 +21,9 @@ jaws; solved without contact) clears the block by a disk radius: a way round exi
 must bend round the block's edge; it may touch the tissue, but pushing harder than
 ``contact_threshold_n`` costs reward.
 
-Contact model -- what it is: MuJoCo's soft contacts (friction cones, ``condim`` 3, Coulomb
-friction ``tissue_friction`` 0.3 on the tissue, 0.05 on the cannula) between the arm's disks,
+Contact model -- what it is: MuJoCo's soft contacts (on the tissue friction cones, ``condim`` 3,
+Coulomb friction ``tissue_friction`` 0.3; the cannula frictionless, ``condim`` 1: with friction
+the disks sliding in it never settled) between the arm's disks,
 the shaft bundle's envelope (a capsule of the wiring radius plus half a shaft round every link),
 the pitch link, the jaws and the scene; the block is rigid but mounted on three spring slides of
 ``tissue_stiffness`` (0.5 N/mm per axis), so the force grows with how far the arm pushes it and the
