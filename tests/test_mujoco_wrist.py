@@ -161,3 +161,76 @@ def test_rgb_array_frames(tmp_path):
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 5.0  # not a blank picture
     env.close()
+
+
+def test_multirate_engines_agree_and_one_rate_is_the_limit():
+    """The pneumatics between MuJoCo steps: numba and Python floats give the same numbers (both
+    modes); the default 5 ms MuJoCo step stays within a few degrees of the one-rate 1 ms scheme
+    over a valve-driven second without friction (the bench's table: RMS 5.4 deg)."""
+    pytest.importorskip("numba")
+    import dataclasses
+
+    p = pw.WristParams()
+    rng = np.random.default_rng(1)
+    cmds = rng.uniform(-1.0, 1.0, (6, 4))
+    for mode, scale in (("valve", 1.0), ("force", 12.0)):
+        runs = []
+        for engine in ("numpy", "numba"):
+            be = make_backend("wrist", "mujoco", p, engine=engine)
+            assert be.engine == engine and be.mj_timestep == 5e-3
+            be.reset(q=np.array([0.2, 0.5]))
+            out = []
+            for c in cmds:
+                be.step(scale * c, mode=mode)
+                out.append(np.r_[be.wire_positions(), be.gauge_pressures(), be.spool_positions()])
+            runs.append(np.array(out))
+        np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)
+    frictionless = dataclasses.replace(p, D=0.0)
+    bends = []
+    for h in (1e-3, 5e-3):
+        be = make_backend("wrist", "mujoco", frictionless, mj_timestep=h)
+        be.reset(q=np.array([0.3, 0.6]))
+        for k in range(50):
+            be.step(cmds[k // 10] * 0.6)
+        bends.append(be.bending_vector())
+    assert np.degrees(np.linalg.norm(bends[0] - bends[1])) < 6.0
+
+
+def test_the_stop_holds_the_cylinders_full_force():
+    """Six balls on their cone limits under 30 N per pushing wire: at rest at theta_max (the
+    constraint reference scaled for the implicit damping), at 1 ms and 5 ms."""
+    p = pw.WristParams()
+    for h in (1e-3, 5e-3):
+        be = make_backend("wrist", "mujoco", p, mj_timestep=h)
+        res = be.equilibrium(np.array([-30.0, 0.0, 30.0, 0.0]), q0=np.zeros(2), max_steps=int(1.0 / h))
+        assert res["settled"]
+        assert abs(res["q"][1] - p.theta_max) < np.radians(1.0)
+
+
+def test_mj_timestep_is_checked():
+    p = pw.WristParams()
+    assert make_backend("wrist", "mujoco", p, rod_dynamics="tendons").mj_timestep == 1e-3  # h² armature
+    for bad, match in ((2.5e-3, "whole multiple"), (3e-3, "divides"), (20e-3, "exceeds"), (-1.0, "> 0"),
+                       ("5ms", "> 0")):
+        with pytest.raises(ValueError, match=match):
+            make_backend("wrist", "mujoco", p, mj_timestep=bad)
+
+
+def test_simulator_constants_are_read_loudly():
+    """The backend reads WristSimulator's private pneumatic constants in one place; every one it
+    needs is there, and a missing or re-shaped one is a RuntimeError that names it."""
+    from cj_envs.backends.mujoco_wrist import SIMULATOR_CONSTANTS, simulator_constant
+
+    s = pw.WristSimulator(pw.WristParams(), dt=1e-3, engine="numpy")
+    for name in SIMULATOR_CONSTANTS:
+        assert np.isfinite(simulator_constant(s, name, 1)).all()
+    assert simulator_constant(s, "v0", 8).shape == (8,)
+    assert simulator_constant(s, "force_w", 32).shape == (32,)
+
+    class Renamed:
+        _v0 = np.zeros(8)
+
+    with pytest.raises(RuntimeError, match=r"WristSimulator\._flow_k.*pneumatic_wrist changed"):
+        simulator_constant(Renamed(), "flow_k", 1)
+    with pytest.raises(RuntimeError, match=r"_v0 has 8 entries.*expected 4"):
+        simulator_constant(Renamed(), "v0", 4)

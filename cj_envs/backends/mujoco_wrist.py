@@ -3,13 +3,17 @@
 The spring, the wires and the drive's mechanics are the MJCF of :mod:`cj_envs.models.mjcf.wrist`
 (ball joints with n (E_sI_s + 4 E_wI_w)/L, four spatial tendons, the cylinders' mass, viscous
 term and e^{2μθ} friction of eq. (4)), generated from the same
-:class:`~cj_envs.models.pneumatic_wrist.WristParams`. The pneumatics stay the analytic model's:
-per internal step (``sim_dt``, MuJoCo's timestep) the valve spools lag their commands, the
-cylinder forces of eq. (1) from the chamber pressures drive the tendon actuators, MuJoCo takes
-one step, and the eight chambers are updated from the rods' new positions and speeds (the wire
-tendons' length changes) with the same ISO 6358 flow, laminar end, port clamp and polytropic
-compression as :class:`~cj_envs.models.pneumatic_wrist.WristSimulator` (its constants are
-used, so a change of the valve or chamber model there shows here). In ``mode="force"`` the
+:class:`~cj_envs.models.pneumatic_wrist.WristParams`. The pneumatics stay the analytic model's,
+at its internal step ``sim_dt`` (1 ms): the valve spools lag their commands, the cylinder forces
+of eq. (1) from the chamber pressures drive the tendon actuators, and the eight chambers follow
+the rods' positions and speeds (the wire tendons' length changes) with the same ISO 6358 flow,
+laminar end, port clamp and polytropic compression as
+:class:`~cj_envs.models.pneumatic_wrist.WristSimulator` (its constants are used, read through
+:func:`simulator_constant`, so a change of the valve or chamber model there shows here). MuJoCo
+steps the chain by ``mj_timestep`` (default 5 ms, five pneumatic steps): a predictor-corrector
+around each MuJoCo step (:mod:`cj_envs.backends._mujoco_wrist_kernels`, compiled by numba when
+it is installed) gives the actuators the mean force of those steps and then re-runs them along
+the rods' actual path; with ``mj_timestep = sim_dt`` it is the one-rate scheme exactly. In ``mode="force"`` the
 inner PI force loop with derivative feed-forward (Fig. 6) runs at the same rate, its reference
 ramped over the control step as in the analytic model.
 
@@ -38,9 +42,12 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.backends import _mujoco_wrist_kernels as mk
 from cj_envs.models import pneumatic_wrist as pw
+from cj_envs.models._engines import resolve_engine
 from cj_envs.models.mjcf.wrist import (
     ACTUATOR_NAMES,
+    MAX_TIMESTEP,
     WIRE_NAMES,
     wire_stiffness_correction,
     wrist_chain_constants,
@@ -48,9 +55,71 @@ from cj_envs.models.mjcf.wrist import (
 )
 from cj_envs.models.pneumatic_wrist import P_ATM, WristParams
 
-__all__ = ["MujocoWristBackend"]
+__all__ = ["MujocoWristBackend", "DEFAULT_MJ_TIMESTEP", "SIMULATOR_CONSTANTS", "simulator_constant"]
 
 _MM = 1e-3  # m per mm
+#: s, MuJoCo's default timestep for the wrist (5 internal pneumatic steps of 1 ms per MuJoCo step)
+DEFAULT_MJ_TIMESTEP = 5e-3
+
+
+def _mj_timestep(value: float | None, sim_dt: float, control_dt: float, n_substeps: int,
+                 rod_dynamics: str) -> float:
+    """MuJoCo's timestep (s): ``value``, checked to be a whole multiple of ``sim_dt`` that divides
+    ``control_dt``, at most :data:`~cj_envs.models.mjcf.wrist.MAX_TIMESTEP`; ``None``:
+    :data:`DEFAULT_MJ_TIMESTEP` with ``rod_dynamics="joints"`` where that fits ``sim_dt`` and
+    ``control_dt``, else ``sim_dt`` (the ``"tendons"`` chain's own armature c_j h/2 grows as h²
+    and exceeds the rods' mass at 5 ms)."""
+    if value is None:
+        k = round(DEFAULT_MJ_TIMESTEP / sim_dt)
+        fits = k >= 1 and abs(k * sim_dt - DEFAULT_MJ_TIMESTEP) < 1e-12 and n_substeps % k == 0
+        return DEFAULT_MJ_TIMESTEP if rod_dynamics == "joints" and fits else sim_dt
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"mj_timestep must be a number of seconds > 0 (or None), got {value!r}")
+    k = round(value / sim_dt)
+    if k < 1 or abs(k * sim_dt - value) > 1e-9 * max(1.0, value / sim_dt) or n_substeps % k:
+        raise ValueError(f"mj_timestep = {value} s must be a whole multiple of sim_dt = {sim_dt} s that divides "
+                         f"control_dt = {control_dt} s")
+    if k * sim_dt > MAX_TIMESTEP + 1e-12:
+        raise ValueError(f"mj_timestep = {value} s exceeds {MAX_TIMESTEP} s (see cj_envs.models.mjcf.wrist)")
+    return k * sim_dt
+
+
+#: the :class:`~cj_envs.models.pneumatic_wrist.WristSimulator` constants (one wrist) the backend's
+#: pneumatics use, read by :func:`simulator_constant` (besides ``v0``, ``force_w``, ``force_offset``)
+SIMULATOR_CONSTANTS = ("spool_alpha", "p_feed", "p_atm", "vb", "lam", "inv_1mvb", "lam_slope", "flow_k", "p_floor",
+                       "kp", "ki", "kff_dt", "integral_cap")
+
+
+def simulator_constant(simulator: Any, name: str, size: int) -> np.ndarray:
+    """The constant ``name`` of a one-wrist :class:`~cj_envs.models.pneumatic_wrist.WristSimulator`
+    as a flat float array of ``size`` entries.
+
+    The simulator keeps its folded pneumatic constants (valve lag, flow factor, force-loop gains,
+    chamber volumes, the pressure-to-force matrix) as private attributes ``_<name>``; this
+    backend uses them so that a change of the valve or chamber model there shows here. They are
+    not public API of that class: this is the one place that reads them, and it raises a
+    ``RuntimeError`` naming the attribute and what was expected when one is missing or has
+    another size (a rename in :mod:`cj_envs.models.pneumatic_wrist` then fails here, loudly,
+    instead of simulating something else). ``tests/test_mujoco_wrist.py`` reads every one.
+    """
+    attr = "_" + name
+    try:
+        value = getattr(simulator, attr)
+    except AttributeError:
+        raise RuntimeError(
+            f"the MuJoCo wrist backend reads WristSimulator.{attr} (the pneumatic constant {name!r}), which "
+            f"{type(simulator).__name__} no longer has: cj_envs.models.pneumatic_wrist changed; update "
+            "cj_envs.backends.mujoco_wrist (SIMULATOR_CONSTANTS, simulator_constant) to match"
+        ) from None
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise RuntimeError(f"WristSimulator.{attr} is not numeric ({type(value).__name__}); the MuJoCo wrist "
+                           "backend expected an array of floats") from exc
+    if arr.size != size:
+        raise RuntimeError(f"WristSimulator.{attr} has {arr.size} entries; the MuJoCo wrist backend expected "
+                           f"{size} (one wrist): cj_envs.models.pneumatic_wrist changed its layout")
+    return arr
 
 
 class _Sim:
@@ -80,16 +149,26 @@ class MujocoWristBackend:
 
     ``backend_kwargs``: ``n_links`` (6), ``rod_dynamics`` (``"joints"``, or ``"tendons"``: where
     the cylinders' mass and viscous term act), ``gravity`` (False), ``spring_mass`` (kg) and
-    ``jaw_length`` (mm) of :func:`~cj_envs.models.mjcf.wrist.wrist_mjcf`; ``control_dt`` and
-    ``sim_dt`` (s) come from the env (MuJoCo's timestep is ``sim_dt``, at most 2 ms).
+    ``jaw_length`` (mm) of :func:`~cj_envs.models.mjcf.wrist.wrist_mjcf`; ``mj_timestep`` (s,
+    MuJoCo's step: a whole multiple of ``sim_dt`` dividing ``control_dt``, at most 10 ms; default
+    5 ms with ``"joints"``, ``sim_dt`` with ``"tendons"``); ``engine`` (``"auto"``: the pneumatics
+    between MuJoCo steps compiled by numba when it is installed, else ``"numpy"``, Python floats;
+    the same numbers either way); ``control_dt`` and ``sim_dt`` (s, the pneumatics' internal
+    step) come from the env.
+
+    Speed against accuracy (``scripts/bench_mujoco_wrist.py``, results/MUJOCO_WRIST.md): a control
+    step costs about ``control_dt / mj_timestep`` MuJoCo steps of ~7 µs per link on these cores;
+    ``mj_timestep`` = 1 ms is the one-rate scheme (the analytic model's step), larger steps keep
+    the pneumatics at ``sim_dt`` but integrate the chain more coarsely.
     """
 
     system = "wrist"
     name = "mujoco"
 
     def __init__(self, params: WristParams, *, control_dt: float = 0.02, sim_dt: float = 1e-3,
-                 n_links: int = 6, rod_dynamics: str = "joints", gravity: bool = False,
-                 spring_mass: float | None = None, jaw_length: float | None = None) -> None:
+                 mj_timestep: float | None = None, n_links: int = 6, rod_dynamics: str = "joints",
+                 gravity: bool = False, spring_mass: float | None = None, jaw_length: float | None = None,
+                 engine: str = "auto") -> None:
         if not isinstance(params, WristParams):
             raise TypeError(f"expected WristParams, got {type(params).__name__}")
         n = round(control_dt / sim_dt)
@@ -102,13 +181,26 @@ class MujocoWristBackend:
         self.control_dt = float(control_dt)
         self.sim_dt = float(sim_dt)
         self.n_substeps = int(n)
-        mjcf: dict[str, Any] = {"n_links": n_links, "timestep": self.sim_dt, "rod_dynamics": rod_dynamics,
+        h = _mj_timestep(mj_timestep, self.sim_dt, self.control_dt, int(n), rod_dynamics)
+        #: s, MuJoCo's timestep (a whole multiple of sim_dt dividing control_dt)
+        self.mj_timestep = h
+        self._inner = round(h / self.sim_dt)  # pneumatic steps per MuJoCo step
+        #: "numpy" (Python floats) or "numba": how the pneumatics between MuJoCo steps run
+        self.engine = resolve_engine(engine)
+        self._kernels = mk.advance
+        if self.engine == "numba":
+            try:
+                self._kernels = mk.compiled()
+            except ImportError as exc:
+                raise ImportError("the MuJoCo wrist's engine='numba' needs numba, which is not installed: "
+                                  "pip install 'cj_envs[fast]' (or use engine='numpy' / 'auto')") from exc
+        mjcf: dict[str, Any] = {"n_links": n_links, "timestep": h, "rod_dynamics": rod_dynamics,
                                 "gravity": gravity}
         if spring_mass is not None:
             mjcf["spring_mass"] = spring_mass
         if jaw_length is not None:
             mjcf["jaw_length"] = jaw_length
-        wrist_chain_constants(params, n_links, self.sim_dt, rod_dynamics)  # a clear error before compiling
+        wrist_chain_constants(params, n_links, h, rod_dynamics)  # a clear error before compiling
         self._renderer: Any = None
         self._renderer_model: Any = None
         self._renderer_size: tuple[int, int] | None = None
@@ -122,13 +214,11 @@ class MujocoWristBackend:
         s = pw.WristSimulator(params, dt=self.sim_dt, engine="numpy")
         self._pn = s
         self._area8 = np.array([params.A_u] * 4 + [params.A_l] * 4)
-        self._v0 = np.asarray(s._v0, dtype=float).reshape(8)
+        self._v0 = simulator_constant(s, "v0", 8)
         self._comp_k = params.polytropic_n * self.sim_dt * self._area8  # dP = −n p A dX / V
-        self._force_w = np.asarray(s._force_w, dtype=float).reshape(8, 4)
-        self._force_offset = np.asarray(s._force_offset, dtype=float).reshape(-1)
-        self._consts = {k: float(np.asarray(getattr(s, "_" + k))) for k in (
-            "spool_alpha", "p_feed", "p_atm", "vb", "lam", "inv_1mvb", "lam_slope", "flow_k", "p_floor",
-            "kp", "ki", "kff_dt", "integral_cap")}
+        self._force_w = simulator_constant(s, "force_w", 32).reshape(8, 4)
+        self._force_offset = simulator_constant(s, "force_offset", 1)
+        self._consts = {k: float(simulator_constant(s, k, 1)[0]) for k in SIMULATOR_CONSTANTS}
         self._r = float(params.r)
         self._friction = (float(params.D), 2.0 * float(params.mu))
         self._v0_list, self._area_list = self._v0.tolist(), self._area8.tolist()
@@ -137,6 +227,14 @@ class MujocoWristBackend:
         sim = self.sim
         if list(sim.tendons) != [0, 1, 2, 3] or list(sim.actuators) != [0, 1, 2, 3]:
             raise RuntimeError("the wrist MJCF's tendons and actuators must be the first four, in wire order")
+        # the kernels' constant vector (mk's layout)
+        c = dict(self._consts, dt=self.sim_dt, A_u=float(params.A_u), A_l=float(params.A_l),
+                 offset=P_ATM * (float(params.A_u) - float(params.A_l)), two_mu=2.0 * float(params.mu))
+        const = ([float(c[k]) for k in mk.CONSTANTS] + self._v0_list + self._area_list + self._comp_list
+                 + self._rest_list + [0.0] * 4 + [float(params.L), float(params.r), float(params.EwIw)]
+                 + list(self._friction) + [self.mj_timestep, float(self._inner), 0.0])
+        assert len(const) == mk.CONST_SIZE
+        self._k_const = const if self.engine == "numpy" else np.array(const)
 
     # --- Backend ------------------------------------------------------------------------------
     @property
@@ -147,7 +245,7 @@ class MujocoWristBackend:
         """Raise ``ValueError`` for params this chain cannot simulate (the env calls it on its
         randomization's corners when it is made): with ``rod_dynamics="tendons"`` a moving mass or
         viscous coefficient smaller than the chain's own armature or damping."""
-        wrist_chain_constants(params, self.sim.n_links, self.sim_dt, self.sim.mjcf["rod_dynamics"])
+        wrist_chain_constants(params, self.sim.n_links, self.mj_timestep, self.sim.mjcf["rod_dynamics"])
 
     def set_params(self, params: WristParams) -> None:
         """New physics (domain randomization at reset): the model is generated and compiled again
@@ -156,13 +254,15 @@ class MujocoWristBackend:
             raise TypeError(f"expected WristParams, got {type(params).__name__}")
         if params == self.sim.params:
             return
-        wrist_chain_constants(params, self.sim.n_links, self.sim_dt, self.sim.mjcf["rod_dynamics"])
+        wrist_chain_constants(params, self.sim.n_links, self.mj_timestep, self.sim.mjcf["rod_dynamics"])
         d = self.sim.data
         qpos, qvel = d.qpos.copy(), d.qvel.copy()
         self._build(params, self.sim.mjcf)
         self.sim.data.qpos[:], self.sim.data.qvel[:] = qpos, qvel
         mujoco.mj_forward(self.sim.model, self.sim.data)
         self._read()
+        self._set_friction()
+        self._sync_to_kernel()
         if self._renderer is not None:
             self._close_renderer()
 
@@ -189,6 +289,7 @@ class MujocoWristBackend:
         self.force_integral = np.zeros(4)
         self.force_ref_prev = hold.copy()
         self._set_friction()
+        self._sync_to_kernel()
 
     def _pose(self, delta: float, theta: float) -> None:
         """Every ball turned by θ/n about the axis that bends the spring towards δ."""
@@ -226,92 +327,60 @@ class MujocoWristBackend:
         self.sim.model.tendon_frictionloss[self.sim.tendons] = D * math.exp(two_mu * theta)
 
     def step(self, command: np.ndarray, *, mode: str = "valve") -> None:
-        """One control step of ``n_substeps`` MuJoCo steps with the command held (``"valve"``:
-        spool commands in [-1, 1]; ``"force"``: force references in N, ramped from the last one
-        and tracked by the inner PI loop). Non-finite command entries count as 0.
+        """One control step (``control_dt``) with the command held (``"valve"``: spool commands in
+        [-1, 1]; ``"force"``: force references in N, ramped from the last one and tracked by the
+        inner PI loop). Non-finite command entries count as 0.
 
-        Per internal step: the spools lag their commands, the cylinder forces of eq. (1) (minus
-        eq. (5)'s nonlinear wire term) go to the actuators, MuJoCo steps once, the friction
-        D e^{2μθ} follows θ, and the eight chambers are updated at the rods' new positions and
-        speeds (the same formulas as ``WristSimulator._step``'s pneumatic half). Written in
-        Python floats: on 4-8 numbers a float operation costs a tenth of a numpy call, and this
-        loop runs 20 times per control step.
+        ``control_dt / mj_timestep`` MuJoCo steps, each with ``mj_timestep / sim_dt`` internal
+        steps of the pneumatics around it (the predictor-corrector of
+        :mod:`cj_envs.backends._mujoco_wrist_kernels`): the spools lag their commands, the mean
+        cylinder force of eq. (1) over the MuJoCo step (minus eq. (5)'s nonlinear wire term) goes
+        to the actuators, MuJoCo steps, the eight chambers follow the rods' path and the friction
+        D e^{2μθ} follows θ.
         """
         if mode not in ("valve", "force"):
             raise ValueError(f"unknown mode {mode!r}; expected 'valve' or 'force'")
-        cmd = np.nan_to_num(np.asarray(command, dtype=float), nan=0.0, posinf=0.0, neginf=0.0)
-        cmd = np.broadcast_to(cmd, (4,)).tolist()
+        cmd = np.broadcast_to(np.asarray(command, dtype=float), (4,))
+        if not np.isfinite(cmd).all():
+            cmd = np.nan_to_num(cmd, nan=0.0, posinf=0.0, neginf=0.0)
         force_mode = mode == "force"
-        n = self.n_substeps
-        c, p, sim = self._consts, self.sim.params, self.sim
-        m, d = sim.model, sim.data
-        alpha, p_feed, p_atm, vb, lam = c["spool_alpha"], c["p_feed"], c["p_atm"], c["vb"], c["lam"]
-        inv_1mvb, lam_slope, flow_k, p_floor = c["inv_1mvb"], c["lam_slope"], c["flow_k"], c["p_floor"]
-        kp, ki, kff_dt, cap, dt = c["kp"], c["ki"], c["kff_dt"], c["integral_cap"], self.sim_dt
-        A_u, A_l = float(p.A_u), float(p.A_l)
-        offset = P_ATM * (A_u - A_l)
-        v0, area, comp = self._v0_list, self._area_list, self._comp_list
-        rest = self._rest_list
-        D, two_mu = self._friction
-        two_r = 2.0 * self._r
-        ctrl, ten_length, ten_velocity, frictionloss = d.ctrl, d.ten_length, d.ten_velocity, m.tendon_frictionloss
-        P = self.pressure.tolist()
-        S = self.spool.tolist()
-        integral = self.force_integral.tolist()
-        X, Xd = self._X.tolist(), self._Xd.tolist()
-        bx, by = self._b
+        n_total, n_in = self.n_substeps, self._inner
+        m, d = self.sim.model, self.sim.data
+        advance = self._kernels
+        w, const = self._k_work, self._k_const
+        const[mk.C_FORCE_MODE] = 1.0 if force_mode else 0.0
         if force_mode:
-            start = self.force_ref_prev.tolist()
-            ramp = [(cmd[i] - start[i]) / n for i in range(4)]
-            ref_prev = start
-        else:
-            u = [min(max(v, -1.0), 1.0) for v in cmd]
-        step = mujoco.mj_step
-        for k in range(1, n + 1):
-            if force_mode:  # the inner PI loop with feed-forward of the ramped reference
-                ref = [start[i] + k * ramp[i] for i in range(4)]
-                u = []
-                for i in range(4):
-                    err = ref[i] - (A_u * P[i] - A_l * P[i + 4] - offset)
-                    integral[i] = min(max(integral[i] + dt * err, -cap), cap)
-                    u.append(min(max(kp * err + ki * integral[i] + kff_dt * (ref[i] - ref_prev[i]), -1.0), 1.0))
-                ref_prev = ref
             for i in range(4):
-                S[i] += alpha * (u[i] - S[i])
-            corr = wire_stiffness_correction(bx, by, p)
-            ctrl[:] = [A_u * P[i] - A_l * P[i + 4] - offset - corr[i] for i in range(4)]
-            step(m, d)
-            L, V = ten_length.tolist(), ten_velocity.tolist()
-            X = [(L[i] - rest[i]) * 1e3 for i in range(4)]
-            Xd = [V[i] * 1e3 for i in range(4)]
-            bx, by = (X[2] - X[0]) / two_r, (X[3] - X[1]) / two_r
-            frictionloss[:] = D * math.exp(two_mu * math.hypot(bx, by))
-            for j in range(8):
-                i, sign = (j, 1.0) if j < 4 else (j - 4, -1.0)
-                x, xd, sp, pc = sign * X[i], sign * Xd[i], sign * S[i], P[j]
-                inv_v = 1.0 / (v0[j] + area[j] * x)
-                port = (p_feed if sp > 0.0 else 0.0) + p_atm
-                hi, lo = (pc, port) if pc > port else (port, pc)
-                pr = lo / hi
-                z = ((vb if pr < vb else (lam if pr > lam else pr)) - vb) * inv_1mvb
-                psi = math.sqrt(1.0 - z * z)
-                laminar = lam_slope * (1.0 - pr)
-                if laminar < psi:
-                    psi = laminar
-                reach = flow_k * (sp if sp > 0.0 else -sp) * hi * psi * inv_v
-                dp = port - pc
-                if dp > reach:
-                    dp = reach
-                elif dp < -reach:
-                    dp = -reach
-                pj = pc + dp - comp[j] * xd * pc * inv_v
-                P[j] = pj if pj > p_floor else p_floor
-        self.pressure = np.array(P)
-        self.spool = np.array(S)
-        if force_mode:
-            self.force_integral = np.array(integral)
-            self.force_ref_prev = np.array(ref_prev)
+                start = w[mk.W_STATE + 16 + i]  # the last reference
+                w[mk.W_CMD + i] = start
+                w[mk.W_RAMP + i] = (float(cmd[i]) - start) / n_total
+        else:
+            for i in range(4):
+                w[mk.W_CMD + i] = min(max(float(cmd[i]), -1.0), 1.0)
+                w[mk.W_RAMP + i] = 0.0
+        ctrl, ten_length, ten_velocity = d.ctrl, d.ten_length, d.ten_velocity
+        frictionloss, mj_step = m.tendon_frictionloss, mujoco.mj_step
+        advance(w, const, 0, False, True, ctrl, ten_length, ten_velocity, frictionloss)
+        for k in range(n_in, n_total + 1, n_in):
+            mj_step(m, d)
+            advance(w, const, k, True, k < n_total, ctrl, ten_length, ten_velocity, frictionloss)
+        self._sync_from_kernel()
+
+    def _sync_to_kernel(self) -> None:
+        """The pneumatic state and the rods' X, Ẋ into the kernels' work vector."""
+        work = np.zeros(mk.WORK_SIZE)
+        work[mk.W_STATE:mk.W_STATE + 20] = np.concatenate([self.pressure, self.spool, self.force_integral,
+                                                             self.force_ref_prev])
+        work[mk.W_X:mk.W_X + 4], work[mk.W_XD:mk.W_XD + 4] = self._X, self._Xd
+        self._k_work = work.tolist() if self.engine == "numpy" else work
+
+    def _sync_from_kernel(self) -> None:
+        st = np.array(self._k_work[0:20], dtype=float)
+        self.pressure, self.spool = st[0:8], st[8:12]
+        self.force_integral, self.force_ref_prev = st[12:16], st[16:20]
         self._read()
+        self._k_work[mk.W_X:mk.W_X + 4] = self._X.tolist() if self.engine == "numpy" else self._X
+        self._k_work[mk.W_XD:mk.W_XD + 4] = self._Xd.tolist() if self.engine == "numpy" else self._Xd
 
     # --- named quantities ---------------------------------------------------------------------
     def wire_positions(self, out: np.ndarray | None = None) -> np.ndarray:

@@ -60,21 +60,30 @@ direction (the analytic model's hard stop |b| ≤ θ_max).
 Friction and stop are MuJoCo constraints, soft by design: a constraint of impedance d and time
 constant τ lets a held DOF slip at v = (1 − d)/d · a/b (a: the acceleration the load would give
 it, b = 2/(d τ)). With MuJoCo's defaults (d = 0.9, τ = 0.02 s) the wires crept at ~0.5 m/s
-under the cylinders' 26-30 N, i.e. friction did not hold at all; both use ``solref`` = (2 dt, 1)
-(the stiffest MuJoCo allows at this step) and ``solimp`` d = 0.9999 (its largest), which leaves
-a creep ~1e-4 of that (~0.05 mm/s) where the analytic model sticks exactly.
+under the cylinders' 26-30 N, i.e. friction did not hold at all. Both use ``solimp`` d = 0.9999
+(MuJoCo's largest) and the ``solref`` of :func:`constraint_solref`: MuJoCo's stiffest standard
+reference (τ = 2 dt, ζ = 1) divided by the share s = a/(a + dt·c) of a constraint's acceleration
+that survives the implicit damping (1/6 at 1 ms, 1/26 at 5 ms). Without that division the stop
+gave way (six balls at the stop under 30 N: 103.8° at 1 ms, 116° at 5 ms instead of 100°, never
+at rest); with it the chain settles on the stop (99.65°, 63-89 steps, measured) and the friction
+creep is ~1e-4 of the load's speed scale where the analytic model sticks exactly.
 
 Units: SI — metres, kilograms, newtons, seconds (MuJoCo's own), converted from the params' mm,
 N, N·mm²: lengths × 1e-3, E·I N·mm² × 1e-6 → N·m², stiffness N·mm/rad × 1e-3 → N·m/rad,
 C N·s/mm × 1e3 → N·s/m.
 
-Integration: ``timestep`` = the analytic simulator's internal step (1 ms), ``implicitfast``
-(joint and tendon damping implicit: the rods' viscous time constant m/C = 0.2 ms is far below
-the step, which an explicit damping term would not survive); contacts off (no geometry
-touches); ``solver="PGS"`` (the only constraints are the four friction rows and the stops: PGS
-solves them ~20 % faster per control step than Newton, with bends within 1e-4 rad of it after
-4 s of random valve commands, measured); gravity off by default (the analytic model has none; ``gravity=True`` adds the
-spring's weight, ``spring_mass``).
+Integration: ``timestep`` h up to :data:`MAX_TIMESTEP` (10 ms; the backend's default 5 ms, the
+analytic simulator's 1 ms for the one-rate scheme), ``implicitfast`` (joint and tendon damping
+implicit: the rods' viscous time constant m/C = 0.2 ms is far below the step, which an explicit
+damping term would not survive). Stability at large h with ``"joints"``: the joint spring is
+explicit, the damping implicit, so a joint of armature a, damping c and stiffness k is stable for
+h² k < 4a + 2hc, i.e. h < 2c/k ≈ 85 ms (c/k = 42 ms, the slow bending mode); the pneumatics'
+gas spring (n p A²/V ≈ 2 N/mm per rod against C = 0.1 N·s/mm) is coupled explicitly once per
+MuJoCo step, stable for h < 2C/k_gas ≈ 0.1 s. Accuracy is what limits h: the slow mode's phase
+error grows like h/τ (the dynamic tables of results/MUJOCO_WRIST.md). Contacts off (no geometry
+touches); ``solver="Newton"`` (with the stiff constraint references above PGS needed ~30
+iterations per step; Newton converges in ~2); gravity off by default (the analytic model has
+none; ``gravity=True`` adds the spring's weight, ``spring_mass``).
 
 Elements (every one named): bodies ``shaft`` (static, visual), ``base``, ``link{i}``
 (i = 1…n), ``reference`` (a mocap marker for the reference tip); joints ``bend{i}``; sites
@@ -94,7 +103,8 @@ import numpy as np
 from cj_envs.models.pneumatic_wrist import WristParams
 
 __all__ = ["WIRE_NAMES", "ACTUATOR_NAMES", "WIRE_ANGLES", "WristChainConstants", "wrist_chain_constants",
-           "wrist_mjcf", "wire_stiffness_correction", "DEFAULT_SPRING_MASS", "ROD_DYNAMICS", "SOLIMP"]
+           "wrist_mjcf", "wire_stiffness_correction", "constraint_solref", "DEFAULT_SPRING_MASS", "ROD_DYNAMICS",
+           "SOLIMP", "MAX_TIMESTEP"]
 
 #: tendon names of the four wires, in the order of eq. (2)
 WIRE_NAMES = ("wire1", "wire2", "wire3", "wire4")
@@ -127,6 +137,8 @@ class WristChainConstants(NamedTuple):
 
 
 ROD_DYNAMICS = ("joints", "tendons")
+#: s, the largest MuJoCo timestep the generator accepts (see "Integration" in the module docstring)
+MAX_TIMESTEP = 10e-3
 
 
 def wrist_chain_constants(params: WristParams, n_links: int, timestep: float = 1e-3,
@@ -137,8 +149,8 @@ def wrist_chain_constants(params: WristParams, n_links: int, timestep: float = 1
         raise ValueError(f"rod_dynamics must be one of {ROD_DYNAMICS}, got {rod_dynamics!r}")
     if isinstance(n_links, bool) or not isinstance(n_links, (int, np.integer)) or n_links < 2:
         raise ValueError(f"n_links must be an integer >= 2, got {n_links!r}")
-    if not (math.isfinite(timestep) and 0.0 < timestep <= 2e-3):
-        raise ValueError(f"timestep must be in (0, 2e-3] s, got {timestep!r}")
+    if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and 0.0 < timestep <= MAX_TIMESTEP):
+        raise ValueError(f"timestep must be in (0, {MAX_TIMESTEP:g}] s, got {timestep!r}")
     n = int(n_links)
     r = params.r * _MM
     k_j = n * (params.EsIs + 4.0 * params.EwIw) / params.L * _MM  # N·mm/rad → N·m/rad
@@ -185,6 +197,26 @@ def wire_stiffness_correction(bx: float, by: float, params: WristParams) -> tupl
     return (-gx * s, -gy * s, gx * s, gy * s)
 
 
+def constraint_solref(c: WristChainConstants, timestep: float) -> tuple[float, float]:
+    """``solref`` (−stiffness, −damping), MuJoCo's direct form, of the stops and the wires' friction:
+    the stiffest reference dynamics that stays stable once the implicit damping has scaled it.
+
+    ``implicitfast`` solves the constraints with the mass matrix M but advances the speeds with
+    M + h·D, so a constraint's reference acceleration a_ref = −b v − k r is realised as s·a_ref,
+    s = a/(a + h c) on DOFs of armature a and damping c (the ball joints: s = 1/6 at 1 ms, 1/26 at
+    5 ms with ``"joints"``). With MuJoCo's stiffest standard setting (τ = 2h, ζ = 1: b = 1/h,
+    k = 1/(4h²)) the stops then gave way by degrees under the cylinders' 30 N and the friction
+    crept; dividing both by s restores the critically damped τ = 2h response it means
+    (s·b·h = 1). In ``"tendons"`` mode s is taken on the wires' direction (m/(m + h C)).
+    """
+    if c.tendon_armature > 0.0:
+        s = c.tendon_armature / (c.tendon_armature + timestep * c.tendon_damping)
+    else:
+        s = c.joint_armature / (c.joint_armature + timestep * c.joint_damping)
+    b = 1.0 / (timestep * s)
+    return (-0.25 * b * b * s, -b)
+
+
 def _v(*xs: float) -> str:
     return " ".join(f"{x:.9g}" for x in xs)
 
@@ -227,8 +259,9 @@ def wrist_mjcf(
     coil_r = 0.85 * r  # visual radius of the spring (thinner than the wires' circle: the wires stay visible)
     wire_xy = [(r * math.cos(a), r * math.sin(a)) for a in WIRE_ANGLES]
     link_mass = spring_mass / n
+    sref = _v(*constraint_solref(c, timestep))
     dof = (f'stiffness="{c.bend_stiffness:.9g}" damping="{c.joint_damping:.9g}" '
-           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{2 * timestep:g} 1" '
+           f'armature="{c.joint_armature:.9g}" range="0 {c.cone:.9g}" solreflimit="{sref}" '
            f'solimplimit="{_v(*SOLIMP)}"')
 
     lines: list[str] = []
@@ -280,7 +313,7 @@ def wrist_mjcf(
 
     tendons = [
         f'    <spatial name="{w}" armature="{c.tendon_armature:.9g}" damping="{c.tendon_damping:.9g}" '
-        f'frictionloss="{params.D:.9g}" solreffriction="{2 * timestep:g} 1" solimpfriction="{_v(*SOLIMP)}" '
+        f'frictionloss="{params.D:.9g}" solreffriction="{sref}" solimpfriction="{_v(*SOLIMP)}" '
         f'width="{0.35 * _MM:g}" rgba="0.15 0.35 0.9 1">'
         + "".join(f'<site site="{s}"/>' for s in sites[w]) + "</spatial>"
         for w in WIRE_NAMES
@@ -299,7 +332,7 @@ def wrist_mjcf(
         f"<mujoco model={quoteattr(label)}>",
         "  <!-- generated by cj_envs.models.mjcf.wrist from WristParams; SI units (m, kg, N, s) -->",
         '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{timestep:g}" integrator="implicitfast" solver="PGS" gravity="{g}">',
+        f'  <option timestep="{timestep:g}" integrator="implicitfast" solver="Newton" gravity="{g}">',
         '    <flag contact="disable"/>',
         "  </option>",
         f'  <statistic center="{_v(*centre)}" extent="{1.6 * L:.9g}"/>',
