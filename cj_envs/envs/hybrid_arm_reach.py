@@ -80,7 +80,8 @@ reward_orientation`` with ``reward_distance = −distance_weight · d`` (d = tip
 ``reward_orientation = −orientation_weight · angle`` (degrees; 0 unless ``approach_direction``).
 ``reward_type="sparse"`` (Goal-v0): ``reward_success = −1`` until the step is a success, then 0.
 ``info`` holds every term, ``tip_error_mm``, ``approach_error_deg``, ``is_success``,
-``solver_failed``, ``solver_residual`` (N·mm) and ``obs_clipped``: some observation entry lay
+``solver_failed``, ``solver_residual`` (N·mm), with ``backend="mujoco"`` ``settle_steps`` and
+``settled`` (its settle loop), and ``obs_clipped``: some observation entry lay
 outside the observation bounds and was clipped into them (e.g. a target given through
 ``reset(options=...)`` beyond the arm's reach, or a shape the nominal bounds do not hold), so the
 observation does not show the state exactly.
@@ -117,7 +118,8 @@ solver fails on a step, the arm keeps its previous state and set point and
   640 × 480 frames of the arm (backbone, disks, rigid base, wrist and jaws, tip trail) and the
   target with both approach directions, in a box around the start shape and the target that
   grows only when the arm leaves it, equal scales; a close-up of the jaws; the shaft tensions at
-  the motors and at the arm's base; about 13 ms a frame).
+  the motors and at the arm's base; about 13 ms a frame; with ``backend="mujoco"``, MuJoCo's own
+  640 × 480 frame from its ``side`` camera, the target a green marker).
 * ``reset(options=...)``: ``{"target": (3,) mm, "target_approach": (3,)}`` to give the target.
 
 Every argument is checked when the env is made, each error naming it: numbers must be real
@@ -454,7 +456,10 @@ class HybridArmReachEnv(CJEnv):
                                np.array([be.residual()]), clipped)
         if hasattr(be, "out_of_range"):  # a learned backend: outside its training ranges
             info["learned_out_of_range"] = np.array([be.out_of_range()])
-        return _row(obs, 0), _row(info, 0)
+        row = _row(info, 0)
+        if hasattr(be, "settle_info"):  # the MuJoCo backend: its settle loop's steps and whether it settled
+            row.update(be.settle_info())
+        return _row(obs, 0), row
 
     def _obs(self) -> Any:
         return self._observe_single()[0]
@@ -789,6 +794,8 @@ class HybridArmReachEnv(CJEnv):
     def _render_frame(self) -> np.ndarray:
         from cj_envs.rendering import set_line_3d
 
+        if self.backend_name == "mujoco" and callable(getattr(self.backend, "render", None)):
+            return self.backend.render(*self._FRAME_SIZE, target=self._target)  # MuJoCo's own picture
         canvas = self._get_canvas(projection="3d", size=self._FRAME_SIZE)
         if not canvas.has_scene:
             self._make_scene(canvas)
