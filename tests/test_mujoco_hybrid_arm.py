@@ -204,3 +204,18 @@ def test_wrist_and_insertion_outside_their_limits_are_refused():
             be.step(Actuation(tensions=np.full(6, 2.0), **bad))
     with pytest.raises(ValueError, match="tensions"):
         be.step(Actuation(tensions=np.array([2.0, -1, 2, 2, 2, 2])))
+
+
+def test_env_reports_the_settle_and_renders_mujoco_frames():
+    env = gym.make(ENV_ID, backend="mujoco", render_mode="rgb_array")
+    _, info = env.reset(seed=0)
+    assert info["settled"] and info["settle_steps"] >= 1
+    _, _, _, _, info = env.step(env.action_space.sample())
+    assert {"settle_steps", "settled"} <= set(info)
+    try:
+        frame = env.render()
+    except Exception as exc:  # no GL context on this machine
+        pytest.skip(f"MuJoCo cannot render here: {exc}")
+    be = env.unwrapped.backend
+    assert frame.shape == (480, 640, 3)
+    assert np.any(frame != be.render(640, 480))  # the env's frame shows the target marker
