@@ -34,8 +34,9 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from cj_envs.backends import Backend
+from cj_envs.backends import Backend, BackendError
 from cj_envs.models import helical_joint as hj
+from cj_envs.models._engines import resolve_engine
 from cj_envs.models._params import stack_params
 from cj_envs.models.helical_joint import (
     HelicalJointParams,
@@ -159,7 +160,12 @@ class _CableDriveBatch:
     _coefficients_class: ClassVar[type] = object
 
     def __init__(self, params: Any, num_envs: int, *, control_dt: float, force_rate: float,
-                 pull_rate: float) -> None:
+                 pull_rate: float, engine: str = "numpy") -> None:
+        #: "numpy" or "numba": how the statics run (numba where the model has a kernel, see
+        #: ``_statics_numba``; the MuJoCo batches and the series run their own or numpy's)
+        self.engine = resolve_engine(engine)
+        if self.engine == "numba" and hasattr(self, "_statics_numba"):
+            self._statics = self._statics_numba  # picked once; the class's _statics stays numpy
         if not isinstance(params, self._params_class):
             raise TypeError(f"expected {self._params_class.__name__}, got {type(params).__name__}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -355,6 +361,10 @@ class AnalyticHelicalBatch(_CableDriveBatch):
     def _statics(forces: np.ndarray, coefficients: JointCoefficients, friction: bool) -> hj.JointStatics:
         return hj.joint_statics(forces, coefficients, friction=friction)
 
+    def _statics_numba(self, forces: np.ndarray, coefficients: JointCoefficients, friction: bool) -> hj.JointStatics:
+        """:meth:`_statics` on the numba engine (the frictionless path compiled, the rest numpy)."""
+        return hj.joint_statics(forces, coefficients, friction=friction, engine="numba")
+
     @property
     def theta(self) -> np.ndarray:
         return self.statics.theta[:, None]
@@ -412,7 +422,8 @@ class _SlewedCableDrive:
     _params_class: type = object
     _batch_class: type[_CableDriveBatch] = _CableDriveBatch
 
-    def __init__(self, params, *, control_dt: float, force_rate: float, pull_rate: float | None) -> None:
+    def __init__(self, params, *, control_dt: float, force_rate: float, pull_rate: float | None,
+                 engine: str = "numpy") -> None:
         self._check_params(params)
         self._params = params
         force_rate = _check_rate("force_rate", force_rate)
@@ -420,8 +431,13 @@ class _SlewedCableDrive:
         pull_rate = _check_rate("pull_rate", pull_rate) if pull_rate is not None else (
             force_rate * self._pull_per_newton(params)
         )
-        self.batch = self._batch_class(params, 1, control_dt=control_dt, force_rate=force_rate,
-                                       pull_rate=pull_rate)
+        try:  # the first statics load (or compile) the numba kernel
+            self.batch = self._batch_class(params, 1, control_dt=control_dt, force_rate=force_rate,
+                                           pull_rate=pull_rate, engine=engine)
+        except ImportError as exc:
+            raise BackendError(f"backend 'analytic' of '{self.system}': {exc}") from exc
+        #: "numpy" or "numba" (what ``engine`` resolved to)
+        self.engine = self.batch.engine
 
     # --- Backend ------------------------------------------------------------------------
     @property
@@ -442,7 +458,7 @@ class _SlewedCableDrive:
 
     def batched(self, num_envs: int) -> _CableDriveBatch:
         return self._batch_class(self._params, num_envs, control_dt=self.control_dt, force_rate=self.force_rate,
-                                 pull_rate=self.pull_rate)
+                                 pull_rate=self.pull_rate, engine=self.engine)
 
     def _check_params(self, params) -> None:
         if not isinstance(params, self._params_class):
@@ -514,7 +530,13 @@ class _SlewedCableDrive:
 
 
 class AnalyticHelicalBackend(_SlewedCableDrive):
-    """One helical joint, :mod:`cj_envs.models.helical_joint` (closed form: never fails)."""
+    """One helical joint, :mod:`cj_envs.models.helical_joint` (closed form: never fails).
+
+    ``engine`` (``backend_kwargs={"engine": ...}``): ``"numpy"`` (the reference), ``"numba"``
+    (the frictionless statics as one compiled call per step, :mod:`cj_envs.models._helical_kernels`;
+    needs ``pip install 'cj_envs[fast]'``; agrees to 1e-12) or ``"auto"`` (default: numba when
+    installed). Cable friction and tip loads take the numpy code on either engine.
+    """
 
     system = "helical"
     n_cables = 2
@@ -522,8 +544,8 @@ class AnalyticHelicalBackend(_SlewedCableDrive):
     _batch_class = AnalyticHelicalBatch
 
     def __init__(self, params: HelicalJointParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
-                 pull_rate: float | None = None) -> None:
-        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+                 pull_rate: float | None = None, engine: str = "auto") -> None:
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate, engine=engine)
 
     @staticmethod
     def _pull_per_newton(p: HelicalJointParams) -> float:

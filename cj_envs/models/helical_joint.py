@@ -133,6 +133,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.models._params import param, validate_params
 
 __all__ = [
@@ -637,7 +638,7 @@ class JointStatics(NamedTuple):
 
 
 def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoefficients, *,
-                  friction: bool | None = None) -> JointStatics:
+                  friction: bool | None = None, engine: str = "numpy") -> JointStatics:
     """The joint's equilibrium under cable forces (…, 2) = (fx, fy) (N), batched over leading axes.
 
     The same statics as :func:`joint_configuration` without the 4×4 frame, the bending-plane
@@ -650,14 +651,22 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
     take :func:`friction_ratio` (the tip from :meth:`_Arc.with_friction`); the peak stress stays that
     of the base section, which carries the full tensions. ``friction`` (default: whether any
     ``cable_mu`` is non-zero) picks the path; the friction path at μ = 0 gives the same bits.
+
+    ``engine``: ``"numpy"`` (default, the reference below), ``"numba"`` (the frictionless path
+    of a (n, 2) batch as one compiled call, :mod:`cj_envs.models._helical_kernels`; agrees to
+    1e-12, ``tests/test_helical_numba.py``; other shapes and the friction path run numpy) or
+    ``"auto"`` (numba when installed). The backends resolve it once and pass ``"numpy"`` or
+    ``"numba"``.
     """
     c = JointCoefficients.of(params)
+    if friction is None:
+        friction = c.has_friction
+    if engine != "numpy" and not friction and forces.ndim == 2 and resolve_engine(engine) == "numba":
+        return _joint_statics_numba(forces, c)
     fx, fy = forces[..., 0], forces[..., 1]
     f_xy = np.hypot(fx, fy)
     theta = c.bending_compliance * f_xy
     y = c.axial_compliance * (np.abs(fx) + np.abs(fy))
-    if friction is None:
-        friction = c.has_friction
     if not friction:
         arc = _Arc.of(c.bending_compliance * fx, c.bending_compliance * fy, theta, c.l_0 - y)
         pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * forces
@@ -669,6 +678,22 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
         pulled = np.copysign(y[..., None], forces) + np.asarray(c.lever)[..., None] * (forces * ratio[..., None])
     return JointStatics(theta=theta, compression=y, yield_ratio=c.yield_per_newton * f_xy,
                         tip_position=_stack_last(*arc.position()), tip_axis=_stack_last(*arc.axis()), pulled=pulled)
+
+
+def _kernel_column(v) -> np.ndarray:
+    """A coefficient as the kernel takes it: a C-contiguous float64 array of n rows or of 1."""
+    if type(v) is np.ndarray and v.dtype == np.float64 and v.ndim == 1 and v.flags.c_contiguous:
+        return v
+    return np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
+
+
+def _joint_statics_numba(forces: np.ndarray, c: JointCoefficients) -> JointStatics:
+    """:func:`joint_statics`'s frictionless path on the numba engine (forces (n, 2))."""
+    kern = load_kernels("cj_envs.models._helical_kernels", "the helical joint")
+    f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
+    col = _kernel_column
+    return JointStatics(*kern.joint_statics_rows(f, col(c.bending_compliance), col(c.axial_compliance), col(c.l_0),
+                                                 col(c.lever), col(c.yield_per_newton)))
 
 
 @dataclass(frozen=True)
