@@ -793,6 +793,7 @@ class LatticeShapeEnv(CJEnv):
         ``ERROR_NAMES``, reward terms (B, 4), rewards (B,)); ``out``: arrays for all but obs
         (a new array every call)."""
         B = batch.num
+        command = np.asarray(command, dtype=float)  # a float32 column would compile (and run) a slower variant
         obs = np.empty((B, self.observation_space.shape[0]), dtype=np.float32)
         clipped, errors, terms, reward = out or (np.empty(B, dtype=bool), np.empty((B, 8)), np.empty((B, 4)),
                                                  np.empty(B))
@@ -1218,13 +1219,10 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         self._command[idx] = 0.0
         self._time[idx] = 0.0
         self._heater_seconds[idx] = 0.0
-        errors = self._errors(idx)
-        obs, errors["obs_clipped"] = self._observations(idx)
-        infos = []
-        for j, (i, (_, draw)) in enumerate(zip(idx, draws, strict=True)):
-            info = {k: (bool(v[j]) if v.dtype == bool else float(v[j])) for k, v in errors.items()}
-            info.update(randomized=draw, n_target_cycles=len(self.target_cycles[i]))
-            infos.append(info)
+        infos = self._errors(idx)  # one dict of columns (the base merges them without a loop over envs)
+        obs, infos["obs_clipped"] = self._observations(idx)
+        infos["randomized"] = [draw for _, draw in draws]
+        infos["n_target_cycles"] = np.array([len(self.target_cycles[i]) for i in idx], dtype=np.int64)
         return obs, infos
 
     def _check_actions(self, actions: Any) -> np.ndarray:
