@@ -7,16 +7,20 @@
    hold MuJoCo there (K(q)) with the analytic K(q_mj) (|ΔF| / |K|, %), per number of links.
 2. Dynamics: the same valve commands (random, held 0.1 s, ``--seconds`` s) on both backends from
    the same start; RMS and max difference of the bending vector (deg) and of the wire positions
-   (mm), per number of links.
-3. Speed: WristSuture-v0 and WristSutureForce-v0 steps/s on the mujoco backend next to
-   Gymnasium's Reacher-v5 in the same run (cj_envs.bench.measure_single: median of windows).
+   (mm), per number of links and MuJoCo step (``--timesteps``), with the drive's friction and
+   without it (D = 0: the stick-slip decisions then do not amplify the differences).
+3. Speed: WristSuture-v0 and WristSutureForce-v0 steps/s on the mujoco backend (per links and
+   MuJoCo step, :data:`SPEED_CONFIGS`) next to Gymnasium's Reacher-v5 in the same run
+   (cj_envs.bench.measure_single: median of windows; Reacher measured again at the end).
 
-    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_wrist.py [--samples 200] [--links 4 6 10 20]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_wrist.py [--samples 200] [--links 4 6 10 20] \\
+        [--timesteps 1e-3 5e-3 1e-2]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -25,6 +29,9 @@ import cj_envs  # noqa: F401 - registers the envs
 from cj_envs.backends.mujoco_wrist import MujocoWristBackend
 from cj_envs.backends.wrist import AnalyticWristBackend
 from cj_envs.models import pneumatic_wrist as pw
+
+#: (links, MuJoCo step s) of the speed table: the default first
+SPEED_CONFIGS = ((6, 5e-3), (6, 1e-3), (6, 10e-3), (4, 10e-3), (3, 10e-3))
 
 
 def statics(params: pw.WristParams, qs: np.ndarray, n_links: int) -> dict[str, float]:
@@ -52,9 +59,10 @@ def statics(params: pw.WristParams, qs: np.ndarray, n_links: int) -> dict[str, f
             "steps": np.mean(steps), "ms": ms, "unsettled": unsettled}
 
 
-def dynamics(params: pw.WristParams, n_links: int, seconds: float, seed: int) -> dict[str, float]:
+def dynamics(params: pw.WristParams, n_links: int, seconds: float, seed: int,
+             mj_timestep: float | None = None) -> dict[str, float]:
     rng = np.random.default_rng(seed)
-    mj = MujocoWristBackend(params, n_links=n_links)
+    mj = MujocoWristBackend(params, n_links=n_links, mj_timestep=mj_timestep)
     an = AnalyticWristBackend(params, engine="numpy")
     q0 = np.array([0.3, 0.6])
     mj.reset(q=q0)
@@ -70,7 +78,7 @@ def dynamics(params: pw.WristParams, n_links: int, seconds: float, seed: int) ->
         db.append(np.degrees(np.linalg.norm(mj.bending_vector() - an.bending_vector())))
         dx.append(np.max(np.abs(mj.wire_positions() - an.wire_positions())))
     db, dx = np.array(db), np.array(dx)
-    return {"links": n_links, "rms_deg": float(np.sqrt(np.mean(db**2))), "max_deg": db.max(),
+    return {"links": n_links, "h": mj.mj_timestep, "rms_deg": float(np.sqrt(np.mean(db**2))), "max_deg": db.max(),
             "x_rms_mm": float(np.sqrt(np.mean(dx**2))), "x_max_mm": dx.max(),
             "ms_per_step": 1e3 * (time.perf_counter() - t0) / len(db)}
 
@@ -81,6 +89,8 @@ def main() -> None:
     ap.add_argument("--links", type=int, nargs="+", default=[4, 6, 10, 20])
     ap.add_argument("--seconds", type=float, default=4.0, help="length of the dynamic comparison (s)")
     ap.add_argument("--speed-seconds", type=float, default=1.0, help="window of each rate measure (s)")
+    ap.add_argument("--timesteps", type=float, nargs="+", default=[1e-3, 5e-3, 10e-3],
+                    help="MuJoCo steps (s) of the dynamic comparison")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     p = pw.WristParams()
@@ -98,25 +108,35 @@ def main() -> None:
               f"{r['tip_max']:.3f} | {r['f_med']:.2f} | {r['f_p95']:.2f} | {r['f_max']:.2f} | {r['steps']:.0f} | "
               f"{r['ms']:.1f} | {r['unsettled']} |")
 
-    print(f"\n## Dynamics: the same random valve commands (held 0.1 s) for {args.seconds:g} s from q = (0.3, 0.6)\n")
-    print("| links | Δb RMS (deg) | Δb max (deg) | ΔX RMS (mm) | ΔX max (mm) | ms per control step |")
-    print("|---|---|---|---|---|---|")
-    for n in args.links:
-        r = dynamics(p, n, args.seconds, args.seed)
-        print(f"| {n} | {r['rms_deg']:.2f} | {r['max_deg']:.2f} | {r['x_rms_mm']:.3f} | {r['x_max_mm']:.3f} | "
-              f"{r['ms_per_step']:.2f} |")
+    frictionless = dataclasses.replace(p, D=0.0)
+    for label, params in (("", p), (" — without the drive's friction (D = 0)", frictionless)):
+        print(f"\n## Dynamics{label}: the same random valve commands (held 0.1 s) for {args.seconds:g} s from "
+              "q = (0.3, 0.6)\n")
+        print("| links | MuJoCo step (ms) | Δb RMS (deg) | Δb max (deg) | ΔX RMS (mm) | ΔX max (mm) | "
+              "ms per control step |")
+        print("|---|---|---|---|---|---|---|")
+        for n in args.links:
+            for h in args.timesteps:
+                r = dynamics(params, n, args.seconds, args.seed, h)
+                print(f"| {n} | {1e3 * r['h']:g} | {r['rms_deg']:.2f} | {r['max_deg']:.2f} | {r['x_rms_mm']:.3f} | "
+                      f"{r['x_max_mm']:.3f} | {r['ms_per_step']:.2f} |")
 
     from cj_envs.bench import measure_single
 
     print("\n## Speed (steps/s, median of 3 windows; Reacher-v5 in the same run)\n")
     reacher = measure_single("Reacher-v5", seconds=args.speed_seconds)
-    print("| env [backend] | steps/s | × Reacher-v5 |")
-    print("|---|---|---|")
-    print(f"| Reacher-v5 | {reacher:.0f} | 1 |")
+    print("| env [backend] | links | MuJoCo step (ms) | steps/s | × Reacher-v5 |")
+    print("|---|---|---|---|---|")
+    print(f"| Reacher-v5 | | | {reacher:.0f} | 1 |")
     for env_id in ("cj_envs/WristSuture-v0", "cj_envs/WristSutureForce-v0"):
-        for backend in ("analytic", "mujoco"):
-            rate = measure_single(env_id, seconds=args.speed_seconds, backend=backend)
-            print(f"| {env_id} [{backend}] | {rate:.0f} | {rate / reacher:.3f} |")
+        rate = measure_single(env_id, seconds=args.speed_seconds, backend="analytic")
+        print(f"| {env_id} [analytic] | | | {rate:.0f} | {rate / reacher:.3f} |")
+        for n, h in SPEED_CONFIGS:
+            rate = measure_single(env_id, seconds=args.speed_seconds, backend="mujoco",
+                                  backend_kwargs={"n_links": n, "mj_timestep": h})
+            print(f"| {env_id} [mujoco] | {n} | {1e3 * h:g} | {rate:.0f} | {rate / reacher:.3f} |")
+    reacher2 = measure_single("Reacher-v5", seconds=args.speed_seconds)
+    print(f"| Reacher-v5 (again, after) | | | {reacher2:.0f} | {reacher2 / reacher:.3f} |")
 
 
 if __name__ == "__main__":
