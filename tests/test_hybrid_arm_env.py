@@ -195,10 +195,13 @@ def test_config_entries_build_and_learn(algo, env_id, tmp_path):
     assert run.model_path.is_file()
 
 
-@pytest.mark.xfail(strict=True, reason="cj_envs.training.load_agent loads without the env, which SB3 needs for "
-                   "HerReplayBuffer models")
 def test_her_run_loads_through_load_agent(tmp_path):
     from cj_envs.training import load_agent, train
 
     run = train("sac", GOAL, seed=0, n_timesteps=150, log_dir=tmp_path, hyperparams={"learning_starts": 120})
-    load_agent(run.run_dir)
+    agent = load_agent(run.run_dir)
+    env = gym.make(GOAL)
+    obs, info = env.reset(seed=0)
+    agent.reset(env, obs, info)
+    action = agent.act(obs)
+    assert env.action_space.contains(np.asarray(action, dtype=env.action_space.dtype))
