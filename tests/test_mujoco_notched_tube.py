@@ -290,3 +290,46 @@ def test_numba_friction_rule_mirrors_the_numpy_one():
     np.testing.assert_allclose(tips[0], tips[1], atol=1e-9)
     with pytest.raises(ValueError, match="unknown engine"):
         make_backend("notched_tube", "mujoco", p, engine="cuda")
+
+
+def test_applied_wire_forces_are_the_tendon_motors_forces():
+    """Without tendons the backend applies the gap tensions as hinge torques: at a bent state they
+    equal what MuJoCo's gap-tendon motors apply (numpy and numba), and the rest states of both
+    models are the same."""
+    p = NotchedTubeParams()
+    engines = ["numpy"]
+    try:
+        import numba  # noqa: F401
+
+        engines.append("numba")
+    except ImportError:
+        pass
+    with_tendons = make_backend("notched_tube", "mujoco", p, tendons=True, engine="numpy")
+    with_tendons.step(np.array([9.0, 4.0, 0.0, 0.0]))
+    sim = with_tendons.sim
+    tensions = np.random.default_rng(3).uniform(0.0, 10.0, (p.n_wires, p.n_beams))
+    sim.data.ctrl[:] = 0.0
+    sim.data.ctrl[sim.motor_flat] = tensions[sim.crosses]
+    mujoco.mj_forward(sim.model, sim.data)
+    reference = sim.data.qfrc_actuator[sim.hinge_dof]
+    assert np.abs(reference).max() > 1e-3
+    pulls = [np.array([9.0, 4.0, 0.0, 0.0]), np.array([0.0, 2.0, 12.0, 0.0]), np.array([1.0, 0.0, 0.0, 0.0])]
+    for engine in engines:
+        bare = make_backend("notched_tube", "mujoco", p, tendons=False, engine=engine)
+        assert bare.model.ntendon == 0 and bare.model.nu == 0
+        bare.sim.data.qpos[:] = sim.data.qpos
+        mujoco.mj_forward(bare.model, bare.sim.data)
+        np.testing.assert_allclose(bare.gap_forces(tensions), reference, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(bare.wire_shortening(), with_tendons.wire_shortening(), atol=1e-12)
+        both = make_backend("notched_tube", "mujoco", p, tendons=True, engine=engine)
+        bare.reset()
+        for q in pulls:
+            bare.step(q)
+            both.step(q)
+            np.testing.assert_allclose(bare.tip_position(), both.tip_position(), atol=1e-8)
+            assert bare.settle_info() == both.settle_info()
+    with pytest.raises(TypeError, match="tendons"):
+        make_backend("notched_tube", "mujoco", p, tendons="no")
+    with pytest.raises(ValueError, match="tensions"):
+        bare.gap_forces(np.zeros(3))
+    assert "<tendon>" not in notched_tube_mjcf(p, wire_tendons=False)

@@ -8,7 +8,9 @@ formulas in the same order, scalar loops instead of arrays): eq. (8)'s corner ra
 ring's two hole edges from the site positions and ring axes, then the Coulomb scan from the base
 with the friction memory. ``tests/test_mujoco_notched_tube.py`` keeps the two the same. It runs
 at every MuJoCo step of a settle, where the numpy version's ~25 small-array calls cost more than
-the MuJoCo step itself. Cached on disk (``cache=True``).
+the MuJoCo step itself. :func:`gap_forces` mirrors
+:meth:`~cj_envs.backends.mujoco_notched_tube.MujocoNotchedTubeBackend.gap_forces` (the wires'
+generalized forces on the hinges when the model has no tendons). Cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["gap_tensions"]
+__all__ = ["gap_tensions", "gap_forces"]
 
 
 @numba.njit(cache=True)
@@ -64,3 +66,31 @@ def gap_tensions(site_xpos, xmat, site_a, site_b, axis_body, crosses, pulls, mem
             T[w, g] = t
             proximal = t
     return T
+
+
+@numba.njit(cache=True)
+def gap_forces(site_xpos, xanchor, xaxis, site_a, site_b, hinges, dofs, crosses, tensions, qfrc):  # pragma: no cover
+    """Write into ``qfrc`` (nv,) the generalized forces (N·m) of the gap tensions ``tensions``
+    (W, n) N on the hinges (zero first on every hinge dof): −T e·(r × u) per hinge of the gap's
+    beam. ``xanchor``, ``xaxis`` (njnt, 3) of MuJoCo's data; ``hinges``, ``dofs`` (n, m) the
+    joint and dof ids of each beam's hinges; the rest as :func:`gap_tensions`."""
+    W, n = site_a.shape
+    m = hinges.shape[1]
+    for g in range(n):
+        for j in range(m):
+            qfrc[dofs[g, j]] = 0.0
+    for w in range(W):
+        for g in range(n):
+            if not crosses[w, g]:
+                continue
+            t = tensions[w, g]
+            a, b = site_a[w, g], site_b[w, g]
+            bx, by, bz = site_xpos[b, 0], site_xpos[b, 1], site_xpos[b, 2]
+            ux, uy, uz = bx - site_xpos[a, 0], by - site_xpos[a, 1], bz - site_xpos[a, 2]
+            inv = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
+            ux, uy, uz = ux * inv, uy * inv, uz * inv
+            for j in range(m):
+                k = hinges[g, j]
+                rx, ry, rz = bx - xanchor[k, 0], by - xanchor[k, 1], bz - xanchor[k, 2]
+                cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux
+                qfrc[dofs[g, j]] -= t * (xaxis[k, 0] * cx + xaxis[k, 1] * cy + xaxis[k, 2] * cz)

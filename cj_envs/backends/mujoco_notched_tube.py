@@ -86,6 +86,8 @@ class _TubeSim:
         self.links = int(self.mjcf.get("links_per_beam", 2))
         self.omega = float(self.mjcf.get("omega", 1000.0))
         self.damping_ratio = float(self.mjcf.get("damping_ratio", 2.0))
+        #: whether the model has the gap tendons and motors (else the backend applies the wires' forces)
+        self.tendons = bool(self.mjcf.get("wire_tendons", True))
         n, W = int(params.n_beams), params.n_wires
         self.n, self.W = n, W
         names = wire_names(params)
@@ -97,6 +99,7 @@ class _TubeSim:
                                 for i in range(1, n + 1)])  # (n, m), row g = beam g + 1
         self.hinge_qpos = m.jnt_qposadr[self.hinges]
         self.hinge_dof = m.jnt_dofadr[self.hinges]
+        self.hinge_dof_flat = self.hinge_dof.ravel()
         # per (wire, gap): the sites at the gap's proximal and distal holes, its motor, and the
         # body whose axis the wire leaves at the proximal end (ring g + 2, the world for the base tube)
         # (no gap: a pair of distinct sites, so the padded directions stay finite; masked out)
@@ -110,7 +113,8 @@ class _TubeSim:
                 i = g + 1
                 self.site_a[w, g] = m.site(f"{name}_base" if i == n else f"{name}_ring{i + 1}_distal").id
                 self.site_b[w, g] = m.site(f"{name}_ring{i}_proximal").id
-                self.motor[w, g] = m.actuator(f"tension_{name}_gap{i}").id
+                if self.tendons:
+                    self.motor[w, g] = m.actuator(f"tension_{name}_gap{i}").id
         self.axis_body = np.array([m.body(f"ring{g + 2}").id if g + 1 < n else 0 for g in range(n)])
         self.motor_flat = self.motor[self.crosses]
         self.tip_site = m.site("tip").id
@@ -119,10 +123,14 @@ class _TubeSim:
         self.base_distal = m.site("base_distal").id
         self.ring_proximal = np.array([m.site(f"ring{i}_proximal").id for i in range(n, 0, -1)])
         self.ring_distal = np.array([m.site(f"ring{i}_distal").id for i in range(n, 0, -1)])
-        self.gap_tendons = np.where(self.crosses, m.actuator_trnid[np.maximum(self.motor, 0), 0], 0)  # (W, n)
         self.stiffness = m.jnt_stiffness[self.hinges[0, 0]]
         mujoco.mj_forward(m, self.data)
-        self.rest_gap_lengths = self.data.ten_length[self.gap_tendons].copy()
+        self.rest_gap_lengths = self.gap_lengths()
+
+    def gap_lengths(self) -> np.ndarray:
+        """Each wire's straight length across each gap (W, n) m (the gap tendon's length), from the sites."""
+        pos = self.data.site_xpos
+        return np.sqrt(np.sum((pos[self.site_b] - pos[self.site_a]) ** 2, axis=-1))
 
     def set_modulus(self, params: NotchedTubeParams) -> None:
         """New hinge stiffnesses (and the armature and damping that scale with them) as model fields."""
@@ -144,7 +152,12 @@ class MujocoNotchedTubeBackend:
     ``backend_kwargs``: ``links_per_beam`` (2), ``settle_tol`` (1e-7 rad), ``max_settle_steps``
     (2000), ``tip_force`` ((3,) N, base frame, at the tip, as the analytic backend's),
     ``dynamic`` (False), ``control_dt`` (0.05 s, dynamic only), ``engine`` (``"auto"``: the
-    friction rule compiled by numba when it is installed, else ``"numpy"``) and the generator's
+    friction rule compiled by numba when it is installed, else ``"numpy"``), ``tendons``
+    (False: the model has no wire tendons and the backend applies the gap tensions as hinge
+    torques, :meth:`gap_forces`, half the cost of a MuJoCo step; True: MuJoCo's gap tendons and
+    their motors ``tension_{wire}_gap{i}`` carry them, the same rest states to round-off;
+    default None: False on the numba engine, True on numpy's, where the array mirror of the
+    hinge torques costs more than the tendons) and the generator's
     ``timestep``, ``omega``, ``damping_ratio``, ``omega_dt``
     (:func:`~cj_envs.models.mjcf.notched_tube.notched_tube_mjcf`).
     """
@@ -154,7 +167,7 @@ class MujocoNotchedTubeBackend:
 
     def __init__(self, params: NotchedTubeParams, *, settle_tol: float = 1e-7, max_settle_steps: int = 2000,
                  tip_force=None, dynamic: bool = False, control_dt: float = 0.05, engine: str = "auto",
-                 **mjcf: Any) -> None:
+                 tendons: bool | None = None, **mjcf: Any) -> None:
         if not isinstance(params, NotchedTubeParams):
             raise TypeError(f"expected NotchedTubeParams, got {type(params).__name__}")
         for name, value in (("settle_tol", settle_tol), ("control_dt", control_dt)):
@@ -168,12 +181,14 @@ class MujocoNotchedTubeBackend:
             raise ValueError(f"backend_kwargs max_settle_steps must be >= 1, got {max_settle_steps!r}")
         if not isinstance(dynamic, bool):
             raise TypeError(f"backend_kwargs dynamic must be a bool, got {dynamic!r}")
+        if tendons is not None and not isinstance(tendons, bool):
+            raise TypeError(f"backend_kwargs tendons must be a bool or None, got {tendons!r}")
         unknown = set(mjcf) - {"links_per_beam", "timestep", "omega", "damping_ratio", "omega_dt"}
         if unknown:
             raise ValueError(f"unknown backend_kwargs {sorted(unknown)} for backend 'mujoco' of 'notched_tube'; "
                              "known: links_per_beam, timestep, omega, damping_ratio, omega_dt, settle_tol, "
                              "max_settle_steps, "
-                             "tip_force, dynamic, control_dt, engine")
+                             "tip_force, dynamic, control_dt, engine, tendons")
         if tip_force is not None:
             try:
                 tip = np.asarray(tip_force, dtype=float)
@@ -198,7 +213,10 @@ class MujocoNotchedTubeBackend:
         self.dynamic = dynamic
         self.control_dt = float(control_dt)
         self._params = params
-        self.sim = _TubeSim(params, mjcf)
+        if tendons is None:  # the numpy mirror of the tendon forces costs more than MuJoCo's tendons
+            tendons = self.engine == "numpy"
+        self.sim = _TubeSim(params, {**mjcf, "wire_tendons": tendons})
+        self._render_sim: tuple[_TubeSim, _TubeSim] | None = None  # (sim, its copy with tendons), for the pictures of a model without
         self._renderer: Any = None
         self._renderer_key: tuple[Any, int, int] | None = None
         self.settle_steps = 0
@@ -301,7 +319,7 @@ class MujocoNotchedTubeBackend:
     def wire_shortening(self) -> np.ndarray:
         """How much shorter each wire's path is than in the straight tube (W,) mm."""
         sim = self.sim
-        gaps = np.where(sim.crosses, sim.rest_gap_lengths - sim.data.ten_length[sim.gap_tendons], 0.0)
+        gaps = np.where(sim.crosses, sim.rest_gap_lengths - sim.gap_lengths(), 0.0)
         return gaps.sum(axis=1) / _MM
 
     def converged(self) -> bool:
@@ -374,6 +392,31 @@ class MujocoNotchedTubeBackend:
                 proximal = row[g] = min(max(m_w[g], proximal / r), proximal * r)
         return np.array(T)
 
+    def gap_forces(self, tensions: np.ndarray, *, engine: str | None = None) -> np.ndarray:
+        """The generalized forces (n, m) N·m of gap tensions ``tensions`` (W, n) N on the hinges
+        (row g = beam g + 1) at the current geometry, what the gap tendons' motors would apply:
+        −T e·(r × u) on each hinge of the gap's beam (e its axis, r from its anchor to the gap's
+        distal hole, u the unit vector across the gap; :mod:`cj_envs.models.mjcf.notched_tube`,
+        "Wires"). ``engine`` as :meth:`gap_tensions`'s (``"numba"``: its compiled mirror)."""
+        sim, d = self.sim, self.sim.data
+        T = np.asarray(tensions, dtype=float)
+        if T.shape != (sim.W, sim.n):
+            raise ValueError(f"tensions must have shape ({sim.W}, {sim.n}) N, got {T.shape}")
+        if (engine or self.engine) == "numba":
+            if self._kernels is None:
+                self._kernels = load_kernels("cj_envs.backends._mujoco_notched_tube_kernels", "the MuJoCo notched tube")
+            q = np.zeros(sim.model.nv)
+            self._kernels.gap_forces(d.site_xpos, d.xanchor, d.xaxis, sim.site_a, sim.site_b, sim.hinges,
+                                     sim.hinge_dof, sim.crosses, T, q)
+            return q[sim.hinge_dof]
+        pos = d.site_xpos
+        pb = pos[sim.site_b]  # (W, n, 3)
+        u = pb - pos[sim.site_a]
+        u /= np.sqrt(np.sum(u * u, axis=-1, keepdims=True))
+        r = pb[:, :, None, :] - d.xanchor[sim.hinges][None]  # (W, n, m, 3)
+        arm = np.sum(d.xaxis[sim.hinges][None] * np.cross(r, u[:, :, None, :]), axis=-1)  # e·(r × u)
+        return -np.sum(np.where(sim.crosses, T, 0.0)[:, :, None] * arm, axis=0)
+
     def _apply(self, pulls: np.ndarray, *, dynamic: bool) -> None:
         if dynamic:
             self._run_for(pulls, self.control_dt)
@@ -393,8 +436,15 @@ class MujocoNotchedTubeBackend:
 
     def _forces(self, pulls: np.ndarray) -> None:
         d = self.sim.data
+        sim = self.sim
         T = self.gap_tensions(pulls, self._memory)
-        d.ctrl[self.sim.motor_flat] = T[self.sim.crosses]
+        if sim.tendons:
+            d.ctrl[sim.motor_flat] = T[sim.crosses]
+        elif self.engine == "numba":
+            self._kernels.gap_forces(d.site_xpos, d.xanchor, d.xaxis, sim.site_a, sim.site_b, sim.hinges,
+                                     sim.hinge_dof, sim.crosses, T, d.qfrc_applied)
+        else:
+            d.qfrc_applied[sim.hinge_dof_flat] = self.gap_forces(T).ravel()
         if self.tip_force is not None:
             d.xfrc_applied[self.sim.tip_body, :3] = self.tip_force
 
@@ -491,8 +541,16 @@ class MujocoNotchedTubeBackend:
                target: np.ndarray | None = None) -> np.ndarray:
         """An RGB picture (height, width, 3) uint8 of the current state through ``mujoco.Renderer``
         (offscreen: set ``MUJOCO_GL=egl`` before importing mujoco where there is no display);
-        ``target`` (mm, base frame) places the green target marker (default: hidden far away)."""
+        ``target`` (mm, base frame) places the green target marker (default: hidden far away).
+        A model without tendons (``tendons=False``) is drawn through a copy with them (compiled
+        at the first picture), so the wires show."""
         sim = self.sim
+        if not sim.tendons:
+            if self._render_sim is None or self._render_sim[0] is not sim:
+                self._render_sim = (sim, _TubeSim(sim.params, {**sim.mjcf, "wire_tendons": True}))
+            shown = self._render_sim[1]
+            shown.data.qpos[:] = sim.data.qpos
+            sim = shown
         key = (sim.model, width, height)
         if self._renderer is None or self._renderer_key != key:
             self._close_renderer()
@@ -502,6 +560,7 @@ class MujocoNotchedTubeBackend:
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
                                          else (0.0, 0.0, -100.0 * sim.params.tube_length * _MM))
         mujoco.mj_kinematics(sim.model, d)
+        mujoco.mj_comPos(sim.model, d)
         mujoco.mj_tendon(sim.model, d)
         self._renderer.update_scene(d, camera=camera)
         return self._renderer.render().copy()
@@ -517,5 +576,5 @@ class MujocoNotchedTubeBackend:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_key=None)
+        state.update(_renderer=None, _renderer_key=None, _render_sim=None)
         return state

@@ -34,7 +34,14 @@ i = n) to the hole in the proximal face of ring i, driven by a tendon motor
 lengthen it). Inside a ring the wire runs straight along it, of constant length and hidden in its
 wall, so the gaps are all that is drawn and all that changes length (their sum gives the wire
 drawn in). A whole-wire tendon through every hole, for the pictures, cost two thirds of
-``mj_tendon``'s 42 µs per step (measured) and was dropped.
+``mj_tendon``'s 42 µs per step (measured) and was dropped. Even the gap tendons cost half of
+a MuJoCo step (46 one-segment tendons: 46 vs 20 µs per ``mj_step`` with and without them at 2
+links per beam, measured): ``wire_tendons=False`` leaves them and their motors out, and the
+backend applies each gap's tension T as the generalized forces it exerts, −T e·(r × u) on every
+hinge of the gap's beam (e the hinge axis, r from its anchor to the distal hole, u the unit
+vector across the gap), the moments of the pull on the distal hole about the hinges between
+the two holes (the pull on the proximal hole is equal and opposite on the same line, so the
+hinges before the gap feel nothing) — what MuJoCo's tendon motor applies, to round-off.
 
 Why one motor per gap and not a tendon ``frictionloss``: with Coulomb friction at the holes the
 tension differs from gap to gap (eq. 8 multiplies it by a ratio at every hole edge) and depends
@@ -198,13 +205,18 @@ def notched_tube_mjcf(
     damping_ratio: float = 2.0,
     omega_dt: float = 3.0,
     model_name: str | None = None,
+    wire_tendons: bool = True,
 ) -> str:
     """The MJCF (XML text) of one notched tube; see the module docstring for the design.
 
     ``links_per_beam`` hinges per flexible beam (≥ 1); ``omega`` rad/s (the fastest a hinge may
     oscillate) and ``damping_ratio`` the rescaled dynamics of every hinge (armature
     :func:`hinge_armature` and damping); ``timestep`` s (default: ``omega_dt``/ω_a, ω_a = √(k/a) of that armature).
+    ``wire_tendons`` False leaves out the gap tendons and their motors (the holes' sites stay):
+    the backend then applies the wires' forces itself (module docstring, "Wires").
     """
+    if not isinstance(wire_tendons, bool):
+        raise TypeError(f"wire_tendons must be a bool, got {wire_tendons!r}")
     for name, value in (("timestep", 1.0 if timestep is None else timestep), ("omega", omega),
                         ("damping_ratio", damping_ratio), ("omega_dt", omega_dt)):
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not (
@@ -350,11 +362,7 @@ def notched_tube_mjcf(
         "    </body>",
         *lines,
         "  </worldbody>",
-        "  <tendon>",
-        *tendons,
-        "  </tendon>",
-        "  <actuator>",
-        *actuators,
-        "  </actuator>",
+        *(["  <tendon>", *tendons, "  </tendon>", "  <actuator>", *actuators, "  </actuator>"] if wire_tendons
+          else []),
         "</mujoco>",
     ])
