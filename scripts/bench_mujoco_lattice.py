@@ -1,5 +1,8 @@
 """Cross-validation and speed of the MuJoCo lattice against the analytic model (issue 11, L).
 
+Sections 1-3 and 5 for each tendon routing (``--routings``: ``eyelets``, a spatial tendon over the
+eyelet sites, and ``channel``, a fixed tendon with the constant moment arm h ω_x per crease).
+
 1. The three cases of the paper's Fig. 1 — (a) ω_1,3 ω_2,3 ω_3,3, (b) ω_1,1 ω_2,1 ω_3,1,
    (c) ω_1,2 and ω_3,1 — melted at once from the flat sheet and pulled by 1-4 mm of tendon
    (displacement mode) and by 0.5-2 N (tension mode): MuJoCo to rest vs
@@ -16,7 +19,7 @@
 5. Speed: LatticeShape-v0 steps/s on both backends next to Gymnasium's Reacher-v5 in the same
    run (cj_envs.bench.measure_single: median of windows).
 
-    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_lattice.py [--samples 200]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_lattice.py [--samples 200] [--routings eyelets channel]
 """
 
 from __future__ import annotations
@@ -48,18 +51,14 @@ def compare(be: MujocoLatticeBackend, params: fl.LatticeParams, axes, command: f
             "settled": be.settle_info()["settled"], "ms": ms}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--samples", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--speed-seconds", type=float, default=1.0, help="window of each rate measure (s)")
-    args = ap.parse_args()
-    p = fl.LatticeParams()
+def tables(p: fl.LatticeParams, args: argparse.Namespace) -> None:
+    """Sections 1-3 for one tendon routing."""
+    label = f"[{p.tendon_routing}] "
     length = 6 * p.grid_pitch
     be_d = MujocoLatticeBackend(p, mode="displacement")
     be_t = MujocoLatticeBackend(p, mode="tension")
 
-    print("## The three Fig. 1 cases of paper 004 (melted at once from flat)\n")
+    print(f"## {label}The three Fig. 1 cases of paper 004 (melted at once from flat)\n")
     print("| case | command | tension MuJoCo / analytic (N) | max vertex Δ (mm) | tip Δ (mm) | tip Δ (% L) | "
           "settle steps |")
     print("|---|---|---|---|---|---|---|")
@@ -86,7 +85,7 @@ def main() -> None:
     vert = np.array([100 * r["vertex_mm"] / length for r in rows])
     worst = rows[int(np.argmax(vert))]
     unsettled = sum(not r["settled"] for r in rows)
-    print(f"\n## {args.samples} random axis selections, half 0-5 mm (displacement), half 0-5 N (tension)\n")
+    print(f"\n## {label}{args.samples} random axis selections, half 0-5 mm (displacement), half 0-5 N (tension)\n")
     print("| quantity | median (% L) | p95 (% L) | max (% L) |")
     print("|---|---|---|---|")
     print(f"| tip | {np.median(tip):.4f} | {np.percentile(tip, 95):.4f} | {tip.max():.4f} |")
@@ -102,7 +101,7 @@ def main() -> None:
         hard = sum(r["saturated"] or r["tension_mj"] > 5 for r in big)
         print(f"vertex Δ > 0.05 mm in {len(big)} cases, of which {hard} at tensions above 5 N or stalled")
 
-    print("\n## Successive melting through the full step (heaters → phase → locks → statics), tendon at 2 mm\n")
+    print(f"\n## {label}Successive melting through the full step (heaters → phase → locks → statics), tendon at 2 mm\n")
     print("| sequence | max vertex Δ (mm) | tip bend MuJoCo / analytic (deg) |")
     print("|---|---|---|")
     dt = 1.0
@@ -122,6 +121,20 @@ def main() -> None:
 
         print(f"| {name} | {dv:.4f} | {bend(mj.tip_frame()):.2f} / {bend(an.tip_frame()):.2f} |")
 
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--samples", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--routings", nargs="+", default=list(fl.TENDON_ROUTINGS), choices=fl.TENDON_ROUTINGS,
+                    help="tendon routings of sections 1-3 and of the speed table")
+    ap.add_argument("--speed-seconds", type=float, default=1.0, help="window of each rate measure (s)")
+    args = ap.parse_args()
+    for routing in args.routings:
+        tables(fl.LatticeParams(tendon_routing=routing), args)
+        print()
+    p = fl.LatticeParams()
     print("\n## Error against the settle tolerance (the Fig. 1 cases at 1-4 mm)\n")
     print("| settle_tol (rad) | max vertex Δ (mm) | mean settle steps | ms per equilibrium |")
     print("|---|---|---|---|")
@@ -138,10 +151,12 @@ def main() -> None:
     print("| env [backend] | steps/s | × Reacher-v5 |")
     print("|---|---|---|")
     print(f"| Reacher-v5 | {reacher:.0f} | 1 |")
-    for env_id in ("cj_envs/LatticeShape-v0", "cj_envs/LatticeShapeDiscrete-v0"):
-        for backend in ("analytic", "mujoco"):
-            rate = measure_single(env_id, seconds=args.speed_seconds, backend=backend)
-            print(f"| {env_id} [{backend}] | {rate:.0f} | {rate / reacher:.4f} |")
+    for routing in args.routings:
+        params = fl.LatticeParams(tendon_routing=routing)
+        for env_id in ("cj_envs/LatticeShape-v0", "cj_envs/LatticeShapeDiscrete-v0"):
+            for backend in ("analytic", "mujoco"):
+                rate = measure_single(env_id, seconds=args.speed_seconds, backend=backend, params=params)
+                print(f"| {env_id} [{backend}, {routing}] | {rate:.0f} | {rate / reacher:.4f} |")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ by successive melting, refusals, frames. The full tables: scripts/bench_mujoco_l
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import gymnasium as gym
@@ -132,11 +133,55 @@ def test_locks_toggle_and_rearm_on_solidification():
     assert mj.reference().bends[0] == pytest.approx(an.reference().bends[0], abs=5e-4)
 
 
+CHANNEL = fl.LatticeParams(tendon_routing="channel")
+
+
+def test_channel_routing_is_a_fixed_tendon_with_the_analytic_length():
+    """In a channel the tendon's length is L_flat − Σ h ω_x θ: MuJoCo's fixed tendon (plus its
+    offset) gives the analytic length at random bends; the visual path is drawn, not driven."""
+    from cj_envs.models.mjcf.lattice import tendon_length_offset
+
+    m = mujoco.MjModel.from_xml_string(lattice_mjcf(CHANNEL))
+    d = mujoco.MjData(m)
+    assert m.tendon("tendon").id is not None and m.tendon("tendon_path").id is not None
+    assert m.actuator("pull").trnid[0] == m.tendon("tendon").id
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        axes = rng.integers(1, 4, 3)
+        angles = rng.uniform(-1.2, 1.2, 3)
+        d.qpos[:] = 0.0
+        for i, k in enumerate(axes):
+            d.qpos[m.jnt_qposadr[m.joint(AXIS_JOINTS[i][k - 1]).id]] = angles[i]
+        mujoco.mj_forward(m, d)
+        length = (d.ten_length[m.tendon("tendon").id] + tendon_length_offset(CHANNEL)) * 1e3
+        assert length == pytest.approx(fl.tendon_length(axes, angles, CHANNEL), abs=1e-7)  # 9-digit XML
+
+
+@pytest.mark.parametrize("axes", [(3, 3, 3), (2, 0, 1)])
+def test_channel_statics_match_the_analytic_model(axes):
+    """Fig. 1 (a) and (c) in a channel: displacement (2 mm) and tension (1 N) rest shapes and the
+    tension within 0.01 % of the length / 0.1 %; the env runs on it with the same spaces."""
+    be = make_backend("lattice", "mujoco", CHANNEL)
+    be.equilibrium(axes, 2.0)
+    st = fl.solve_displacement(axes, 2.0, CHANNEL)
+    assert be.settle_info()["settled"]
+    assert np.abs(be.vertex_positions() - fl.lattice_shape(axes, st.angles, CHANNEL).vertices).max() < 0.006
+    assert be.tendon_tension() == pytest.approx(float(st.tension), rel=1e-3)
+    assert be.tendon_displacement() == pytest.approx(2.0, abs=1e-3)
+    tb = make_backend("lattice", "mujoco", CHANNEL, mode="tension")
+    tb.equilibrium(axes, 1.0)
+    shape = fl.lattice_shape(axes, fl.solve_tension(axes, 1.0, CHANNEL).angles, CHANNEL)
+    assert np.abs(tb.vertex_positions() - shape.vertices).max() < 0.006
+    env = gym.make("cj_envs/LatticeShape-v0", backend="mujoco", params=CHANNEL)
+    assert env.observation_space == gym.make("cj_envs/LatticeShape-v0", params=CHANNEL).observation_space
+    env.reset(seed=0)
+    assert np.all(np.isfinite(env.step(env.action_space.sample())[0]))
+    env.close()
+
+
 def test_refusals():
-    with pytest.raises(ValueError, match="channel"):
-        make_backend("lattice", "mujoco", fl.LatticeParams(tendon_routing="channel"))
-    with pytest.raises(ValueError, match="channel"):
-        gym.make("cj_envs/LatticeShape-v0", backend="mujoco", params=fl.LatticeParams(tendon_routing="channel"))
+    with pytest.raises(ValueError, match="tendon_routing"):
+        lattice_mjcf(dataclasses.replace(P, tendon_routing="pulley"))
     with pytest.raises(ValueError, match="unknown backend_kwargs"):
         make_backend("lattice", "mujoco", P, n_links=3)
     be = make_backend("lattice", "mujoco", P)

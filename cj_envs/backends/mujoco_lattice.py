@@ -38,9 +38,13 @@ Each ``step`` (``dt`` s of the thermal model):
    steps and whether it settled; an unsettled step reports ``converged() == False`` (the env's
    ``solver_failed``) and keeps MuJoCo's state.
 
-What is not modelled: the ``"channel"`` tendon routing (``check_params`` refuses it when the env
-is made); gravity (the analytic model has none either). One lattice at a time (the native
-vector env batches the analytic backend; use ``gym.make_vec(..., vectorization_mode="sync")``).
+Both tendon routings: ``"eyelets"`` as a spatial tendon over the eyelet sites, ``"channel"`` as
+a fixed tendon over the nine hinges (a constant moment arm h ω_x per crease, the analytic
+model's ℓ = a − h ω_x θ exactly; :mod:`cj_envs.models.mjcf.lattice`). What is not modelled:
+gravity (the analytic model has none either: its statics are the silicone, the locks and the
+tendon only, so a gravity load would have no analytic counterpart to cross-validate against).
+One lattice at a time (the native vector env batches the analytic backend; use
+``gym.make_vec(..., vectorization_mode="sync")``).
 """
 
 from __future__ import annotations
@@ -61,6 +65,7 @@ from cj_envs.models.mjcf.lattice import (
     LOCK_NAMES,
     LOCKED_ARMATURE_FACTOR,
     lattice_mjcf,
+    tendon_length_offset,
 )
 
 __all__ = ["MujocoLatticeBackend", "FLAT_TOL"]
@@ -103,6 +108,8 @@ class _Sim:
         self.target_mocap = np.array([m.body_mocapid[m.body(f"target_v{v}").id] for v in range(fl.N_VERTICES)])
         self.free_armature = float(m.dof_armature[self.dadr[0, 0]])
         self.L_flat = fl.tendon_length_flat(params) * _MM
+        #: m, added to ``ten_length`` for the path length (L_flat for the channel's fixed tendon)
+        self.length_offset = tendon_length_offset(params)
 
     def set_stiffness(self, params: LatticeParams) -> None:
         """The silicone's stiffness (and the armature and damping that scale with it) as fields."""
@@ -171,10 +178,10 @@ class MujocoLatticeBackend:
         return self.sim.params
 
     def check_params(self, params: LatticeParams) -> None:
-        """Raise ``ValueError`` for what the MJCF lattice cannot simulate (the ``"channel"`` routing)."""
-        if params.tendon_routing != "eyelets":
-            raise ValueError(f"tendon_routing = {params.tendon_routing!r}: the mujoco backend routes the tendon over "
-                             "eyelets only (the analytic backend has 'channel')")
+        """Raise ``ValueError`` for what the MJCF lattice cannot simulate (an unknown tendon routing:
+        both of :data:`~cj_envs.models.fm_lattice.TENDON_ROUTINGS` are built)."""
+        if params.tendon_routing not in fl.TENDON_ROUTINGS:
+            raise ValueError(f"tendon_routing must be one of {fl.TENDON_ROUTINGS}, got {params.tendon_routing!r}")
 
     def set_params(self, params: LatticeParams) -> None:
         """New params: the silicone's stiffness as model fields, a geometry change by a new model
@@ -300,7 +307,7 @@ class MujocoLatticeBackend:
             return
         L_cmd = sim.L_flat - tendon * _MM
         m.tendon_limited[sim.tendon] = 1
-        m.tendon_range[sim.tendon] = (0.0, L_cmd)
+        m.tendon_range[sim.tendon] = (-sim.length_offset, L_cmd - sim.length_offset)
         d.ctrl[sim.actuator] = 0.0
         over = self._settle(fmax)
         steps = self.settle_steps
@@ -312,8 +319,8 @@ class MujocoLatticeBackend:
             d.ctrl[sim.actuator] = fmax
             self._settle()
             steps += self.settle_steps
-            if d.ten_length[sim.tendon] < L_cmd:  # it pulled past the command (the limit's transient overshot)
-                m.tendon_range[sim.tendon] = (0.0, L_cmd)
+            if d.ten_length[sim.tendon] + sim.length_offset < L_cmd:  # it pulled past the command (overshot)
+                m.tendon_range[sim.tendon] = (-sim.length_offset, L_cmd - sim.length_offset)
                 m.tendon_limited[sim.tendon] = 1
                 d.ctrl[sim.actuator] = 0.0
                 self._settle()
@@ -330,11 +337,11 @@ class MujocoLatticeBackend:
         m, d = sim.model, sim.data
         limit_at, steps = L_cmd, 0
         for _ in range(4):
-            miss = float(d.ten_length[sim.tendon]) - L_cmd
+            miss = float(d.ten_length[sim.tendon]) + sim.length_offset - L_cmd
             if self._limit_force() <= 0.0 or abs(miss) < self.length_tol * _MM:
                 break
             limit_at -= miss
-            m.tendon_range[sim.tendon] = (0.0, limit_at)
+            m.tendon_range[sim.tendon] = (-sim.length_offset, limit_at - sim.length_offset)
             over = self._settle(force_cap)
             steps += self.settle_steps
             if over:
@@ -418,10 +425,10 @@ class MujocoLatticeBackend:
 
     def tendon_length(self) -> float:
         """mm."""
-        return float(self.sim.data.ten_length[self.sim.tendon]) / _MM
+        return (float(self.sim.data.ten_length[self.sim.tendon]) + self.sim.length_offset) / _MM
 
     def tendon_displacement(self) -> float:
-        return (self.sim.L_flat - float(self.sim.data.ten_length[self.sim.tendon])) / _MM
+        return (self.sim.L_flat - (float(self.sim.data.ten_length[self.sim.tendon]) + self.sim.length_offset)) / _MM
 
     def tendon_saturated(self) -> bool:
         return bool(self._saturated)

@@ -25,12 +25,19 @@ is solid (``data.eq_active``) and, when a zone solidifies, re-arms at the hinge'
 silicone's **stiffness** ``joint_stiffness`` (N·mm/rad → N·m/rad) about its spring reference
 (``model.qpos_spring``: the flat sheet, or (1 − memory) of its committed bend when re-melted).
 
-Tendon: one spatial tendon ``tendon`` through the eyelet sites ``eyelet0`` … ``eyelet5``
-(3 mm above each row's centre vertex, on the piece that carries it) to the anchor ``anchor``
-above the tip centre: straight spans, the MODELS.md ``"eyelets"`` routing. Displacement
-control is a **tendon limit** (``range`` = [0, L_flat − d], switched by the backend; the tendon
-can only pull: its limit force is the tension); tension control the tendon motor ``pull``
-(ctrl = tension, N; gear −1 so a positive control shortens the tendon).
+Tendon, ``tendon_routing="eyelets"`` (the MODELS.md routing): one spatial tendon ``tendon``
+through the eyelet sites ``eyelet0`` … ``eyelet5`` (3 mm above each row's centre vertex, on the
+piece that carries it) to the anchor ``anchor`` above the tip centre: straight spans.
+``"channel"``: the tendon lies in a channel at the same height and follows each rounded crease,
+so a crease of angle θ about ω shortens it by the offset arc h ω_x θ — a constant moment arm,
+linear in the hinge angles, which is what a MuJoCo **fixed tendon** is: ``tendon`` = Σ over the
+nine main hinges of (−h ω_x,k) q_i,k (m/rad; its length is measured from the flat sheet, so
+:func:`tendon_length_offset` = L_flat is added to it), the analytic model's ℓ = a − h ω_x θ per
+crease exactly; a spatial ``tendon_path`` through the eyelet sites draws it (pictures only, no
+force). Displacement control is a **tendon limit** (``range`` = [0, L_flat − d] in path length,
+switched by the backend; the tendon can only pull: its limit force is the tension); tension
+control the tendon motor ``pull`` (ctrl = tension, N; gear −1 so a positive control shortens
+the tendon).
 
 Quasi-static by construction: the backend runs every step to rest. The pieces' masses do not
 enter the rest state (gravity is off: the analytic model has none), so the dynamics are
@@ -71,8 +78,8 @@ import numpy as np
 from cj_envs.models import fm_lattice as fl
 from cj_envs.models.fm_lattice import LatticeParams
 
-__all__ = ["lattice_mjcf", "vertex_bodies", "eyelet_bodies", "AXIS_JOINTS", "LOCK_NAMES", "COUPLINGS",
-           "SOLIMP", "LOCKED_ARMATURE_FACTOR"]
+__all__ = ["lattice_mjcf", "tendon_length_offset", "vertex_bodies", "eyelet_bodies", "AXIS_JOINTS", "LOCK_NAMES",
+           "COUPLINGS", "SOLIMP", "LOCKED_ARMATURE_FACTOR"]
 
 _MM = 1e-3  # m per mm
 
@@ -86,6 +93,13 @@ COUPLINGS = tuple((f"seg{i}_flap{k}_hinge", f"seg{i}_axis{k}") for i in range(fl
 SOLIMP = (0.9999, 0.9999, 0.001)
 #: a locked hinge's armature, in units of a free one's
 LOCKED_ARMATURE_FACTOR = 1e4
+
+
+def tendon_length_offset(params: LatticeParams) -> float:
+    """m to add to MuJoCo's ``ten_length`` of ``tendon`` for the tendon's path length: 0 over
+    eyelets (a spatial tendon has its length), L_flat in a channel (a fixed tendon's length is
+    Σ coef·q, 0 on the flat sheet)."""
+    return fl.tendon_length_flat(params) * _MM if params.tendon_routing == "channel" else 0.0
 
 
 def _piece(j: int) -> str:
@@ -136,11 +150,11 @@ def lattice_mjcf(
 
     ``timestep`` s; ``omega`` rad/s and ``damping_ratio`` the rescaled dynamics of every hinge;
     ``max_tension`` N the tendon motor's control range (default: the params' stall force).
-    Only the ``"eyelets"`` tendon routing is built (``"channel"`` raises ``ValueError``).
+    The tendon follows ``params.tendon_routing``: a spatial tendon over the eyelets or, for
+    ``"channel"``, a fixed tendon over the nine hinges (see the module docstring).
     """
-    if params.tendon_routing != "eyelets":
-        raise ValueError(f"tendon_routing = {params.tendon_routing!r}: the MJCF lattice routes the tendon over "
-                         "eyelets only (straight spans); 'channel' is the analytic model's")
+    if params.tendon_routing not in fl.TENDON_ROUTINGS:
+        raise ValueError(f"tendon_routing must be one of {fl.TENDON_ROUTINGS}, got {params.tendon_routing!r}")
     fmax = params.tendon_force_max if max_tension is None else max_tension
     for name, value in (("timestep", timestep), ("omega", omega), ("damping_ratio", damping_ratio),
                         ("max_tension", fmax)):
@@ -238,6 +252,16 @@ def lattice_mjcf(
         f'<site site="v{u}"/><site site="v{w}"/></spatial>' for u, w in bar_pairs if vb[u] != vb[w]
     ]
     L_flat = fl.tendon_length_flat(params) * _MM
+    if params.tendon_routing == "channel":
+        # length − L_flat = Σ −h ω_x q over the nine hinges (only one per segment ever turns)
+        h = params.tendon_height * _MM
+        coefs = "".join(f'<joint joint="{joint}" coef="{-h * axes[k][0]:.9g}"/>'
+                        for row in AXIS_JOINTS for k, joint in enumerate(row))
+        tendon = [f'    <fixed name="tendon" limited="true" range="{-L_flat:.9g} 0" {ref}>{coefs}</fixed>',
+                  f'    <spatial name="tendon_path" width="{0.035 * a:.9g}" rgba="0.85 0.15 0.1 1">{path}</spatial>']
+    else:
+        tendon = [f'    <spatial name="tendon" limited="true" range="0 {L_flat:.9g}" {ref} width="{0.035 * a:.9g}" '
+                  f'rgba="0.85 0.15 0.1 1">{path}</spatial>']
     target_markers = [
         f'    <body name="target_v{v}" mocap="true" pos="{_v(*(flat[v] + np.array([0.0, 0.0, -10 * a])))}">'
         f'<geom name="target_v{v}_marker" type="sphere" size="{1.7 * vr:.9g}" contype="0" conaffinity="0" '
@@ -278,8 +302,7 @@ def lattice_mjcf(
         *eq,
         "  </equality>",
         "  <tendon>",
-        f'    <spatial name="tendon" limited="true" range="0 {L_flat:.9g}" {ref} width="{0.035 * a:.9g}" '
-        f'rgba="0.85 0.15 0.1 1">{path}</spatial>',
+        *tendon,
         *cross_bars,
         "  </tendon>",
         "  <actuator>",
