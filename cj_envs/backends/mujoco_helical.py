@@ -145,7 +145,7 @@ class _MujocoDrive:
 
     def __init__(self, params: Any, num_envs: int = 1, *, control_dt: float, force_rate: float,
                  pull_rate: float, settle_tol: float = 1e-6, max_settle_steps: int = 500, pull_tol: float = 1e-4,
-                 **mjcf: Any) -> None:
+                 engine: str | None = None, **mjcf: Any) -> None:
         if num_envs != 1:
             raise BackendError(f"the mujoco backend of {self._system!r} simulates one env; use "
                                "gym.make_vec(..., vectorization_mode='sync') for several")
@@ -160,7 +160,10 @@ class _MujocoDrive:
         self.settle_steps = 0
         self.settled = True
         self.total_settle_steps = 0
-        super().__init__(params, 1, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+        # the analytic batch's ``engine`` picks how its closed forms run; MuJoCo's equilibria replace
+        # them here, and the closed forms that seed the pull solve are called on the class (numpy)
+        extra = {} if engine is None else {"engine": "numpy"}
+        super().__init__(params, 1, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate, **extra)
 
     _system = "helical"
 
