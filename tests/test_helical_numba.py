@@ -24,6 +24,7 @@ needs_numba = pytest.mark.skipif(
     not HAS_NUMBA, reason="numba is not installed (pip install 'cj_envs[fast]'): the numba engine is not tested"
 )
 ID = "cj_envs/HelicalReach-v0"
+SERIES_ID = "cj_envs/HelicalReach2-v0"
 
 
 def _forces(rng: np.random.Generator, n: int) -> np.ndarray:
@@ -58,6 +59,24 @@ def test_kernel_agrees_with_numpy(shared):
 
 
 @needs_numba
+@pytest.mark.parametrize("shared", [False, True])
+def test_series_kernel_agrees_with_numpy(shared):
+    rng = np.random.default_rng(3 if shared else 4)
+    n = 40
+    if shared:
+        c = hj.SeriesCoefficients.of(hj.HelicalSeriesParams().with_distal_material("In718"))
+    else:
+        rand = Randomizer.from_arg("wide", hj.HelicalSeriesParams(), "HelicalReach2")
+        c = hj.SeriesCoefficients.of(stack_params([rand.sample(rng)[0] for _ in range(n)]))
+    f = np.concatenate([_forces(rng, n), _forces(rng, n)[::-1]], axis=1)
+    ref = hj.series_statics(f, c, friction=False)
+    fast = hj.series_statics(f, c, friction=False, engine="numba")
+    for name, a, b in zip(ref._fields, ref, fast, strict=True):
+        assert a.shape == b.shape, name
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=1e-12, err_msg=name)
+
+
+@needs_numba
 def test_kernel_refuses_coefficients_of_another_batch():
     c = hj.JointCoefficients.of(stack_params([hj.HelicalJointParams.from_material(m) for m in ("TC4", "316L")]))
     with pytest.raises(ValueError, match="one row per joint"):
@@ -65,18 +84,22 @@ def test_kernel_refuses_coefficients_of_another_batch():
 
 
 @needs_numba
-@pytest.mark.parametrize("kwargs", [{"randomization": "materials"}, {"action_mode": "displacement"}])
-def test_envs_agree_across_engines(kwargs):
-    envs = {e: gym.make_vec(ID, num_envs=3, max_episode_steps=12, backend_kwargs={"engine": e}, **kwargs)
+@pytest.mark.parametrize(("env_id", "kwargs"), [(ID, {"randomization": "materials"}),
+                                                (ID, {"action_mode": "displacement"}),
+                                                (SERIES_ID, {"randomization": "moderate"}),
+                                                (SERIES_ID, {"action_mode": "displacement", "target": "pose"})])
+def test_envs_agree_across_engines(env_id, kwargs):
+    envs = {e: gym.make_vec(env_id, num_envs=3, max_episode_steps=12, backend_kwargs={"engine": e}, **kwargs)
             for e in ("numpy", "numba")}
-    single = {e: gym.make(ID, backend_kwargs={"engine": e}, **kwargs) for e in ("numpy", "numba")}
+    single = {e: gym.make(env_id, backend_kwargs={"engine": e}, **kwargs) for e in ("numpy", "numba")}
+    k = envs["numpy"].single_action_space.shape[0]
     assert envs["numba"].batch.engine == "numba" and envs["numpy"].batch.engine == "numpy"
     rng = np.random.default_rng(0)
     for e in envs:
         envs[e].reset(seed=4)
         single[e].reset(seed=4)
     for _ in range(30):  # autoresets (vector) and yields
-        a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        a = rng.uniform(-1, 1, (3, k)).astype(np.float32)
         out = {e: v.step(a) for e, v in envs.items()}
         out1 = {e: v.step(a[0]) for e, v in single.items()}
         for o in (out, out1):

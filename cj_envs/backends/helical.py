@@ -161,8 +161,8 @@ class _CableDriveBatch:
 
     def __init__(self, params: Any, num_envs: int, *, control_dt: float, force_rate: float,
                  pull_rate: float, engine: str = "numpy") -> None:
-        #: "numpy" or "numba": how the statics run (numba where the model has a kernel, see
-        #: ``_statics_numba``; the MuJoCo batches and the series run their own or numpy's)
+        #: "numpy" or "numba": how the statics run (numba where the batch has ``_statics_numba``;
+        #: the MuJoCo batches run their own)
         self.engine = resolve_engine(engine)
         if self.engine == "numba" and hasattr(self, "_statics_numba"):
             self._statics = self._statics_numba  # picked once; the class's _statics stays numpy
@@ -396,6 +396,10 @@ class AnalyticHelicalSeriesBatch(_CableDriveBatch):
     def _statics(forces: np.ndarray, coefficients: SeriesCoefficients, friction: bool) -> hj.SeriesStatics:
         return hj.series_statics(forces, coefficients, friction=friction)
 
+    def _statics_numba(self, forces: np.ndarray, coefficients: SeriesCoefficients, friction: bool) -> hj.SeriesStatics:
+        """:meth:`_statics` on the numba engine (the frictionless path compiled, the rest numpy)."""
+        return hj.series_statics(forces, coefficients, friction=friction, engine="numba")
+
     @property
     def theta(self) -> np.ndarray:
         return self.statics.theta
@@ -563,7 +567,9 @@ class AnalyticHelicalBackend(_SlewedCableDrive):
 
 
 class AnalyticHelicalSeriesBackend(_SlewedCableDrive):
-    """The two-joint series of Fig. 16; pulls → tensions by the model's exact LCP solve."""
+    """The two-joint series of Fig. 16; pulls → tensions by the model's exact LCP solve.
+    ``engine``: as for :class:`AnalyticHelicalBackend` (the frictionless series statics compiled;
+    the LCP solve of the displacement mode stays numpy)."""
 
     system = "helical_series"
     n_cables = 4
@@ -571,8 +577,8 @@ class AnalyticHelicalSeriesBackend(_SlewedCableDrive):
     _batch_class = AnalyticHelicalSeriesBatch
 
     def __init__(self, params: HelicalSeriesParams, *, control_dt: float = 0.05, force_rate: float = 200.0,
-                 pull_rate: float | None = None) -> None:
-        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate)
+                 pull_rate: float | None = None, engine: str = "auto") -> None:
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate, engine=engine)
 
     @staticmethod
     def _pull_per_newton(p: HelicalSeriesParams) -> float:

@@ -107,8 +107,8 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   {"tip_load": …})`` sets it for one episode. The targets are drawn under it. Force mode only.
   Loaded steps solve the model's loaded chain (Newton, ~10 ms per step) instead of the closed form.
 * ``params``, ``backend`` (``"analytic"``), ``backend_kwargs`` (``{"engine": "auto" | "numpy" |
-  "numba"}`` on ``HelicalReach-v0``: the frictionless statics as one compiled numba call, default
-  ``"auto"``, numba when installed; agrees with numpy to 1e-12), ``randomization`` (preset name or
+  "numba"}``: the frictionless statics of the joint or the series as one compiled numba call,
+  default ``"auto"``, numba when installed; agrees with numpy to 1e-12), ``randomization`` (preset name or
   spec: ``modulus``, ``lambda``, ``friction`` (a factor on ``cable_mu``), ``cable_mu``,
   ``material`` …; see ``configs/randomization/HelicalReach*.yml``), ``render_mode`` (``"rgb_array"``:
   480×480 frames, ~7 ms each, of the joint(s) coloured by peak stress σ/σ_y, the tip axis, the

@@ -1168,14 +1168,19 @@ class SeriesStatics(NamedTuple):
 
 
 def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoefficients, *,
-                   friction: bool | None = None) -> SeriesStatics:
+                   friction: bool | None = None, engine: str = "numpy") -> SeriesStatics:
     """The series' equilibrium under forces (…, 4) (N), batched: :func:`series_configuration`
     without the 4×4 frames or the bending-plane angles, and without input checks (the
     simulator's hot path: finite float arrays). ``pulled`` as in :func:`joint_statics`: the
     shortening :func:`series_cable_displacements` gives for the cable each force's sign selects
     (negated for the −x, −y cables). ``friction``: as in :func:`joint_statics` (default: whether
-    any ``cable_mu`` is non-zero; the friction path at μ = 0 gives the same bits)."""
+    any ``cable_mu`` is non-zero; the friction path at μ = 0 gives the same bits). ``engine``:
+    as in :func:`joint_statics` (numba: the frictionless path of a (n, 4) batch compiled)."""
     c = SeriesCoefficients.of(params)
+    if friction is None:
+        friction = c.proximal.has_friction or c.distal.has_friction
+    if engine != "numpy" and not friction and forces.ndim == 2 and resolve_engine(engine) == "numba":
+        return _series_statics_numba(forces, c)
     loads = _series_loads(forces, c, friction)
     y = loads.compression
     arc1, arc2 = _series_arcs(loads, c)
@@ -1201,6 +1206,17 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
         tip_axis=_stack_last(*arc1.rotate(co * a0 - so * a1, so * a0 + co * a1, a2)),
         pulled=pulled,
     )
+
+
+def _series_statics_numba(forces: np.ndarray, c: SeriesCoefficients) -> SeriesStatics:
+    """:func:`series_statics`'s frictionless path on the numba engine (forces (n, 4))."""
+    kern = load_kernels("cj_envs.models._helical_kernels", "the helical joint")
+    f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
+    col, p, d = _kernel_column, c.proximal, c.distal
+    return SeriesStatics(*kern.series_statics_rows(
+        f, col(p.bending_compliance), col(p.axial_compliance), col(p.l_0), col(p.lever), col(p.yield_per_newton),
+        col(d.bending_compliance), col(d.axial_compliance), col(d.l_0), col(d.lever), col(d.yield_per_newton),
+        col(c.cos_offset), col(c.sin_offset), col(c.spacer_length)))
 
 
 def series_tip_pose(forces: np.ndarray | list[float],
