@@ -141,8 +141,8 @@ def test_unconverged_problems_get_the_fallback_and_fail_alike():
 @needs_numba
 def test_inverse_and_a_singular_jacobian_handed_back_to_numpy():
     """The kernel's LU inverse equals LAPACK's to rounding; a singular Jacobian is refused (the
-    kernel then restores the problem's start and hands it back) and the numpy engine's iteration
-    and pseudo-inverse take over, giving the numpy engine's answer."""
+    kernel then hands the problem back) and the numpy engine's iteration and pseudo-inverse take
+    over from the problem's start, giving the numpy engine's answer."""
     K = _kernels()
     rng = np.random.default_rng(6)
     J = rng.normal(size=(6, 6))
@@ -159,10 +159,14 @@ def test_inverse_and_a_singular_jacobian_handed_back_to_numpy():
     params, tensions, wrist, insertion, _ = _problems(3, seed=8)
     ref = ha.solve_statics_batch(tensions, params, wrist=wrist, insertion=insertion, engine="numpy")
     k = 2 * params.n_units
-    phi, H = np.zeros((3, k)), np.full((3, k, k), np.nan)
+    phi, H = np.ones((3, k)), np.ones((3, k, k))  # where the kernel stopped: anything
     out = ha._numba_outputs(3, params.n_units)
     out[0][:], out[1][:] = np.nan, -1
-    ha._fallback_rows(params, tensions, None, True, wrist, insertion, phi, H, ha.DEFAULT_TOL, 50, out)
+
+    def start(rows):  # the problems' starts: straight, no estimate
+        return np.zeros((rows.size, k)), np.full((rows.size, k, k), np.nan)
+
+    ha._fallback_rows(params, tensions, None, True, wrist, insertion, phi, H, ha.DEFAULT_TOL, 50, out, start)
     np.testing.assert_allclose(out[3], ref.tip_frame, atol=AGREE)
     np.testing.assert_array_equal(out[1], ref.iterations)
     np.testing.assert_allclose(H, ref.inverse_jacobian, rtol=1e-12, atol=1e-12)

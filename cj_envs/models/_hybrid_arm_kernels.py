@@ -75,28 +75,6 @@ def arc_coefficients(t):  # pragma: no cover (compiled)
 
 
 @_jit
-def _unit_transform(S, A, Bc, px, py, t, ell, U):  # pragma: no cover (compiled)
-    """hybrid_arm._unit_transforms of one unit (with the end point of _chain_from_units) into U (4, 4)."""
-    Apx, Apy = A * px, A * py
-    U[0, 0] = 1.0 - Apy * py
-    U[0, 1] = Apx * py
-    U[1, 0] = Apx * py
-    U[0, 2] = S * py
-    U[1, 1] = 1.0 - Apx * px
-    U[1, 2] = -S * px
-    U[2, 0] = -S * py
-    U[2, 1] = S * px
-    U[2, 2] = 1.0 - A * t
-    U[0, 3] = ell * A * py
-    U[1, 3] = -ell * A * px
-    U[2, 3] = ell * (1.0 - Bc * t)
-    U[3, 0] = 0.0
-    U[3, 1] = 0.0
-    U[3, 2] = 0.0
-    U[3, 3] = 1.0
-
-
-@_jit
 def _matmul4(a, b, out):  # pragma: no cover (compiled)
     for i in range(4):
         for j in range(4):
@@ -104,19 +82,46 @@ def _matmul4(a, b, out):  # pragma: no cover (compiled)
 
 
 @_jit
-def chain(phi, ell, T, U):  # pragma: no cover (compiled)
-    """hybrid_arm._chain_from_units of one problem: disk frames T (n+1, 4, 4) of φ (k,) in the base
-    frame (``U`` (4, 4) scratch)."""
-    n = T.shape[0] - 1
-    for i in range(4):
-        for j in range(4):
-            T[0, i, j] = 1.0 if i == j else 0.0
+def _chain_3x4(phi, ell, cf, T):  # pragma: no cover (compiled)
+    """The rotations and centres T[:, :3, :4] of hybrid_arm._chain4 (of _unit_transforms) for φ
+    (k,) with each unit's arc coefficients ``cf`` (n, 5): the 4 × 4 products without their last
+    row, which is (0, 0, 0, 1)."""
+    n = cf.shape[0]
+    for i in range(3):
+        for c in range(4):
+            T[0, i, c] = 1.0 if i == c else 0.0
     for j in range(n):
         px, py = phi[2 * j], phi[2 * j + 1]
         t = px * px + py * py
-        S, A, Bc, _, _ = arc_coefficients(t)
-        _unit_transform(S, A, Bc, px, py, t, ell, U)
-        _matmul4(T[j], U, T[j + 1])
+        S, A, Bc = cf[j, 0], cf[j, 1], cf[j, 2]
+        Apx, Apy = A * px, A * py
+        u00, u01, u02 = 1.0 - Apy * py, Apx * py, S * py
+        u10, u11, u12 = Apx * py, 1.0 - Apx * px, -S * px
+        u20, u21, u22 = -S * py, S * px, 1.0 - A * t
+        u03, u13, u23 = ell * A * py, -ell * A * px, ell * (1.0 - Bc * t)
+        a, o = T[j], T[j + 1]
+        for i in range(3):
+            a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+            o[i, 0] = a0 * u00 + a1 * u10 + a2 * u20
+            o[i, 1] = a0 * u01 + a1 * u11 + a2 * u21
+            o[i, 2] = a0 * u02 + a1 * u12 + a2 * u22
+            o[i, 3] = a0 * u03 + a1 * u13 + a2 * u23 + a[i, 3]
+
+
+@_jit
+def chain(phi, ell, T, cf):  # pragma: no cover (compiled)
+    """hybrid_arm._chain_from_units of one problem: disk frames T (n+1, 4, 4) of φ (k,) in the base
+    frame (``cf`` (n, 5) scratch)."""
+    n = T.shape[0] - 1
+    for j in range(n):
+        px, py = phi[2 * j], phi[2 * j + 1]
+        cf[j, 0], cf[j, 1], cf[j, 2], cf[j, 3], cf[j, 4] = arc_coefficients(px * px + py * py)
+    _chain_3x4(phi, ell, cf, T)
+    for j in range(n + 1):
+        T[j, 3, 0] = 0.0
+        T[j, 3, 1] = 0.0
+        T[j, 3, 2] = 0.0
+        T[j, 3, 3] = 1.0
 
 
 # ------------------------------------------------------------------------------------------
@@ -134,27 +139,7 @@ def residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weigh
         px, py = phi[2 * j], phi[2 * j + 1]
         cf[j, 0], cf[j, 1], cf[j, 2], cf[j, 3], cf[j, 4] = arc_coefficients(px * px + py * py)
     if loaded:
-        # the chain (_chain4 of _unit_transforms) on rotations and centres only: the 4 × 4
-        # products' last row is (0, 0, 0, 1)
-        for i in range(4):
-            for c in range(4):
-                T[0, i, c] = 1.0 if i == c else 0.0
-        for j in range(n):
-            px, py = phi[2 * j], phi[2 * j + 1]
-            t = px * px + py * py
-            S, A, Bc = cf[j, 0], cf[j, 1], cf[j, 2]
-            Apx, Apy = A * px, A * py
-            u00, u01, u02 = 1.0 - Apy * py, Apx * py, S * py
-            u10, u11, u12 = Apx * py, 1.0 - Apx * px, -S * px
-            u20, u21, u22 = -S * py, S * px, 1.0 - A * t
-            u03, u13, u23 = ell * A * py, -ell * A * px, ell * (1.0 - Bc * t)
-            a, o = T[j], T[j + 1]
-            for i in range(3):
-                a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
-                o[i, 0] = a0 * u00 + a1 * u10 + a2 * u20
-                o[i, 1] = a0 * u01 + a1 * u11 + a2 * u21
-                o[i, 2] = a0 * u02 + a1 * u12 + a2 * u22
-                o[i, 3] = a0 * u03 + a1 * u13 + a2 * u23 + a[i, 3]
+        _chain_3x4(phi, ell, cf, T)  # (T's last rows are not used here)
         # moments of the distal weights about the base frame's origin, then about disk j−1
         mx_acc = 0.0
         mz_acc = 0.0
@@ -407,13 +392,16 @@ def wrist_local(pitch, roll, grip, link, jaw, wrist_length, wrist_base, tip_rot,
 
 @_jit
 def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
-              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter, T, cf, ext, vec, J, LU, perm,
-              phi_start, H_start):  # pragma: no cover (compiled)
+              tip_couple, distal_fy, tip_local, centroid_local, tol, max_iter, T, cf, ext, vec, J, LU,
+              perm):  # pragma: no cover (compiled)
     """_newton_batch for one problem: iterates φ (k,) and H (k, k) in place; returns (max |r|,
-    iterations), or (NaN, −1) with φ and H as they came when a fresh Jacobian is singular (the
-    caller hands that problem to the numpy engine). Scratch: ``T`` (n+1, 4, 4), ``cf`` (n, 5),
-    ``ext`` (n, 6), ``vec`` (8, k), ``J``, ``LU``, ``H_start`` (k, k), ``perm`` (k,) int64,
-    ``phi_start`` (k,)."""
+    iterations), or (NaN, −1) when a fresh Jacobian is singular (the caller then solves that
+    problem again from its start on the numpy engine). Scratch: ``T`` (n+1, 4, 4), ``cf``
+    (n, 5), ``ext`` (n, 6), ``vec`` (8, k), ``J``, ``LU`` (k, k), ``perm`` (k,) int64.
+
+    An estimate H counts as given when H[0, 0] is finite (a problem without one has a row of
+    NaN); one with a non-finite entry elsewhere takes a zero trial step (_newton_step), which
+    cannot halve |r|, so it is refreshed in the same iteration: the numpy engine's path."""
     n = unit_tensions.shape[0]
     k = 2 * n
     loaded = wrist_weight != 0.0
@@ -422,9 +410,7 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
     for a in range(3):
         loaded = loaded or tip_force[a] != 0.0 or tip_couple[a] != 0.0
     lateral = tip_force[0] != 0.0 or tip_force[2] != 0.0
-    has_h = _all_finite(H.ravel())
-    phi_start[:] = phi
-    H_start[:, :] = H
+    has_h = math.isfinite(H[0, 0])
     r_, rn, dx, xt, Fc, y, Hy, sH = vec[0], vec[1], vec[2], vec[3], vec[4], vec[5], vec[6], vec[7]
     residual(phi, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_weight, wrist_weight, tip_force,
              tip_couple, distal_fy, tip_local, centroid_local, loaded, lateral, T, cf, ext, r_)
@@ -462,8 +448,6 @@ def solve_one(phi, H, stiffness, unit_tensions, ell, r, sum_coef, w_coef, disk_w
                 for i in range(k):
                     J[i, c] = (Fc[i] - r_[i]) / _FD_STEP
             if not _inverse(J, H, LU, perm):  # singular: the numpy engine solves this one (its pinv)
-                phi[:] = phi_start
-                H[:, :] = H_start
                 return math.nan, -1
             has_h = True
             _newton_step(H, r_, dx)
@@ -501,7 +485,6 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
     tip_l = np.empty((4, 4))
     jaws_l = np.empty((2, 3))
     centroid = np.empty(3)
-    U = np.empty((4, 4))
     k = phi.shape[1]
     T = np.empty((n + 1, 4, 4))
     cf = np.empty((n, 5))
@@ -509,9 +492,7 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
     vec = np.empty((8, k))
     J = np.empty((k, k))
     LU = np.empty((k, k))
-    H_start = np.empty((k, k))
     perm = np.empty(k, dtype=np.int64)
-    phi_start = np.empty(k)
     shared = per_unit.shape[0] == 1  # one row for every problem
     for b in range(lo, hi):
         sc = scal[b]
@@ -520,9 +501,9 @@ def solve_rows(lo, hi, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, 
                     centroid)
         res[b], iters[b] = solve_one(phi[b], H[b], pu[0], unit_tensions[b], sc[0], sc[1], sum_coef, w_coef, pu[1],
                                      sc[2], sc[3:6], sc[6:9], pu[2], tip_l[:3, 3].copy(), centroid, tol, max_iter, T,
-                                     cf, ext, vec, J, LU, perm, phi_start, H_start)
+                                     cf, ext, vec, J, LU, perm)
         F = frames[b]
-        chain(phi[b], sc[0], F, U)
+        chain(phi[b], sc[0], F, cf)
         for j in range(n + 1):
             F[j, 2, 3] += sc[15]
         D = F[n]

@@ -1432,7 +1432,16 @@ def solve_statics_batch(
         if H0.shape != (N, k, k):
             raise ValueError(f"inverse_jacobian must have shape ({N}, {k}, {k}), got {H0.shape}")
     if resolve_engine(engine) == "numba":
-        return _solve_numba(params, t, load, bool(gravity), w, ins, phi0, H0, tol, max_iter)
+        given_u, given_H = guess, inverse_jacobian
+
+        def start(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # phi0 and H0 of those rows, again
+            phi = (np.zeros((rows.size, k)) if given_u is None else
+                   (np.asarray(given_u, dtype=float)[rows] * _per_problem(params.disk_spacing, N)[rows, None, None]
+                    ).reshape(rows.size, k))
+            H = np.full((rows.size, k, k), np.nan) if given_H is None else np.asarray(given_H, dtype=float)[rows]
+            return phi, H
+
+        return _solve_numba(params, t, load, bool(gravity), w, ins, phi0, H0, tol, max_iter, start)
     problem = _PCCStatics(params, t, load, bool(gravity), w)
     phi, res, iters, H = _newton_batch(problem, phi0, tol, max_iter, H0)
     for i in np.flatnonzero(~(res <= tol)):  # a second, more robust method before giving up
@@ -1672,10 +1681,10 @@ def _numba_outputs(B: int, n: int) -> tuple[np.ndarray, ...]:
 
 def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
                    ins: np.ndarray, phi: np.ndarray, H: np.ndarray, tol: float, max_iter: int,
-                   out: tuple[np.ndarray, ...]) -> None:
+                   out: tuple[np.ndarray, ...], start: Any) -> None:
     """In place: the numpy engine's iteration on the problems the kernel handed back (a singular
-    fresh Jacobian, ``iterations`` −1, their starts restored), then its fallback on every
-    problem left unconverged."""
+    fresh Jacobian, ``iterations`` −1), from their starts ``start(rows)`` (φ (r, k), H
+    (r, k, k)), then its fallback on every problem left unconverged."""
     res, iters, disk_frames, tip, pitch, roll, jaws = out
     failed = np.flatnonzero(~(res <= tol))
     if not failed.size:
@@ -1685,6 +1694,7 @@ def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | No
     back = np.flatnonzero(iters[failed] < 0)
     if back.size:
         rows = failed[back]
+        phi[rows], H[rows] = start(rows)
         phi[rows], res[rows], iters[rows], H[rows] = _newton_batch(problem.take(back), phi[rows], tol, max_iter,
                                                                    H[rows])
     for j, i in enumerate(failed):
@@ -1697,11 +1707,12 @@ def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | No
 
 
 def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
-                 ins: np.ndarray, phi0: np.ndarray, H0: np.ndarray, tol: float,
-                 max_iter: int) -> HybridArmStateBatch:
+                 ins: np.ndarray, phi0: np.ndarray, H0: np.ndarray, tol: float, max_iter: int,
+                 start: Any) -> HybridArmStateBatch:
     """:func:`solve_statics_batch` from its checked inputs on the numba engine: the problem's
     constant arrays as :class:`_PCCStatics` makes them, the kernel's Newton iteration and
-    frames, then the numpy fallback on the problems it left unconverged."""
+    frames, then the numpy fallback on the problems it left unconverged. ``start(rows)``: the
+    starts (φ, H) of those rows again (the kernel iterates ``phi0`` and ``H0`` in place)."""
     kern = _kernels()
     B, n = t.shape[0], params.n_units
     c = None if load is not None else _single_constants(params, gravity)
@@ -1719,7 +1730,7 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     out = _numba_outputs(B, n)
     _run_rows(kern, B, (phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
                         float(tol), int(max_iter)) + out)
-    _fallback_rows(params, t, load, gravity, w, ins, phi, H, tol, max_iter, out)
+    _fallback_rows(params, t, load, gravity, w, ins, phi, H, tol, max_iter, out, start)
     res, iters, disk_frames, tip, pitch, roll, jaws = out
     return HybridArmStateBatch(
         curvatures=phi.reshape(B, n, 2) / scal[:, 0, None, None],
@@ -1804,8 +1815,15 @@ def _solve_single_numba(t: np.ndarray, params: HybridArmParams, load: np.ndarray
     _kernels().solve_rows(0, 1, phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
                           float(tol), int(max_iter), *out)
     if not out[0][0] <= tol:
+        given = guess.inverse_jacobian if isinstance(guess, HybridArmState) else None
+        u = guess.curvatures if isinstance(guess, HybridArmState) else guess
+
+        def start(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # the start again (φ and H were iterated)
+            phi0 = np.zeros((1, k)) if u is None else (np.asarray(u, dtype=float) * ell).reshape(1, k)
+            return phi0, (np.full((1, k, k), np.nan) if given is None else np.array(given, dtype=float)[None])
+
         _fallback_rows(params, t[None], None, bool(gravity), np.array([[pitch, roll, grip]]), np.array([ins]), phi,
-                       H, tol, max_iter, out)
+                       H, tol, max_iter, out, start)
     res, iters, disk_frames, tip, pitch_f, roll_f, jaws = out
     return HybridArmState(
         curvatures=phi.reshape(n, 2) / ell,
