@@ -120,6 +120,7 @@ def test_engine_selection(monkeypatch):
     # numba made unimportable: "auto" falls back to numpy, "numba" is a clear error
     monkeypatch.setitem(sys.modules, "numba", None)
     monkeypatch.delitem(sys.modules, "cj_envs.models._helical_kernels", raising=False)
+    monkeypatch.setattr(hj, "_kernels", None)  # as in a process that never loaded them
     with pytest.raises(BackendError, match=r"cj_envs\[fast\]"):
         gym.make(ID, backend_kwargs={"engine": "numba"})
     assert gym.make(ID, backend_kwargs={"engine": "auto"}).unwrapped.backend.engine == "numpy"

@@ -681,15 +681,27 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
 
 
 def _kernel_column(v) -> np.ndarray:
-    """A coefficient as the kernel takes it: a C-contiguous float64 array of n rows or of 1."""
-    if type(v) is np.ndarray and v.dtype == np.float64 and v.ndim == 1 and v.flags.c_contiguous:
+    """A coefficient as the kernel takes it: a float64 array of n rows or of 1 (a backend's
+    coefficients already are: they pass as they are)."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.dtype == np.float64:
         return v
     return np.ascontiguousarray(np.asarray(v, dtype=float).reshape(-1))
 
 
+_kernels = None
+
+
+def _helical_kernels():
+    """The compiled kernels module, imported once (the call per step would cost more than the kernel)."""
+    global _kernels
+    if _kernels is None:
+        _kernels = load_kernels("cj_envs.models._helical_kernels", "the helical joint")
+    return _kernels
+
+
 def _joint_statics_numba(forces: np.ndarray, c: JointCoefficients) -> JointStatics:
     """:func:`joint_statics`'s frictionless path on the numba engine (forces (n, 2))."""
-    kern = load_kernels("cj_envs.models._helical_kernels", "the helical joint")
+    kern = _helical_kernels()
     f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
     col = _kernel_column
     return JointStatics(*kern.joint_statics_rows(f, col(c.bending_compliance), col(c.axial_compliance), col(c.l_0),
@@ -1210,7 +1222,7 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
 
 def _series_statics_numba(forces: np.ndarray, c: SeriesCoefficients) -> SeriesStatics:
     """:func:`series_statics`'s frictionless path on the numba engine (forces (n, 4))."""
-    kern = load_kernels("cj_envs.models._helical_kernels", "the helical joint")
+    kern = _helical_kernels()
     f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
     col, p, d = _kernel_column, c.proximal, c.distal
     return SeriesStatics(*kern.series_statics_rows(
