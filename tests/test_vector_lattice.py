@@ -113,6 +113,7 @@ def test_melt_cycles_match_sync_with_randomization(env_id, mode):
     {"goal": "vertices", "observe": "tip", "n_cycles": 1, "randomization": "wide"},
     {"goal": "tip_position", "n_cycles": 2},
     {"backend_kwargs": {"mode": "tension"}, "n_cycles": 3},
+    {"backend_kwargs": {"engine": "numpy"}, "randomization": "moderate"},  # the reference engine's batch
 ])
 def test_modes_match_sync(kwargs):
     _scripted_matches_sync("cj_envs/LatticeShape-v0", steps=90, max_episode_steps=40, **kwargs)
