@@ -273,16 +273,31 @@ def _inverse(J, H, LU, perm):  # pragma: no cover (compiled)
 
 
 @_jit
+def _row_dot(H, i, v):  # pragma: no cover (compiled)
+    """H[i] · v with four partial sums (the products' latency, not their count, bounds one sum)."""
+    k = v.shape[0]
+    a0 = a1 = a2 = a3 = 0.0
+    j = 0
+    while j + 4 <= k:
+        a0 += H[i, j] * v[j]
+        a1 += H[i, j + 1] * v[j + 1]
+        a2 += H[i, j + 2] * v[j + 2]
+        a3 += H[i, j + 3] * v[j + 3]
+        j += 4
+    while j < k:
+        a0 += H[i, j] * v[j]
+        j += 1
+    return (a0 + a1) + (a2 + a3)
+
+
+@_jit
 def _newton_step(H, r, dx):  # pragma: no cover (compiled)
     """dx = −H r scaled so that no unit's rotation vector moves by more than _MAX_STEP (0 if not finite)."""
     k = r.shape[0]
     big = 0.0
     finite = True
     for i in range(k):
-        acc = 0.0
-        for j in range(k):
-            acc += H[i, j] * r[j]
-        dx[i] = -acc
+        dx[i] = -_row_dot(H, i, r)
         if math.isfinite(dx[i]):
             big = max(big, abs(dx[i]))
         else:
@@ -300,12 +315,12 @@ def _broyden_update(H, s, y, Hy, sH):  # pragma: no cover (compiled)
     """Broyden's good update of the inverse estimate H in place (Sherman-Morrison); skipped when
     near-singular. ``Hy``, ``sH`` (k,) are scratch."""
     k = s.shape[0]
-    Hy[:] = 0.0
     sH[:] = 0.0
     for i in range(k):
+        Hy[i] = _row_dot(H, i, y)
+        si = s[i]
         for j in range(k):
-            Hy[i] += H[i, j] * y[j]
-            sH[j] += s[i] * H[i, j]
+            sH[j] += si * H[i, j]
     denom = 0.0
     ns = 0.0
     nh = 0.0
