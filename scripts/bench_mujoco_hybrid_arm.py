@@ -7,7 +7,12 @@ tip and disk differences in mm and % of the 143 mm arm (backbone + wrist), for e
 (links per unit, torsion). Then env steps per second of HybridArmReach-v0 on the mujoco backend
 (quasi-static and dynamic) next to Gymnasium's Reacher-v5, in the same run.
 
-    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_mujoco_hybrid_arm.py [--n 200] [--seed 0]
+Then (``--contact``) the port scene's settle under contact: HybridArmReachPort-v0 driven 30 steps
+straight into the tissue block and 70 random steps, per control step the settle steps, whether it
+settled at its cap, the block's mount force F and the chatter, the spread (std) of the
+instantaneous contact-force sum over 50 further MuJoCo steps from the step's rest state.
+
+    OMP_NUM_THREADS=1 .venv/bin/python scripts/bench_mujoco_hybrid_arm.py [--n 200] [--seed 0] [--contact]
 """
 
 from __future__ import annotations
@@ -101,10 +106,60 @@ def speed() -> None:
         print(f"| {name} | {rate:.0f} | {rate / rates['Reacher-v5']:.3f} |")
 
 
+def contact(seed: int = 0, push_steps: int = 30, random_steps: int = 70) -> None:
+    import mujoco
+
+    env = gym.make("cj_envs/HybridArmReachPort-v0")
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    be = env.unwrapped.backend
+    push = np.zeros(9, dtype=np.float32)
+    push[8] = 1.0
+    rows = []
+    for t in range(push_steps + random_steps):
+        t0 = time.perf_counter()
+        _, _, _, _, info = env.step(push if t < push_steps else env.action_space.sample())
+        ms = (time.perf_counter() - t0) * 1e3
+        if info["tissue_force_n"] <= 0.0 and info["contact_normal_force_n"] <= 0.0:
+            rows.append((info["settle_steps"], info["settled"], 0.0, 0.0, ms, False))
+            continue
+        m, d = be.sim.model, be.sim.data  # probe on a copy: the env's state stays the step's
+        probe = mujoco.MjData(m)
+        probe.qpos[:], probe.ctrl[:], probe.xfrc_applied[:] = d.qpos, d.ctrl, d.xfrc_applied
+        forces = []
+        for _ in range(50):
+            mujoco.mj_step(m, probe)
+            total, f = 0.0, np.zeros(6)
+            for i in range(probe.ncon):
+                if be.sim.tissue_geom in (probe.contact[i].geom1, probe.contact[i].geom2):
+                    mujoco.mj_contactForce(m, probe, i, f)
+                    total += abs(f[0])
+            forces.append(total)
+        rows.append((info["settle_steps"], info["settled"], info["tissue_force_n"], float(np.std(forces)), ms, True))
+    touching = [r for r in rows if r[5]]
+    free = [r for r in rows if not r[5]]
+    cap = be.max_settle_steps
+    print(f"port env, seed {seed}: {push_steps} steps pushing in, {random_steps} random; cap {cap} MuJoCo steps")
+    print("| steps | n | settle steps median / p95 | at the cap | F median / max (N) | chatter std median / max (N) "
+          "| ms/step median |")
+    print("|---|---|---|---|---|---|---|")
+    for name, rs in (("touching the tissue", touching), ("free", free)):
+        if not rs:
+            continue
+        a = np.array([r[:5] for r in rs], dtype=float)
+        print(f"| {name} | {len(rs)} | {np.median(a[:, 0]):.0f} / {np.percentile(a[:, 0], 95):.0f} | "
+              f"{int(np.sum(a[:, 1] == 0))} | {np.median(a[:, 2]):.3f} / {a[:, 2].max():.3f} | "
+              f"{np.median(a[:, 3]):.2g} / {a[:, 3].max():.2g} | {np.median(a[:, 4]):.1f} |")
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--contact", action="store_true", help="only the port scene's contact settle")
     args = ap.parse_args()
-    cross_validate(args.n, args.seed)
-    speed()
+    if args.contact:
+        contact(args.seed)
+    else:
+        cross_validate(args.n, args.seed)
+        speed()

@@ -74,3 +74,35 @@ def test_mujoco_only_and_arguments_checked():
         gym.make(ENV_ID, contact_threshold_n=-1.0)
     with pytest.raises(ValueError, match="env's argument"):
         gym.make(ENV_ID, backend_kwargs={"dynamic": True})
+
+
+def test_pressed_arm_settles_within_the_cap():
+    """Pushed into the block, the settle reaches its tolerance (elliptic cones and noslip): every
+    step pressing with more than 0.5 N settles well inside the 600-step cap, and the mount force
+    grows as the insertion goes on (it used to end in a limit cycle at the cap)."""
+    env = gym.make(ENV_ID)
+    env.reset(seed=0)
+    push = np.zeros(9, dtype=np.float32)
+    push[8] = 1.0
+    pressed = []
+    for _ in range(30):
+        _, _, _, _, info = env.step(push)
+        if info["tissue_force_n"] > 0.5:
+            pressed.append((info["settled"], info["settle_steps"], info["tissue_force_n"]))
+    assert len(pressed) >= 10
+    assert all(settled for settled, _, _ in pressed)
+    assert max(steps for _, steps, _ in pressed) < 400
+    assert pressed[-1][2] > 2.0
+
+
+def test_cannula_has_friction_and_scene_arguments_are_checked():
+    from cj_envs.models.mjcf.hybrid_arm import PortScene
+
+    model = gym.make(ENV_ID).unwrapped.backend.model
+    import mujoco
+
+    wall = model.geom("cannula0")
+    assert wall.condim[0] == 3 and wall.friction[0] == pytest.approx(PortScene().cannula_friction)
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.noslip_iterations > 0
+    with pytest.raises(ValueError, match="cannula_friction"):
+        PortScene(cannula_friction=-0.1)

@@ -25,9 +25,11 @@ generalized force of the arm's rotational DOFs in N·mm (the analytic backend's 
 Steps start from the previous rest state; ``reset`` and ``equilibrium(warm_start=False)`` from
 the straight arm.
 
-In the port scene's sustained contact with the tissue the loop does not reach its tolerance
-(the contact chatters between nearby states; the force then varies by ~±20 % from step to
-step): the step ends at the cap with ``settled`` False and its state is accepted, not refused.
+In the port scene the friction uses elliptic cones and MuJoCo's noslip post-solve (see the
+generator), so a pressed arm sticks and the loop reaches its tolerance (median ~100 MuJoCo
+steps in contact, ``scripts/bench_mujoco_hybrid_arm.py --contact``). Where it still ends at the
+cap while touching the tissue (the step of first impact, typically), the state is accepted
+with ``settled`` False, not refused.
 
 Dynamic (``backend_kwargs={"dynamic": True}``): the model's real masses and gravity, a
 frequency cap and a light damping (see the generator's docstring); a control step advances
@@ -483,7 +485,7 @@ class MujocoHybridArmBackend:
     def _record(self, report: tuple[int, bool, float], actuation: Actuation) -> None:
         self.settle_steps, self.settled, self._residual = report
         self.total_steps += report[0]
-        # pressed on the tissue the settle chatters and ends at its cap: the state is kept as the
+        # pressed on the tissue a settle that ends at its cap (first impact) keeps its state as the
         # step's answer (settled False in settle_info), not refused as a solver failure
         self._converged = report[1] or self._touching_tissue(self.sim)
         if self._converged:
@@ -609,11 +611,8 @@ class MujocoHybridArmBackend:
 
     def tissue_contact_force(self) -> float:
         """The force the tissue block carries, N: |stiffness × displacement| of its spring mount
-        (0 without a scene). At rest it is the arm's total contact force on the block; unlike
-        the contact forces of one step it does not chatter (pressed on the block, the settle
-        ends in a limit cycle whose contact forces jump between ~0 and several N from step to
-        step, while the block, averaging them, hardly moves). :meth:`contact_normal_force`
-        gives the instantaneous sum."""
+        (0 without a scene). At rest it is the arm's total contact force on the block (friction
+        included); :meth:`contact_normal_force` gives the instantaneous sum of the normal forces."""
         sim = self.live
         if sim.tissue_body < 0:
             return 0.0

@@ -21,15 +21,20 @@ jaws; solved without contact) clears the block by a disk radius: a way round exi
 must bend round the block's edge; it may touch the tissue, but pushing harder than
 ``contact_threshold_n`` costs reward.
 
-Contact model -- what it is: MuJoCo's soft contacts (on the tissue friction cones, ``condim`` 3,
-Coulomb friction ``tissue_friction`` 0.3; the cannula frictionless, ``condim`` 1: with friction
-the disks sliding in it never settled) between the arm's disks,
-the shaft bundle's envelope (a capsule of the wiring radius plus half a shaft round every link),
-the pitch link, the jaws and the scene; the block is rigid but mounted on three spring slides of
-``tissue_stiffness`` (0.5 N/mm per axis), so the force grows with how far the arm pushes it and the
-quasi-static rest state is a force balance. Pressed on the block, the settle does not reach its
-tolerance (contact chatter) and ends at 600 steps (``settled`` False in ``info``, the state kept):
-such a step costs ~60 ms instead of ~2-5. What it is not: a deformable continuum -- no local
+Contact model -- what it is: MuJoCo's soft contacts with Coulomb friction on elliptic cones
+(``condim`` 3; ``tissue_friction`` 0.3 on the tissue, ``cannula_friction`` 0.1 in the cannula)
+and MuJoCo's noslip post-solve, so a pressed arm sticks instead of creeping, between the arm's
+disks, the shaft bundle's envelope (a capsule of the wiring radius plus half a shaft round every
+link), the pitch link, the jaws and the scene; the block is rigid but mounted on three spring
+slides of ``tissue_stiffness`` (0.5 N/mm per axis), so the force grows with how far the arm
+pushes it and the quasi-static rest state is a force balance. Pressed on the block, the settle
+reaches its tolerance: in ``scripts/bench_mujoco_hybrid_arm.py --contact`` (30 steps pushing in,
+70 random) 87 of 88 steps in contact settled, median 99 MuJoCo steps (p95 182; the 600-step cap
+was hit on the step of first impact), where pyramidal cones without noslip and a frictionless
+cannula ended 50 of 88 at the cap (median 600) in a creeping limit cycle. An unsettled step in
+contact keeps its state (``settled`` False in ``info``). The contact itself is soft (MuJoCo's
+constraint impedance relative to the settle's rescaled masses): a link envelope sinks ~1 mm
+into the block at 0.15 N, in series with the mount's 2 mm/N. What it is not: a deformable continuum -- no local
 indentation field, no tissue strain, stress, tearing, puncture or viscoelastic relaxation;
 the block's stiffness is one lumped number (soft tissue is 0.1-1 N/mm at this scale, its
 range unmeasured for this robot); no contact between the arm's own parts.
@@ -59,9 +64,9 @@ move between episodes, so a policy learns where it is; its force is in ``info``
 ``approach_direction``): ``reward_distance = −distance_weight · d`` (d = tip error, mm) and
 ``reward_contact = −contact_weight · max(0, F − contact_threshold_n)``, F the force the tissue
 block carries (N): its spring mount's stiffness times its displacement, which at rest is the
-arm's total contact force on it (pressed on the block, the settle ends in a limit cycle whose
-step-by-step contact forces chatter; the block averages them; ``info["contact_normal_force_n"]``
-has the instantaneous sum). ``info`` holds every term, ``tissue_force_n``,
+arm's total contact force on it (at rest the sum of the contacts' normal forces is within a few % of it, friction making the
+difference;
+``info["contact_normal_force_n"]`` has that instantaneous sum, which in dynamic mode differs). ``info`` holds every term, ``tissue_force_n``,
 ``contact_normal_force_n``, ``contact_penalty_active`` (F > threshold),
 ``tissue_displacement_mm`` (3,), ``settle_steps``,
 ``settled`` and the reach env's terms (``tip_error_mm``, ``is_success``, ``solver_failed``, …).

@@ -47,9 +47,9 @@ gravity along −y, disk 0 at z = insertion + ``base_length``):
   ``roll_drive``, ``grip_left_drive``, ``grip_right_drive`` (ctrl in rad). The site ``tip`` (on
   ``wrist_roll``) is the tip frame of the closed jaws (z = approach direction).
 * optional surgical scene (:class:`PortScene`): a trocar cannula (a ring of boxes) around the
-  insertion axis and a soft tissue block (a rigid box on three spring slides); only then are
-  contacts on (the arm's disks, link envelopes and jaws against the scene, never against each
-  other).
+  insertion axis and a soft tissue block (a rigid box on three spring slides), both with Coulomb
+  friction on elliptic cones and MuJoCo's noslip post-solve; only then are contacts on (the
+  arm's disks, link envelopes and jaws against the scene, never against each other).
 
 Units: SI -- metres, kilograms, newtons, seconds (MuJoCo's), converted from the params' mm, g,
 N·mm²: lengths × 1e-3, masses g × 1e-3, EI N·mm² × 1e-9 → N·m², so EI/h is N·m/rad.
@@ -116,12 +116,18 @@ _G = 1e-3  # kg per g
 # time constant (2 timesteps, MuJoCo's stability floor) and impedance 0.9999. MuJoCo's soft
 # contacts are springs relative to the contact's effective mass, which the settle's rescaled
 # dynamics make tiny: with 1e-8 kg carriers a jaw sank 4 mm into the tissue at 0.016 N, and a
-# shorter time constant chattered and never settled. The contact bodies therefore carry 10 mg
-# of weightless mass (gravcomp cancels exactly its weight, so no rest state changes), which puts
-# the contact's own compliance well below the tissue springs' 2 mm/N. The cannula is
-# frictionless (condim 1) with MuJoCo's default 20 ms: with friction, or stiffer, the disks
-# sliding in it chattered and never settled.
+# shorter time constant chattered and never settled; a longer one (4-10 ms) let capsules sink
+# through the block's edge and jam there (contact forces of ~10^3 N). The contact bodies
+# therefore carry 10 mg of weightless mass (gravcomp cancels exactly its weight, so no rest state
+# changes); the contact still gives ~1 mm at 0.15 N on a link envelope, in series with the
+# mount's 2 mm/N. Friction (tissue and cannula) uses elliptic cones and MuJoCo's noslip
+# post-solve (``_FRICTION_OPTIONS``): with pyramidal cones and no noslip the soft friction let
+# the pressed arm creep along the block without end (settle at its cap, force drifting), and a
+# frictional cannula never settled; with them both settle (scripts/bench_mujoco_hybrid_arm.py
+# --contact).
 _CONTACT = 'solref="0.002 1" solimp="0.99 0.9999 0.0005"'
+#: the <option> attributes of a model with a scene: elliptic friction cones, noslip iterations
+_FRICTION_OPTIONS = 'cone="elliptic" noslip_iterations="10"'
 _EPS_KG = 1e-8  # kg, weightless (gravcomp): carriers of the links, jaws, carriage and disks
 _SCENE_EPS_KG = 1e-5  # kg, the same with a scene (contact needs the mass; it slows the settle ~5x)
 
@@ -197,7 +203,9 @@ class PortScene:
     (the arm's disks, 14 mm across, pass with ``cannula_radius`` − 7 mm of clearance). A tissue
     block: a box of half sizes ``tissue_half_size`` centred at ``tissue_centre``, rigid itself
     but mounted on three spring slides of stiffness ``tissue_stiffness`` (the whole block's
-    compliance, lumped), with contact friction ``tissue_friction``.
+    compliance, lumped), with contact friction ``tissue_friction``; the cannula's wall has Coulomb
+    friction ``cannula_friction`` (0.1, a lubricated steel trocar's order; not measured for
+    this robot).
     """
 
     cannula_z: float = 20.0
@@ -208,14 +216,17 @@ class PortScene:
     tissue_half_size: tuple[float, float, float] = (14.0, 30.0, 6.0)
     tissue_stiffness: float = 0.5  # N/mm per axis
     tissue_friction: float = 0.3
+    cannula_friction: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("cannula_length", "cannula_radius", "tissue_stiffness"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"PortScene.{name} must be finite and > 0, got {v!r}")
-        if not (isinstance(self.tissue_friction, (int, float)) and self.tissue_friction >= 0):
-            raise ValueError(f"PortScene.tissue_friction must be >= 0, got {self.tissue_friction!r}")
+        for name in ("tissue_friction", "cannula_friction"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"PortScene.{name} must be finite and >= 0, got {v!r}")
         if not (isinstance(self.cannula_segments, int) and self.cannula_segments >= 6):
             raise ValueError(f"PortScene.cannula_segments must be an integer >= 6, got {self.cannula_segments!r}")
         for name in ("tissue_centre", "tissue_half_size"):
@@ -422,7 +433,8 @@ def hybrid_arm_mjcf(
         f"<mujoco model={quoteattr(label)}>",
         "  <!-- generated by cj_envs.models.mjcf.hybrid_arm from HybridArmParams; SI units (m, kg, N, s) -->",
         '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{timestep:g}" integrator="implicitfast" gravity="0 {-g:.9g} 0">',
+        f'  <option timestep="{timestep:g}" integrator="implicitfast" gravity="0 {-g:.9g} 0"'
+        f'{"" if scene is None else " " + _FRICTION_OPTIONS}>',
         *(['    <flag contact="disable"/>'] if scene is None else []),
         "  </option>",
         f'  <statistic center="{_v(*centre)}" extent="{1.2 * L:.9g}"/>',
@@ -502,7 +514,7 @@ def _scene(scene: PortScene) -> list[str]:
         out.append(f'    <geom name="cannula{q}" type="box" pos="{_v(x, y, z0)}" euler="0 0 {a:.9g}" '
                    f'size="{_v(wall, half_w, 0.5 * scene.cannula_length * _MM)}" contype="0" conaffinity="1" '
                    'priority="1" solref="0.02 1" '
-                   f'condim="1" rgba="0.55 0.55 0.6 0.35"/>')
+                   f'condim="3" friction="{scene.cannula_friction:g} 0.005 0.0001" rgba="0.55 0.55 0.6 0.35"/>')
     cx, cy, cz = (v * _MM for v in scene.tissue_centre)
     hx, hy, hz = (v * _MM for v in scene.tissue_half_size)
     k = scene.tissue_stiffness / _MM  # N/m
