@@ -145,9 +145,14 @@ def main() -> None:
         rows.append((f"NotchedTubeReach-v0 mujoco, {links} links per beam",
                      measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
                                     backend_kwargs={"links_per_beam": links})))
-    rows.append(("NotchedTubeReach-v0 mujoco, 2 links, dynamic=True",
-                 measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
-                                backend_kwargs={"dynamic": True})))
+        if links == 2:  # the wires as MuJoCo tendons (the model before tendons=False), same run
+            rows.append(("NotchedTubeReach-v0 mujoco, 2 links per beam, tendons=True",
+                         measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
+                                        backend_kwargs={"links_per_beam": 2, "tendons": True})))
+    for tendons in (False, True):
+        rows.append((f"NotchedTubeReach-v0 mujoco, 2 links, dynamic=True, tendons={tendons}",
+                     measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
+                                    backend_kwargs={"dynamic": True, "tendons": tendons})))
     print("| env | steps/s | × Reacher-v5 |")
     print("|---|---|---|")
     for label, rate in rows:

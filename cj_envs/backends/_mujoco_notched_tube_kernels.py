@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["gap_tensions", "gap_forces"]
+__all__ = ["gap_tensions", "gap_forces", "wire_forces", "residual"]
 
 
 @numba.njit(cache=True)
@@ -94,3 +94,23 @@ def gap_forces(site_xpos, xanchor, xaxis, site_a, site_b, hinges, dofs, crosses,
                 rx, ry, rz = bx - xanchor[k, 0], by - xanchor[k, 1], bz - xanchor[k, 2]
                 cx, cy, cz = ry * uz - rz * uy, rz * ux - rx * uz, rx * uy - ry * ux
                 qfrc[dofs[g, j]] -= t * (xaxis[k, 0] * cx + xaxis[k, 1] * cy + xaxis[k, 2] * cz)
+
+
+@numba.njit(cache=True)
+def wire_forces(site_xpos, xmat, xanchor, xaxis, site_a, site_b, axis_body, crosses, hinges, dofs, pulls, memory, mu,
+                qfrc):  # pragma: no cover - compiled
+    """:func:`gap_tensions` then :func:`gap_forces` into ``qfrc`` in one call (the backend's step
+    without tendons: one dispatch instead of two)."""
+    gap_forces(site_xpos, xanchor, xaxis, site_a, site_b, hinges, dofs, crosses,
+               gap_tensions(site_xpos, xmat, site_a, site_b, axis_body, crosses, pulls, memory, mu), qfrc)
+
+
+@numba.njit(cache=True)
+def residual(qfrc_smooth, damping, qvel, dofs, stiffness):  # pragma: no cover - compiled
+    """The settle's residual (rad): max over ``dofs`` of |qfrc_smooth + damping·qvel| / ``stiffness``."""
+    worst = 0.0
+    for i in dofs:
+        r = abs(qfrc_smooth[i] + damping[i] * qvel[i])
+        if not r <= worst:  # a NaN wins, so a blown-up state never counts as settled
+            worst = r
+    return worst / stiffness

@@ -339,7 +339,8 @@ class MujocoNotchedTubeBackend:
 
     @property
     def data(self) -> Any:
-        """The ``mujoco.MjData`` at the last rest state."""
+        """The ``mujoco.MjData`` at the last rest state (after a ``dynamic`` step: its positions,
+        ``mj_kinematics``, at the step's end; the other stages as of its last MuJoCo step)."""
         return self.sim.data
 
     @property
@@ -437,20 +438,24 @@ class MujocoNotchedTubeBackend:
     def _forces(self, pulls: np.ndarray) -> None:
         d = self.sim.data
         sim = self.sim
-        T = self.gap_tensions(pulls, self._memory)
-        if sim.tendons:
-            d.ctrl[sim.motor_flat] = T[sim.crosses]
-        elif self.engine == "numba":
-            self._kernels.gap_forces(d.site_xpos, d.xanchor, d.xaxis, sim.site_a, sim.site_b, sim.hinges,
-                                     sim.hinge_dof, sim.crosses, T, d.qfrc_applied)
+        if not sim.tendons and self.engine == "numba":  # the friction rule and the hinge torques in one call
+            self._kernels.wire_forces(d.site_xpos, d.xmat, d.xanchor, d.xaxis, sim.site_a, sim.site_b, sim.axis_body,
+                                      sim.crosses, sim.hinges, sim.hinge_dof, pulls, self._memory,
+                                      float(self._params.mu), d.qfrc_applied)
         else:
-            d.qfrc_applied[sim.hinge_dof_flat] = self.gap_forces(T).ravel()
+            T = self.gap_tensions(pulls, self._memory)
+            if sim.tendons:
+                d.ctrl[sim.motor_flat] = T[sim.crosses]
+            else:
+                d.qfrc_applied[sim.hinge_dof_flat] = self.gap_forces(T).ravel()
         if self.tip_force is not None:
             d.xfrc_applied[self.sim.tip_body, :3] = self.tip_force
 
     def _residual_of(self) -> float:
         sim, d = self.sim, self.sim.data
-        dofs = sim.hinge_dof.ravel()
+        dofs = sim.hinge_dof_flat
+        if self.engine == "numba":
+            return self._kernels.residual(d.qfrc_smooth, sim.model.dof_damping, d.qvel, dofs, sim.stiffness)
         r = (d.qfrc_smooth[dofs] + sim.model.dof_damping[dofs] * d.qvel[dofs]) / sim.stiffness
         return float(np.max(np.abs(r)))
 
@@ -489,7 +494,9 @@ class MujocoNotchedTubeBackend:
             self._forces(pulls)
             mujoco.mj_step2(m, d)
         self._residual = self._residual_of()
-        mujoco.mj_forward(m, d)
+        # the end state's positions only (bodies, sites: the tip, the holes for the memory); the
+        # next step's mj_step1 computes the rest, so a full mj_forward here (10 µs) is saved
+        mujoco.mj_kinematics(m, d)
         if self._residual < self.settle_tol:
             self._memory = self.gap_tensions(pulls, self._memory)
         self._pull = pulls.copy()
@@ -532,7 +539,7 @@ class MujocoNotchedTubeBackend:
             raise ValueError(f"wire pulls must be {W} numbers (N), got {command!r}") from None
         if pulls.shape != (W,):
             raise ValueError(f"wire pulls must have shape ({W},) N, got {np.shape(command)}")
-        if not np.all(np.isfinite(pulls)) or np.any(pulls < 0):
+        if not all(0.0 <= v < math.inf for v in pulls.tolist()):  # NaN fails too
             raise ValueError(f"wire pulls must be finite and >= 0 N (a wire cannot push), got {pulls}")
         return pulls
 
