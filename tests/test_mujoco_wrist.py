@@ -234,3 +234,78 @@ def test_simulator_constants_are_read_loudly():
         simulator_constant(Renamed(), "flow_k", 1)
     with pytest.raises(RuntimeError, match=r"_v0 has 8 entries.*expected 4"):
         simulator_constant(Renamed(), "v0", 4)
+
+
+def test_human_mode_names_the_missing_display(monkeypatch):
+    """render_mode='human' is MuJoCo's viewer: offered by the envs, refused when the env is made
+    without a display (naming it) or on an analytic backend; rgb_array is unchanged."""
+    from cj_envs.backends._mujoco_viewer import NoDisplayError, display_problem
+
+    env_cls = type(gym.make("cj_envs/WristSuture-v0").unwrapped)
+    assert env_cls.metadata["render_modes"] == ["rgb_array", "human"]
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    # an instance lists only what it can show: Gymnasium's checker renders every listed mode
+    assert gym.make("cj_envs/WristSuture-v0", backend="mujoco").unwrapped.metadata["render_modes"] == ["rgb_array"]
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert "human" in gym.make("cj_envs/WristSuture-v0", backend="mujoco").unwrapped.metadata["render_modes"]
+    assert "human" not in gym.make("cj_envs/WristSuture-v0").unwrapped.metadata["render_modes"]
+    monkeypatch.delenv("DISPLAY")
+    with pytest.raises(NoDisplayError, match=r"needs a display: no display: neither DISPLAY.*rgb_array"):
+        gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="human")
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    with pytest.raises(NoDisplayError, match=r"MUJOCO_GL='egl' selects an offscreen GL"):
+        gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="human")
+    with pytest.raises(ValueError, match=r"needs backend='mujoco' \(backend 'analytic'"):
+        gym.make("cj_envs/WristSuture-v0", render_mode="human")
+    assert display_problem({"DISPLAY": ":0"}, "linux") is None
+    assert display_problem({"WAYLAND_DISPLAY": "wayland-0", "MUJOCO_GL": "glfw"}, "linux") is None
+    assert display_problem({}, "darwin") is None
+    assert "DISPLAY" in display_problem({}, "linux")
+
+
+def test_human_viewer_follows_the_backend(monkeypatch):
+    """With a display (faked, and a stand-in for MuJoCo's window), render() shows the state through
+    launch_passive, returns None, and reopens the window on a rebuilt model or after it closed."""
+    import mujoco.viewer
+
+    opened = []
+
+    class Handle:
+        def __init__(self, model, data):
+            self.model, self.data, self.syncs, self.running = model, data, 0, True
+            opened.append(self)
+
+        def is_running(self):
+            return self.running
+
+        def lock(self):
+            import contextlib
+
+            return contextlib.nullcontext()
+
+        def sync(self):
+            self.syncs += 1
+
+        def close(self):
+            self.running = False
+
+    monkeypatch.setenv("DISPLAY", ":99")
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda m, d, **kw: Handle(m, d))
+    env = gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="human",
+                   randomization="moderate")
+    monkeypatch.setenv("MUJOCO_GL", "egl")  # the env's own offscreen frame (the scene's targets) still renders
+    env.reset(seed=0)
+    assert env.render() is None and env.render() is None
+    be = env.unwrapped.backend
+    assert len(opened) == 1 and opened[0].model is be.model and opened[0].syncs == 2
+    env.reset(seed=1)  # a new draw of the params rebuilds the model
+    env.render()
+    assert len(opened) == 2 and opened[1].model is be.model and not opened[0].running
+    opened[1].running = False  # the user closed the window
+    env.render()
+    assert len(opened) == 3
+    env.close()
+    assert not opened[2].running

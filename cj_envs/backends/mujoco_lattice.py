@@ -420,6 +420,16 @@ class MujocoLatticeBackend:
     def reference(self) -> LatticeReference:
         return LatticeReference(tuple(int(a) for a in self.ref_axes), tuple(float(b) for b in self.ref_bends))
 
+    @property
+    def model(self) -> Any:
+        """The compiled ``mujoco.MjModel`` (rebuilt by ``set_params`` when the geometry changes)."""
+        return self.sim.model
+
+    @property
+    def data(self) -> Any:
+        """The ``mujoco.MjData``."""
+        return self.sim.data
+
     def tendon_tension(self) -> float:
         return float(self._tension)
 

@@ -7,7 +7,11 @@ It owns what is the same in every env, so each env module holds only its task:
 * domain randomization (``randomization=`` preset name or spec dict): at every reset the spec is
   drawn from ``self.np_random``, the params are replaced, the backend is given them and the draw
   is returned for ``info["randomized"]`` (see :mod:`cj_envs.randomization`);
-* the matplotlib canvas of ``render_mode="rgb_array"`` (dropped when pickled);
+* the matplotlib canvas of ``render_mode="rgb_array"`` (dropped when pickled), and
+  ``render_mode="human"``: MuJoCo's interactive viewer on a mujoco backend where a display exists
+  (:mod:`cj_envs.backends._mujoco_viewer`; ``render()`` shows the current state and returns
+  None; a ``ValueError`` on other backends and a ``NoDisplayError`` naming the missing display
+  when the env is made);
 * the evaluation protocol (:class:`cj_envs.evaluation.EvalProtocol`) and the per-episode
   metrics the leaderboard stores (:meth:`episode_metrics`).
 
@@ -37,7 +41,17 @@ __all__ = ["CJEnv", "checked_number"]
 class CJEnv(gym.Env):
     """Common machinery of the cj_envs environments (not registered itself)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 25}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Every env class that draws ``"rgb_array"`` frames also lists ``"human"`` (so that
+        ``gym.make(..., render_mode="human")`` reaches it): MuJoCo's viewer on a mujoco backend with a
+        display. An instance that cannot show it drops it from its own ``metadata`` and refuses it,
+        naming why, when asked for it."""
+        super().__init_subclass__(**kwargs)
+        modes = list(cls.metadata.get("render_modes", []))
+        if "rgb_array" in modes and "human" not in modes:
+            cls.metadata = {**cls.metadata, "render_modes": [*modes, "human"]}
 
     #: backend system name (``cj_envs.backends``), e.g. ``"wrist"``
     system: ClassVar[str]
@@ -82,6 +96,15 @@ class CJEnv(gym.Env):
             check(params)
             self.randomizer.check_with(check, f"backend {backend!r}")
         self._canvas: Canvas | None = None
+        self._viewer: Any = None
+        from cj_envs.backends._mujoco_viewer import HumanViewer, human_available  # imports no mujoco
+
+        if "human" in self.metadata["render_modes"] and not human_available(self.backend):
+            # this instance lists only what it can show (Gymnasium's checker renders every listed mode)
+            self.metadata = {**self.metadata,
+                             "render_modes": [m for m in self.metadata["render_modes"] if m != "human"]}
+        if render_mode == "human":  # MuJoCo's viewer: a clear error without a mujoco backend or a display
+            self._viewer = HumanViewer(self.backend, backend)
 
     # --- episode start ------------------------------------------------------------------
     def _begin_episode(self) -> dict[str, Any]:
@@ -115,6 +138,14 @@ class CJEnv(gym.Env):
                 "render() called without a render_mode; make the env with render_mode='rgb_array'"
             )
             return None
+        if self.render_mode == "human":  # the scene posed as for a frame (targets), then shown
+            if self._viewer is None:  # unpickled: the window is opened again
+                from cj_envs.backends._mujoco_viewer import HumanViewer
+
+                self._viewer = HumanViewer(self.backend, self.backend_name)
+            self._render_frame()
+            self._viewer.show()
+            return None
         return self._render_frame()
 
     def _render_frame(self) -> np.ndarray:
@@ -122,11 +153,14 @@ class CJEnv(gym.Env):
 
     def close(self) -> None:
         self._canvas = None
+        if getattr(self, "_viewer", None) is not None:
+            self._viewer.close()
         super().close()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_canvas"] = None  # matplotlib figures are remade on the next render
+        state["_viewer"] = None  # a window does not pickle
         return state
 
 
