@@ -123,9 +123,14 @@ def cmd_list(args: argparse.Namespace) -> int:
     from cj_envs.agents import agents_for
     from cj_envs.randomization import preset_names
 
+    from cj_envs.registration import MUJOCO_ENV_IDS
+
     for env_id in cj_envs.ENV_IDS:
         print(f"{env_id}\n  agents: {', '.join(agents_for(env_id))}\n  randomization presets: "
               f"{', '.join(preset_names(env_id))}")
+    for env_id in MUJOCO_ENV_IDS:
+        print(f"{env_id}  [MuJoCo only: pip install cj_envs[mujoco]; no native vector env]\n  agents: "
+              f"{', '.join(agents_for(env_id))}\n  randomization presets: {', '.join(preset_names(env_id))}")
     return 0
 
 

@@ -51,6 +51,8 @@ _VECTOR: dict[str, str] = {
 }
 
 ENV_IDS: tuple[str, ...] = tuple(s[0] for s in _SPECS)
+#: the MuJoCo-only IDs (``backend="mujoco"`` only, the `mujoco` extra; `cj-envs list` marks them)
+MUJOCO_ENV_IDS: tuple[str, ...] = tuple(s[0] for s in _MUJOCO_SPECS)
 
 
 def register_all() -> None:
