@@ -142,7 +142,7 @@ def test_displacement_mode_meets_the_pulls():
     assert not be.solver_failed()
     np.testing.assert_allclose(be.cable_pulls(), pulls, atol=1e-12)
     sim = be.batch.sim
-    shortening = ((sim.rest_lengths - be.data.ten_length[sim.tendons]) / 1e-3)[0]  # +x, +y, −x, −y
+    shortening = ((sim.rest_lengths - sim.cable_lengths()) / 1e-3)[0]  # +x, +y, −x, −y
     np.testing.assert_allclose([shortening[0], -shortening[3]], pulls, atol=2e-4)
 
 
@@ -376,3 +376,43 @@ def test_series_friction_preset_is_refused_and_modulus_runs():
     env.reset(seed=0)
     env.step(env.action_space.sample())
     env.close()
+
+
+@pytest.mark.parametrize("system", ["helical", "helical_series"])
+def test_cable_forces_without_tendons_are_the_tendon_motors_forces(system):
+    """tendons=False drops MuJoCo's cable tendons and applies the cables' generalized forces
+    itself: at a bent state they equal MuJoCo's tendon motors' (numpy and numba), and the rest
+    states, pulls and settles of both models are the same."""
+    from cj_envs.backends.mujoco_helical import cable_forces
+
+    p = hj.HelicalJointParams() if system == "helical" else hj.HelicalSeriesParams()
+    n_forces = 2 if system == "helical" else 4
+    rng = np.random.default_rng(5)
+    with_tendons = make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=True)
+    bare = make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=False)
+    assert bare.model.ntendon == 0 and bare.model.nu == 0 and with_tendons.model.ntendon == 2 * n_forces
+    for forces in rng.uniform(-25.0, 25.0, (3, n_forces)):
+        with_tendons.step(forces)
+        bare.step(forces)
+        np.testing.assert_allclose(bare.tip_position(), with_tendons.tip_position(), atol=1e-9)
+        np.testing.assert_allclose(bare.cable_pulls(), with_tendons.cable_pulls(), atol=1e-9)
+        assert bare.settle_info() == with_tendons.settle_info()
+    sim, sim0 = bare.batch.sim, with_tendons.batch.sim
+    d0 = sim0.data
+    tensions = rng.uniform(0.0, 20.0, len(sim0.cable_names))
+    d0.ctrl[:] = 0.0
+    d0.ctrl[sim0.actuators.ravel()] = tensions[sim0.tendons.ravel()]
+    mujoco.mj_forward(sim0.model, d0)
+    sim.data.qpos[:] = d0.qpos
+    mujoco.mj_forward(sim.model, sim.data)
+    scale = np.abs(d0.qfrc_actuator).max()
+    assert scale > 1.0
+    q = cable_forces(sim.model, sim.data, sim.path_sites, sim.path_adr, sim.path_num, tensions)
+    np.testing.assert_allclose(q, d0.qfrc_actuator, atol=1e-12 * scale)
+    np.testing.assert_allclose(sim.cable_lengths(), d0.ten_length[sim0.tendons], atol=1e-15)
+    if bare.batch._kernels is not None:  # numba installed: the kernel the backend runs
+        sim.tension[:] = tensions
+        bare.batch._kernels.cable_forces(*sim._kernel_args)
+        np.testing.assert_allclose(sim.data.qfrc_applied, d0.qfrc_actuator, atol=1e-12 * scale)
+    with pytest.raises(TypeError, match="tendons"):
+        make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=1)

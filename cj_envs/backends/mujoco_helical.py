@@ -32,6 +32,17 @@ cable's target flipped the series' taut set from iterate to iterate, measured); 
 settle; converged when the taut cables' pulls are within ``pull_tol`` mm (default 1e-4),
 ``solver_failed`` otherwise.
 
+Cables without tendons (``tendons=False``, the default where numba is installed): MuJoCo's
+spatial tendons cost most of a step (at 20 links, 260 of 450 µs per ``mj_step``: 4 cables through
+168 sites, a Jacobian per straight piece; measured with MuJoCo's timers), so the model is compiled
+without its tendons and motors and the backend applies the cables' forces between ``mj_step1``
+and ``mj_step2`` (:func:`cable_forces`, compiled in
+:mod:`cj_envs.backends._mujoco_helical_kernels`): each piece pulls its two sites together with
+the cable's tension, the site forces are summed as wrenches over each body's subtree and
+projected on MuJoCo's dof axes, the tendon motors' generalized forces to round-off (tested), so
+the rest states are the same (tip within 1e-9 mm, the same settle steps). The cables' lengths
+come from the same sites. Pictures are drawn through a copy of the model with its tendons.
+
 What it does not model: cable friction (``cable_mu`` > 0 raises; the analytic backend has it).
 Gravity is off by default (``gravity=True`` adds the coil's weight; the analytic model has none).
 
@@ -44,12 +55,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import xml.etree.ElementTree as ET
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.backends.helical import (
     AnalyticHelicalBackend,
     AnalyticHelicalBatch,
@@ -67,7 +80,7 @@ from cj_envs.models.mjcf.helical import (
 )
 
 __all__ = ["MujocoHelicalBackend", "MujocoHelicalBatch", "MujocoHelicalSeriesBackend", "MujocoHelicalSeriesBatch",
-           "MATERIAL_FIELDS", "SERIES_FACTOR_FIELDS"]
+           "MATERIAL_FIELDS", "SERIES_FACTOR_FIELDS", "cable_forces"]
 
 _MM = 1e-3  # m per mm
 #: params fields that change only stiffnesses (set as model fields, no rebuild); any other rebuilds
@@ -80,12 +93,12 @@ SERIES_FACTOR_FIELDS = frozenset({"modulus_factor", "lambda_theta_factor", "lamb
 class _Sim:
     """The compiled model and its data, with the named indices the backend reads."""
 
-    def __init__(self, params: HelicalJointParams, mjcf: dict[str, Any]) -> None:
+    def __init__(self, params: HelicalJointParams, mjcf: dict[str, Any], tendons: bool = True) -> None:
         self.params = params
         self.mjcf = dict(mjcf)
         self.xml = helical_joint_mjcf(params, **self.mjcf)
-        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(m)
+        self._compile(tendons)
+        m = self.model
         self.n_links = int(self.mjcf.get("n_links", 20))
         self.omega = float(self.mjcf.get("omega", 1500.0))
         self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.5))
@@ -93,15 +106,79 @@ class _Sim:
         self.slides = np.array([m.joint(f"axial{i}").id for i in range(self.n_links + 1)])
         self.ball_qpos = np.array([m.jnt_qposadr[j] for j in self.balls])
         self.slide_qpos = m.jnt_qposadr[self.slides]
-        self.tendons = np.array([[m.tendon(c).id for c in CABLE_NAMES]])  # (joints, 4): +x, +y, −x, −y
-        self.actuators = np.array([[m.actuator(c.replace("cable_", "motor_")).id for c in CABLE_NAMES]])
+        self.tendons = self._cables([CABLE_NAMES])  # (joints, 4): +x, +y, −x, −y
+        self.actuators = self._motors([[c.replace("cable_", "motor_") for c in CABLE_NAMES]])
         self.tip_site = m.site("tip").id
         self.tip_body = m.body(f"link{self.n_links}_distal").id
         self.target_mocap = m.body_mocapid[m.body("target").id]
         self.link_bodies = np.array([m.body(n).id for n in ["base"] + [f"link{i}" for i in range(1, self.n_links + 1)]])
         mujoco.mj_forward(m, self.data)
-        self.rest_lengths = self.data.ten_length[self.tendons].copy()
+        self.rest_lengths = self.cable_lengths()
         self._dof_stiffness()
+
+    def _compile(self, tendons: bool) -> None:
+        """The model of ``self.xml``: as written (``tendons``), or without its tendons and motors,
+        the cables' paths (site ids) kept for :func:`cable_forces`."""
+        self.has_tendons = bool(tendons)
+        root = ET.fromstring(self.xml)
+        spatial = root.find("tendon")
+        self.cable_names = [t.get("name") for t in spatial]
+        paths = [[site.get("site") for site in t] for t in spatial]
+        self.max_tension = float(self.mjcf.get("max_tension", 100.0))
+        if not tendons:
+            root.remove(spatial)
+            root.remove(root.find("actuator"))
+        self.model = m = mujoco.MjModel.from_xml_string(self.xml if tendons else ET.tostring(root, encoding="unicode"))
+        self.data = d = mujoco.MjData(m)
+        ids = [np.array([m.site(name).id for name in path]) for path in paths]
+        self.path_sites = np.concatenate(ids)
+        self.path_num = np.array([len(i) for i in ids])
+        self.path_adr = np.concatenate([[0], np.cumsum(self.path_num)[:-1]])
+        last = np.cumsum(self.path_num) - 1
+        pieces = np.setdiff1d(np.arange(len(self.path_sites) - 1), last)  # consecutive sites of one cable
+        self.piece_a, self.piece_b = self.path_sites[pieces], self.path_sites[pieces + 1]
+        self.piece_cable = np.searchsorted(last, pieces)
+        #: each cable's tension (N), the motors' controls when there are no motors
+        self.tension = np.zeros(len(paths))
+        self._kernel_args: tuple[Any, ...] | None = None
+        if not tendons:
+            self._kernel_args = (d.site_xpos, m.site_bodyid, d.subtree_com, m.body_rootid, m.body_parentid, d.cdof,
+                                 m.dof_bodyid, self.path_sites, self.path_adr, self.path_num, self.tension,
+                                 d.qfrc_applied)
+
+    def _cables(self, names: list[list[str]]) -> np.ndarray:
+        """Indices (tendon ids, or the cables' order without tendons) of the cables named ``names``."""
+        return np.array([[self.cable_names.index(c) for c in row] for row in names])
+
+    def _motors(self, names: list[list[str]]) -> np.ndarray | None:
+        return np.array([[self.model.actuator(a).id for a in row] for row in names]) if self.has_tendons else None
+
+    def cable_lengths(self) -> np.ndarray:
+        """Each cable's length (J, 4) m along its sites (the tendon's), at the current kinematics."""
+        pos = self.data.site_xpos
+        pieces = np.sqrt(np.sum((pos[self.piece_b] - pos[self.piece_a]) ** 2, axis=1))
+        return np.bincount(self.piece_cable, weights=pieces, minlength=len(self.cable_names))[self.tendons]
+
+    def set_tensions(self, tensions: np.ndarray) -> None:
+        """The cables' tensions (J, 4) N, clamped to [0, ``max_tension``] as the motors' control range."""
+        if self.has_tendons:
+            self.data.ctrl[self.actuators] = tensions
+        else:
+            self.tension[self.tendons] = np.clip(tensions, 0.0, self.max_tension)
+
+    def step(self, kernels: Any) -> None:
+        """One MuJoCo step; without tendons the cables' forces between its two halves (``kernels``:
+        the numba module, or None for the numpy :func:`cable_forces`)."""
+        m, d = self.model, self.data
+        if self.has_tendons:
+            mujoco.mj_step(m, d)
+            return
+        mujoco.mj_step1(m, d)
+        if kernels is not None:
+            kernels.cable_forces(*self._kernel_args)
+        else:
+            d.qfrc_applied[:] = cable_forces(m, d, self.path_sites, self.path_adr, self.path_num, self.tension)
+        mujoco.mj_step2(m, d)
 
     def _dof_stiffness(self) -> None:
         m = self.model
@@ -145,7 +222,7 @@ class _MujocoDrive:
 
     def __init__(self, params: Any, num_envs: int = 1, *, control_dt: float, force_rate: float,
                  pull_rate: float, settle_tol: float = 1e-6, max_settle_steps: int = 500, pull_tol: float = 1e-4,
-                 engine: str | None = None, **mjcf: Any) -> None:
+                 engine: str | None = None, tendons: bool | None = None, **mjcf: Any) -> None:
         if num_envs != 1:
             raise BackendError(f"the mujoco backend of {self._system!r} simulates one env; use "
                                "gym.make_vec(..., vectorization_mode='sync') for several")
@@ -156,7 +233,12 @@ class _MujocoDrive:
         self.settle_tol = float(settle_tol)
         self.max_settle_steps = int(max_settle_steps)
         self.pull_tol = float(pull_tol)
-        self.sim = self._sim_class(params, mjcf)
+        if tendons is not None and not isinstance(tendons, bool):
+            raise TypeError(f"backend_kwargs tendons must be a bool or None, got {tendons!r}")
+        if tendons is None:  # without numba the numpy cable forces cost more than MuJoCo's tendons
+            tendons = resolve_engine("auto") == "numpy"
+        self._kernels = None if tendons else _cable_kernels()
+        self.sim = self._sim_class(params, mjcf, tendons)
         self.settle_steps = 0
         self.settled = True
         self.total_settle_steps = 0
@@ -173,9 +255,9 @@ class _MujocoDrive:
         motors' controls; the tip load on the last body."""
         sim, d = self.sim, self.sim.data
         f = forces[0]
-        joints = sim.actuators.shape[0]  # (J, 4) motors of +x, +y, −x, −y per joint
-        d.ctrl[sim.actuators[:, :2]] = np.maximum(f, 0.0).reshape(joints, 2)
-        d.ctrl[sim.actuators[:, 2:]] = np.maximum(-f, 0.0).reshape(joints, 2)
+        joints = sim.tendons.shape[0]  # (J, 4) cables of +x, +y, −x, −y per joint
+        f = f.reshape(joints, 2)
+        sim.set_tensions(np.concatenate([np.maximum(f, 0.0), np.maximum(-f, 0.0)], axis=1))
         load = self.tip_load[0]
         d.xfrc_applied[sim.tip_body, :3] = load[:3]
         d.xfrc_applied[sim.tip_body, 3:] = load[3:] * _MM  # N·mm → N·m
@@ -187,8 +269,9 @@ class _MujocoDrive:
         damping, inv_k, tol = m.dof_damping, sim.inv_stiffness, self.settle_tol
         settled = False
         steps = 0
+        step, kernels = sim.step, self._kernels
         while steps < self.max_settle_steps:
-            mujoco.mj_step(m, d)
+            step(kernels)
             steps += 1
             residual = (d.qfrc_smooth + damping * d.qvel) * inv_k
             if np.max(np.abs(residual)) < tol:
@@ -203,7 +286,7 @@ class _MujocoDrive:
         """(1, n_cables) signed shortening (mm) of the cable each force's sign selects (negated for
         the −x, −y cables), as the analytic statics' ``pulled``."""
         sim, d = self.sim, self.sim.data
-        shortening = (sim.rest_lengths - d.ten_length[sim.tendons]) / _MM  # (J, 4): +x, +y, −x, −y
+        shortening = (sim.rest_lengths - sim.cable_lengths()) / _MM  # (J, 4): +x, +y, −x, −y
         f = forces[0].reshape(-1, 2)
         return np.where(f >= 0, shortening[:, :2], -shortening[:, 2:]).reshape(1, -1)
 
@@ -263,11 +346,11 @@ class _MujocoDrive:
     def pose_of_forces(self, forces: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tip position (1, 3) mm and axis under ``forces`` from the straight joint; the state is kept."""
         d = self.sim.data
-        saved = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), d.xfrc_applied.copy(), d.time)
+        saved = (d.qpos.copy(), d.qvel.copy(), d.ctrl.copy(), self.sim.tension.copy(), d.xfrc_applied.copy(), d.time)
         report = (self.settle_steps, self.settled)
         self._straight()
         statics = self._statics(self._rows("forces", forces, 1), None, False)
-        d.qpos[:], d.qvel[:], d.ctrl[:], d.xfrc_applied[:], d.time = saved
+        d.qpos[:], d.qvel[:], d.ctrl[:], self.sim.tension[:], d.xfrc_applied[:], d.time = saved
         mujoco.mj_forward(self.sim.model, d)
         self.settle_steps, self.settled = report
         return statics.tip_position, statics.tip_axis
@@ -284,10 +367,47 @@ class _MujocoDrive:
             self.sim.set_material(p)
         else:
             d = self.sim.data
-            qpos, ctrl = d.qpos.copy(), d.ctrl.copy()
-            self.sim = self._sim_class(p, self.sim.mjcf)
-            self.sim.data.qpos[:], self.sim.data.ctrl[:] = qpos, ctrl
+            qpos, ctrl, tension = d.qpos.copy(), d.ctrl.copy(), self.sim.tension.copy()
+            self.sim = self._sim_class(p, self.sim.mjcf, self.sim.has_tendons)
+            self.sim.data.qpos[:], self.sim.data.ctrl[:], self.sim.tension[:] = qpos, ctrl, tension
         super().set_params([p], idx)
+
+
+def _cable_kernels() -> Any:
+    """The numba cable forces (:mod:`cj_envs.backends._mujoco_helical_kernels`), or None without numba."""
+    if resolve_engine("auto") == "numpy":
+        return None
+    return load_kernels("cj_envs.backends._mujoco_helical_kernels", "the MuJoCo helical chains")
+
+
+def cable_forces(model: Any, data: Any, path_sites: np.ndarray, path_adr: np.ndarray, path_num: np.ndarray,
+                 tensions: np.ndarray) -> np.ndarray:
+    """The generalized forces (nv,) of cables pulled by ``tensions`` (C,) N along site paths
+    (``path_sites`` concatenated; cable c's ``path_num[c]`` sites from ``path_adr[c]``), what
+    MuJoCo's spatial tendons with those motor forces apply: each straight piece pulls its two
+    sites toward each other with the tension; the sites' forces are summed per body as a wrench
+    about its tree's centre of mass (``subtree_com`` of ``body_rootid``), over each body's
+    subtree, and projected on the com-based dof axes ``cdof`` (rotation, then translation).
+    The numpy reference of the numba kernel the backend runs (``tendons=False``)."""
+    m, d = model, data
+    pos = d.site_xpos
+    wrench = np.zeros((m.nbody, 6))
+    for c, t in enumerate(np.asarray(tensions, dtype=float)):
+        if t == 0.0:
+            continue
+        sites = path_sites[path_adr[c]:path_adr[c] + path_num[c]]
+        p = pos[sites]
+        u = np.diff(p, axis=0)
+        u *= t / np.sqrt(np.sum(u * u, axis=1, keepdims=True))
+        f = np.zeros_like(p)
+        f[:-1] += u
+        f[1:] -= u
+        bodies = m.site_bodyid[sites]
+        r = p - d.subtree_com[m.body_rootid[bodies]]
+        np.add.at(wrench, bodies, np.hstack([np.cross(r, f), f]))
+    for body in range(m.nbody - 1, 0, -1):  # a child's id is larger than its parent's
+        wrench[m.body_parentid[body]] += wrench[body]
+    return np.sum(d.cdof * wrench[m.dof_bodyid], axis=1)
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
@@ -326,12 +446,12 @@ class MujocoHelicalBatch(_MujocoDrive, AnalyticHelicalBatch):
 class _SeriesSim(_Sim):
     """The two-joint series' compiled model and its data, with the named indices the backend reads."""
 
-    def __init__(self, params: HelicalSeriesParams, mjcf: dict[str, Any]) -> None:  # noqa: D107
+    def __init__(self, params: HelicalSeriesParams, mjcf: dict[str, Any], tendons: bool = True) -> None:  # noqa: D107
         self.params = params
         self.mjcf = dict(mjcf)
         self.xml = helical_series_mjcf(params, **self.mjcf)
-        self.model = m = mujoco.MjModel.from_xml_string(self.xml)
-        self.data = mujoco.MjData(m)
+        self._compile(tendons)
+        m = self.model
         self.n_links = n = int(self.mjcf.get("n_links", 20))
         self.omega = float(self.mjcf.get("omega", 1500.0))
         self.damping_ratio = float(self.mjcf.get("damping_ratio", 1.5))
@@ -343,8 +463,8 @@ class _SeriesSim(_Sim):
         self.ball_qpos = m.jnt_qposadr[self.chain_balls]  # (2, n)
         self.chain_slide_qpos = m.jnt_qposadr[self.chain_slides]  # (2, n + 1)
         self.slide_qpos = self.chain_slide_qpos.ravel()
-        self.tendons = np.array([[m.tendon(f"cable{j}_{c[6:]}").id for c in CABLE_NAMES] for j in (1, 2)])
-        self.actuators = np.array([[m.actuator(f"motor{j}_{c[6:]}").id for c in CABLE_NAMES] for j in (1, 2)])
+        self.tendons = self._cables([[f"cable{j}_{c[6:]}" for c in CABLE_NAMES] for j in (1, 2)])
+        self.actuators = self._motors([[f"motor{j}_{c[6:]}" for c in CABLE_NAMES] for j in (1, 2)])
         self.tip_site = m.site("tip").id
         self.end_site = m.site("proximal_end").id
         self.mount_body = m.body("distal_mount").id
@@ -353,7 +473,7 @@ class _SeriesSim(_Sim):
         self.link_bodies = np.array([m.body(f"{p}{b}").id for p in prefixes
                                      for b in ["base"] + [f"link{i}" for i in range(1, n + 1)]])
         mujoco.mj_forward(m, self.data)
-        self.rest_lengths = self.data.ten_length[self.tendons].copy()
+        self.rest_lengths = self.cable_lengths()
         self._dof_stiffness()
 
     def check(self, params: HelicalSeriesParams) -> None:
@@ -465,8 +585,16 @@ class _MujocoViews:
                target: np.ndarray | None = None) -> np.ndarray:
         """An RGB picture (height, width, 3) uint8 of the rest state through ``mujoco.Renderer``
         (offscreen: set ``MUJOCO_GL=egl`` before importing mujoco where there is no display);
-        ``target`` (mm, base frame) places the green target marker (default: hidden below the floor)."""
+        ``target`` (mm, base frame) places the green target marker (default: hidden below the floor).
+        A model without tendons (``tendons=False``) is drawn through a copy with them (compiled at
+        the first picture), so the cables show."""
         sim = self.batch.sim
+        if not sim.has_tendons:
+            if getattr(self, "_render_sim", None) is None or self._render_sim[0] is not sim:
+                self._render_sim = (sim, type(sim)(sim.params, sim.mjcf, True))
+            shown = self._render_sim[1]
+            shown.data.qpos[:] = sim.data.qpos
+            sim = shown
         if self._renderer is None or self._renderer_model is not sim.model or self._renderer_size != (width, height):
             self._close_renderer()
             self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
@@ -475,6 +603,9 @@ class _MujocoViews:
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
                                          else (0.0, 0.0, -10.0 * float(sim.model.stat.extent)))
         mujoco.mj_kinematics(sim.model, d)
+        if sim is not self.batch.sim:
+            mujoco.mj_comPos(sim.model, d)
+            mujoco.mj_tendon(sim.model, d)
         self._renderer.update_scene(d, camera=camera)
         return self._renderer.render().copy()
 
@@ -487,7 +618,7 @@ class _MujocoViews:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_model=None, _renderer_size=None)
+        state.update(_renderer=None, _renderer_model=None, _renderer_size=None, _render_sim=None)
         return state
 
 
@@ -496,7 +627,8 @@ class MujocoHelicalBackend(_MujocoViews, AnalyticHelicalBackend):
     protocol and cable drive.
 
     ``backend_kwargs``: ``n_links`` (20), ``gravity`` (False), ``settle_tol`` (1e-6),
-    ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm) and the generator's ``timestep``,
+    ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm), ``tendons`` (None: False where numba is
+    installed, else True; module docstring, "Cables without tendons") and the generator's ``timestep``,
     ``omega``, ``damping_ratio``, ``density`` (:func:`~cj_envs.models.mjcf.helical.helical_joint_mjcf`).
     """
 
