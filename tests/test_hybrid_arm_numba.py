@@ -93,20 +93,24 @@ def test_cold_solves_of_random_problems_agree(loads):
 def test_a_warm_started_walk_agrees_step_by_step_single_and_threaded():
     """An env-like walk, warm-started from each engine's own previous state: the Broyden
     estimates carried over agree too (else the iteration counts would drift apart); a batch of
-    64 runs on numba's threads, a batch of 3 on the calling thread."""
+    300 on two threads gives the bits of one thread."""
     rng = np.random.default_rng(4)
     p = ha.HybridArmParams()
-    for size in (3, 64):
-        assert (size >= ha.PARALLEL_MIN_BATCH) == (size == 64)
+    for size in (3, 300):
         t = np.full((size, 6), 6.0)
         w = np.zeros((size, 3))
-        a = b = None
-        for _ in range(12):
+        a = b = prev = None
+        for _ in range(12 if size == 3 else 4):
             t = np.clip(t + rng.uniform(-1.0, 1.0, t.shape), 2.0, 17.0)
             w[:, :2] = np.clip(w[:, :2] + rng.uniform(-0.1, 0.1, (size, 2)), -1.5, 1.5)
             a = ha.solve_statics_batch(t, p, wrist=w, guess=a, engine="numpy")
             b = ha.solve_statics_batch(t, p, wrist=w, guess=b, engine="numba")
             _assert_same(a, b)
+            if size == 300:
+                c = ha.solve_statics_batch(t, p, wrist=w, guess=prev, engine="numba", threads=2)
+                for name in FIELDS + ("curvatures", "inverse_jacobian", "residual", "iterations"):
+                    np.testing.assert_array_equal(getattr(c, name), getattr(b, name), err_msg=name)
+            prev = b
     # solve_statics (a batch of one) on either engine, warm-started from its HybridArmState
     sa = sb = None
     for _ in range(8):
@@ -225,6 +229,12 @@ def test_engine_selection_and_errors():
         AnalyticHybridArmBackend(ha.HybridArmParams(), engine="gpu")
     with pytest.raises(ValueError, match=r"backend_kwargs\['engine'\]"):
         gym.make("cj_envs/HybridArmReach-v0", backend_kwargs={"engine": "fast"})
+    with pytest.raises(ValueError, match="threads"):
+        AnalyticHybridArmBackend(ha.HybridArmParams(), engine="numpy", threads=2)
+    with pytest.raises(TypeError, match="threads"):
+        AnalyticHybridArmBackend(ha.HybridArmParams(), threads=1.5)
+    with pytest.raises(ValueError, match="threads"):
+        ha.solve_statics_batch(np.full((2, 6), 3.0), engine="numpy", threads=0)
     be = AnalyticHybridArmBackend(ha.HybridArmParams(), engine="auto")
     assert be.engine == ("numba" if HAS_NUMBA else "numpy")
     # the Cosserat solve ignores the engine (numpy either way)

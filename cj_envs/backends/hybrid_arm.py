@@ -19,6 +19,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from cj_envs.backends import Backend
+from cj_envs.models._engines import check_threads
 from cj_envs.models.hybrid_arm import (
     DEFAULT_TOL,
     KINEMATICS,
@@ -110,7 +111,10 @@ class AnalyticHybridArmBackend:
     the rod that bends and twists: ``gym.make(ID, backend_kwargs={"kinematics": "cosserat"})``)
     and ``engine`` (``"auto"``, default: the compiled PCC solve when numba is installed, else
     ``"numpy"``; or ``"numpy"`` / ``"numba"``, see :func:`~cj_envs.models.hybrid_arm.solve_statics`;
-    the engines agree to rounding, the Cosserat solve is numpy either way).
+    the engines agree to rounding, the Cosserat solve is numpy either way) and ``threads``
+    (numba only, default 1: the native vector env's batch of ≥ 256 arms split over that many
+    threads, the same bits; it pays on idle cores only; one arm is one problem, so the single
+    env ignores it).
     """
 
     system = "hybrid_arm"
@@ -118,7 +122,7 @@ class AnalyticHybridArmBackend:
 
     def __init__(self, params: HybridArmParams, *, gravity: bool = True, tip_load: Any = None,
                  tol: float = DEFAULT_TOL, max_iter: int = 50, kinematics: str = "pcc",
-                 engine: str = "auto") -> None:
+                 engine: str = "auto", threads: int = 1) -> None:
         if not isinstance(params, HybridArmParams):
             raise TypeError(f"expected HybridArmParams, got {type(params).__name__}")
         if not tol > 0:
@@ -128,6 +132,8 @@ class AnalyticHybridArmBackend:
         self.kinematics = kinematics
         #: "numpy" or "numba" (what ``engine`` resolved to)
         self.engine = resolve_engine(engine)
+        #: threads a native vector env's batched solve may use (numba only)
+        self.threads = check_threads(threads, self.engine, "backend_kwargs")
         self._params = params
         self.gravity = bool(gravity)
         self.tip_load = None if tip_load is None else np.asarray(tip_load, dtype=float)

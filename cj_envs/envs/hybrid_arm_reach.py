@@ -114,11 +114,13 @@ solver fails on a step, the arm keeps its previous state and set point and
   ``single_segment()`` preset), ``backend`` ("analytic"), ``backend_kwargs`` (``gravity``,
   ``tip_load``, ``tol``, ``max_iter``, ``kinematics`` ("pcc" or "cosserat") and ``engine``:
   ``"auto"`` (default; the compiled PCC solve when numba, the ``fast`` extra, is installed),
-  ``"numpy"`` or ``"numba"``, equal to rounding), ``randomization`` (preset name or spec), ``render_mode`` ("rgb_array":
-  640 × 480 frames of the arm (backbone, disks, rigid base, wrist and jaws, tip trail) and the
-  target with both approach directions, in a box around the start shape and the target that
-  grows only when the arm leaves it, equal scales; a close-up of the jaws; the shaft tensions at
-  the motors and at the arm's base; about 13 ms a frame; with ``backend="mujoco"``, MuJoCo's own
+  ``"numpy"`` or ``"numba"``, equal to rounding; ``threads``, numba only, default 1: the native
+  vector env's batch of ≥ 256 arms over that many threads), ``randomization`` (preset name or
+  spec), ``render_mode`` ("rgb_array": 640 × 480 frames of the arm (backbone, disks, rigid
+  base, wrist and jaws, tip trail) and the target with both approach directions, in a box
+  around the start shape and the target that grows only when the arm leaves it, equal scales; a
+  close-up of the jaws; the shaft tensions at the motors and at the arm's base; about 13 ms a
+  frame; with ``backend="mujoco"``, MuJoCo's own
   640 × 480 frame from its ``side`` camera, the target a green marker).
 * ``reset(options=...)``: ``{"target": (3,) mm, "target_approach": (3,)}`` to give the target.
 
@@ -962,7 +964,7 @@ class HybridArmReachVectorEnv(CJVectorEnv):
                              f"{type(be).__name__}")
         self._solver = {} if self._learned is not None else {
             "gravity": be.gravity, "tip_load": be.tip_load, "tol": be.tol, "max_iter": be.max_iter,
-            "kinematics": be.kinematics, "engine": be.engine}
+            "kinematics": be.kinematics, "engine": be.engine, "threads": be.threads}
         #: the Cosserat solver is warm-started from the previous shape (disk frames), as the backend does
         self._cosserat = self._learned is None and be.kinematics == "cosserat"
         p = t.nominal_params
@@ -1003,7 +1005,7 @@ class HybridArmReachVectorEnv(CJVectorEnv):
             transmitted_tension(commands[:, :m], params), params, tip_load=self._solver["tip_load"],
             gravity=self._solver["gravity"], insertion=commands[:, m + 2], wrist=wrist, guess=guess,
             inverse_jacobian=inverse_jacobian, tol=self._solver["tol"], max_iter=self._solver["max_iter"],
-            kinematics=self._solver["kinematics"], engine=self._solver["engine"],
+            kinematics=self._solver["kinematics"], engine=self._solver["engine"], threads=self._solver["threads"],
         )
 
     def _store(self, rows: np.ndarray, sol: Any, keep: np.ndarray) -> None:

@@ -107,8 +107,8 @@ Two engines run this solve (``engine=`` of :func:`solve_statics` and :func:`solv
 the envs' ``backend_kwargs={"engine": ...}``, whose default ``"auto"`` takes numba when it is
 installed): ``"numpy"``, the reference written here, and ``"numba"``
 (:mod:`cj_envs.models._hybrid_arm_kernels`, the ``fast`` extra), the same residual and the same
-iteration compiled, one problem at a time, a batch of :data:`PARALLEL_MIN_BATCH` or more split
-over ``NUMBA_NUM_THREADS`` threads; MINPACK's fallback stays numpy. They agree to rounding
+iteration compiled, one problem at a time (``threads=k``, numba only, default 1: a batch of at
+least 256 problems is split over k threads, the same bits); MINPACK's fallback stays numpy. They agree to rounding
 (1e-12 mm here, the same iteration counts: ``tests/test_hybrid_arm_numba.py``). Compiling the
 kernel takes 25-45 s once (on these shared cores), then loads from numba's cache in ~1-3 s.
 
@@ -221,7 +221,7 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy import optimize
 
-from cj_envs.models._engines import ENGINES, load_kernels, resolve_engine
+from cj_envs.models._engines import ENGINES, check_threads, load_kernels, parallel_chunks, resolve_engine
 from cj_envs.models._params import param, param_info, validate_params
 
 __all__ = [
@@ -1348,6 +1348,7 @@ def solve_statics_batch(
     max_iter: int = 50,
     kinematics: str = "pcc",
     engine: str = "numpy",
+    threads: int = 1,
 ) -> HybridArmStateBatch:
     """Equilibrium shapes of N problems at once (vectorized Newton, one convergence mask per
     problem); :func:`solve_statics` is this function for N = 1, so both give the same shapes.
@@ -1374,9 +1375,11 @@ def solve_statics_batch(
     its ``guess`` may be a previous state of either model, PCC curvatures (N, n, 2) or internal
     loads (N, n, 6), and its ``inverse_jacobian`` is (N, 6n, 6n) (another shape is ignored).
 
-    ``engine`` as in :func:`solve_statics`; on ``"numba"`` a batch of
-    :data:`PARALLEL_MIN_BATCH` problems or more is spread over numba's threads
-    (``NUMBA_NUM_THREADS``).
+    ``engine`` as in :func:`solve_statics`. ``threads`` (numba only, default 1): a batch of at
+    least 256 problems is split into that many blocks solved at once
+    (:func:`~cj_envs.models._engines.parallel_chunks`, blocks of ≥ 128); each problem is solved
+    on its own, so the bits are those of ``threads=1``. It pays on idle cores only: a block whose
+    thread another process holds up delays the whole batch.
     """
     params = HybridArmParams() if params is None else params
     if _check_kinematics(kinematics) == "cosserat":
@@ -1441,7 +1444,9 @@ def solve_statics_batch(
             H = np.full((rows.size, k, k), np.nan) if given_H is None else np.asarray(given_H, dtype=float)[rows]
             return phi, H
 
-        return _solve_numba(params, t, load, bool(gravity), w, ins, phi0, H0, tol, max_iter, start)
+        return _solve_numba(params, t, load, bool(gravity), w, ins, phi0, H0, tol, max_iter, start,
+                            check_threads(threads, "numba", "solve_statics_batch"))
+    check_threads(threads, "numpy", "solve_statics_batch")
     problem = _PCCStatics(params, t, load, bool(gravity), w)
     phi, res, iters, H = _newton_batch(problem, phi0, tol, max_iter, H0)
     for i in np.flatnonzero(~(res <= tol)):  # a second, more robust method before giving up
@@ -1613,11 +1618,6 @@ def _fallback(problem: _PCCStatics, x: np.ndarray, res: float) -> tuple[np.ndarr
     return x, float(res), int(sol.nfev)
 
 
-#: batches at least this large are spread over numba's threads (``engine="numba"``;
-#: ``NUMBA_NUM_THREADS``, default: the cores); a smaller one runs on the calling thread, where
-#: handing work to threads would cost more than it saves
-PARALLEL_MIN_BATCH = 32
-
 _POOL: dict[str, Any] = {}
 
 
@@ -1652,11 +1652,12 @@ def _kernel_problem(params: HybridArmParams, t: np.ndarray, load: np.ndarray | N
     return per_unit, np.ascontiguousarray(t[:, None, :] * params.shaft_in_unit.T), scal, sum_coef, w_coef
 
 
-def _run_rows(kern: Any, B: int, args: tuple) -> None:
-    """``kern.solve_rows`` over rows 0..B−1: on the calling thread, or for a batch of
-    :data:`PARALLEL_MIN_BATCH` or more in equal blocks on numba's number of threads (the kernel
-    releases the GIL; the first block runs here, the others in a pool made once per process)."""
-    threads = kern.numba.get_num_threads() if B >= PARALLEL_MIN_BATCH else 1
+def _run_rows(kern: Any, B: int, args: tuple, threads: int) -> None:
+    """``kern.solve_rows`` over rows 0..B−1: on the calling thread, or in
+    :func:`~cj_envs.models._engines.parallel_chunks` (B, ``threads``) equal blocks at once (the
+    kernel releases the GIL: the first block runs here, the others on a thread pool made once
+    per process and size; a forked child makes its own)."""
+    threads = parallel_chunks(B, threads)
     if threads <= 1:
         kern.solve_rows(0, B, *args)
         return
@@ -1708,7 +1709,7 @@ def _fallback_rows(params: HybridArmParams, t: np.ndarray, load: np.ndarray | No
 
 def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None, gravity: bool, w: np.ndarray,
                  ins: np.ndarray, phi0: np.ndarray, H0: np.ndarray, tol: float, max_iter: int,
-                 start: Any) -> HybridArmStateBatch:
+                 start: Any, threads: int = 1) -> HybridArmStateBatch:
     """:func:`solve_statics_batch` from its checked inputs on the numba engine: the problem's
     constant arrays as :class:`_PCCStatics` makes them, the kernel's Newton iteration and
     frames, then the numpy fallback on the problems it left unconverged. ``start(rows)``: the
@@ -1729,7 +1730,7 @@ def _solve_numba(params: HybridArmParams, t: np.ndarray, load: np.ndarray | None
     phi, H = np.ascontiguousarray(phi0, dtype=float), np.ascontiguousarray(H0, dtype=float)
     out = _numba_outputs(B, n)
     _run_rows(kern, B, (phi, H, per_unit, unit_tensions, scal, sum_coef, w_coef, _WRIST_BASE, _TIP_ROT_C,
-                        float(tol), int(max_iter)) + out)
+                        float(tol), int(max_iter)) + out, threads)
     _fallback_rows(params, t, load, gravity, w, ins, phi, H, tol, max_iter, out, start)
     res, iters, disk_frames, tip, pitch, roll, jaws = out
     return HybridArmStateBatch(
