@@ -1176,6 +1176,13 @@ class LatticeShapeVectorEnv(CJVectorEnv):
     its number of target cycles and its target from its own generator, in the single env's
     order; target sampling runs per resetting env. Only the analytic backend is batched (use
     ``vectorization_mode="sync"`` for another).
+
+    What bounds its rate (numba engine, N = 4096, random actions, a busy 2-core machine): a step
+    is ~10-16 ms (the compiled transition ~2 µs and the compiled task code ~0.5 µs per lattice,
+    the rest the base's bookkeeping and copies), but the envs' 90-step episodes end together and
+    their resets then cost ~1-1.3 s (~250-330 µs per env: drawing the targets, whose generator
+    calls alone — ``choice``, ``integers``, ``uniform`` per cycle and per redraw, in the single
+    env's order — are ~40 %), about as much again per step.
     """
 
     single_env_class = LatticeShapeEnv
