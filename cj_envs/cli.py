@@ -122,7 +122,6 @@ def cmd_list(args: argparse.Namespace) -> int:
     import cj_envs
     from cj_envs.agents import agents_for
     from cj_envs.randomization import preset_names
-
     from cj_envs.registration import MUJOCO_ENV_IDS
 
     for env_id in cj_envs.ENV_IDS:
