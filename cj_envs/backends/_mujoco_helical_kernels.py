@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["cable_forces"]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def cable_forces(site_xpos, site_bodyid, subtree_com, body_rootid, body_parentid, cdof, dof_bodyid,
                  path_sites, path_adr, path_num, tensions, qfrc):  # pragma: no cover - compiled
     """Write into ``qfrc`` (nv,) the generalized forces (N, N·m) of the cables' ``tensions`` (C,)

@@ -23,19 +23,19 @@ import numpy as np
 __all__ = ["gap_tensions", "gap_forces", "wire_forces", "residual"]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _edge(mu_tau: float) -> float:
     den = 1.0 - mu_tau
     return (1.0 + mu_tau) / den if den > 0.0 else 1e300
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _tau(cos_alpha: float) -> float:
     c = min(max(cos_alpha, -1.0), 1.0)
     return math.sqrt((1.0 - c) / (1.0 + c))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def gap_tensions(site_xpos, xmat, site_a, site_b, axis_body, crosses, pulls, memory, mu):  # pragma: no cover - compiled
     """Tensions (W, n) N: see the numpy reference. ``site_xpos`` (nsite, 3), ``xmat`` (nbody, 9)
     of MuJoCo's data; ``site_a``, ``site_b`` (W, n) the sites at each gap's proximal and distal
@@ -68,7 +68,7 @@ def gap_tensions(site_xpos, xmat, site_a, site_b, axis_body, crosses, pulls, mem
     return T
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def gap_forces(site_xpos, xanchor, xaxis, site_a, site_b, hinges, dofs, crosses, tensions, qfrc):  # pragma: no cover
     """Write into ``qfrc`` (nv,) the generalized forces (N·m) of the gap tensions ``tensions``
     (W, n) N on the hinges (zero first on every hinge dof): −T e·(r × u) per hinge of the gap's
@@ -96,7 +96,7 @@ def gap_forces(site_xpos, xanchor, xaxis, site_a, site_b, hinges, dofs, crosses,
                 qfrc[dofs[g, j]] -= t * (xaxis[k, 0] * cx + xaxis[k, 1] * cy + xaxis[k, 2] * cz)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def wire_forces(site_xpos, xmat, xanchor, xaxis, site_a, site_b, axis_body, crosses, hinges, dofs, pulls, memory, mu,
                 qfrc):  # pragma: no cover - compiled
     """:func:`gap_tensions` then :func:`gap_forces` into ``qfrc`` in one call (the backend's step
@@ -105,7 +105,7 @@ def wire_forces(site_xpos, xmat, xanchor, xaxis, site_a, site_b, axis_body, cros
                gap_tensions(site_xpos, xmat, site_a, site_b, axis_body, crosses, pulls, memory, mu), qfrc)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def residual(qfrc_smooth, damping, qvel, dofs, stiffness):  # pragma: no cover - compiled
     """The settle's residual (rad): max over ``dofs`` of |qfrc_smooth + damping·qvel| / ``stiffness``."""
     worst = 0.0
