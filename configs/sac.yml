@@ -62,6 +62,11 @@ cj_envs/HybridArmReachGoal-v0: &hybrid-arm-her
 cj_envs/HybridArmReachGoalDense-v0:
   <<: *hybrid-arm-her
 
+# the arm through a trocar port round a tissue block (MuJoCo only: the `mujoco` extra); the reach
+# config, the budget the same; one env (no native vector env), ~20-80 ms a step on one core
+cj_envs/HybridArmReachPort-v0:
+  <<: *hybrid-arm-sac
+
 # Field's-metal lattice (continuous actions only: SAC does not take the MultiDiscrete ID)
 cj_envs/LatticeShape-v0:
   n_timesteps: !!float 2e5

@@ -20,8 +20,13 @@ def test_checkers_pass():
     from gymnasium.utils.env_checker import check_env as gym_check
     from stable_baselines3.common.env_checker import check_env as sb3_check
 
+    reach = gym.make("cj_envs/HybridArmReach-v0").observation_space
+    assert gym.make(ENV_ID, observe_contact=False).observation_space == reach
     env = gym.make(ENV_ID)
-    assert env.observation_space == gym.make("cj_envs/HybridArmReach-v0").observation_space
+    space = env.observation_space
+    assert space.shape == (reach.shape[0] + 1,)
+    np.testing.assert_array_equal(space.low[:-1], reach.low)
+    assert space.low[-1] == 0.0 and space.high[-1] == 50.0
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         gym_check(env.unwrapped, skip_render_check=True)
@@ -90,6 +95,10 @@ def test_pressed_arm_settles_within_the_cap():
         if info["tissue_force_n"] > 0.5:
             pressed.append((info["settled"], info["settle_steps"], info["tissue_force_n"]))
     assert len(pressed) >= 10
+    obs = env.unwrapped._obs()
+    blocks = env.unwrapped.observation_blocks(obs)
+    assert blocks["contact"][0] == pytest.approx(info["tissue_force_n"], rel=1e-6)
+    assert obs[-1] == pytest.approx(info["tissue_force_n"], rel=1e-6)
     assert all(settled for settled, _, _ in pressed)
     assert max(steps for _, steps, _ in pressed) < 400
     assert pressed[-1][2] > 2.0

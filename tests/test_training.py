@@ -10,6 +10,7 @@ import pytest
 import cj_envs
 from cj_envs.config_files import configs_dir, load_yaml
 from cj_envs.evaluation import evaluate
+from cj_envs.registration import MUJOCO_ENV_IDS
 from cj_envs.training import ALGOS, load_agent, load_hyperparams, parse_python_literal, train
 
 CONFIG_FILES = sorted(p for p in configs_dir().rglob("*.yml") if p.stem in ALGOS)
@@ -22,7 +23,7 @@ def test_every_config_file_is_found():
 
 @pytest.mark.parametrize(("path", "env_id"), ENTRIES, ids=[f"{p.parent.name}/{p.name}:{e}" for p, e in ENTRIES])
 def test_config_entries_parse_and_name_registered_envs(path, env_id):
-    assert env_id in cj_envs.ENV_IDS, f"{path}: {env_id} is not a registered ID"
+    assert env_id in cj_envs.ENV_IDS + MUJOCO_ENV_IDS, f"{path}: {env_id} is not a registered ID"
     hp = load_hyperparams(path.stem, env_id, path)
     kwargs = hp.build_algo_kwargs()
     assert hp.n_timesteps >= 1000

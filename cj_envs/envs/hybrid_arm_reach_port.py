@@ -53,10 +53,14 @@ wrist pitch and roll (rad) and the insertion (mm) (see :mod:`cj_envs.envs.hybrid
 
 ## Observation Space
 
-The reach env's ``Box((33,), float32)``: tip, target, error, soft-saturated error (mm, –),
-approach directions, the set points (N, rad, mm) and the marker disks (mm). The block does not
-move between episodes, so a policy learns where it is; its force is in ``info``
-(``tissue_force_n``), not in the observation.
+``observe_contact=True`` (default): ``Box((34,), float32)``, the reach env's 33 entries (tip,
+target, error, soft-saturated error (mm, –), approach directions, the set points (N, rad, mm)
+and the marker disks (mm)) and, last, block ``contact``: the force F the tissue block carries
+(N, in [0, 50]; clipped above, ``obs_clipped`` then True). The reward's contact term is a
+function of F, which the arm's shape alone does not give (the block's push depends on where the
+arm touches it), so the policy sees what it is penalised for. ``observe_contact=False``: the
+reach env's ``Box((33,), float32)`` exactly, F only in ``info``. The block does not move between
+episodes, so a policy learns where it is. ``observation_blocks(obs)`` splits either.
 
 ## Rewards
 
@@ -64,9 +68,9 @@ move between episodes, so a policy learns where it is; its force is in ``info``
 ``approach_direction``): ``reward_distance = −distance_weight · d`` (d = tip error, mm) and
 ``reward_contact = −contact_weight · max(0, F − contact_threshold_n)``, F the force the tissue
 block carries (N): its spring mount's stiffness times its displacement, which at rest is the
-arm's total contact force on it (at rest the sum of the contacts' normal forces is within a few % of it, friction making the
-difference;
-``info["contact_normal_force_n"]`` has that instantaneous sum, which in dynamic mode differs). ``info`` holds every term, ``tissue_force_n``,
+arm's total contact force on it (at rest the sum of the contacts' normal forces is within a few
+% of it, friction making the difference; ``info["contact_normal_force_n"]`` has that
+instantaneous sum, which in dynamic mode differs). ``info`` holds every term, ``tissue_force_n``,
 ``contact_normal_force_n``, ``contact_penalty_active`` (F > threshold),
 ``tissue_displacement_mm`` (3,), ``settle_steps``,
 ``settled`` and the reach env's terms (``tip_error_mm``, ``is_success``, ``solver_failed``, …).
@@ -88,6 +92,7 @@ The reach env's (``action_mode``, ``success_threshold_mm``, weights, steps, ``ma
 * ``contact_threshold_n`` (0.5 N): the force the tissue takes without penalty;
 * ``contact_weight`` (2.0 per N above it);
 * ``target_clearance_mm`` (3.0): how far outside the block a target lies at least;
+* ``observe_contact`` (True): F as the observation's last entry (see above);
 * ``dynamic`` (False): with True, each step advances 0.02 s of real-time dynamics (no settle;
   the arm sways, the contact force is the instantaneous one; see the backend);
 * ``scene`` (a :class:`~cj_envs.models.mjcf.hybrid_arm.PortScene`, default the one above);
@@ -107,6 +112,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from cj_envs.envs.hybrid_arm_reach import HybridArmReachEnv, _flag, _number
 from cj_envs.evaluation import EvalProtocol
@@ -115,6 +121,8 @@ from cj_envs.models.mjcf.hybrid_arm import PortScene
 __all__ = ["HybridArmReachPortEnv"]
 
 _MAX_TARGET_TRIES = 400
+#: N, the contact block's upper bound in the observation (F above it is clipped)
+CONTACT_OBS_MAX_N = 50.0
 
 
 class HybridArmReachPortEnv(HybridArmReachEnv):
@@ -137,6 +145,7 @@ class HybridArmReachPortEnv(HybridArmReachEnv):
         contact_weight: float = 2.0,
         target_clearance_mm: float = 3.0,
         dynamic: bool = False,
+        observe_contact: bool = True,
         scene: PortScene | None = None,
         backend: str = "mujoco",
         backend_kwargs: Mapping[str, Any] | None = None,
@@ -149,6 +158,10 @@ class HybridArmReachPortEnv(HybridArmReachEnv):
         self.contact_weight = _number("contact_weight", contact_weight, low=0.0, low_open=False)
         self.target_clearance_mm = _number("target_clearance_mm", target_clearance_mm, low=0.0, low_open=False)
         dynamic = _flag("dynamic", dynamic)
+        self.observe_contact = _flag("observe_contact", observe_contact)
+        # the observation's blocks (read by the reach env's space and observation_blocks)
+        self._FLAT = HybridArmReachEnv._FLAT + (("contact",) if self.observe_contact else ())
+        self._reach_space: spaces.Box | None = None
         scene = PortScene() if scene is None else scene
         if not isinstance(scene, PortScene):
             raise TypeError(f"scene must be a PortScene, got {type(scene).__name__}")
@@ -164,6 +177,30 @@ class HybridArmReachPortEnv(HybridArmReachEnv):
         self.dynamic = dynamic
         super().__init__(backend=backend, backend_kwargs=bk, **kwargs)
         self._max_force = 0.0
+
+    # --- the observation ----------------------------------------------------------------------
+    def _bounds(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        bounds = super()._bounds()
+        bounds["contact"] = (np.zeros(1), np.array([CONTACT_OBS_MAX_N]))
+        return bounds
+
+    def _observe(self, arm: Mapping[str, np.ndarray], target: np.ndarray, target_approach: np.ndarray,
+                 command: np.ndarray) -> tuple[Any, np.ndarray]:
+        """The reach env's observation, then (``observe_contact``) the block's force F (N)."""
+        if not self.observe_contact:
+            return super()._observe(arm, target, target_approach, command)
+        full = self.observation_space
+        if getattr(self, "_reach_space", None) is None:
+            self._reach_space = spaces.Box(full.low[:-1], full.high[:-1], dtype=np.float32)
+        # the reach env's blocks, clipped to their own bounds (it reads both attributes)
+        self._FLAT, self.observation_space = HybridArmReachEnv._FLAT, self._reach_space
+        try:
+            obs, clipped = super()._observe(arm, target, target_approach, command)
+        finally:
+            self._FLAT, self.observation_space = HybridArmReachEnv._FLAT + ("contact",), full
+        force = np.full((len(obs), 1), float(self.backend.tissue_contact_force()))
+        contact = np.clip(force, 0.0, CONTACT_OBS_MAX_N).astype(np.float32)
+        return np.concatenate([obs, contact], axis=-1), clipped | (force[:, 0] > CONTACT_OBS_MAX_N)
 
     # --- the scene's geometry ----------------------------------------------------------------
     def _block(self, inflate: float) -> tuple[np.ndarray, np.ndarray]:
