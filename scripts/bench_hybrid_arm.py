@@ -18,8 +18,8 @@ measured alternately on the same sequence.
 ``scaling`` prints the statics solve time against the number of disks (``--disks``, default
 5 10 20 30 40, two equal segments) on each engine: one problem, and a batch of ``--batch``
 (1024) problems, each a warm-started step of an env-like walk (:func:`time_walk`); medians of
-``--repeats`` windows. A batch on numba runs on ``NUMBA_NUM_THREADS`` threads (the script says
-how many); run it with ``NUMBA_NUM_THREADS=1`` and ``=2`` to see what the second core gives.
+``--repeats`` windows. ``--threads k`` splits numba's batch over k threads (default 1; the
+bits are the same, the time pays only on idle cores).
 
 ``env`` evaluates agents on the reach envs' fixed evaluation seeds (the protocol's 100
 episodes unless ``--episodes``): the DLS inverse kinematics baseline (nominal plant, the
@@ -30,6 +30,7 @@ leaderboard (``--db``) and the table prints success rate, median and mean final 
 
     python scripts/bench_hybrid_arm.py solver [--steps 400] [--seed 0] [--engines numpy numba]
     python scripts/bench_hybrid_arm.py scaling [--disks 5 10 20 30 40] [--batch 1024] [--seconds 1] [--repeats 3]
+                                               [--threads 1]
     python scripts/bench_hybrid_arm.py env [--train sac --train td3 --train her] [--n-timesteps N]
                                            [--runs runs/<dir> ...] [--db results/leaderboard.sqlite]
 """
@@ -144,7 +145,7 @@ def solver_tables(steps: int, seed: int, engines: Sequence[str] = ENGINES) -> No
 
 
 def time_walk(params: HybridArmParams, size: int, seconds: float, seed: int, gravity: bool = False,
-              engine: str = "numpy") -> float:
+              engine: str = "numpy", threads: int = 1) -> float:
     """Median seconds per warm-started solve of ``size`` problems along a random walk of the
     tensions and the pitch (±0.05 rad), like an env's delta actions. The tensions (6 N start,
     ±0.5 N steps, within [2, 20] N) are scaled by 10 / disks, so that every arm bends about as
@@ -166,13 +167,14 @@ def time_walk(params: HybridArmParams, size: int, seconds: float, seed: int, gra
         t = np.clip(t + rng.uniform(-0.5, 0.5, (size, m)) * scale, 2.0 * scale, 20.0 * scale)
         wrist[:, 0] = np.clip(wrist[:, 0] + rng.uniform(-0.05, 0.05, size), -1.5, 1.5)
         t0 = time.perf_counter()
-        state = solve_statics_batch(t, params, wrist=wrist, guess=state, gravity=gravity, engine=engine)
+        state = solve_statics_batch(t, params, wrist=wrist, guess=state, gravity=gravity, engine=engine,
+                                    threads=threads if engine == "numba" else 1)
         times.append(time.perf_counter() - t0)
     return statistics.median(times)
 
 
 def solve_scaling(disks: Sequence[int], batch: int, seconds: float, repeats: int, seed: int = 0,
-                  engines: Sequence[str] = ("numpy",)) -> dict[int, dict[str, float]]:
+                  engines: Sequence[str] = ("numpy",), threads: int = 1) -> dict[int, dict[str, float]]:
     """Median time of one warm-started statics solve for ``k`` disks in two segments (k // 2
     proximal), k in ``disks``: one problem (``"<engine> N=1"``) and a batch
     (``"<engine> N=<batch>"``), seconds; the engines measured alternately."""
@@ -185,23 +187,18 @@ def solve_scaling(disks: Sequence[int], batch: int, seconds: float, repeats: int
             for engine in engines:
                 for size in (1, batch):
                     row.setdefault(f"{engine} N={size}", []).append(
-                        time_walk(params, size, seconds, seed, engine=engine))
+                        time_walk(params, size, seconds, seed, engine=engine, threads=threads))
         out[total] = {key: statistics.median(v) for key, v in row.items()}
     return out
 
 
 def scaling_table(disks: Sequence[int], batch: int, seconds: float, repeats: int,
-                  engines: Sequence[str] = ENGINES) -> None:
+                  engines: Sequence[str] = ENGINES, threads: int = 1) -> None:
     """Print :func:`solve_scaling` as a Markdown table (ms per call, µs per problem in the batch)."""
-    if "numba" in engines:
-        import numba
-
-        threads = f"; numba's batch on {numba.get_num_threads()} thread(s) (NUMBA_NUM_THREADS)"
-    else:
-        threads = ""
-    res = solve_scaling(disks, batch, seconds, repeats, engines=engines)
+    note = f"; numba's batch on {threads} thread(s)" if "numba" in engines else ""
+    res = solve_scaling(disks, batch, seconds, repeats, engines=engines, threads=threads)
     print(f"warm-started statics solve vs disks (two equal segments, no gravity), medians of {repeats} x "
-          f"{seconds:g} s{threads}\n")
+          f"{seconds:g} s{note}\n")
     head = ["disks"]
     for e in engines:
         head += [f"{e}: 1 problem (ms)", f"{e}: batch of {batch} (ms)", f"{e}: per problem in the batch (us)"]
@@ -311,6 +308,7 @@ def main() -> None:
     sc.add_argument("--seconds", type=float, default=1.0)
     sc.add_argument("--repeats", type=int, default=3)
     sc.add_argument("--engines", nargs="+", default=list(ENGINES), choices=["numpy", "numba"])
+    sc.add_argument("--threads", type=int, default=1, help="threads of numba's batch (backend_kwargs threads)")
     ep = sub.add_parser("env", help="agents on the reach envs, into the leaderboard")
     ep.add_argument("--train", action="append", default=[], choices=sorted(TRAIN_SPECS))
     ep.add_argument("--n-timesteps", type=int, default=None, help="training budget (default: the config's)")
@@ -324,7 +322,7 @@ def main() -> None:
     if args.what == "env":
         env_table(args)
     elif args.what == "scaling":
-        scaling_table(args.disks, args.batch, args.seconds, args.repeats, args.engines)
+        scaling_table(args.disks, args.batch, args.seconds, args.repeats, args.engines, args.threads)
     else:
         solver_tables(getattr(args, "steps", 400), getattr(args, "seed", 0), getattr(args, "engines", ENGINES))
 
