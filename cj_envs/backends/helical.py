@@ -294,6 +294,8 @@ class _CableDriveBatch:
         warm-started from their current tips (``warm``: the steps) or from the unloaded ones (resets:
         then a vector env's row and a single env give the same bits whatever came before). A loaded
         solve that does not converge raises (``strict``) or is listed in ``_unconverged``."""
+        if idx is not None and self.num_envs == 1 and len(idx) == 1:  # a single env's row 0: its whole batch
+            idx = None
         all_rows = idx is None
         coefficients = self.coefficients if all_rows else _take_rows(self.coefficients, idx)
         statics = self._statics(forces, coefficients, self._friction)
@@ -326,7 +328,7 @@ class _CableDriveBatch:
 
     def _rows(self, name: str, value: Any, n: int) -> np.ndarray:
         v = np.asarray(value, dtype=float)
-        if v.shape != (n, self.n_cables) or not np.all(np.isfinite(v)):
+        if v.shape != (n, self.n_cables) or not np.isfinite(v).all():
             raise ValueError(f"{name} must be {n} rows of {self.n_cables} finite values, got shape {v.shape}")
         return v
 

@@ -211,7 +211,8 @@ def _observation(parts: Sequence[np.ndarray], low: np.ndarray, high: np.ndarray)
 
 def _info_row(info: Mapping[str, np.ndarray], j: int) -> dict[str, Any]:
     """Row ``j`` of a batched info dict as the single env reports it (Python floats and bools, arrays)."""
-    return {k: (v[j].copy() if v.ndim > 1 else bool(v[j]) if k in _INFO_FLAGS else float(v[j]))
+    # ``item`` gives the Python float (float64) or bool (bool array) at once, without a numpy scalar
+    return {k: (v[j].copy() if v.ndim > 1 else bool(v.item(j)) if k in _INFO_FLAGS else float(v.item(j)))
             for k, v in info.items()}
 
 
@@ -436,7 +437,7 @@ class _HelicalReachBase(CJEnv):
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: {list(_RESET_OPTIONS)}")
         load = self.tip_load if tip_load is None else self._checked_tip_load(tip_load, 1)[0]
-        if np.any(load != self._episode_tip_load):
+        if (load != self._episode_tip_load).any():
             self.backend.set_tip_load(load)
             self._episode_tip_load = load
         given = None if target_forces is None else self._checked_target_forces(target_forces, 1)

@@ -661,7 +661,7 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
     c = JointCoefficients.of(params)
     if friction is None:
         friction = c.has_friction
-    if engine != "numpy" and not friction and forces.ndim == 2 and resolve_engine(engine) == "numba":
+    if engine != "numpy" and not friction and forces.ndim == 2 and (engine == "numba" or resolve_engine(engine) == "numba"):
         return _joint_statics_numba(forces, c)
     fx, fy = forces[..., 0], forces[..., 1]
     f_xy = np.hypot(fx, fy)
@@ -699,13 +699,23 @@ def _helical_kernels():
     return _kernels
 
 
+_last_columns: list = [None, ()]  # the coefficients last passed to the joint kernel, and their columns
+
+
 def _joint_statics_numba(forces: np.ndarray, c: JointCoefficients) -> JointStatics:
-    """:func:`joint_statics`'s frictionless path on the numba engine (forces (n, 2))."""
+    """:func:`joint_statics`'s frictionless path on the numba engine (forces (n, 2)). A backend
+    passes the same coefficients object every step (frozen; its arrays are updated in place, so
+    the columns taken from it stay its own): they are looked up once."""
     kern = _helical_kernels()
     f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
-    col = _kernel_column
-    return JointStatics(*kern.joint_statics_rows(f, col(c.bending_compliance), col(c.axial_compliance), col(c.l_0),
-                                                 col(c.lever), col(c.yield_per_newton)))
+    if _last_columns[0] is c:
+        cols = _last_columns[1]
+    else:
+        fields = (c.bending_compliance, c.axial_compliance, c.l_0, c.lever, c.yield_per_newton)
+        cols = tuple(_kernel_column(v) for v in fields)
+        # kept only when no column is a copy (a copy would miss the in-place updates of its field)
+        _last_columns[:] = [c, cols] if all(a is v for a, v in zip(cols, fields, strict=True)) else [None, ()]
+    return JointStatics(*kern.joint_statics_rows(f, *cols))
 
 
 @dataclass(frozen=True)
@@ -1191,7 +1201,7 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
     c = SeriesCoefficients.of(params)
     if friction is None:
         friction = c.proximal.has_friction or c.distal.has_friction
-    if engine != "numpy" and not friction and forces.ndim == 2 and resolve_engine(engine) == "numba":
+    if engine != "numpy" and not friction and forces.ndim == 2 and (engine == "numba" or resolve_engine(engine) == "numba"):
         return _series_statics_numba(forces, c)
     loads = _series_loads(forces, c, friction)
     y = loads.compression
