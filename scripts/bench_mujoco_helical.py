@@ -18,8 +18,8 @@ import argparse
 import dataclasses
 import time
 
-import gymnasium as gym
 import numpy as np
+from _interleaved_rates import interleaved_rates, print_rates  # scripts/, beside this file
 
 import cj_envs  # noqa: F401 - registers the envs
 from cj_envs.backends import make_backend
@@ -74,20 +74,6 @@ def cross_validate_series(params: hj.HelicalSeriesParams, forces: np.ndarray, n_
             "worst_theta_deg": np.degrees(an.theta[worst])}
 
 
-def env_rate(env_id: str, n_steps: int, **kwargs) -> float:
-    env = gym.make(env_id, **kwargs)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    t0 = time.perf_counter()
-    for _ in range(n_steps):
-        _, _, term, trunc, _ = env.step(env.action_space.sample())
-        if term or trunc:
-            env.reset()
-    rate = n_steps / (time.perf_counter() - t0)
-    env.close()
-    return rate
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
@@ -95,7 +81,8 @@ def main() -> None:
     ap.add_argument("--series-links", type=int, nargs="+", default=[5, 10, 20], help="links per joint of the series")
     ap.add_argument("--material", default="TC4")
     ap.add_argument("--max-force", type=float, default=30.0)
-    ap.add_argument("--env-steps", type=int, default=400)
+    ap.add_argument("--seconds", type=float, default=0.5, help="per env and round of the speed tables")
+    ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds of the speed tables")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
@@ -119,16 +106,17 @@ def main() -> None:
         print(f"worst at {r['links']} links: forces {np.round(r['worst_force'], 1)} N, "
               f"θ {r['worst_theta_deg']:.1f} deg")
 
-    print("\n## Speed: env steps/s (random actions), same run\n")
-    reacher = env_rate("Reacher-v5", 4 * args.env_steps)
-    analytic = env_rate("cj_envs/HelicalReach-v0", 4 * args.env_steps)
-    print("| env | steps/s | × Reacher-v5 |")
-    print("|---|---|---|")
-    print(f"| Reacher-v5 | {reacher:.0f} | 1.00 |")
-    print(f"| HelicalReach-v0 analytic | {analytic:.0f} | {analytic / reacher:.2f} |")
+    print(f"\n## Speed: env steps/s (random actions, {args.rounds} interleaved rounds of {args.seconds:g} s "
+          "windows), same run\n")
+    env_id = "cj_envs/HelicalReach-v0"
+    specs = [("Reacher-v5", "Reacher-v5", {}), ("HelicalReach-v0 analytic", env_id, {})]
     for n in args.links:
-        rate = env_rate("cj_envs/HelicalReach-v0", args.env_steps, backend="mujoco", backend_kwargs={"n_links": n})
-        print(f"| HelicalReach-v0 mujoco, {n} links | {rate:.0f} | {rate / reacher:.3f} |", flush=True)
+        specs.append((f"HelicalReach-v0 mujoco, {n} links", env_id,
+                      {"backend": "mujoco", "backend_kwargs": {"n_links": n}}))
+        if n == 20:  # the cables as MuJoCo tendons (before tendons=False), same run
+            specs.append((f"HelicalReach-v0 mujoco, {n} links, tendons=True", env_id,
+                          {"backend": "mujoco", "backend_kwargs": {"n_links": n, "tendons": True}}))
+    print_rates(interleaved_rates(specs, seconds=args.seconds, rounds=args.rounds))
 
     series = hj.HelicalSeriesParams()
     # within the env's limits: every tension ≤ max_force and both joints elastic (the env ends an
@@ -155,16 +143,16 @@ def main() -> None:
     for r in srows:
         print(f"worst at {r['links']} links: forces {np.round(r['worst_force'], 1)} N, "
               f"θ {np.round(r['worst_theta_deg'], 1)} deg")
-    print("\n| env | steps/s | × Reacher-v5 |")
-    print("|---|---|---|")
-    reacher2 = env_rate("Reacher-v5", 4 * args.env_steps)
-    print(f"| Reacher-v5 | {reacher2:.0f} | 1.00 |")
-    analytic2 = env_rate("cj_envs/HelicalReach2-v0", 4 * args.env_steps)
-    print(f"| HelicalReach2-v0 analytic | {analytic2:.0f} | {analytic2 / reacher2:.2f} |")
+    print()
+    env_id = "cj_envs/HelicalReach2-v0"
+    specs = [("Reacher-v5", "Reacher-v5", {}), ("HelicalReach2-v0 analytic", env_id, {})]
     for n in args.series_links:
-        rate = env_rate("cj_envs/HelicalReach2-v0", args.env_steps // 2, backend="mujoco",
-                        backend_kwargs={"n_links": n})
-        print(f"| HelicalReach2-v0 mujoco, {n} links per joint | {rate:.0f} | {rate / reacher2:.3f} |", flush=True)
+        specs.append((f"HelicalReach2-v0 mujoco, {n} links per joint", env_id,
+                      {"backend": "mujoco", "backend_kwargs": {"n_links": n}}))
+        if n == 10:
+            specs.append((f"HelicalReach2-v0 mujoco, {n} links per joint, tendons=True", env_id,
+                          {"backend": "mujoco", "backend_kwargs": {"n_links": n, "tendons": True}}))
+    print_rates(interleaved_rates(specs, seconds=args.seconds, rounds=args.rounds))
 
     print("\n## set_params: model fields vs rebuild (20 links)\n")
     be = make_backend("helical", "mujoco", params, n_links=20)

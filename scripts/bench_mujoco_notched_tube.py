@@ -25,10 +25,10 @@ import argparse
 import time
 
 import numpy as np
+from _interleaved_rates import interleaved_rates, print_rates  # scripts/, beside this file
 
 import cj_envs  # noqa: F401 - registers the envs
 from cj_envs.backends.mujoco_notched_tube import MujocoNotchedTubeBackend
-from cj_envs.bench import measure_single
 from cj_envs.envs.notched_tube_reach import NotchedTubeReachEnv
 from cj_envs.models.notched_tube import NotchedTubeParams, hysteresis_loop, solve_statics
 
@@ -87,13 +87,36 @@ def loop_table(params: NotchedTubeParams, links: int) -> dict[str, float]:
             "gap_mujoco": float(tips[down, 0] - tips[half, 0])}
 
 
+def speed_table(args: argparse.Namespace) -> None:
+    """The env speed table: every row beside Reacher-v5 in interleaved rounds."""
+    print(f"\n## Speed: env steps/s (random actions, {args.rounds} interleaved rounds of {args.seconds:g} s "
+          "windows), same run\n")
+    tube = "cj_envs/NotchedTubeReach-v0"
+    specs = [("Reacher-v5", "Reacher-v5", {}), ("NotchedTubeReach-v0 analytic (engine auto)", tube, {})]
+    for links in args.links:
+        specs.append((f"NotchedTubeReach-v0 mujoco, {links} links per beam", tube,
+                      {"backend": "mujoco", "backend_kwargs": {"links_per_beam": links}}))
+        if links == 2:  # the wires as MuJoCo tendons, as before tendons=False, same run
+            specs.append(("NotchedTubeReach-v0 mujoco, 2 links per beam, tendons=True", tube,
+                          {"backend": "mujoco", "backend_kwargs": {"links_per_beam": 2, "tendons": True}}))
+    for tendons in (False, True):
+        specs.append((f"NotchedTubeReach-v0 mujoco, 2 links, dynamic=True, tendons={tendons}", tube,
+                      {"backend": "mujoco", "backend_kwargs": {"dynamic": True, "tendons": tendons}}))
+    print_rates(interleaved_rates(specs, seconds=args.seconds, rounds=args.rounds))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--links", type=int, nargs="+", default=[1, 2, 4, 8])
-    ap.add_argument("--seconds", type=float, default=2.0, help="per speed measurement (median of 3)")
+    ap.add_argument("--seconds", type=float, default=0.5, help="per env and round of the speed table")
+    ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds of the speed table")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed table")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    if args.speed_only:
+        speed_table(args)
+        return
 
     params = NotchedTubeParams()
     env = NotchedTubeReachEnv()  # the env's command → pulls map (max_pull 14.715 N, pretension 0)
@@ -136,28 +159,7 @@ def main() -> None:
             be.set_params(other if k % 2 == 0 else params)
         print(f"{label}: {1e3 * (time.perf_counter() - t0) / 20:.2f} ms per set_params")
 
-    print(f"\n## Speed: env steps/s (random actions, median of 3 windows of {args.seconds:g} s), same run\n")
-    reacher = measure_single("Reacher-v5", seconds=args.seconds)
-    rows = [("Reacher-v5", reacher),
-            ("NotchedTubeReach-v0 analytic (engine auto)", measure_single("cj_envs/NotchedTubeReach-v0",
-                                                                         seconds=args.seconds))]
-    for links in args.links:
-        rows.append((f"NotchedTubeReach-v0 mujoco, {links} links per beam",
-                     measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
-                                    backend_kwargs={"links_per_beam": links})))
-        if links == 2:  # the wires as MuJoCo tendons (the model before tendons=False), same run
-            rows.append(("NotchedTubeReach-v0 mujoco, 2 links per beam, tendons=True",
-                         measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
-                                        backend_kwargs={"links_per_beam": 2, "tendons": True})))
-    for tendons in (False, True):
-        rows.append((f"NotchedTubeReach-v0 mujoco, 2 links, dynamic=True, tendons={tendons}",
-                     measure_single("cj_envs/NotchedTubeReach-v0", seconds=args.seconds, backend="mujoco",
-                                    backend_kwargs={"dynamic": True, "tendons": tendons})))
-    print("| env | steps/s | × Reacher-v5 |")
-    print("|---|---|---|")
-    for label, rate in rows:
-        print(f"| {label} | {rate:.0f} | {rate / reacher:.3f} |")
-
+    speed_table(args)
 
 if __name__ == "__main__":
     main()

@@ -62,7 +62,6 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
-from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.backends.helical import (
     AnalyticHelicalBackend,
     AnalyticHelicalBatch,
@@ -70,6 +69,7 @@ from cj_envs.backends.helical import (
     AnalyticHelicalSeriesBatch,
 )
 from cj_envs.models import helical_joint as hj
+from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.models.helical_joint import HelicalJointParams, HelicalSeriesParams
 from cj_envs.models.mjcf.helical import (
     CABLE_NAMES,
@@ -285,7 +285,7 @@ class _MujocoDrive:
     def _pulled_of(self, forces: np.ndarray) -> np.ndarray:
         """(1, n_cables) signed shortening (mm) of the cable each force's sign selects (negated for
         the −x, −y cables), as the analytic statics' ``pulled``."""
-        sim, d = self.sim, self.sim.data
+        sim = self.sim
         shortening = (sim.rest_lengths - sim.cable_lengths()) / _MM  # (J, 4): +x, +y, −x, −y
         f = forces[0].reshape(-1, 2)
         return np.where(f >= 0, shortening[:, :2], -shortening[:, 2:]).reshape(1, -1)

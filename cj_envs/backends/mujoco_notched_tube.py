@@ -216,7 +216,8 @@ class MujocoNotchedTubeBackend:
         if tendons is None:  # the numpy mirror of the tendon forces costs more than MuJoCo's tendons
             tendons = self.engine == "numpy"
         self.sim = _TubeSim(params, {**mjcf, "wire_tendons": tendons})
-        self._render_sim: tuple[_TubeSim, _TubeSim] | None = None  # (sim, its copy with tendons), for the pictures of a model without
+        #: (sim, its copy with tendons) for the pictures of a model without tendons
+        self._render_sim: tuple[_TubeSim, _TubeSim] | None = None
         self._renderer: Any = None
         self._renderer_key: tuple[Any, int, int] | None = None
         self.settle_steps = 0
