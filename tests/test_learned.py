@@ -169,3 +169,13 @@ def test_outside_the_training_ranges_warns_once_and_says_so_in_info():
         warnings.simplefilter("error", LearnedRangeWarning)
         _, info = inside.reset(seed=0)
     assert not info["learned_out_of_range"]
+
+
+@pytest.mark.parametrize("system", ["helical", "helical_series"])
+def test_helical_estimators_fit(system, tmp_path):
+    generate_dataset(system, tmp_path / "d", train=256, val=64, test=64, shard_size=64, workers=1, progress=False)
+    r = fit(system, tmp_path / "d", tmp_path / "h.pt", max_epochs=5, arch={"hidden": 32, "layers": 2},
+            batch_size=32, verbose=False)
+    assert r["val_loss"] < r["first_val_loss"]
+    est = Estimator(tmp_path / "h.pt", system=system)
+    assert est.metrics["tip"]["mean_mm"] > 0 and est.actuation_range.shape == (len(est.spec.actuation_names), 2)

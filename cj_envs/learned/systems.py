@@ -13,7 +13,8 @@ A :class:`SystemSpec` names
 * ``features(actuation, params)``: the network's input row(s), which may hold exact physics the
   network need not learn (the hybrid arm's guide-tube transmission).
 
-Systems: ``hybrid_arm`` (points), ``notched_tube`` (sequences).
+Systems: ``hybrid_arm`` (points), ``notched_tube`` (sequences), ``helical`` and ``helical_series``
+(points: signed cable-pair tensions → tip position, tip axis, bending angles and compressions).
 """
 
 from __future__ import annotations
@@ -336,7 +337,68 @@ def _tube_spec() -> SystemSpec:
     )
 
 
-_FACTORIES: dict[str, Callable[[], SystemSpec]] = {"hybrid_arm": _arm_spec, "notched_tube": _tube_spec}
+# =============================================================================================
+# helical joint (and the two-joint series): signed cable tensions -> tip pose
+# =============================================================================================
+
+#: the helical reach envs' ``max_force`` (N): the signed tension of each cable pair is within it
+HELICAL_MAX_FORCE = 30.0
+
+
+def _helical_sample(spec: SystemSpec, rng: np.random.Generator, n: int, nominal: Any) -> dict[str, np.ndarray]:
+    """Equilibria under signed pair tensions uniform in ±``HELICAL_MAX_FORCE`` (the force action
+    mode's range; a pair's sign picks its cable), params from the ``wide`` preset, no tip load."""
+    from cj_envs.models import helical_joint as hj
+
+    r, fields = _preset_fields(nominal, spec.config_name)
+    plist = [r.sample(rng)[0] for _ in range(n)]
+    k = len(spec.actuation_names)
+    forces = rng.uniform(-HELICAL_MAX_FORCE, HELICAL_MAX_FORCE, (n, k))
+    solve = hj.joint_statics if k == 2 else hj.series_statics
+    st = solve(forces, stack_params(plist))
+    theta = np.asarray(st.theta, dtype=float).reshape(n, -1)
+    comp = np.asarray(st.compression, dtype=float).reshape(n, -1)
+    out = np.concatenate([st.tip_position, st.tip_axis, theta, comp], axis=-1)
+    ok = np.all(np.isfinite(out), axis=-1)
+    return {"actuation": forces, "params": param_matrix(plist, fields), "outputs": out, "converged": ok}
+
+
+def _plain_features(spec: SystemSpec, act: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """The actuation then the params values."""
+    if act.shape[:-1] != values.shape[:-1]:
+        lead = np.broadcast_shapes(act.shape[:-1], values.shape[:-1])
+        act, values = np.broadcast_to(act, lead + act.shape[-1:]), np.broadcast_to(values, lead + values.shape[-1:])
+    return np.concatenate([act, values], axis=-1)
+
+
+def _helical_spec(series: bool) -> SystemSpec:
+    from cj_envs.models.helical_joint import HelicalJointParams, HelicalSeriesParams
+
+    cls, config = (HelicalSeriesParams, "HelicalReach2") if series else (HelicalJointParams, "HelicalReach")
+    p = cls()
+    _, fields = _preset_fields(p, config)
+    act = ("fx_N", "fy_N", "fx_distal_N", "fy_distal_N") if series else ("fx_N", "fy_N")
+    joints = ("proximal", "distal") if series else ("",)
+    outputs = (("tip_x", "tip_y", "tip_z", "axis_x", "axis_y", "axis_z")
+               + tuple(f"theta{'_' + j if j else ''}" for j in joints)
+               + tuple(f"compression{'_' + j if j else ''}" for j in joints))
+    if series:
+        length, structure = (lambda q: float(q.proximal.l_0 + q.distal.l_0 + q.spacer_length)), ("spacer_length",)
+    else:
+        length, structure = (lambda q: float(q.l_0)), ("D_o", "D_I", "pitch", "N", "l_0", "hole")
+    return SystemSpec(
+        name="helical_series" if series else "helical", config_name=config, params_class=cls, kind="points",
+        actuation_names=act, param_names=fields, feature_names=act + fields, output_names=outputs,
+        position_slices=((0, 3),), tip_slice=(0, 3), structure_fields=structure, length_of=length,
+        sample_fn=_helical_sample, features_fn=_plain_features,
+        actuation_domain_fn=lambda q: np.array([[-HELICAL_MAX_FORCE, HELICAL_MAX_FORCE]] * len(act)),
+    )
+
+
+_FACTORIES: dict[str, Callable[[], SystemSpec]] = {
+    "hybrid_arm": _arm_spec, "notched_tube": _tube_spec,
+    "helical": lambda: _helical_spec(False), "helical_series": lambda: _helical_spec(True),
+}
 #: the systems with a learned estimator
 SYSTEMS: tuple[str, ...] = tuple(_FACTORIES)
 _CACHE: dict[str, SystemSpec] = {}

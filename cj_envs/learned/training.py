@@ -209,6 +209,7 @@ def test_errors(estimator: Any, data: dict[str, np.ndarray]) -> dict[str, Any]:
         a, b = spec.tip_slice
         tip = np.linalg.norm(pred[..., a:b] - y[..., a:b], axis=-1)
         out["tip"] = _summary(tip, length)
+    if spec.kind == "sequences":
         pull = data["actuation"].sum(axis=-1)
         unloading = np.zeros(pull.shape, dtype=bool)
         unloading[:, 1:] = pull[:, 1:] < pull[:, :-1] - 1e-9
