@@ -21,7 +21,7 @@ Verbs::
                   [--study-name S] [--out best.yml]   # Optuna search; best config in zoo format
     cj-envs bench [--env ID ...] [--ns 1 64 1024 4096] [--seconds S] [--training] [--quick]
                   [--json PATH] [--md PATH]        # steps/s against Pendulum, Reacher, CartPole
-    cj-envs dataset --system SYSTEM --out DIR [--train N --val N --test N] [--workers 2]  # hybrid_arm, notched_tube, helical(_series)
+    cj-envs dataset --system SYSTEM --out DIR [--train N --val N --test N] [--workers 2]  # SYSTEM: hybrid_arm, ...
     cj-envs fit --system SYSTEM --data DIR --out PATH.pt [--log-dir TB] [--max-minutes M]
 
 Config paths (``--conf-file configs/ppo.yml``) are found relative to the working directory, else
