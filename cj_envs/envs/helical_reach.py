@@ -170,14 +170,6 @@ def _stack_columns(*columns: np.ndarray) -> np.ndarray:
 
 
 
-def _outside_rows(obs: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """(B,) bools: which rows of ``obs`` (B, dim) have an entry outside [low, high]. A whole-array
-    test first: the per-row reduction over the short last axis runs only when one is outside."""
-    out = obs < low
-    out |= obs > high
-    return out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
-
-
 #: batches of at least this many envs build their observations feature-major (see :func:`_observation`)
 _FEATURE_MAJOR_ROWS = 64
 
@@ -193,8 +185,9 @@ def _observation(parts: Sequence[np.ndarray], low: np.ndarray, high: np.ndarray)
     B = parts[0].shape[0]
     if B < _FEATURE_MAJOR_ROWS:
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
-        clipped = _outside_rows(obs, low, high)
-        return np.minimum(np.maximum(obs, low, out=obs), high, out=obs), clipped
+        out = obs < low
+        out |= obs > high
+        return np.minimum(np.maximum(obs, low, out=obs), high, out=obs), out.any(axis=-1)
     obs_t = np.empty((low.size, B), dtype=np.float32)
     k = 0
     for part in parts:
