@@ -15,6 +15,7 @@
 
     MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_wrist.py [--samples 200] [--links 4 6 10 20] \\
         [--timesteps 1e-3 5e-3 1e-2]
+    MUJOCO_GL=egl .venv/bin/python scripts/bench_mujoco_wrist.py --profile   # where a step's time goes
 """
 
 from __future__ import annotations
@@ -83,6 +84,67 @@ def dynamics(params: pw.WristParams, n_links: int, seconds: float, seed: int,
             "ms_per_step": 1e3 * (time.perf_counter() - t0) / len(db)}
 
 
+def profile(env_id: str, steps: int, **make_kwargs) -> dict[str, float]:
+    """Where an env step's time goes (µs per step, after a warm-up): the whole ``env.step``, the
+    backend's ``step`` inside it, and MuJoCo's ``mj_step`` calls inside that (timed one by one)."""
+    import gymnasium as gym
+    import mujoco
+
+    env = gym.make(env_id, **make_kwargs)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    be = env.unwrapped.backend
+    t_mj: list[float] = []
+    t_be: list[float] = []
+    real_step, real_be_step = mujoco.mj_step, be.step
+
+    def timed_mj(m, d):
+        t0 = time.perf_counter()
+        real_step(m, d)
+        t_mj.append(time.perf_counter() - t0)
+
+    def timed_be(*a, **k):
+        t0 = time.perf_counter()
+        real_be_step(*a, **k)
+        t_be.append(time.perf_counter() - t0)
+
+    try:
+        mujoco.mj_step, be.step = timed_mj, timed_be
+        out = {}
+        for _ in range(2):  # the first pass loads the compiled kernels
+            t_mj.clear()
+            t_be.clear()
+            t0 = time.perf_counter()
+            for a in actions:
+                _, _, term, trunc, _ = env.step(a)
+                if term or trunc:
+                    env.reset()
+            total = time.perf_counter() - t0
+            out = {"env_us": 1e6 * total / steps, "backend_us": 1e6 * sum(t_be) / steps,
+                   "mj_us": 1e6 * sum(t_mj) / steps, "mj_per_step": len(t_mj) / steps,
+                   "mj_each_us": 1e6 * sum(t_mj) / max(len(t_mj), 1)}
+    finally:
+        mujoco.mj_step = real_step
+        env.close()
+    return out
+
+
+def reacher_step_us(steps: int) -> float:
+    import gymnasium as gym
+
+    env = gym.make("Reacher-v5")
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    t0 = time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    return 1e6 * (time.perf_counter() - t0) / steps
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--samples", type=int, default=200)
@@ -92,7 +154,21 @@ def main() -> None:
     ap.add_argument("--timesteps", type=float, nargs="+", default=[1e-3, 5e-3, 10e-3],
                     help="MuJoCo steps (s) of the dynamic comparison")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--profile", action="store_true",
+                    help="only the split of an env step's time (env, backend, mj_step) next to Reacher-v5's step")
     args = ap.parse_args()
+    if args.profile:
+        print("| env [backend_kwargs] | env.step (µs) | backend.step (µs) | mj_step (µs) | mj_steps per step | "
+              "µs per mj_step | Reacher-v5 env.step (µs) |")
+        print("|---|---|---|---|---|---|---|")
+        for env_id in ("cj_envs/WristSuture-v0", "cj_envs/WristSutureForce-v0"):
+            for kw in ({}, {"mj_timestep": 1e-3}, {"engine": "numpy"}):
+                reacher = reacher_step_us(2000)
+                r = profile(env_id, 400, backend="mujoco", backend_kwargs=kw)
+                print(f"| {env_id} {kw or '(defaults)'} | {r['env_us']:.0f} | {r['backend_us']:.0f} | "
+                      f"{r['mj_us']:.0f} | "
+                      f"{r['mj_per_step']:.0f} | {r['mj_each_us']:.1f} | {reacher:.0f} |")
+        return
     p = pw.WristParams()
     rng = np.random.default_rng(args.seed)
     qs = np.stack([rng.uniform(-np.pi, np.pi, args.samples), rng.uniform(0.0, 0.95 * p.theta_max, args.samples)],
