@@ -102,8 +102,10 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
 * ``backend="mujoco"`` (the ``mujoco`` extra): the spring as ball-jointed links, the wires as
   spatial tendons, the valves and chambers of the analytic model driving them in real time
   (:mod:`cj_envs.backends.mujoco_wrist`; ``backend_kwargs``: ``n_links``, ``rod_dynamics``,
-  ``gravity``); the same spaces; ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame
-  with the reference tip as an orange marker.
+  ``gravity``, ``mj_timestep`` (MuJoCo's step, default 5 ms; the pneumatics stay at 1 ms),
+  ``engine``); the same spaces; ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame
+  with the reference tip as an orange marker, ``render_mode="human"`` MuJoCo's viewer where a
+  display exists.
 
 ## Version History
 
