@@ -110,9 +110,10 @@ tip within ``position_tolerance_mm`` = 1 mm and (``goal="tip_pose"``) the normal
 * ``backend="mujoco"`` (the ``mujoco`` extra): a hinge per candidate axis, locks as equality
   constraints re-armed when a zone solidifies, the tendon as a spatial tendon, run to rest every
   step (:mod:`cj_envs.backends.mujoco_lattice`; ``backend_kwargs``: ``mode``, ``settle_tol``,
-  ``max_settle_steps``); the same spaces and thermal model; ``"channel"`` routing refused;
-  ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame with the target shape's
-  vertices as orange markers.
+  ``max_settle_steps``); the same spaces and thermal model; ``tendon_routing="channel"`` as a
+  fixed tendon (the channel's constant moment arm); ``render_mode="rgb_array"`` then gives
+  MuJoCo's 640×480 frame with the target shape's vertices as orange markers,
+  ``render_mode="human"`` MuJoCo's viewer where a display exists.
 
 All are checked when the env is made, each error naming its argument: a wrong type is a
 ``TypeError`` (a string, ``None``, a bool or an array for a number; a float for the integers
