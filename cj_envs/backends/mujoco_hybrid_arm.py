@@ -33,7 +33,7 @@ with ``settled`` False, not refused.
 
 Dynamic (``backend_kwargs={"dynamic": True}``): the model's real masses and gravity, a
 frequency cap and a light damping (see the generator's docstring); a control step advances
-``control_dt`` (default 0.02 s, 5 steps of 4 ms) of simulated time at the new set point -- no settle, so the
+``control_dt`` (default 0.02 s, 3 steps of 20/3 ms) of simulated time at the new set point -- no settle, so the
 arm sways after every change of tension and under gravity, and the contact forces of the port
 scene are the instantaneous ones. ``reset`` and ``equilibrium`` still give rest states (a
 quasi-static twin of the same params, whose rest ``qpos`` the dynamic model starts from).
@@ -108,6 +108,7 @@ from cj_envs.models.mjcf.hybrid_arm import (
     PortScene,
     arm_chain_constants,
     carrier_mass,
+    carriers_weightless,
     hybrid_arm_mjcf,
     motor_name,
     shaft_name,
@@ -192,6 +193,7 @@ class _Sim:
         self.tissue_geom = m.geom("tissue_block").id if o.get("scene") is not None else -1
         self.tissue_body = m.body("tissue").id if o.get("scene") is not None else -1
         self.contact_enabled = o.get("scene") is not None
+        self.weightless_carriers = carriers_weightless(self.quasi_static, o.get("scene"))
         arm = [m.jnt_dofadr[j] for j in np.ravel(self.bend_joints)]
         arm_dofs = []
         for j in np.ravel(self.bend_joints):
@@ -272,7 +274,7 @@ class _Sim:
             total, before = new_kg * self.mass_scale + eps, old_kg * self.mass_scale + eps
             m.body_mass[body] = total
             m.body_inertia[body] *= total / before
-            m.body_gravcomp[body] = eps / total
+            m.body_gravcomp[body] = eps / total if self.weightless_carriers else 0.0
         g = float(params.gravity_accel) / self.mass_scale if self.gravity else 0.0
         m.opt.gravity[:] = (0.0, -g, 0.0)
         joints = [j for j in range(m.njnt)
@@ -347,6 +349,7 @@ class MujocoHybridArmBackend:
         self.total_steps = 0
         self._renderer: Any = None
         self._renderer_key: Any = None
+        self._load_cache: tuple[Any, ...] | None = None
         self.reset(actuation=Actuation.home(params))
 
     # --- Backend ---------------------------------------------------------------------------
@@ -389,7 +392,7 @@ class MujocoHybridArmBackend:
     def _apply(self, sim: _Sim, actuation: Actuation) -> None:
         p = self._params
         tensions = np.asarray(actuation.tensions, dtype=float)
-        if tensions.shape != (p.n_shafts,) or not np.all(np.isfinite(tensions)) or np.any(tensions < 0):
+        if tensions.shape != (p.n_shafts,) or not (math.isfinite(float(tensions.sum())) and tensions.min() >= 0.0):
             raise ValueError(f"actuation tensions must be {p.n_shafts} finite values >= 0 (N), got {tensions!r}")
         pitch, roll, grip = float(actuation.pitch), float(actuation.roll), float(actuation.grip)
         if not (abs(pitch) <= p.pitch_limit + 1e-12 and abs(roll) <= p.roll_limit + 1e-12
@@ -414,8 +417,15 @@ class MujocoHybridArmBackend:
                 d.qpos[m.jnt_qposadr[m.joint(name).id]] = q
 
     def _load(self, sim: _Sim) -> np.ndarray | None:
-        """Tip load (6,) N, N·m at the jaw tip (world frame), the payload's weight included; None if none."""
-        p = self._params
+        """Tip load (6,) N, N·m at the jaw tip (world frame), the payload's weight included; None if
+        none (kept until the params, the tip load or gravity change)."""
+        c = self._load_cache
+        tip = None if self.tip_load is None else self.tip_load.tobytes()
+        if c is None or c[0] is not self._params or c[1] != tip or c[2] != self.gravity:
+            c = self._load_cache = (self._params, tip, self.gravity, self._load_uncached(self._params))
+        return c[3]
+
+    def _load_uncached(self, p: HybridArmParams) -> np.ndarray | None:
         load = np.zeros(6) if self.tip_load is None else self.tip_load.copy()
         load[3:] *= _MM
         if self.gravity and p.payload_mass > 0:
@@ -525,7 +535,7 @@ class MujocoHybridArmBackend:
             if load is not None:
                 self._push_load(sim, load)
             mujoco.mj_step(m, d)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not math.isfinite(float(d.qpos.sum() + d.qvel.sum())):  # a NaN or inf anywhere spreads to the sum
             ok = False
             d.qpos[:], d.qvel[:], d.act[:], d.time = saved
             mujoco.mj_forward(m, d)

@@ -71,15 +71,30 @@ Dynamics. Two uses, chosen by ``quasi_static``:
   0.05 mm of the quasi-static model's rest (``tests/test_mujoco_hybrid_arm.py``). The links,
   jaws and carriage carry 1e-8 kg of *weightless* mass (``gravcomp`` cancels their weight) since
   MuJoCo needs positive inertias; with a scene, 1e-5 kg, which contacts need (see ``_CONTACT``).
+  The dynamic model without a scene leaves the 1e-8 kg carriers their weight (no gravcomp,
+  :func:`carriers_weightless`).
 * dynamic (``quasi_static=False``, the envs' ``dynamic=True``): real masses and gravity; an
   armature a = k/ω² with ω = ``omega`` (default there 400 rad/s) caps the frequency of the
   stiff small-link modes (the arm's first modes, a few Hz, keep their real inertia: the
-  armature adds < 1 % to it) so a 4 ms ``timestep`` is stable (the tip's sway after 300 random
-  steps: std 9.49 mm at 4 ms, 9.38 mm at 2 ms, 9.55 mm at 5 ms), and a stiffness-proportional
-  damping c = 2ζk/ω_s (ζ = ``damping_ratio`` 0.05 at ω_s = ``sway_omega`` 27 rad/s, the arm's
-  first sway mode, 4.3 Hz measured from the tip's spectrum; material and bearing damping are not
-  in the paper) gives a visible sway that decays in about a second; the faster modes are
-  damped more (ζ grows with their frequency).
+  armature adds < 1 % to it), and a stiffness-proportional damping c = 2ζk/ω_s (ζ =
+  ``damping_ratio`` 0.05 at ω_s = ``sway_omega`` 27 rad/s, the arm's first sway mode, 4.3 Hz
+  measured from the tip's spectrum; material and bearing damping are not in the paper) gives a
+  visible sway that decays in about a second; the faster modes are damped more (ζ grows with
+  their frequency). The ``timestep`` is 20/3 ms (3 steps per 20 ms control step).
+
+Stability (both uses). Springs are explicit in MuJoCo's ``implicitfast`` and damping implicit.
+Every DOF's damping is its spring times β = 2ζ/ω_d (ω_d = ``omega`` quasi-static, ``sway_omega``
+dynamic), Rayleigh stiffness-proportional damping, so the undamped modes of (M, K) are the
+damped ones; a mode of frequency ω then steps as v' = (v − hω²x)/(1 + βω²h), x' = x + hv',
+which is stable when ω²(h² − 2βh) < 4. Below h = 2β (7.4 ms for the dynamic defaults, 4 ms for
+the quasi-static ones) that holds at every frequency; above it only up to ω = 2/√(h² − 2βh),
+and the armature's cap ω is what keeps the fastest modes there. :func:`stability_margin`
+gives ω²(h² − 2βh)/4 (< 1: stable) and the generator refuses a model at ≥ 1. Gravity's and
+the shafts' geometric stiffness are outside this argument, so keep h below 2β: over 300 random
+control steps the dynamic model stays finite at 4, 5 and 6.67 ms (margin < 0) and diverges at
+10 ms even with ω = 300 rad/s (margin 0.58). Accuracy against a 0.5 ms step (same ω), tip over 300 random control steps
+(``HybridArmReach-v0``, sway std 21 mm): median / p95 difference 1.07 / 2.05 mm at 4 ms, 1.35 /
+2.61 mm at 5 ms, 1.72 / 3.38 mm at 6.67 ms.
 
 Elements (every one named): bodies ``carriage``, ``link{i}``, ``disk{j}``, ``wrist_pitch``,
 ``wrist_roll``, ``jaw_left``, ``jaw_right``, ``target`` (a mocap marker), ``tissue`` (scene);
@@ -96,6 +111,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
@@ -104,8 +120,8 @@ import numpy as np
 from cj_envs.models.hybrid_arm import HybridArmParams, wrist_kinematics
 from cj_envs.models.hybrid_arm_cosserat import torsional_stiffness
 
-__all__ = ["carrier_mass", "TORSION_MODES", "ArmChainConstants", "PortScene", "arm_chain_constants", "hybrid_arm_mjcf",
-           "shaft_name", "motor_name"]
+__all__ = ["DYNAMIC_TIMESTEP", "stability_margin", "carrier_mass", "carriers_weightless", "TORSION_MODES",
+           "ArmChainConstants", "PortScene", "arm_chain_constants", "hybrid_arm_mjcf", "shaft_name", "motor_name"]
 
 #: ``torsion=`` choices: the Cosserat rod's finite GJ, or the PCC model's torsion-free arcs
 TORSION_MODES = ("elastic", "rigid")
@@ -130,6 +146,25 @@ _CONTACT = 'solref="0.002 1" solimp="0.99 0.9999 0.0005"'
 _FRICTION_OPTIONS = 'cone="elliptic" noslip_iterations="10"'
 _EPS_KG = 1e-8  # kg, weightless (gravcomp): carriers of the links, jaws, carriage and disks
 _SCENE_EPS_KG = 1e-5  # kg, the same with a scene (contact needs the mass; it slows the settle ~5x)
+
+
+#: s, the dynamic model's default step: 3 per 20 ms control step (stable below 2β = 7.4 ms)
+DYNAMIC_TIMESTEP = 0.02 / 3
+
+
+def stability_margin(timestep: float, omega: float, damping_ratio: float, damping_omega: float) -> float:
+    """ω²(h² − 2βh)/4 with β = 2ζ/ω_d: below 1 every mode up to ``omega`` (rad/s) is stable
+    with explicit springs and implicit stiffness-proportional damping at step h =
+    ``timestep`` (s); ζ = ``damping_ratio`` at ``damping_omega`` (rad/s). See the module docstring."""
+    beta = 2.0 * damping_ratio / damping_omega
+    return omega**2 * (timestep**2 - 2.0 * beta * timestep) / 4.0
+
+
+def carriers_weightless(quasi_static: bool, scene: PortScene | None) -> bool:
+    """Whether gravcomp cancels the carriers' weight: in the quasi-static model (whose rescaled
+    masses make 1e-8 kg matter) and with a scene (1e-5 kg carriers); not in the dynamic model
+    without one, where their weight is ~1e-5 of the arm's."""
+    return quasi_static or scene is not None
 
 
 def carrier_mass(scene: PortScene | None) -> float:
@@ -290,12 +325,12 @@ def hybrid_arm_mjcf(
     ``"rigid"``; ``gravity`` along −y; ``quasi_static`` the rescaled dynamics for settling
     (``mass_scale``, ``omega`` default 1500 rad/s, ``damping_ratio`` 1.5, ``timestep`` 1 ms) or,
     False, real-time dynamics (``omega`` 400 rad/s, ``damping_ratio`` 0.05 at ``sway_omega``,
-    ``timestep`` 4 ms);
+    ``timestep`` 20/3 ms; :func:`stability_margin` must be < 1);
     ``wrist_kp`` N·m/rad and ``insertion_kp`` N/m the position drives' stiffnesses;
     ``max_tension`` N the shaft motors' control range; ``scene`` a :class:`PortScene`.
     """
     c = arm_chain_constants(params, links_per_unit, torsion)
-    timestep = (1e-3 if quasi_static else 4e-3) if timestep is None else timestep
+    timestep = (1e-3 if quasi_static else DYNAMIC_TIMESTEP) if timestep is None else timestep
     omega = (1500.0 if quasi_static else 400.0) if omega is None else omega
     damping_ratio = (1.5 if quasi_static else 0.05) if damping_ratio is None else damping_ratio
     scale = mass_scale if quasi_static else 1.0
@@ -311,6 +346,11 @@ def hybrid_arm_mjcf(
     eps_kg = carrier_mass(scene)
 
     damping_omega = omega if quasi_static else sway_omega
+    margin = stability_margin(timestep, omega, damping_ratio, damping_omega)
+    if margin >= 1.0:
+        raise ValueError(f"timestep = {timestep:g} s is unstable with omega = {omega:g} rad/s and damping_ratio = "
+                         f"{damping_ratio:g} at {damping_omega:g} rad/s: omega^2 (h^2 - 2 beta h) / 4 = {margin:.3g} "
+                         f">= 1 (beta = 2 damping_ratio / {damping_omega:g}); take a smaller timestep or omega")
 
     def dof(stiff: float, spring: bool = True) -> str:
         s = f'stiffness="{stiff:.9g}" ' if spring else ""
@@ -425,6 +465,10 @@ def hybrid_arm_mjcf(
         _camera("top", centre + np.array([0.0, 2.4 * L, 0.05 * L]), centre, 45, (1.0, 0.0, 0.0)),
         _camera("front", centre + np.array([1.5 * L, 1.0 * L, 2.0 * L]), centre, 45, (0.0, 1.0, 0.0)),
     ]
+    if not carriers_weightless(quasi_static, scene):
+        # real masses and no scene: the carriers' weight (28 bodies × 1e-8 kg, ~1e-5 of the arm's)
+        # is left on; gravcomp's per-body Jacobians cost ~9 µs of a ~100 µs step
+        lines = [re.sub(r' gravcomp="[^"]*"', "", line) for line in lines]
     scene_lines = _scene(scene) if scene is not None else []
     g = float(params.gravity_accel) / scale if gravity else 0.0  # the weights m·g stay the paper's
     label = model_name or f"hybrid_arm_{n}disks_{k}links_per_unit_{torsion}"
