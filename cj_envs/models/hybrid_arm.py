@@ -114,30 +114,35 @@ kernel takes 25-45 s once (on these shared cores), then loads from numba's cache
 
 Cost (``python scripts/bench_hybrid_arm.py scaling``: warm-started steps of an env-like walk, two
 equal segments, no gravity, tensions scaled by 10 / disks so that every arm bends about as far;
-medians of 3 × 1 s; "1 problem" through :func:`solve_statics_batch`; the numba batch on 2
-threads; one shared 2-core machine under heavy load (Pendulum-v1 stepped at a quarter of its
-quiet rate), so read the ratios):
+medians of 3 × 1 s; "1 problem" through :func:`solve_statics_batch`; numba on one thread; one
+shared 2-core machine under heavy load (Pendulum-v1 stepped at a third of its quiet rate), so
+read the ratios):
 
 ======  ==========  ===================  ==================  ==========  ==================  ==================
 disks   numpy: 1    numpy: batch of      numpy: per problem  numba: 1    numba: batch of     numba: per problem
         (ms)        1024 (ms)            in batch (µs)       (ms)        1024 (ms)           in batch (µs)
 ======  ==========  ===================  ==================  ==========  ==================  ==================
-5       1.02        34.9                 34.1                0.072       14.1                13.7
-10      1.04        60.6                 59.2                0.077       25.1                24.5
-20      0.94        93.9                 91.7                0.086       44.7                43.7
-30      1.01        215                  210                 0.105       130                 127
-40      1.13        543                  531                 0.133       328                 320
+5       1.40        34.0                 33.2                0.085       17.3                16.9
+10      0.95        76.5                 74.7                0.075       27.7                27.1
+20      0.98        177                  173                 0.081       58.4                57.0
+30      1.01        354                  346                 0.089       92.7                90.5
+40      1.08        804                  785                 0.102       160                 156
 ======  ==========  ===================  ==================  ==========  ==================  ==================
 
 One numpy problem costs about the same at any size: numpy's per-call overhead (~150 small array
-operations per residual, 4-5 residuals per solve), which the compiled kernel removes (14× at 10
-disks; the envs' single step takes :func:`solve_statics`' own lean path, ~25 µs of which ~10 µs
-kernel). Per problem in a batch the cost grows faster than n, n^1.5 here (numba: ×23 from 5 to
-40 disks, while the iterations per solve fall from 3.0 to 1.9): every iteration's step and
-rank-one Broyden update work on the dense 2n × 2n inverse-Jacobian estimate, O(n²) per
-iteration against O(n) for the residual (one chain), and a batch of those estimates (52 MB at
-40 disks for 1024 problems, 3.3 MB at 10) outgrows the caches, so the large batches wait on
-memory too. With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where
+operations per residual, 4-5 residuals per solve), which the compiled kernel removes (13× at 10
+disks; the envs' single step takes :func:`solve_statics`' own lean path, ~35 µs of CPU of which
+~9 µs in the kernel). Measured in CPU time (``time.thread_time``, which the load does not enter)
+a warm-started 10-disk solve in the kernel costs 8.5 µs: 2.2 µs fixed (the wrist, the first
+residual, the frames) and 1.55 µs per iteration (one residual ~1 µs, the 20 × 20 quasi-Newton
+algebra ~0.5 µs), ~4 iterations (3.6 in the envs, random actions; a fresh Jacobian in 3 % of
+the steps). Per problem in a batch the cost grows faster than the iterations say: they fall
+from 3.0 to 1.9 per solve from 5 to 40 disks, so per iteration numba's cost grows like n^1.3
+and numpy's like n^1.9 (×24 per problem, n^1.5, over the table): every iteration's step and
+rank-one Broyden update work on the dense 2n × 2n inverse-Jacobian estimate, O(n²) against O(n)
+for the residual (one chain), and numpy's whole-batch arrays of those estimates (52 MB at 40
+disks for 1024 problems, 3.3 MB at 10) outgrow the caches, where the kernel keeps one problem's
+in L1. With gravity, a 40-disk arm (500 mm, ~1 N of disks) sags into a coiled shape where
 warm-started steps stop converging and fall back, which costs ~25× more.
 
 Bending and torsion: ``kinematics="cosserat"``
