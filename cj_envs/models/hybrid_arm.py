@@ -138,7 +138,7 @@ residual, the frames) and 1.55 µs per iteration (one residual ~1 µs, the 20 ×
 algebra ~0.5 µs), ~4 iterations (3.6 in the envs, random actions; a fresh Jacobian in 3 % of
 the steps). Per problem in a batch the cost grows faster than the iterations say: they fall
 from 3.0 to 1.9 per solve from 5 to 40 disks, so per iteration numba's cost grows like n^1.3
-and numpy's like n^1.9 (×24 per problem, n^1.5, over the table): every iteration's step and
+and numpy's like n^1.7 (×24 per problem, n^1.5, over the table): every iteration's step and
 rank-one Broyden update work on the dense 2n × 2n inverse-Jacobian estimate, O(n²) against O(n)
 for the residual (one chain), and numpy's whole-batch arrays of those estimates (52 MB at 40
 disks for 1024 problems, 3.3 MB at 10) outgrow the caches, where the kernel keeps one problem's
