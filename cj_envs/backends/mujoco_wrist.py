@@ -462,6 +462,7 @@ class MujocoWristBackend:
                     break
         finally:
             m.tendon_frictionloss[:] = saved
+            self._sync_to_kernel()  # the rods' X, Ẋ where the chain now is
         return {"q": self.joint_position(), "X": self._X.copy(), "steps": steps, "settled": settled}
 
     # --- pictures --------------------------------------------------------------------------------
