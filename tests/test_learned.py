@@ -146,7 +146,7 @@ def test_vector_env_is_one_forward_pass_and_equals_the_single_env(env_id):
 
 
 def test_numpy_and_torch_inference_agree():
-    t = gym.make(ARM, backend="learned").unwrapped.backend
+    t = gym.make(ARM, backend="learned", backend_kwargs={"inference": "torch"}).unwrapped.backend
     n = gym.make(ARM, backend="learned", backend_kwargs={"inference": "numpy"}).unwrapped.backend
     act = Actuation(np.array([30.0, 2.0, 12.0, 2.0, 40.0, 2.0]), pitch=0.4, roll=-1.0, insertion=10.0)
     assert np.allclose(t.equilibrium(act).disk_frames, n.equilibrium(act).disk_frames, atol=1e-4)

@@ -1,10 +1,11 @@
 """Learned backends (``backend="learned"``): a trained estimator standing in for the analytic
-model, for the systems of :data:`cj_envs.learned.systems.SYSTEMS` (``pip install cj_envs[learn]``).
+model, for the hybrid arm and the notched tube (``pip install cj_envs[learn]``).
 
 Each step is one forward pass of the network of a checkpoint (default: the one shipped in the
 package data for the system; ``backend_kwargs={"checkpoint": PATH}`` for another) with the
-actuation and the current params as inputs, on the CPU with torch (``threads``, default 1;
-``inference="numpy"`` runs the same weights with numpy, cheaper at batch 1). The backends answer
+actuation and the current params as inputs, on the CPU (``threads``, default 1, for torch;
+``inference``: ``"auto"``, the default, runs numpy at small batches and torch above them,
+``"torch"`` or ``"numpy"`` one of them always; :mod:`cj_envs.learned.inference`). The backends answer
 the same named queries as the analytic ones, so the envs' spaces, observations and rewards are
 unchanged; the batched classes serve the native vector envs with one forward pass for all N.
 
@@ -112,7 +113,7 @@ class LearnedArmSolution:
 class LearnedArmBatch:
     """The arm's estimator for batches: :meth:`solve` gives B shapes in one forward pass."""
 
-    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "torch",
+    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "auto",
                  threads: int = 1) -> None:
         self.estimator = Estimator(checkpoint, system="hybrid_arm", params=params, engine=inference, threads=threads)
         self.spec = get_system("hybrid_arm")
@@ -152,7 +153,7 @@ def _rotation_log(R: np.ndarray) -> np.ndarray:
 class LearnedHybridArmBackend:
     """The hybrid arm's learned estimator as a backend (module docstring).
 
-    Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("torch" or "numpy"),
+    Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("auto", "torch" or "numpy"),
     ``threads`` (1); the analytic backend's ``gravity`` (True), ``tip_load`` (None) and
     ``kinematics`` ("pcc") are accepted at the values the estimator was trained with only, its
     solver settings (``tol``, ``max_iter``, ``engine``) are accepted and have no effect.
@@ -161,7 +162,7 @@ class LearnedHybridArmBackend:
     system = "hybrid_arm"
     name = "learned"
 
-    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "torch",
+    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "auto",
                  threads: int = 1, **analytic: Any) -> None:
         from cj_envs.models.hybrid_arm import HybridArmParams
 
@@ -322,7 +323,7 @@ class LearnedNotchedTubeBatch:
     system = "notched_tube"
     name = "learned"
 
-    def __init__(self, params: Any, n: int, *, checkpoint: str | os.PathLike | None = None, inference: str = "torch",
+    def __init__(self, params: Any, n: int, *, checkpoint: str | os.PathLike | None = None, inference: str = "auto",
                  threads: int = 1, **analytic: Any) -> None:
         _no_analytic_kwargs(self.system, analytic, {"tip_force": None})
         if isinstance(n, bool) or int(n) != n or n < 1:
@@ -396,7 +397,7 @@ class LearnedNotchedTubeBatch:
 class LearnedNotchedTubeBackend:
     """The tube's learned estimator as a backend: :class:`LearnedNotchedTubeBatch` with one tube.
 
-    Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("torch" or "numpy"),
+    Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("auto", "torch" or "numpy"),
     ``threads`` (1); the analytic ``tip_force`` only at None (the estimator was trained without);
     the solver settings ``tol``, ``max_iter``, ``engine`` are accepted and have no effect.
     """
@@ -404,7 +405,7 @@ class LearnedNotchedTubeBackend:
     system = "notched_tube"
     name = "learned"
 
-    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "torch",
+    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "auto",
                  threads: int = 1, **analytic: Any) -> None:
         from cj_envs.models.notched_tube import NotchedTubeParams
 

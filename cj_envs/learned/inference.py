@@ -1,10 +1,12 @@
 """Inference of a learned estimator on the CPU: :class:`Estimator` wraps a checkpoint's network
 with its normalisation and training ranges.
 
-``engine="torch"`` (default) runs the network with torch in inference mode on ``threads`` threads
-(1 by default: the envs step in many processes); ``engine="numpy"`` runs the same weights as
-numpy matrix products (float32), which costs less per call at batch 1, where torch's per-op
-overhead dominates. Both give the same outputs to float32 rounding.
+``engine="torch"`` runs the network with torch in inference mode on ``threads`` threads (1 by
+default: the envs step in many processes); ``engine="numpy"`` runs the same weights as numpy
+matrix products (float32), which costs less per call at small batches, where torch's per-op
+overhead dominates (arm, one thread: 25 µs against 56 µs at batch 1; torch is twice as fast at
+1024); ``engine="auto"`` (default) takes numpy up to :data:`AUTO_NUMPY_ROWS` rows, torch above.
+All give the same outputs to float32 rounding.
 """
 
 from __future__ import annotations
@@ -19,15 +21,17 @@ from cj_envs.learned.systems import get_system
 
 __all__ = ["Estimator", "ENGINES", "range_violations"]
 
-ENGINES = ("torch", "numpy")
-
-
-def _silu(x: np.ndarray) -> np.ndarray:
-    return x / (1.0 + np.exp(-x))
+ENGINES = ("auto", "torch", "numpy")
+#: ``engine="auto"`` runs numpy for batches of at most this many rows, torch for larger ones
+AUTO_NUMPY_ROWS = 64
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
+    return 0.5 + 0.5 * np.tanh(0.5 * x)  # no overflow for large |x|
+
+
+def _silu(x: np.ndarray) -> np.ndarray:
+    return x * _sigmoid(x)
 
 
 def range_violations(values: np.ndarray, ranges: np.ndarray, names: Any,
@@ -48,7 +52,7 @@ class Estimator:
     one shipped for ``system``; ``params`` (optional) is checked against its structure."""
 
     def __init__(self, checkpoint: str | os.PathLike | None = None, *, system: str | None = None,
-                 params: Any = None, engine: str = "torch", threads: int = 1) -> None:
+                 params: Any = None, engine: str = "auto", threads: int = 1) -> None:
         if engine not in ENGINES:
             raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
@@ -72,7 +76,7 @@ class Estimator:
         n_in, n_out = len(ckpt["feature_names"]), len(ckpt["output_names"])
         self.n_out = n_out
         self.hidden = int(ckpt["arch"].get("hidden", 0))
-        if engine == "torch":
+        if engine != "numpy":
             import torch
 
             if torch.get_num_threads() != threads:
@@ -82,7 +86,7 @@ class Estimator:
             net.eval()
             self._net = net
             self._torch = torch
-        else:
+        if engine != "torch":
             self._w = {k: v.detach().cpu().numpy().astype(f32) for k, v in ckpt["state_dict"].items()}
             self._layers = self._mlp_layers("net." if self.kind == "mlp" else "head.net.")
 
@@ -110,6 +114,9 @@ class Estimator:
         h_new = (1.0 - z) * n + z * h
         return self._np_mlp(np.concatenate([h_new, x], axis=-1)), h_new
 
+    def _torch_for(self, rows: int) -> bool:
+        return self.engine == "torch" or (self.engine == "auto" and rows > AUTO_NUMPY_ROWS)
+
     # --- API -----------------------------------------------------------------------------
     def normalize(self, features: np.ndarray) -> np.ndarray:
         return ((np.asarray(features, dtype=np.float32) - self.in_mean) / self.in_std).astype(np.float32)
@@ -122,7 +129,7 @@ class Estimator:
         if self.kind != "mlp":
             raise ValueError(f"the {self.system} estimator is recurrent: use step(features, state)")
         x = self.normalize(features)
-        if self.engine == "torch":
+        if self._torch_for(len(x)):
             with self._torch.inference_mode():
                 y = self._net(self._torch.from_numpy(x)).numpy()
         else:
@@ -140,7 +147,7 @@ class Estimator:
             raise ValueError(f"the {self.system} estimator is not recurrent: use predict(features)")
         x = self.normalize(features)
         h = np.asarray(state, dtype=np.float32)
-        if self.engine == "torch":
+        if self._torch_for(len(x)):
             torch = self._torch
             with torch.inference_mode():
                 y, h_new = self._net(torch.from_numpy(x)[:, None], torch.from_numpy(h)[None])
@@ -153,7 +160,7 @@ class Estimator:
         if self.kind != "gru":
             raise ValueError(f"the {self.system} estimator is not recurrent: use predict(features)")
         x = self.normalize(features)
-        if self.engine == "torch":
+        if self._torch_for(len(x)):
             with self._torch.inference_mode():
                 y, _ = self._net(self._torch.from_numpy(x))
             return self._denormalize(y.numpy())
