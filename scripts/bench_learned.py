@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ns", type=int, nargs="+", default=[1, 1024])
     ap.add_argument("--seconds", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--inference", default="torch", choices=["torch", "numpy"])
+    ap.add_argument("--inference", default="auto", choices=["auto", "torch", "numpy"])
     ap.add_argument("--no-speed", action="store_true")
     ap.add_argument("--perception", action="store_true", help="also train and score the arm's shape perception")
     ap.add_argument("--perception-epochs", type=int, default=60)
