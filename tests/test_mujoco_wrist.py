@@ -296,11 +296,12 @@ def test_human_viewer_follows_the_backend(monkeypatch):
     monkeypatch.setattr(mujoco.viewer, "launch_passive", lambda m, d, **kw: Handle(m, d))
     env = gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="human",
                    randomization="moderate")
-    monkeypatch.setenv("MUJOCO_GL", "egl")  # the env's own offscreen frame (the scene's targets) still renders
+    posed = []
+    monkeypatch.setattr(env.unwrapped, "_render_frame", lambda: posed.append(1))  # the offscreen frame: tested above
     env.reset(seed=0)
     assert env.render() is None and env.render() is None
     be = env.unwrapped.backend
-    assert len(opened) == 1 and opened[0].model is be.model and opened[0].syncs == 2
+    assert len(opened) == 1 and opened[0].model is be.model and opened[0].syncs == 2 and len(posed) == 2
     env.reset(seed=1)  # a new draw of the params rebuilds the model
     env.render()
     assert len(opened) == 2 and opened[1].model is be.model and not opened[0].running
