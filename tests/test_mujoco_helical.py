@@ -416,3 +416,23 @@ def test_cable_forces_without_tendons_are_the_tendon_motors_forces(system):
         np.testing.assert_allclose(sim.data.qfrc_applied, d0.qfrc_actuator, atol=1e-12 * scale)
     with pytest.raises(TypeError, match="tendons"):
         make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=1)
+
+
+def test_settle_default_converges_faster_to_the_same_rest():
+    """The backend's settle default (ω·dt = 15, ζ = 8.5) takes fewer MuJoCo steps than the
+    generator's (1.5, 1.5) to the same rest state (within the settle tolerance)."""
+    from cj_envs.backends.mujoco_helical import SETTLE_DAMPING_RATIO, SETTLE_OMEGA_DT
+
+    p = hj.HelicalJointParams()
+    fast = make_backend("helical", "mujoco", p, n_links=N_LINKS)
+    slow = make_backend("helical", "mujoco", p, n_links=N_LINKS, timestep=1e-3, damping_ratio=1.5)
+    assert fast.batch.sim.model.opt.timestep == pytest.approx(SETTLE_OMEGA_DT / 1500.0)
+    assert fast.batch.sim.damping_ratio == SETTLE_DAMPING_RATIO
+    steps = np.zeros(2)
+    for forces in np.random.default_rng(4).uniform(-30.0, 30.0, (5, 2)):
+        for k, be in enumerate((fast, slow)):
+            be.reset(forces=forces)
+            assert be.settle_info()["settled"]
+            steps[k] += be.settle_info()["settle_steps"]
+        np.testing.assert_allclose(fast.tip_position(), slow.tip_position(), atol=3e-3)
+    assert steps[0] < 0.75 * steps[1]

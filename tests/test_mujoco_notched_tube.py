@@ -333,3 +333,24 @@ def test_applied_wire_forces_are_the_tendon_motors_forces():
     with pytest.raises(ValueError, match="tensions"):
         bare.gap_forces(np.zeros(3))
     assert "<tendon>" not in notched_tube_mjcf(p, wire_tendons=False)
+
+
+def test_settle_default_converges_faster_to_the_same_rest():
+    """The quasi-static default (ω_a·dt = 15, ζ = 8.5) settles in fewer MuJoCo steps than the
+    generator's pair (3, 2) and to the same rest state; dynamic mode keeps the generator's."""
+    from cj_envs.backends.mujoco_notched_tube import SETTLE_DAMPING_RATIO, SETTLE_OMEGA_DT
+
+    p = NotchedTubeParams()
+    fast = make_backend("notched_tube", "mujoco", p)
+    slow = make_backend("notched_tube", "mujoco", p, omega_dt=3.0, damping_ratio=2.0)
+    assert fast.sim.mjcf["omega_dt"] == SETTLE_OMEGA_DT and fast.sim.mjcf["damping_ratio"] == SETTLE_DAMPING_RATIO
+    assert "omega_dt" not in make_backend("notched_tube", "mujoco", p, dynamic=True).sim.mjcf
+    steps = np.zeros(2)
+    for pulls in np.random.default_rng(2).uniform(0.0, 14.7, (6, 4)):
+        for k, be in enumerate((fast, slow)):
+            be.reset()
+            be.step(pulls)
+            assert be.settle_info()["settled"]
+            steps[k] += be.settle_info()["settle_steps"]
+        np.testing.assert_allclose(fast.tip_position(), slow.tip_position(), atol=1e-4)
+    assert steps[0] < 0.75 * steps[1]

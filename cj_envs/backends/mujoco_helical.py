@@ -43,6 +43,18 @@ projected on MuJoCo's dof axes, the tendon motors' generalized forces to round-o
 the rest states are the same (tip within 1e-9 mm, the same settle steps). The cables' lengths
 come from the same sites. Pictures are drawn through a copy of the model with its tendons.
 
+Settle speed: every DOF of the chain is an oscillator of the same ω (the armature rules its
+inertia) with implicit damping and an explicit spring, so one MuJoCo step maps (e, w), the offset
+from rest and the step's displacement, by w' = (w − h² e)/s, e' = e + w' (h = ω·dt,
+s = 1 + 2ζh): its eigenvalues multiply to 1/s, and at h = √s − 1 they are a double one of
+modulus 1/√s = 1/(1 + h), the fastest the iteration gets for that h; it is stable while
+h < 2ζ + 2√(ζ² + 1). The generator's ω·dt = 1.5, ζ = 1.5 (modulus 0.43) took 14.7 steps to rest
+(40 random forces from straight, 20 links, measured); the backend's default
+(:data:`SETTLE_OMEGA_DT` = 15, :data:`SETTLE_DAMPING_RATIO` = 8.5: timestep = 15/ω = 10 ms,
+modulus 1/16, 2.3× inside the stability bound) takes 7.0 (the series at 10 links: 16.0 → 7.8),
+the rest states within the settle tolerance of each other (1e-3 mm at the tip). Giving
+``timestep`` or ``damping_ratio`` uses the generator's defaults for the other.
+
 What it does not model: cable friction (``cable_mu`` > 0 raises; the analytic backend has it).
 Gravity is off by default (``gravity=True`` adds the coil's weight; the analytic model has none).
 
@@ -80,12 +92,16 @@ from cj_envs.models.mjcf.helical import (
 )
 
 __all__ = ["MujocoHelicalBackend", "MujocoHelicalBatch", "MujocoHelicalSeriesBackend", "MujocoHelicalSeriesBatch",
-           "MATERIAL_FIELDS", "SERIES_FACTOR_FIELDS", "cable_forces"]
+           "MATERIAL_FIELDS", "SERIES_FACTOR_FIELDS", "cable_forces", "SETTLE_OMEGA_DT", "SETTLE_DAMPING_RATIO"]
 
 _MM = 1e-3  # m per mm
 #: params fields that change only stiffnesses (set as model fields, no rebuild); any other rebuilds
 MATERIAL_FIELDS = frozenset({"E", "G", "lambda_theta", "lambda_y", "yield_strength", "stress_concentration",
                              "material"})
+#: the settle's default ω·dt and damping ratio (when neither ``timestep`` nor ``damping_ratio`` is
+#: given): the fastest-converging pair of the linear iteration (module docstring, "Settle speed")
+SETTLE_OMEGA_DT = 15.0
+SETTLE_DAMPING_RATIO = 8.5
 #: the series' own fields that change only stiffnesses (its joints' MATERIAL_FIELDS too)
 SERIES_FACTOR_FIELDS = frozenset({"modulus_factor", "lambda_theta_factor", "lambda_y_factor"})
 
@@ -238,6 +254,9 @@ class _MujocoDrive:
         if tendons is None:  # without numba the numpy cable forces cost more than MuJoCo's tendons
             tendons = resolve_engine("auto") == "numpy"
         self._kernels = None if tendons else _cable_kernels()
+        if "timestep" not in mjcf and "damping_ratio" not in mjcf:
+            mjcf = {**mjcf, "timestep": SETTLE_OMEGA_DT / float(mjcf.get("omega", 1500.0)),
+                    "damping_ratio": SETTLE_DAMPING_RATIO}
         self.sim = self._sim_class(params, mjcf, tendons)
         self.settle_steps = 0
         self.settled = True

@@ -28,6 +28,16 @@ friction memory) and :meth:`converged` is False (the env's ``info["solver_failed
 unloaded tube and apply ``pull_history`` in order; :meth:`tip_from_rest` settles a copy of the
 state from rest and restores it.
 
+Settle speed: every hinge is an oscillator of the same ω_a (the armature rules its inertia) with
+implicit damping and an explicit spring, so one MuJoCo step maps (e, w), the offset from rest and
+the step's displacement, by w' = (w − h² e)/s, e' = e + w' (h = ω_a·dt, s = 1 + 2ζh): the
+eigenvalues multiply to 1/s and at h = √s − 1 are a double one of modulus 1/(1 + h), the
+fastest for that h; stable while h < 2ζ + 2√(ζ² + 1). The generator's ω_a·dt = 3, ζ = 2 took 14.1
+MuJoCo steps per equilibrium (40 random pulls from rest, 2 links per beam, measured); the
+quasi-static default (:data:`SETTLE_OMEGA_DT` = 15, :data:`SETTLE_DAMPING_RATIO` = 8.5, 2.3×
+inside the bound) takes 8.8, the rest states within 6e-6 mm of each other (the friction rule and
+the coupling through the wires keep it from the linear 1/16 per step).
+
 ``dynamic=True`` (``backend_kwargs``): a step advances ``control_dt`` (default 0.05 s) of
 simulated time instead of settling, so the tip lags and approaches the commanded shape over a
 few steps. The dynamics are the rescaled ones of the MJCF (every hinge an oscillator of
@@ -61,9 +71,14 @@ from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.models.mjcf.notched_tube import notched_tube_mjcf, tube_constants, wire_names
 from cj_envs.models.notched_tube import NotchedTubeParams
 
-__all__ = ["MujocoNotchedTubeBackend", "NO_REBUILD_FIELDS"]
+__all__ = ["MujocoNotchedTubeBackend", "NO_REBUILD_FIELDS", "SETTLE_OMEGA_DT", "SETTLE_DAMPING_RATIO"]
 
 _MM = 1e-3  # m per mm
+#: the quasi-static settle's default ω_a·dt and damping ratio (when none of ``omega_dt``,
+#: ``timestep``, ``damping_ratio`` is given; ``dynamic=True`` keeps the generator's 3 and 2, its
+#: time scale): module docstring, "Settle speed"
+SETTLE_OMEGA_DT = 15.0
+SETTLE_DAMPING_RATIO = 8.5
 #: params fields that change without a rebuild: the modulus (model fields) and μ (the friction rule's)
 NO_REBUILD_FIELDS = frozenset({"E", "mu"})
 
@@ -215,6 +230,8 @@ class MujocoNotchedTubeBackend:
         self._params = params
         if tendons is None:  # the numpy mirror of the tendon forces costs more than MuJoCo's tendons
             tendons = self.engine == "numpy"
+        if not dynamic and not {"omega_dt", "timestep", "damping_ratio"} & set(mjcf):
+            mjcf = {**mjcf, "omega_dt": SETTLE_OMEGA_DT, "damping_ratio": SETTLE_DAMPING_RATIO}
         self.sim = _TubeSim(params, {**mjcf, "wire_tendons": tendons})
         #: (sim, its copy with tendons) for the pictures of a model without tendons
         self._render_sim: tuple[_TubeSim, _TubeSim] | None = None
