@@ -279,6 +279,7 @@ def test_numba_engine_without_numba_names_the_extra(monkeypatch):
     assert env.unwrapped.backend.engine == "numpy"
 
 
+@pytest.mark.slow  # the threaded kernel compiles in ~30 s of CPU on a cold numba cache
 @needs_numba
 def test_threads_give_the_bits_of_one_thread():
     """A batch solved on numba's threads (chunks of elements, stacked randomized params, warm
