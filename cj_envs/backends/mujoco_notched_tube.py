@@ -17,6 +17,13 @@ from rest this is eq. (8)'s deforming branch; releasing, the rings first hold th
 tip stays), then the wire slides back on the returning branch: the hysteresis loop. MuJoCo's own
 tendon ``frictionloss`` cannot do this (one force over the whole tendon, no memory at rest).
 
+Wires without tendons (``tendons=False``, the default on the numba engine): the 46 gap tendons
+cost half of a MuJoCo step (46 vs 20 µs per ``mj_step`` at 2 links per beam, measured), so the
+model is compiled without them (``wire_tendons=False``) and the rule's gap tensions are applied
+as the hinge torques they exert (:meth:`MujocoNotchedTubeBackend.gap_forces`, in the same numba
+call as the rule): MuJoCo's tendon motors' generalized forces to 1e-16 N·m and the same rest
+states to 3e-11 mm (tested). Pictures are drawn through a copy of the model with the tendons.
+
 Quasi-static: every ``step`` runs MuJoCo to rest. The settle loop stops when every hinge's
 unbalanced torque (the smooth force without the damping term) is below what its own spring
 exerts at ``settle_tol`` rad (default 1e-7; a rest state settled again moves the tip by < 1e-3
