@@ -240,3 +240,21 @@ def test_engine_selection_and_errors():
     # the Cosserat solve ignores the engine (numpy either way)
     cos = AnalyticHybridArmBackend(ha.HybridArmParams(), kinematics="cosserat", engine="numpy")
     assert cos.converged()
+
+
+def test_without_numba_auto_is_numpy_and_numba_names_the_extra(monkeypatch):
+    """Where numba is missing, ``"auto"`` solves on numpy and ``"numba"`` is an ImportError
+    saying which extra to install (numba hidden here by ``sys.modules``)."""
+    import sys
+
+    from cj_envs.models import _engines
+
+    real = _engines.importlib.util.find_spec
+    monkeypatch.setattr(_engines.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "numba" else real(name, *a))
+    monkeypatch.setitem(sys.modules, "numba", None)
+    monkeypatch.delitem(sys.modules, "cj_envs.models._hybrid_arm_kernels", raising=False)
+    be = AnalyticHybridArmBackend(ha.HybridArmParams())
+    assert be.engine == "numpy" and be.converged()
+    with pytest.raises(ImportError, match=r"cj_envs\[fast\]"):
+        ha.solve_statics(np.full(6, 3.0), engine="numba")
