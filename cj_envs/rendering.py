@@ -1,4 +1,5 @@
-"""Offscreen matplotlib drawing for ``render_mode="rgb_array"`` (no pyplot, no global state).
+"""Offscreen matplotlib drawing for ``render_mode="rgb_array"`` (no pyplot, no global state), and
+the window of ``render_mode="human"`` on backends without a MuJoCo model (:class:`FrameWindow`).
 
 Each env keeps one :class:`Canvas`; the figure is made once. Two ways to draw on it:
 
@@ -25,12 +26,92 @@ axes' own ``draw`` and would not move. The canvas, its artists and its backgroun
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Canvas", "TextFields", "constant_curvature_arc", "set_line_3d"]
+__all__ = ["Canvas", "TextFields", "FrameWindow", "window_problem", "constant_curvature_arc", "set_line_3d"]
+
+# matplotlib backends that draw to files or memory, never to a window
+_NON_INTERACTIVE = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def window_problem(environ: Mapping[str, str] | None = None, platform: str | None = None,
+                   mpl_backend: str | None = None) -> str | None:
+    """Why :class:`FrameWindow` cannot open a window here (a sentence), or ``None`` when it can try.
+
+    It needs a display (on Linux ``DISPLAY`` or ``WAYLAND_DISPLAY``) and an interactive matplotlib
+    backend (``MPLBACKEND=Agg``, or no GUI toolkit installed, leaves matplotlib offscreen).
+    ``environ``/``platform``/``mpl_backend`` default to this process's.
+    """
+    import os
+    import sys
+
+    env = os.environ if environ is None else environ
+    plat = sys.platform if platform is None else platform
+    if plat.startswith("linux") and not env.get("DISPLAY") and not env.get("WAYLAND_DISPLAY"):
+        return "no display: neither DISPLAY (X11) nor WAYLAND_DISPLAY (Wayland) is set"
+    if mpl_backend is None:
+        import matplotlib
+
+        mpl_backend = matplotlib.get_backend()
+    if mpl_backend.lower() in _NON_INTERACTIVE or mpl_backend.startswith("module://matplotlib_inline"):
+        return (f"matplotlib's backend {mpl_backend!r} draws offscreen (set MPLBACKEND to an interactive one, "
+                "e.g. TkAgg or QtAgg, with its toolkit installed)")
+    return None
+
+
+class FrameWindow:
+    """``render_mode="human"`` for backends without a MuJoCo model: the env's ``rgb_array`` frame in
+    a matplotlib window, redrawn at each ``show(frame)`` and paced at ``fps`` (``plt.pause``).
+
+    Raises :class:`cj_envs.backends._mujoco_viewer.NoDisplayError` naming what is missing (see
+    :func:`window_problem`) before any window is opened. Closing the window ends the display; the
+    next ``show`` opens it again.
+    """
+
+    def __init__(self, title: str | Callable[[], str] = "cj_envs", fps: float = 25.0) -> None:
+        from cj_envs.backends._mujoco_viewer import NoDisplayError
+
+        problem = window_problem()
+        if problem is not None:
+            raise NoDisplayError(
+                f"render_mode='human' shows the env's frames in a matplotlib window, which needs one: {problem}. "
+                "Use render_mode='rgb_array' for pictures without a display."
+            )
+        self._title = title
+        self.fps = float(fps) if fps and fps > 0 else 25.0
+        self._figure: Any = None
+        self._image: Any = None
+
+    @property
+    def title(self) -> str:
+        """The window's title (``title`` given as a callable is asked when the window opens: an env's
+        ``spec`` is set only after it is made)."""
+        return str(self._title() if callable(self._title) else self._title)
+
+    def show(self, frame: np.ndarray) -> None:
+        """Show ``frame`` (H × W × 3 uint8), opening the window on first use or after it closed."""
+        import matplotlib.pyplot as plt
+
+        if self._figure is None or not plt.fignum_exists(self._figure.number):
+            self._figure = plt.figure(self.title, figsize=(frame.shape[1] / 100, frame.shape[0] / 100), dpi=100)
+            ax = self._figure.add_axes((0.0, 0.0, 1.0, 1.0))
+            ax.set_axis_off()
+            self._image = ax.imshow(frame)
+            plt.show(block=False)
+        else:
+            self._image.set_data(frame)
+        plt.pause(1.0 / self.fps)  # draws the window and runs its event loop for one frame's time
+
+    def close(self) -> None:
+        if self._figure is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)
+        self._figure = None
+        self._image = None
 
 
 class Canvas:

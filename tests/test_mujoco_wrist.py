@@ -237,8 +237,8 @@ def test_simulator_constants_are_read_loudly():
 
 
 def test_human_mode_names_the_missing_display(monkeypatch):
-    """render_mode='human' is MuJoCo's viewer: offered by the envs, refused when the env is made
-    without a display (naming it) or on an analytic backend; rgb_array is unchanged."""
+    """render_mode='human' (MuJoCo's viewer, or a matplotlib window on an analytic backend): offered
+    by the envs, refused when the env is made without a display (naming it); rgb_array is unchanged."""
     from cj_envs.backends._mujoco_viewer import NoDisplayError, display_problem
 
     env_cls = type(gym.make("cj_envs/WristSuture-v0").unwrapped)
@@ -257,7 +257,9 @@ def test_human_mode_names_the_missing_display(monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "egl")
     with pytest.raises(NoDisplayError, match=r"MUJOCO_GL='egl' selects an offscreen GL"):
         gym.make("cj_envs/WristSuture-v0", backend="mujoco", render_mode="human")
-    with pytest.raises(ValueError, match=r"needs backend='mujoco' \(backend 'analytic'"):
+    monkeypatch.setenv("DISPLAY", ":99")  # the analytic backend's window: matplotlib is offscreen (Agg) here
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    with pytest.raises(NoDisplayError, match=r"(?i)matplotlib window.*backend 'agg' draws offscreen"):
         gym.make("cj_envs/WristSuture-v0", render_mode="human")
     assert display_problem({"DISPLAY": ":0"}, "linux") is None
     assert display_problem({"WAYLAND_DISPLAY": "wayland-0", "MUJOCO_GL": "glfw"}, "linux") is None

@@ -186,3 +186,46 @@ def test_text_fields_draw_their_values_only():
         TextFields(canvas, "u", "error {e:.2f} mm")
     with pytest.raises(ValueError, match="exists"):
         TextFields(canvas, "t", "x {e:3d}")
+
+
+def test_window_problem_names_what_is_missing():
+    from cj_envs.rendering import window_problem
+
+    assert "DISPLAY" in window_problem({}, "linux", "TkAgg")
+    assert "draws offscreen" in window_problem({"DISPLAY": ":0"}, "linux", "agg")
+    assert "draws offscreen" in window_problem({"DISPLAY": ":0"}, "linux", "module://matplotlib_inline.backend_inline")
+    assert window_problem({"DISPLAY": ":0"}, "linux", "TkAgg") is None
+    assert window_problem({}, "darwin", "macosx") is None
+
+
+def test_human_mode_on_an_analytic_backend_shows_the_frames_in_a_window(monkeypatch):
+    """With a window possible (faked: a display and a stand-in for the GUI's pause), render() shows
+    each rgb_array frame, returns None, paces at render_fps and reopens a closed window."""
+    import matplotlib.pyplot as plt
+
+    import cj_envs.rendering as rendering
+
+    monkeypatch.setattr(rendering, "window_problem", lambda *a, **k: None)
+    pauses = []
+    monkeypatch.setattr(plt, "pause", lambda t: pauses.append(t))
+    monkeypatch.setattr(plt, "show", lambda *a, **k: None)
+    env = gym.make("cj_envs/HelicalReach-v0", render_mode="human")
+    assert "human" in env.unwrapped.metadata["render_modes"]
+    frames = gym.make("cj_envs/HelicalReach-v0", render_mode="rgb_array")
+    env.reset(seed=3)
+    frames.reset(seed=3)
+    for _ in range(2):
+        a = env.action_space.sample()
+        env.step(a)
+        frames.step(a)
+        assert env.render() is None
+    window = env.unwrapped._viewer
+    assert isinstance(window, rendering.FrameWindow) and window.title == "cj_envs/HelicalReach-v0"
+    np.testing.assert_array_equal(np.asarray(window._image.get_array()), frames.render())
+    assert pauses == [pytest.approx(1.0 / env.unwrapped.metadata["render_fps"])] * 2
+    plt.close(window._figure)  # the user closed the window: the next render opens another
+    first = window._figure
+    env.render()
+    assert window._figure is not first and plt.fignum_exists(window._figure.number)
+    env.close()
+    assert window._figure is None

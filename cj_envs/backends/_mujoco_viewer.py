@@ -13,6 +13,10 @@ only). Without one, :func:`require_display` raises :class:`NoDisplayError` namin
 missing when the env is made, and ``render_mode="rgb_array"`` is the way to get pictures
 (``MUJOCO_GL=egl`` works offscreen without a GPU). On macOS ``launch_passive`` needs the
 program to be run by ``mjpython`` (MuJoCo's rule), which MuJoCo itself reports.
+
+Backends without a MuJoCo model (the analytic ones) show the env's ``rgb_array`` frames in a
+matplotlib window instead (:class:`cj_envs.rendering.FrameWindow`); :func:`human_view` picks
+one of the two for a backend.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ import os
 import sys
 from typing import Any
 
-__all__ = ["NoDisplayError", "display_problem", "require_display", "human_available", "HumanViewer"]
+__all__ = ["NoDisplayError", "display_problem", "require_display", "human_available", "human_view", "HumanViewer"]
 
 
 class NoDisplayError(RuntimeError):
@@ -57,8 +61,26 @@ def _has_mujoco_model(backend: Any) -> bool:
 
 
 def human_available(backend: Any) -> bool:
-    """Whether ``render_mode="human"`` can show ``backend`` here: a mujoco backend and a display."""
-    return _has_mujoco_model(backend) and display_problem() is None
+    """Whether ``render_mode="human"`` can show ``backend`` here: MuJoCo's viewer for a mujoco
+    backend, a matplotlib window of the frames for the others (each needs a display)."""
+    if _has_mujoco_model(backend):
+        return display_problem() is None
+    from cj_envs.rendering import window_problem
+
+    return window_problem() is None
+
+
+def human_view(backend: Any, backend_name: str, *, title: Any = "cj_envs", fps: float = 25.0) -> Any:
+    """The ``render_mode="human"`` view of ``backend``: :class:`HumanViewer` on a mujoco backend,
+    else a :class:`cj_envs.rendering.FrameWindow` of the env's frames. Either raises
+    :class:`NoDisplayError` naming what is missing before a window opens. Both have
+    ``show(frame)`` (the env's ``rgb_array`` frame; MuJoCo's viewer draws the state itself) and
+    ``close()``."""
+    if _has_mujoco_model(backend):
+        return HumanViewer(backend, backend_name)
+    from cj_envs.rendering import FrameWindow
+
+    return FrameWindow(title=title, fps=fps)
 
 
 class HumanViewer:
@@ -79,9 +101,9 @@ class HumanViewer:
         self._handle: Any = None
         self._model: Any = None
 
-    def show(self) -> None:
+    def show(self, frame: Any = None) -> None:
         """Show the backend's current state (open the window on first use, or again after the
-        window was closed or the model rebuilt)."""
+        window was closed or the model rebuilt); ``frame`` (the env's offscreen frame) is not needed."""
         model, data = self._backend.model, self._backend.data
         if self._handle is not None and (self._model is not model or not self._handle.is_running()):
             self.close()

@@ -8,10 +8,10 @@ It owns what is the same in every env, so each env module holds only its task:
   drawn from ``self.np_random``, the params are replaced, the backend is given them and the draw
   is returned for ``info["randomized"]`` (see :mod:`cj_envs.randomization`);
 * the matplotlib canvas of ``render_mode="rgb_array"`` (dropped when pickled), and
-  ``render_mode="human"``: MuJoCo's interactive viewer on a mujoco backend where a display exists
+  ``render_mode="human"``: MuJoCo's interactive viewer on a mujoco backend, the ``rgb_array``
+  frames in a matplotlib window on the others, where a display exists
   (:mod:`cj_envs.backends._mujoco_viewer`; ``render()`` shows the current state and returns
-  None; a ``ValueError`` on other backends and a ``NoDisplayError`` naming the missing display
-  when the env is made);
+  None; a ``NoDisplayError`` naming what is missing when the env is made);
 * the evaluation protocol (:class:`cj_envs.evaluation.EvalProtocol`) and the per-episode
   metrics the leaderboard stores (:meth:`episode_metrics`).
 
@@ -45,9 +45,9 @@ class CJEnv(gym.Env):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Every env class that draws ``"rgb_array"`` frames also lists ``"human"`` (so that
-        ``gym.make(..., render_mode="human")`` reaches it): MuJoCo's viewer on a mujoco backend with a
-        display. An instance that cannot show it drops it from its own ``metadata`` and refuses it,
-        naming why, when asked for it."""
+        ``gym.make(..., render_mode="human")`` reaches it): MuJoCo's viewer on a mujoco backend, a
+        matplotlib window of the frames on the others, where a display exists. An instance that
+        cannot show it drops it from its own ``metadata`` and refuses it, naming why, when asked."""
         super().__init_subclass__(**kwargs)
         modes = list(cls.metadata.get("render_modes", []))
         if "rgb_array" in modes and "human" not in modes:
@@ -97,14 +97,14 @@ class CJEnv(gym.Env):
             self.randomizer.check_with(check, f"backend {backend!r}")
         self._canvas: Canvas | None = None
         self._viewer: Any = None
-        from cj_envs.backends._mujoco_viewer import HumanViewer, human_available  # imports no mujoco
+        from cj_envs.backends._mujoco_viewer import human_available  # imports no mujoco
 
         if "human" in self.metadata["render_modes"] and not human_available(self.backend):
             # this instance lists only what it can show (Gymnasium's checker renders every listed mode)
             self.metadata = {**self.metadata,
                              "render_modes": [m for m in self.metadata["render_modes"] if m != "human"]}
-        if render_mode == "human":  # MuJoCo's viewer: a clear error without a mujoco backend or a display
-            self._viewer = HumanViewer(self.backend, backend)
+        if render_mode == "human":  # a clear error, naming what is missing, when no window can open
+            self._viewer = self._human_view()
 
     # --- episode start ------------------------------------------------------------------
     def _begin_episode(self) -> dict[str, Any]:
@@ -140,13 +140,19 @@ class CJEnv(gym.Env):
             return None
         if self.render_mode == "human":  # the scene posed as for a frame (targets), then shown
             if self._viewer is None:  # unpickled: the window is opened again
-                from cj_envs.backends._mujoco_viewer import HumanViewer
-
-                self._viewer = HumanViewer(self.backend, self.backend_name)
-            self._render_frame()
-            self._viewer.show()
+                self._viewer = self._human_view()
+            self._viewer.show(self._render_frame())
             return None
         return self._render_frame()
+
+    def _human_view(self) -> Any:
+        from cj_envs.backends._mujoco_viewer import human_view
+
+        def title() -> str:  # asked when the window opens: gym.make sets the spec after __init__
+            spec = getattr(self, "spec", None)
+            return spec.id if spec is not None else type(self).__name__
+
+        return human_view(self.backend, self.backend_name, title=title, fps=self.metadata.get("render_fps", 25))
 
     def _render_frame(self) -> np.ndarray:
         raise NotImplementedError
