@@ -95,7 +95,7 @@ def speed() -> None:
     rows = {
         "Reacher-v5": lambda: gym.make("Reacher-v5"),
         "HybridArmReach-v0 mujoco (quasi-static)": lambda: gym.make("cj_envs/HybridArmReach-v0", backend="mujoco"),
-        "HybridArmReach-v0 mujoco (dynamic, 0.02 s/step of 4 ms steps)": lambda: gym.make(
+        "HybridArmReach-v0 mujoco (dynamic, 0.02 s/step)": lambda: gym.make(
             "cj_envs/HybridArmReach-v0", backend="mujoco", backend_kwargs={"dynamic": True}),
         "HybridArmReach-v0 analytic": lambda: gym.make("cj_envs/HybridArmReach-v0"),
     }

@@ -190,6 +190,9 @@ class _Sim:
             self.roll_offset = np.linalg.inv(roll_body0) @ zero["roll_frame"]
         else:
             self.load_body = int(self.disk_bodies[-1])
+        #: the bodies whose frames a state holds: the disks, then the pitch and roll bodies
+        self.frame_bodies = np.concatenate([self.disk_bodies, [self.pitch_body, self.roll_body] if self.has_wrist
+                                            else np.zeros(0, dtype=int)]).astype(int)
         self.tissue_geom = m.geom("tissue_block").id if o.get("scene") is not None else -1
         self.tissue_body = m.body("tissue").id if o.get("scene") is not None else -1
         self.contact_enabled = o.get("scene") is not None
@@ -455,20 +458,28 @@ class MujocoHybridArmBackend:
         if sim.contact_enabled and not contact:
             m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_CONTACT
         load = self._load(sim)
-        damping, inv_k, tol = m.dof_damping, sim.inv_spring, self.settle_tol
+        inv_k, tol, cap = sim.inv_spring, self.settle_tol, self.max_settle_steps
+        # the arrays are views of the model's and data's buffers (fetched once: each attribute
+        # access makes a new view); the test runs in place in one scratch row
+        damping, smooth, constraint, qvel, qpos = m.dof_damping, d.qfrc_smooth, d.qfrc_constraint, d.qvel, d.qpos
+        scratch = np.empty(m.nv)
+        step, multiply, add, absolute = mujoco.mj_step, np.multiply, np.add, np.abs
         steps, settled = 0, False
         try:
-            while steps < self.max_settle_steps:
+            while steps < cap:
                 if load is not None:
                     mujoco.mj_kinematics(m, d)
                     self._push_load(sim, load)
-                mujoco.mj_step(m, d)
+                step(m, d)
                 steps += 1
-                unbalanced = d.qfrc_smooth + d.qfrc_constraint + damping * d.qvel
-                if np.max(np.abs(unbalanced * inv_k)) < tol:
+                multiply(damping, qvel, out=scratch)
+                add(scratch, smooth, out=scratch)
+                add(scratch, constraint, out=scratch)
+                multiply(scratch, inv_k, out=scratch)
+                if absolute(scratch, out=scratch).max() < tol:
                     settled = True
                     break
-                if not np.isfinite(d.qpos[0]):
+                if not math.isfinite(qpos[0]):
                     break
             if not np.all(np.isfinite(d.qpos)):
                 settled = False
@@ -564,26 +575,32 @@ class MujocoHybridArmBackend:
     def _read(self, sim: _Sim, actuation: Actuation, report: tuple[int, bool, float]) -> HybridArmState:
         d = sim.data
         p = self._params
-        R = d.xmat[sim.disk_bodies].reshape(-1, 3, 3)
-        pos = d.xpos[sim.disk_bodies] / _MM
-        frames = np.zeros((p.n_units + 1, 4, 4))
-        frames[:, :3, :3], frames[:, :3, 3], frames[:, 3, 3] = R, pos, 1.0
+        n = p.n_units + 1
+        # the disks' frames and (with a wrist) the pitch and roll bodies' in one gather
+        bodies = sim.frame_bodies
+        F = np.zeros((len(bodies), 4, 4))
+        F[:, :3, :3] = d.xmat[bodies].reshape(-1, 3, 3)
+        F[:, :3, 3] = d.xpos[bodies] / _MM
+        F[:, 3, 3] = 1.0
+        frames = F[:n]
+        R = frames[:, :3, :3]
         rel = np.einsum("nji,njk->nik", R[:-1], R[1:])
         curvatures = _rotvec(rel)[:, :2] / p.disk_spacing
         tip = np.eye(4)
         tip[:3, :3] = d.site_xmat[sim.tip_site].reshape(3, 3)
-        tip[:3, 3] = self._tip_point(sim) / _MM
         if sim.has_wrist:
             jaws = d.site_xpos[sim.jaw_sites] / _MM
-            pitch = self._body_frame(sim, sim.pitch_body) @ sim.pitch_offset
-            roll = self._body_frame(sim, sim.roll_body) @ sim.roll_offset
+            tip[:3, 3] = 0.5 * (jaws[0] + jaws[1])
+            pitch = F[n] @ sim.pitch_offset
+            roll = F[n + 1] @ sim.roll_offset
         else:
+            tip[:3, 3] = d.site_xpos[sim.tip_site] / _MM
             jaws = np.repeat(tip[None, :3, 3], 2, axis=0)
             pitch = roll = tip.copy()
         return HybridArmState(
             curvatures=curvatures, disk_frames=frames, tip_frame=tip, jaw_points=jaws, pitch_frame=pitch,
             roll_frame=roll, converged=bool(report[1]), residual=float(report[2]), iterations=int(report[0]),
-            tensions=np.asarray(d.ctrl[sim.motors], dtype=float).copy(),
+            tensions=d.ctrl[sim.motors].astype(float),
             insertion=float(d.qpos[sim.insertion_qpos]) / _MM, wrist=actuation.wrist,
         )
 
