@@ -817,7 +817,7 @@ class WristSimulator:
         cmd = command if type(command) is np.ndarray else np.asarray(command, dtype=float)
         if cmd.shape != state.spool.shape or cmd.dtype != np.float64 or not cmd.flags.c_contiguous:
             cmd = np.array(np.broadcast_to(np.asarray(cmd, dtype=float), state.spool.shape))
-        chunks = parallel_chunks(n, self.threads)
+        chunks = 1 if self.threads == 1 else parallel_chunks(n, self.threads)
         if chunks > 1:
             self._kernels.advance_rows_parallel(consts, *rows, cmd.reshape(n, 4), n_substeps, force, self.dt, P_ATM,
                                                 _P_FLOOR, chunks)
