@@ -56,6 +56,23 @@ cj_envs/LatticeShape-v0: &lattice-ppo
 cj_envs/LatticeShapeDiscrete-v0:
   <<: *lattice-ppo
 
+# the lattice, one step per melt/bend/solidify cycle (MultiDiscrete: axis per segment, tendon
+# pull level): episodes of 4 steps, a step ~24 control periods (issue 14)
+cj_envs/LatticeShapeCycles-v0:
+  n_timesteps: !!float 2e5
+  policy: MlpPolicy
+  n_envs: 16
+  n_steps: 64
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.01
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+
 # helical joint reach: quasi-static, 50-step episodes
 cj_envs/HelicalReach-v0: &helical-ppo
   n_timesteps: !!float 2e5

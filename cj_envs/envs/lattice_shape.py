@@ -177,6 +177,9 @@ __all__ = [
     "SingleCycleFamily",
     "single_cycle_family",
     "crease_vertices",
+    "CYCLE_MODES",
+    "cycle_zones",
+    "run_cycles",
 ]
 
 GOALS = ("tip_pose", "tip_position", "vertices")
@@ -503,6 +506,93 @@ def sample_targets(
     return results
 
 
+#: the action modes with one env step per melt/bend/solidify cycle
+CYCLE_MODES = ("cycle", "cycle_box")
+#: the fewest control periods of a cycle (``cycle_steps``): ~8 s to melt from cold, 1 to pull, ~6 to solidify
+_MIN_CYCLE_STEPS = 12
+#: a cycle's cooling is left at least this many periods (its heating stops this many before the end)
+_COOL_STEPS = 10
+
+
+class _BackendRows:
+    """A single lattice backend seen as a batch of one (what :func:`run_cycles` steps): the
+    analytic backend's own batch is used directly; this is for the others (MuJoCo)."""
+
+    def __init__(self, backend: Any) -> None:
+        self.backend = backend
+
+    def step(self, heaters: np.ndarray, tendon: np.ndarray) -> None:
+        self.backend.step(np.concatenate([heaters[0], tendon[:1]]))
+
+    def temperatures(self) -> np.ndarray:
+        return np.asarray(self.backend.temperatures())[None]
+
+    def melted(self) -> np.ndarray:
+        return np.asarray(self.backend.melted())[None]
+
+    def compliant_axes(self) -> np.ndarray:
+        return np.asarray(self.backend.compliant_axes())[None]
+
+    def tendon_displacement(self) -> np.ndarray:
+        return np.array([self.backend.tendon_displacement()])
+
+
+def cycle_zones(selection: np.ndarray) -> np.ndarray:
+    """(B, 6) bools: the heater zones that melt the axes ``selection`` (B, 3) (0: segment left
+    alone, 1 / 2: one diagonal's heater, 3: both, the transverse axis)."""
+    sel = np.asarray(selection)
+    zones = np.zeros((sel.shape[0], fl.N_HEATERS), dtype=bool)
+    zones[:, 0::2] = (sel == 1) | (sel == 3)
+    zones[:, 1::2] = (sel == 2) | (sel == 3)
+    return zones
+
+
+def run_cycles(batch: Any, selection: np.ndarray, pull_mm: np.ndarray, *, steps: int, max_tendon_mm: float,
+               hold_temperature: float, max_heat_steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One melt/bend/solidify cycle of every lattice of ``batch``, ``steps`` control periods long.
+
+    Per lattice: **heat** the zones of its ``selection`` (B, 3) with the tendon held where it
+    is, until those zones are molten and the segments compliant about the chosen axes (at most
+    ``max_heat_steps`` periods; then the cycle cools without a pull); **pull** the tendon
+    ``pull_mm`` (B,) further (mm; the command stays within [0, ``max_tendon_mm``]) for one
+    period, the zones kept molten by a bang-bang heater below ``hold_temperature`` (°C);
+    **cool** with the heaters off and the tendon held at its actual displacement until no zone
+    is molten; then **hold** (heaters off) until the cycle's ``steps`` are over, so every
+    lattice of the batch runs the same number of periods (a lattice's cycle does not depend on
+    the batch it is in). A selection of all zeros holds for the whole cycle ("stop/freeze").
+
+    Returns (heater-seconds in units of ``dt`` (B,), the final tendon command mm (B,), the mean
+    heater power of each zone over the cycle (B, 6)).
+    """
+    sel = np.asarray(selection, dtype=np.int64)
+    B = sel.shape[0]
+    zones = cycle_zones(sel)
+    chosen = sel > 0
+    phase = np.where(chosen.any(axis=1), 0, 3)  # 0 heat, 1 pull, 2 cool, 3 hold
+    hold = np.array(batch.tendon_displacement(), dtype=float)
+    heat_steps = np.zeros(B, dtype=np.int64)
+    power = np.zeros((B, fl.N_HEATERS))
+    command = hold.copy()
+    for _ in range(steps):
+        temps = batch.temperatures()
+        heaters = np.zeros((B, fl.N_HEATERS))
+        heat, pull = phase == 0, phase == 1
+        heaters[heat] = zones[heat]
+        heaters[pull] = zones[pull] & (temps[pull] < hold_temperature)
+        command = np.where(pull, np.minimum(np.maximum(hold + pull_mm, 0.0), max_tendon_mm), hold)
+        batch.step(heaters, command)
+        power += heaters
+        melted, axes = batch.melted(), batch.compliant_axes()
+        heat_steps += heat
+        ready = np.all(melted | ~zones, axis=1) & np.all((axes == sel) | ~chosen, axis=1)
+        displacement = np.asarray(batch.tendon_displacement(), dtype=float)
+        hold = np.where(pull, displacement, hold)
+        solid = ~melted.any(axis=1)
+        phase = np.select([heat & ready, heat & (heat_steps >= max_heat_steps), pull, (phase == 2) & solid],
+                          [1, 2, 2, 3], phase)
+    return power.sum(axis=1), command, power / steps
+
+
 def _choice(name: str, value: Any, options: Sequence[str]) -> str:
     """Kwarg ``name``, one of the strings ``options``; else an error naming it."""
     if not isinstance(value, str):
@@ -574,6 +664,7 @@ class LatticeShapeEnv(CJEnv):
         n_cycles: int | str = "random",
         action_mode: str = "continuous",
         tendon_levels: int = 161,
+        cycle_steps: int = 24,
         max_tendon_mm: float = 8.0,
         dt: float = 1.0,
         min_bend_rad: float = 0.15,
@@ -595,8 +686,9 @@ class LatticeShapeEnv(CJEnv):
         _choice("goal", goal, GOALS)
         _choice("observe", observe, ("vertices", "tip"))
         n_cycles = _n_cycles("n_cycles", n_cycles)
-        _choice("action_mode", action_mode, ("continuous", "multidiscrete"))
+        _choice("action_mode", action_mode, ("continuous", "multidiscrete", *CYCLE_MODES))
         tendon_levels = _integer("tendon_levels", tendon_levels, low=2)
+        cycle_steps = _integer("cycle_steps", cycle_steps, low=_MIN_CYCLE_STEPS)
         # the kwargs in their units; > 0 (open) for scales and tolerances, >= 0 for the weights
         positive = {"max_tendon_mm": (max_tendon_mm, math.inf), "dt": (dt, math.inf),
                     "min_bend_rad": (min_bend_rad, math.pi),  # a crease folds flat at π
@@ -621,6 +713,12 @@ class LatticeShapeEnv(CJEnv):
                          render_mode=render_mode)
         self.goal, self.observe, self.n_cycles = goal, observe, n_cycles
         self.action_mode, self.tendon_levels = action_mode, tendon_levels
+        self.cycle_steps = cycle_steps
+        if action_mode in CYCLE_MODES and getattr(self.backend, "mode", "displacement") != "displacement":
+            raise ValueError(f"action_mode={action_mode!r} pulls the tendon by millimetres: it needs "
+                             f"backend_kwargs mode='displacement', got {self.backend.mode!r}")
+        #: a cycle's zones are kept molten below this while it pulls (°C): between solidifying and melting
+        self.hold_temperature = 0.5 * (self.nominal_params.T_solidify + self.nominal_params.T_melt)
         self.max_tendon_mm: float = checked["max_tendon_mm"]
         self.dt: float = checked["dt"]
         self.min_bend_rad: float = checked["min_bend_rad"]
@@ -636,6 +734,10 @@ class LatticeShapeEnv(CJEnv):
 
         if action_mode == "continuous":
             self.action_space = spaces.Box(-1.0, 1.0, shape=(fl.N_HEATERS + 1,), dtype=np.float32)
+        elif action_mode == "cycle":
+            self.action_space = spaces.MultiDiscrete([4, 4, 4, self.tendon_levels])
+        elif action_mode == "cycle_box":
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         else:
             self.action_space = spaces.MultiDiscrete([2] * fl.N_HEATERS + [self.tendon_levels])
         n_shape = 3 * fl.N_VERTICES if observe == "vertices" else 6
@@ -831,6 +933,42 @@ class LatticeShapeEnv(CJEnv):
         heaters, tendon = self._decode_batch(a.reshape(1, -1))
         return heaters[0], float(tendon[0])
 
+    def _decode_cycle(self, action: Any) -> tuple[np.ndarray, float]:
+        """(axis selection (3,), tendon pull mm) of one cycle action, checked (Action Space)."""
+        shape = (4,)
+        what = "3 axis choices and the tendon pull"
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be 4 numbers, shape {shape} ({what}), got {action!r}") from None
+        if a.shape != shape:
+            raise ValueError(f"action must have shape {shape} ({what}), got shape {a.shape}")
+        if self.action_mode == "cycle_box":
+            if not np.isfinite(a).all():
+                raise ValueError(f"action must be finite, got {a}")
+        else:
+            a = self._integer_actions(a)
+        selection, pull = self._decode_cycle_batch(a.reshape(1, -1))
+        return selection[0], float(pull[0])
+
+    def _decode_cycle_batch(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Axis selections (B, 3) and tendon pulls (B,) mm of checked cycle actions (B, 4)."""
+        if self.action_mode == "cycle_box":
+            a = np.minimum(np.maximum(a, -1.0), 1.0)
+            selection = np.minimum(np.floor(2.0 * (a[:, :3] + 1.0)), 3).astype(np.int64)
+            return selection, 0.5 * (a[:, 3] + 1.0) * self.max_tendon_mm
+        nvec = self.action_space.nvec
+        bad = np.any((a < 0) | (a >= nvec), axis=1)
+        if bad.any():
+            raise ValueError(f"actions {a[bad].tolist()} are not in {self.action_space}: entries must satisfy "
+                             f"0 <= a < {nvec.tolist()}")
+        return a[:, :3].astype(np.int64), a[:, 3] / (self.tendon_levels - 1) * self.max_tendon_mm
+
+    def _run_cycle(self, rows: Any, selection: np.ndarray, pull_mm: np.ndarray):
+        """:func:`run_cycles` with this env's cycle length, tendon range and hold temperature."""
+        return run_cycles(rows, selection, pull_mm, steps=self.cycle_steps, max_tendon_mm=self.max_tendon_mm,
+                          hold_temperature=self.hold_temperature, max_heat_steps=self.cycle_steps - _COOL_STEPS)
+
     def _integer_actions(self, a: np.ndarray) -> np.ndarray:
         """``a`` (any shape) as int64 when every entry is an integer (as Gymnasium's
         ``MultiDiscrete`` holds them); a non-finite or non-integer entry (160.5, not rounded) is a
@@ -972,15 +1110,23 @@ class LatticeShapeEnv(CJEnv):
         return obs, info
 
     def step(self, action: Any):
-        heaters, tendon_mm = self._decode(action)
-        self._command_mm = tendon_mm
         be = self.backend
-        command = np.empty(fl.N_HEATERS + 1)
-        command[: fl.N_HEATERS] = heaters
-        command[fl.N_HEATERS] = tendon_mm
-        be.step(command)
-        self._t += self.dt
-        self._heater_seconds += float(heaters.sum()) * self.dt
+        if self.action_mode in CYCLE_MODES:
+            selection, pull_mm = self._decode_cycle(action)
+            rows = be.batch if hasattr(be, "batch") else _BackendRows(be)
+            on_steps, command_mm, power = self._run_cycle(rows, selection[None], np.array([pull_mm]))
+            heaters, tendon_mm = power[0], float(command_mm[0])
+            self._t += self.cycle_steps * self.dt
+            self._heater_seconds += float(on_steps[0]) * self.dt
+        else:
+            heaters, tendon_mm = self._decode(action)
+            command = np.empty(fl.N_HEATERS + 1)
+            command[: fl.N_HEATERS] = heaters
+            command[fl.N_HEATERS] = tendon_mm
+            be.step(command)
+            self._t += self.dt
+            self._heater_seconds += float(heaters.sum()) * self.dt
+        self._command_mm = tendon_mm
         self._heaters = heaters
         if self.render_mode is not None:
             self._trail.append(be.tip_frame()[:3, 3].copy())
@@ -1237,7 +1383,7 @@ class LatticeShapeVectorEnv(CJVectorEnv):
         """The base's checks; for ``multidiscrete`` first the single env's (integers: the base
         would cast 160.5 to 160 unasked)."""
         t: LatticeShapeEnv = self.template
-        if t.action_mode == "multidiscrete":
+        if t.action_mode in ("multidiscrete", "cycle"):
             try:
                 raw = np.asarray(actions)
             except (TypeError, ValueError):
@@ -1248,12 +1394,18 @@ class LatticeShapeVectorEnv(CJVectorEnv):
 
     def _step_envs(self, actions: np.ndarray, active: np.ndarray):
         t: LatticeShapeEnv = self.template
-        heaters, tendon = t._decode_batch(actions)
         b = self.batch
-        b.step(heaters, tendon)
+        if t.action_mode in CYCLE_MODES:
+            selection, pull = t._decode_cycle_batch(actions)
+            on_steps, tendon, heaters = t._run_cycle(b, selection, pull)
+            self._time = self._time + t.cycle_steps * b.dt
+            self._heater_seconds = self._heater_seconds + on_steps * b.dt
+        else:
+            heaters, tendon = t._decode_batch(actions)
+            b.step(heaters, tendon)
+            self._time = self._time + b.dt
+            self._heater_seconds = self._heater_seconds + (heaters @ _ONES_HEATERS.astype(float)) * b.dt
         self._command = tendon
-        self._time = self._time + b.dt
-        self._heater_seconds = self._heater_seconds + (heaters @ _ONES_HEATERS.astype(float)) * b.dt
         if t.compiled_task:
             obs, clipped, errors, terms, reward = t._score(b, tendon, self._target_vertices, self._target_tip,
                                                            self._goal, heaters)
