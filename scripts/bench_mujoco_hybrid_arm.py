@@ -106,10 +106,10 @@ def speed() -> None:
         print(f"| {name} | {rate:.0f} | {rate / rates['Reacher-v5']:.3f} |")
 
 
-def contact(seed: int = 0, push_steps: int = 30, random_steps: int = 70) -> None:
+def contact(seed: int = 0, push_steps: int = 30, random_steps: int = 70, **env_kwargs) -> None:
     import mujoco
 
-    env = gym.make("cj_envs/HybridArmReachPort-v0")
+    env = gym.make("cj_envs/HybridArmReachPort-v0", **env_kwargs)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     be = env.unwrapped.backend

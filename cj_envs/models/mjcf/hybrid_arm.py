@@ -140,8 +140,11 @@ _G = 1e-3  # kg per g
 # post-solve (``_FRICTION_OPTIONS``): with pyramidal cones and no noslip the soft friction let
 # the pressed arm creep along the block without end (settle at its cap, force drifting), and a
 # frictional cannula never settled; with them both settle (scripts/bench_mujoco_hybrid_arm.py
-# --contact).
+# --contact). The cannula's contacts have the tissue's 2 ms time constant too: with MuJoCo's
+# default 20 ms the disks resting on its wall took the settle 290 steps (median over 240 random
+# port-env steps, p95 472), with 2 ms 168 (p95 427), no more steps unsettled (7 vs 6 of 240).
 _CONTACT = 'solref="0.002 1" solimp="0.99 0.9999 0.0005"'
+_CANNULA_TIMECONST = 0.002  # s
 #: the <option> attributes of a model with a scene: elliptic friction cones, noslip iterations
 _FRICTION_OPTIONS = 'cone="elliptic" noslip_iterations="10"'
 _EPS_KG = 1e-8  # kg, weightless (gravcomp): carriers of the links, jaws, carriage and disks
@@ -557,7 +560,7 @@ def _scene(scene: PortScene) -> list[str]:
         x, y = (r_in + wall) * math.cos(a), (r_in + wall) * math.sin(a)
         out.append(f'    <geom name="cannula{q}" type="box" pos="{_v(x, y, z0)}" euler="0 0 {a:.9g}" '
                    f'size="{_v(wall, half_w, 0.5 * scene.cannula_length * _MM)}" contype="0" conaffinity="1" '
-                   'priority="1" solref="0.02 1" '
+                   f'priority="1" solref="{_CANNULA_TIMECONST:g} 1" '
                    f'condim="3" friction="{scene.cannula_friction:g} 0.005 0.0001" rgba="0.55 0.55 0.6 0.35"/>')
     cx, cy, cz = (v * _MM for v in scene.tissue_centre)
     hx, hy, hz = (v * _MM for v in scene.tissue_half_size)
