@@ -55,12 +55,13 @@ def joint_statics_rows(forces, bending_compliance, axial_compliance, l_0, lever,
         kx, ky = bc * fx, bc * fy
         length = l_0[e if rl else 0] - y
         half = 0.5 * th + 1e-300
-        s = math.sin(half) / half
+        sin_h = math.sin(half)
+        s = sin_h / half
         m = s * math.cos(half)
         k2 = 0.5 * s * s
         g = length * k2
         tip[e, 0], tip[e, 1], tip[e, 2] = g * kx, g * ky, length * m
-        axis[e, 0], axis[e, 1], axis[e, 2] = m * kx, m * ky, math.cos(th)
+        axis[e, 0], axis[e, 1], axis[e, 2] = m * kx, m * ky, 1.0 - 2.0 * sin_h * sin_h
         # the pulled cable of each pair: copysign(y, f_k) + (D/2) dθ/dF · f_k
         lv = lever[e if rv else 0]
         pulled[e, 0] = math.copysign(y, fx) + lv * fx
@@ -110,15 +111,17 @@ def series_statics_rows(forces, p_bc, p_ac, p_l0, p_lever, p_ypn, d_bc, d_ac, d_
         kx1, ky1, len1 = pbc * bx, pbc * by, _at(p_l0, e) - y1
         kx2, ky2, len2 = dbc * fx2, dbc * fy2, _at(d_l0, e) - y2
         half1 = 0.5 * th1 + 1e-300
-        s1 = math.sin(half1) / half1
+        sh1 = math.sin(half1)
+        s1 = sh1 / half1
         m1 = s1 * math.cos(half1)
         k21 = 0.5 * s1 * s1
-        g1, ax1, ct1 = len1 * k21, len1 * m1, math.cos(th1)
+        g1, ax1, ct1 = len1 * k21, len1 * m1, 1.0 - 2.0 * sh1 * sh1
         half2 = 0.5 * th2 + 1e-300
-        s2 = math.sin(half2) / half2
+        sh2 = math.sin(half2)
+        s2 = sh2 / half2
         m2 = s2 * math.cos(half2)
         k22 = 0.5 * s2 * s2
-        g2, ax2, ct2 = len2 * k22, len2 * m2, math.cos(th2)
+        g2, ax2, ct2 = len2 * k22, len2 * m2, 1.0 - 2.0 * sh2 * sh2
         # the distal end and axis turned by the mount, above the spacer, then by the proximal arc
         p0, p1, p2 = g2 * kx2, g2 * ky2, ax2
         v0, v1, v2 = co * p0 - so * p1, so * p0 + co * p1, p2 + _at(spacer_length, e)

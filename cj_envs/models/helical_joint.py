@@ -493,10 +493,12 @@ class _Arc(NamedTuple):
         """The arc with bending vector (kx, ky), θ = |κ| (given: callers have it) and ``length``."""
         # θ/2 + 1e-300 is θ/2 for every θ > 1e-280 and makes s = 1 (sin x = x) at θ = 0, not 0/0
         half = 0.5 * theta + 1e-300
-        s = np.sin(half) / half  # sin(θ/2)/(θ/2)
+        sin_h = np.sin(half)
+        s = sin_h / half  # sin(θ/2)/(θ/2)
         m = s * np.cos(half)
         k2 = 0.5 * s * s
-        return cls(kx=kx, ky=ky, g=length * k2, axial=length * m, m=m, ct=np.cos(theta), k2=k2)
+        ct = 1.0 - 2.0 * sin_h * sin_h  # cos θ from the half angle: one transcendental less
+        return cls(kx=kx, ky=ky, g=length * k2, axial=length * m, m=m, ct=ct, k2=k2)
 
     @classmethod
     def with_friction(cls, kx: np.ndarray, ky: np.ndarray, theta: np.ndarray, l_0: np.ndarray,
@@ -525,7 +527,7 @@ class _Arc(NamedTuple):
         scale = l_0 / sinhc
         g = (scale - y) * k2 + scale * (0.5 * s * re_h + cos_b * im_h / (2.0 * half))
         axial = (scale - y) * m + scale * (cos_b * re_h - sin_b * im_h)
-        return cls(kx=kx, ky=ky, g=g, axial=axial, m=m, ct=np.cos(theta), k2=k2)
+        return cls(kx=kx, ky=ky, g=g, axial=axial, m=m, ct=1.0 - 2.0 * sin_b * sin_b, k2=k2)
 
     def position(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """End position (mm), as components."""
