@@ -34,7 +34,7 @@ import numpy as np
 
 from cj_envs.models import fm_lattice as fl
 
-__all__ = ["LatticePlanner", "fit_bends"]
+__all__ = ["LatticePlanner", "LatticeCyclePlanner", "fit_bends"]
 
 _SELECTIONS = np.array([c for c in itertools.product(range(4), repeat=3) if any(c)])
 _PULL_SIGN = np.array([0.0, 1.0, -1.0, 1.0])  # the sign of a tendon-driven bend, per axis 0..3
@@ -229,3 +229,34 @@ class LatticePlanner:
     @staticmethod
     def _zones(seg: int, axis: int) -> np.ndarray:
         return np.array({1: [2 * seg], 2: [2 * seg + 1], 3: [2 * seg, 2 * seg + 1]}[axis])
+
+
+class LatticeCyclePlanner(LatticePlanner):
+    """:class:`LatticePlanner`'s plan for the cycle action modes (``action_mode="cycle"`` or
+    ``"cycle_box"``, ``cj_envs/LatticeShapeCycles-v0``): one env step per planned cycle, proximal
+    segment first, each pulling the tendon by the planned crease's own shortening from where the
+    tendon is (open loop within a cycle: the env runs heat → pull → cool), then the stop/freeze
+    action. No bend correction is possible inside a cycle, so it is the flat planner less its
+    Newton steps."""
+
+    name = "cycle_planner"
+
+    def reset(self, env: Any, obs: Any, info: Mapping[str, Any]) -> None:
+        super().reset(env, obs, info)
+        if self.action_mode not in ("cycle", "cycle_box"):
+            raise ValueError(f"LatticeCyclePlanner drives the cycle action modes, not {self.action_mode!r}")
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        selection = np.zeros(3, dtype=np.int64)
+        pull = 0.0
+        if self.index < len(self.plan):
+            seg, ax, b = self.plan[self.index]
+            bends = np.asarray(obs, dtype=float)[self.slices["bends"]] * math.pi
+            selection[seg] = ax
+            pull = self._pull_for(seg, ax, b) - self._pull_for(seg, ax, bends[seg])
+            self.index += 1
+        pull = float(np.clip(pull, 0.0, self.max_tendon_mm))
+        if self.action_mode == "cycle":
+            return np.concatenate([selection, [int(round(pull / self.max_tendon_mm * (self.tendon_levels - 1)))]])
+        # bin centres of the Box's axis entries, and the pull as a fraction of the tendon range
+        return np.concatenate([selection / 2.0 - 0.75, [2.0 * pull / self.max_tendon_mm - 1.0]]).astype(np.float32)
