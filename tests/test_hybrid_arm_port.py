@@ -115,3 +115,26 @@ def test_cannula_has_friction_and_scene_arguments_are_checked():
     assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.noslip_iterations > 0
     with pytest.raises(ValueError, match="cannula_friction"):
         PortScene(cannula_friction=-0.1)
+
+
+def test_dynamic_port_env_stays_stable_when_pressing():
+    """dynamic=True: 3 MuJoCo steps of 20/3 ms per control step; the tissue mount oscillates at
+    the model's omega, so it is stable at that step (a 1500 rad/s mount diverged to 1e6 N)."""
+    env = gym.make(ENV_ID, dynamic=True)
+    env.reset(seed=0)
+    push = np.zeros(9, dtype=np.float32)
+    push[8] = 1.0
+    forces = []
+    for _ in range(40):
+        _, _, _, _, info = env.step(push)
+        assert not info["solver_failed"]
+        forces.append(info["tissue_force_n"])
+    assert max(forces) > 0.5 and max(forces) < 30.0
+
+
+def test_cli_list_marks_the_port_env_mujoco_only(capsys):
+    from cj_envs.cli import main
+
+    assert main(["list"]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith(ENV_ID))
+    assert "MuJoCo only" in line

@@ -472,7 +472,7 @@ def hybrid_arm_mjcf(
         # real masses and no scene: the carriers' weight (28 bodies × 1e-8 kg, ~1e-5 of the arm's)
         # is left on; gravcomp's per-body Jacobians cost ~9 µs of a ~100 µs step
         lines = [re.sub(r' gravcomp="[^"]*"', "", line) for line in lines]
-    scene_lines = _scene(scene) if scene is not None else []
+    scene_lines = _scene(scene, omega) if scene is not None else []
     g = float(params.gravity_accel) / scale if gravity else 0.0  # the weights m·g stay the paper's
     label = model_name or f"hybrid_arm_{n}disks_{k}links_per_unit_{torsion}"
     floor_y = -1.1 * L
@@ -547,8 +547,10 @@ def _wrist(params, c, add, open_body, close_body, dof, inertial, wrist_kp, arm_c
     close_body()
 
 
-def _scene(scene: PortScene) -> list[str]:
-    """The cannula (a ring of boxes) and the tissue block on spring slides, as worldbody lines."""
+def _scene(scene: PortScene, omega: float) -> list[str]:
+    """The cannula (a ring of boxes) and the tissue block on spring slides, as worldbody lines;
+    the block is an oscillator of the model's ``omega`` (rad/s), damped at ζ = 1.5, so it is stable
+    at the model's step (its β = 3/ω: 2 ms quasi-static, 7.5 ms dynamic) and settles like the arm."""
     out = []
     segs = scene.cannula_segments
     r_in = scene.cannula_radius * _MM
@@ -565,8 +567,7 @@ def _scene(scene: PortScene) -> list[str]:
     cx, cy, cz = (v * _MM for v in scene.tissue_centre)
     hx, hy, hz = (v * _MM for v in scene.tissue_half_size)
     k = scene.tissue_stiffness / _MM  # N/m
-    omega = 1500.0
-    mass = k / omega**2  # quasi-static block: an oscillator of the settle's frequency
+    mass = k / omega**2  # the block's mass: 0.22 g quasi-static (omega 1500), 3.1 g dynamic (400)
     damping = 2 * 1.5 * k / omega
     mu = scene.tissue_friction
     out += [
