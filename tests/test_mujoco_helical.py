@@ -436,3 +436,21 @@ def test_settle_default_converges_faster_to_the_same_rest():
             steps[k] += be.settle_info()["settle_steps"]
         np.testing.assert_allclose(fast.tip_position(), slow.tip_position(), atol=3e-3)
     assert steps[0] < 0.75 * steps[1]
+
+
+@pytest.mark.parametrize("system", ["helical", "helical_series"])
+def test_pickled_backend_steps_like_the_original(system):
+    """A pickled (or deep-copied) backend steps exactly as the original (the kernel's bound
+    MjData views rebound to the copy's data, the numba module loaded again)."""
+    import copy
+    import pickle
+
+    p = hj.HelicalJointParams() if system == "helical" else hj.HelicalSeriesParams()
+    forces = np.array([20.0, 5.0]) if system == "helical" else np.array([10.0, 5.0, 3.0, -4.0])
+    be = make_backend(system, "mujoco", p, n_links=N_LINKS)
+    be.step(0.5 * forces)
+    copies = [pickle.loads(pickle.dumps(be)), copy.deepcopy(be)]
+    for b in (be, *copies):
+        b.step(forces)
+    for c in copies:
+        np.testing.assert_array_equal(c.tip_position(), be.tip_position())

@@ -354,3 +354,19 @@ def test_settle_default_converges_faster_to_the_same_rest():
             steps[k] += be.settle_info()["settle_steps"]
         np.testing.assert_allclose(fast.tip_position(), slow.tip_position(), atol=1e-4)
     assert steps[0] < 0.75 * steps[1]
+
+
+def test_pickled_backend_steps_like_the_original():
+    """A pickled (or deep-copied) backend steps exactly as the original: the kernels' bound MjData
+    views are rebound to the copy's data and the numba module is loaded again."""
+    import copy
+    import pickle
+
+    for kwargs in ({}, {"dynamic": True}):
+        be = make_backend("notched_tube", "mujoco", NotchedTubeParams(), **kwargs)
+        be.step(np.array([5.0, 2.0, 0.0, 0.0]))
+        copies = [pickle.loads(pickle.dumps(be)), copy.deepcopy(be)]
+        for b in (be, *copies):
+            b.step(np.array([9.0, 3.0, 0.0, 1.0]))
+        for c in copies:
+            np.testing.assert_array_equal(c.tip_position(), be.tip_position())

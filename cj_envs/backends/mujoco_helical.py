@@ -145,7 +145,7 @@ class _Sim:
             root.remove(spatial)
             root.remove(root.find("actuator"))
         self.model = m = mujoco.MjModel.from_xml_string(self.xml if tendons else ET.tostring(root, encoding="unicode"))
-        self.data = d = mujoco.MjData(m)
+        self.data = mujoco.MjData(m)
         ids = [np.array([m.site(name).id for name in path]) for path in paths]
         self.path_sites = np.concatenate(ids)
         self.path_num = np.array([len(i) for i in ids])
@@ -156,11 +156,26 @@ class _Sim:
         self.piece_cable = np.searchsorted(last, pieces)
         #: each cable's tension (N), the motors' controls when there are no motors
         self.tension = np.zeros(len(paths))
+        self._bind()
+
+    def _bind(self) -> None:
+        """The numba kernel's arguments (model and data array views, the paths, the tensions),
+        gathered once (again after unpickling: a pickled view would no longer be the data's)."""
+        m, d = self.model, self.data
         self._kernel_args: tuple[Any, ...] | None = None
-        if not tendons:
+        if not self.has_tendons:
             self._kernel_args = (d.site_xpos, m.site_bodyid, d.subtree_com, m.body_rootid, m.body_parentid, d.cdof,
                                  m.dof_bodyid, self.path_sites, self.path_adr, self.path_num, self.tension,
                                  d.qfrc_applied)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_kernel_args"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def _cables(self, names: list[list[str]]) -> np.ndarray:
         """Indices (tendon ids, or the cables' order without tendons) of the cables named ``names``."""
@@ -267,6 +282,15 @@ class _MujocoDrive:
         super().__init__(params, 1, control_dt=control_dt, force_rate=force_rate, pull_rate=pull_rate, **extra)
 
     _system = "helical"
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_kernels"] = state["_kernels"] is not None  # a module does not pickle: whether it was loaded
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._kernels = _cable_kernels() if state["_kernels"] else None
 
     # --- MuJoCo to rest ---------------------------------------------------------------------
     def _apply(self, forces: np.ndarray) -> None:

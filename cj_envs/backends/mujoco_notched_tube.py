@@ -146,8 +146,27 @@ class _TubeSim:
         self.ring_proximal = np.array([m.site(f"ring{i}_proximal").id for i in range(n, 0, -1)])
         self.ring_distal = np.array([m.site(f"ring{i}_distal").id for i in range(n, 0, -1)])
         self.stiffness = m.jnt_stiffness[self.hinges[0, 0]]
+        self._bind()
         mujoco.mj_forward(m, self.data)
         self.rest_gap_lengths = self.gap_lengths()
+
+    def _bind(self) -> None:
+        """The numba step's arguments: MjData's array views (each attribute access builds a new
+        view, ~0.3 µs) and the static index tables, gathered once (again after unpickling: a
+        pickled view would no longer be the data's)."""
+        m, d = self.model, self.data
+        self.rule_args = (d.site_xpos, d.xmat, d.xanchor, d.xaxis, self.site_a, self.site_b, self.axis_body,
+                          self.crosses, self.hinges, self.hinge_dof)
+        self.residual_args = (d.qfrc_smooth, m.dof_damping, d.qvel, self.hinge_dof_flat)
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["rule_args"], state["residual_args"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def gap_lengths(self) -> np.ndarray:
         """Each wire's straight length across each gap (W, n) m (the gap tendon's length), from the sites."""
@@ -235,6 +254,7 @@ class MujocoNotchedTubeBackend:
         self.dynamic = dynamic
         self.control_dt = float(control_dt)
         self._params = params
+        self._mu = float(params.mu)  # the friction rule's μ, as a float for the kernel
         if tendons is None:  # the numpy mirror of the tendon forces costs more than MuJoCo's tendons
             tendons = self.engine == "numpy"
         if not dynamic and not {"omega_dt", "timestep", "damping_ratio"} & set(mjcf):
@@ -273,6 +293,7 @@ class MujocoNotchedTubeBackend:
         self.check_params(params)
         changed = {f.name for f in dataclasses.fields(params) if getattr(params, f.name) != getattr(old, f.name)}
         self._params = params
+        self._mu = float(params.mu)
         if not changed:
             return
         self._rest_state = None  # the droop depends on the params
@@ -464,9 +485,7 @@ class MujocoNotchedTubeBackend:
         d = self.sim.data
         sim = self.sim
         if not sim.tendons and self.engine == "numba":  # the friction rule and the hinge torques in one call
-            self._kernels.wire_forces(d.site_xpos, d.xmat, d.xanchor, d.xaxis, sim.site_a, sim.site_b, sim.axis_body,
-                                      sim.crosses, sim.hinges, sim.hinge_dof, pulls, self._memory,
-                                      float(self._params.mu), d.qfrc_applied)
+            self._kernels.wire_forces(*sim.rule_args, pulls, self._memory, self._mu, d.qfrc_applied)
         else:
             T = self.gap_tensions(pulls, self._memory)
             if sim.tendons:
@@ -478,9 +497,9 @@ class MujocoNotchedTubeBackend:
 
     def _residual_of(self) -> float:
         sim, d = self.sim, self.sim.data
-        dofs = sim.hinge_dof_flat
         if self.engine == "numba":
-            return self._kernels.residual(d.qfrc_smooth, sim.model.dof_damping, d.qvel, dofs, sim.stiffness)
+            return self._kernels.residual(*sim.residual_args, sim.stiffness)
+        dofs = sim.hinge_dof_flat
         r = (d.qfrc_smooth[dofs] + sim.model.dof_damping[dofs] * d.qvel[dofs]) / sim.stiffness
         return float(np.max(np.abs(r)))
 
@@ -608,5 +627,10 @@ class MujocoNotchedTubeBackend:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_key=None, _render_sim=None)
+        state.update(_renderer=None, _renderer_key=None, _render_sim=None, _kernels=None)  # a module does not pickle
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self.engine == "numba":
+            self._kernels = load_kernels("cj_envs.backends._mujoco_notched_tube_kernels", "the MuJoCo notched tube")
