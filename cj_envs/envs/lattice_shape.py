@@ -44,6 +44,35 @@ agents; ID ``cj_envs/LatticeShapeDiscrete-v0``). Entries must be integers in ran
 non-integer (``160.5``), an entry out of range or one of another shape raises ``ValueError``
 (nothing is rounded or clipped; the native vector env checks alike).
 
+``action_mode="cycle"`` (ID ``cj_envs/LatticeShapeCycles-v0``, 4 steps) and ``"cycle_box"``: one
+env step is one whole melt/bend/solidify cycle of ``cycle_steps`` control periods (24 s), run
+inside the env with the same physics and ``dt`` (:func:`run_cycles`): heat the chosen axes' zones
+with the tendon held until they are molten and compliant (at most ``cycle_steps`` − 10 periods),
+pull the tendon by the chosen amount for one period (a bang-bang heater keeps the zones molten
+below the midpoint of T_solidify and T_melt), cool with the tendon held at its actual
+displacement until no zone is molten, then hold to the end of the cycle. The step returns the
+frozen shape (``shape_frozen``; a zone that has not solidified within the cycle keeps it False).
+
+| Num | ``"cycle"``: ``MultiDiscrete([4, 4, 4, tendon_levels])``           | Unit                     |
+|-----|---------------------------------------------------------------------|--------------------------|
+| 0-2 | axis melted in segment i: 0 none, 1 ω_i,1, 2 ω_i,2, 3 ω_i,3 (both)  | –                        |
+| 3   | tendon pull of the cycle k / (tendon_levels − 1) · max_tendon_mm    | mm, added to the held    |
+
+| Num | ``"cycle_box"``: ``Box(-1, 1, (4,), float32)``                      | Unit                     |
+|-----|---------------------------------------------------------------------|--------------------------|
+| 0-2 | axis of segment i: [-1, -0.5) none, [-0.5, 0) ω_i,1, [0, 0.5) ω_i,2, [0.5, 1] ω_i,3 | – |
+| 3   | tendon pull of the cycle (a+1)/2 · max_tendon_mm                    | mm, added to the held    |
+
+The pull is relative (from where the last cycle left the tendon; the command stays within
+[0, ``max_tendon_mm``]): the tendon crosses each crease with one span, so the bend one segment
+takes in its cycle depends on its axis and its own pull only, not on the cycles before. All
+three axes 0 is "stop/freeze": heaters off, tendon held, the clock runs one cycle. Which learns
+better (measured, issue 14): the discrete mode is the ID's, for PPO on the native vector env;
+its 0.05 mm levels bound the planner's plan to 87 % success (``cycle_box``: 100 %) on the
+protocol's two-cycle targets. SAC on ``cycle_box`` ran under 20 steps/s on the shared 2-core
+machine and was not trained to a result. The reward is the flat modes' per step, with the
+energy term of the cycle's mean heater power. Needs ``backend_kwargs`` mode "displacement".
+
 ## Observation Space
 
 ``Box(low, high, (n,), float32)``, n = 27 + shape (63 or 6) + goal (6, 3 or 63), 96 by default;
@@ -89,14 +118,17 @@ target is drawn at reset from ``self.np_random`` (or given by ``reset(options={"
 Terminated on success: every zone solid (the shape is frozen) and the error within tolerance:
 tip within ``position_tolerance_mm`` = 1 mm and (``goal="tip_pose"``) the normal within
 ``normal_tolerance_deg`` = 3°, or (``goal="vertices"``) every vertex within
-``vertex_tolerance_mm`` = 1.5 mm. Truncated after 90 steps (90 s) by ``max_episode_steps``.
+``vertex_tolerance_mm`` = 1.5 mm. Truncated after 90 steps (90 s) by ``max_episode_steps`` (the
+cycle ID: after 4 cycles, 96 s).
 
 ## Arguments
 
 * ``goal``: ``"tip_pose"`` (default), ``"tip_position"`` or ``"vertices"``.
 * ``observe``: ``"vertices"`` (default) or ``"tip"``: what of the current shape is observed.
 * ``n_cycles``: 1, 2, 3 or ``"random"`` (default, uniform over 1–3).
-* ``action_mode``: ``"continuous"`` or ``"multidiscrete"``; ``tendon_levels`` (161: 0.05 mm steps).
+* ``action_mode``: ``"continuous"``, ``"multidiscrete"``, ``"cycle"`` or ``"cycle_box"``;
+  ``tendon_levels`` (161: 0.05 mm steps); ``cycle_steps`` (24, at least 12: control periods of
+  one cycle in the cycle modes).
 * ``max_tendon_mm`` (8.0), ``dt`` (1.0 s), ``min_bend_rad`` (0.15, smallest bend of a target).
 * ``position_tolerance_mm`` (1.0), ``normal_tolerance_deg`` (3.0), ``vertex_tolerance_mm`` (1.5,
   the largest vertex error), ``single_cycle_margin`` (1.5).
@@ -143,7 +175,9 @@ fixes the target shape; ``{"n_cycles": k}`` the number of cycles of the drawn ta
   a zone-temperature panel; 600 × 480); the zone temperatures are observed as T / 100 °C (they
   were scaled by the nominal ambient and full-power temperatures, so a randomized room colder
   than 25 °C read below 0 and was clipped); ``backend_kwargs`` ``engine`` ("auto": numba when
-  installed, the same dynamics to 1e-9) and ``threads`` (the native vector env's numba threads).
+  installed, the same dynamics to 1e-9) and ``threads`` (the native vector env's numba threads);
+  the cycle action modes ``"cycle"`` / ``"cycle_box"`` (``cj_envs/LatticeShapeCycles-v0``) and
+  ``cycle_steps``.
 """
 
 from __future__ import annotations
