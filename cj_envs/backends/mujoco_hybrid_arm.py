@@ -77,10 +77,19 @@ agree on it to 1 mm. The rigid chain's error against PCC falls from 1 to 2 links
 rises at 4: the finer chain approaches a rod whose curvature varies within a unit, which PCC's
 one arc per unit cannot follow (the within-unit difference of issue 17, ~0.5 mm).
 
-Speed in the same run (2 shared cores, steps/s of ``HybridArmReach-v0``, median of 3 × 300
-random steps): quasi-static 218 (0.028 × Reacher-v5's 7897), dynamic 459 (0.058 ×; aim 0.5 ×
-missed), analytic 1757 (0.22 ×). A dynamic step is 5 MuJoCo steps of ~100 µs (45 DOFs) and
-~0.9 ms of the env's and backend's Python; Reacher-v5's whole step is ~0.13 ms.
+Speed (2 shared cores whose load varied ~2× between runs; each figure against Reacher-v5 in
+the same run). ``scripts/bench_mujoco_hybrid_arm.py`` (steps/s, median of 3 × 300 random steps,
+resets included), two runs each of the code before and after the speed work (5 × 4 ms dynamic
+steps, gravcomp everywhere, per-step numpy in the settle): dynamic 0.088 / 0.066 × before, 0.079
+/ 0.077 × after; quasi-static 0.037 / 0.028 × before, 0.032 / 0.025 × after. The median single
+step, less sensitive to the load (two runs each): dynamic 401-571 µs (0.069-0.070 ×) before,
+293-305 µs (0.091-0.131 ×) after; quasi-static ~1090 → ~1000 µs (0.025-0.037 × → 0.027-0.039 ×).
+Where a dynamic step's ~300 µs go (quiet machine): 3 MuJoCo steps of ~29 µs (45 DOFs; a third
+of each is ``mj_tendon``, the six spatial tendons' 51 path points, then ``mj_factorM`` of the
+chain's dense mass matrix; gravcomp, now off without a scene, cost ~9 µs), the backend's Python
+~135 µs (reading the state ~40, applying the set point and the chord correction ~30) and the
+env's own ~75 µs; Reacher-v5's whole step is ~28 µs, so the aim of 0.5 × is out of reach of
+this model: its MuJoCo steps alone cost 3 Reacher steps. A quasi-static step is ~17 settle steps.
 
 set_params: the fields of :data:`FIELD_PARAMS` (moduli, masses, gravity, the guide tubes) are
 written into the compiled model (joint stiffnesses with the armature and damping that scale
