@@ -219,3 +219,19 @@ def test_env_reports_the_settle_and_renders_mujoco_frames():
     be = env.unwrapped.backend
     assert frame.shape == (480, 640, 3)
     assert np.any(frame != be.render(640, 480))  # the env's frame shows the target marker
+
+
+def test_dynamic_step_and_its_stability_bound():
+    """The dynamic model takes 3 steps of 20/3 ms per 20 ms control step; the generator refuses
+    a step that the Rayleigh-damping argument calls unstable, and accepts the defaults."""
+    from cj_envs.models.mjcf.hybrid_arm import DYNAMIC_TIMESTEP, hybrid_arm_mjcf, stability_margin
+
+    be = MujocoHybridArmBackend(HybridArmParams(), dynamic=True)
+    assert be.sim_steps == 3 and be.live.model.opt.timestep == pytest.approx(DYNAMIC_TIMESTEP)
+    assert not np.any(be.live.model.body_gravcomp)  # no weightless carriers without a scene
+    assert np.all(be.sim.model.body_gravcomp[be.sim.link_bodies] == 1.0)
+    assert stability_margin(DYNAMIC_TIMESTEP, 400.0, 0.05, 27.0) < 0.0  # below 2 beta: every mode
+    assert stability_margin(1e-3, 1500.0, 1.5, 1500.0) < 0.0
+    assert stability_margin(0.01, 400.0, 0.05, 27.0) > 1.0
+    with pytest.raises(ValueError, match="timestep = 0.01 s is unstable"):
+        hybrid_arm_mjcf(HybridArmParams(), quasi_static=False, timestep=0.01)
