@@ -179,3 +179,18 @@ def test_helical_estimators_fit(system, tmp_path):
     assert r["val_loss"] < r["first_val_loss"]
     est = Estimator(tmp_path / "h.pt", system=system)
     assert est.metrics["tip"]["mean_mm"] > 0 and est.actuation_range.shape == (len(est.spec.actuation_names), 2)
+
+
+def test_cli_dataset_and_fit(tmp_path, capsys):
+    from cj_envs.cli import main
+
+    d = str(tmp_path / "d")
+    assert main(["dataset", "--system", "helical", "--out", d, "--train", "128", "--val", "64", "--test", "64",
+                 "--shard-size", "64", "--workers", "1", "--no-progress"]) == 0
+    assert "4 shards made, 0 skipped" in capsys.readouterr().out
+    assert main(["fit", "--system", "helical", "--data", d, "--out", str(tmp_path / "h.pt"), "--max-epochs", "2",
+                 "--hidden", "16", "--layers", "1", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "fit helical: 2 epochs" in out and "test errors" in out
+    assert main(["fit", "--system", "hybrid_arm", "--data", d, "--out", str(tmp_path / "x.pt")]) == 2
+    assert "holds 'helical' samples, not 'hybrid_arm'" in capsys.readouterr().err
