@@ -72,7 +72,9 @@ integrated implicitly (``integrator="implicitfast"``: the step solves with M + d
 **timestep** is ``omega_dt``/ω_a (default 3, ≈ 35 ms of model time: a number, not the tube's
 time scale). With the implicit damping a step is then close to a damped Jacobi step toward the
 rest state. Measured over 30 random pulls (2 links per beam), mean MuJoCo steps to rest:
-32 at ω_a·dt = 1, ζ = 1; 26 at 1.5, 1; 16 at 3, 1.5; 14.5 at 3, 2.5; 13 at 4, 2.5; 47 at 2, 4.
+32 at ω_a·dt = 1, ζ = 1; 26 at 1.5, 1; 16 at 3, 1.5; 14.5 at 3, 2.5; 13 at 4, 2.5; 47 at 2, 4;
+the quasi-static backend's default 15, 8.5 takes 9 (:mod:`cj_envs.backends.mujoco_notched_tube`,
+"Settle speed": larger steps pay once the damping ratio grows with them).
 Neither armature nor damping changes the rest state; gravity acts on the real masses.
 Contacts are off (``<flag contact="disable"/>``: nothing touches) and there are no constraints.
 
