@@ -414,6 +414,12 @@ def test_cable_forces_without_tendons_are_the_tendon_motors_forces(system):
         sim.tension[:] = tensions
         bare.batch._kernels.cable_forces(*sim._kernel_args)
         np.testing.assert_allclose(sim.data.qfrc_applied, d0.qfrc_actuator, atol=1e-12 * scale)
+    numpy_path = make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=False)
+    numpy_path.batch._kernels = None  # as without numba: the numpy cable_forces in the step
+    kernel_path = make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=False)
+    for b in (numpy_path, kernel_path):
+        b.step(np.full(n_forces, 15.0))
+    np.testing.assert_allclose(numpy_path.tip_position(), kernel_path.tip_position(), atol=1e-9)
     with pytest.raises(TypeError, match="tendons"):
         make_backend(system, "mujoco", p, n_links=N_LINKS, tendons=1)
 
