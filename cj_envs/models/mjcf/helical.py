@@ -52,7 +52,8 @@ Jacobi step towards the rest state. Measured on TC4, n = 20, from straight to 30
 to rest at ω = 400, ζ = 1 with the metal's masses, 29 with armature-dominated inertia, 15 at
 ω = 1500, ζ = 1.5 (ζ = 2: 19, ω·dt = 1: 17-21). The MuJoCo backend settles at ω·dt = 15,
 ζ = 8.5 unless told otherwise (7 steps; :mod:`cj_envs.backends.mujoco_helical`, "Settle
-speed", has the step's eigenvalues). Neither armature nor damping changes the rest state. Contacts are disabled (``<flag contact="disable"/>``: no geometry touches) and
+speed", has the step's eigenvalues). Neither armature nor damping changes the rest state.
+Contacts are disabled (``<flag contact="disable"/>``: no geometry touches) and
 there are no constraints, so the solver has nothing to do; gravity is off by default (the
 analytic model has none; ``gravity=True`` adds the coil's 2 g, with the metal's density).
 
