@@ -28,8 +28,10 @@ the straight arm.
 In the port scene the friction uses elliptic cones and MuJoCo's noslip post-solve (see the
 generator), so a pressed arm sticks and the loop reaches its tolerance (median ~100 MuJoCo
 steps in contact, ``scripts/bench_mujoco_hybrid_arm.py --contact``). Where it still ends at the
-cap while touching the tissue (the step of first impact, typically), the state is accepted
-with ``settled`` False, not refused.
+cap while touching the tissue (the step of first impact, typically), or resting on the cannula
+with the last step's unbalanced force below 1e-3 of the springs' (a disk on the seam of two of
+the cannula's wall boxes keeps a limit cycle of micrometres), the state is accepted with
+``settled`` False, not refused.
 
 Dynamic (``backend_kwargs={"dynamic": True}``): the model's real masses and gravity, a
 frequency cap and a light damping (see the generator's docstring); a control step advances
@@ -133,6 +135,9 @@ FIELD_PARAMS = frozenset({
     "payload_mass", "gravity_accel", "pretension", "guide_tube_mu", "guide_tube_wrap", "guide_tube_tension_ref",
     "guide_tube_growth_exponent",
 })
+#: rad (or m): a settle that ends at its cap in contact with the scene is accepted when the last
+#: step's unbalanced force is below this share of every DOF's spring (~0.1 mm at the tip)
+_SCENE_CAP_TOL = 1e-3
 _OWN_KEYS = ("gravity", "tip_load", "links_per_unit", "torsion", "dynamic", "control_dt", "settle_tol",
              "max_settle_steps", "chord_correction")
 _MJCF_KEYS = ("timestep", "omega", "damping_ratio", "mass_scale", "sway_omega", "wrist_kp", "insertion_kp", "scene",
@@ -362,6 +367,7 @@ class MujocoHybridArmBackend:
         self._renderer: Any = None
         self._renderer_key: Any = None
         self._load_cache: tuple[Any, ...] | None = None
+        self._last_imbalance = math.inf
         self.reset(actuation=Actuation.home(params))
 
     # --- Backend ---------------------------------------------------------------------------
@@ -490,8 +496,11 @@ class MujocoHybridArmBackend:
                     break
                 if not math.isfinite(qpos[0]):
                     break
+            # the last step's unbalanced force over each DOF's spring (rad, or m), for _record
+            self._last_imbalance = float(scratch.max()) if steps else math.inf
             if not np.all(np.isfinite(d.qpos)):
                 settled = False
+                self._last_imbalance = math.inf
                 mujoco.mj_resetData(m, d)
             d.qvel[:] = 0.0
             mujoco.mj_forward(m, d)
@@ -516,8 +525,12 @@ class MujocoHybridArmBackend:
         self.settle_steps, self.settled, self._residual = report
         self.total_steps += report[0]
         # pressed on the tissue a settle that ends at its cap (first impact) keeps its state as the
-        # step's answer (settled False in settle_info), not refused as a solver failure
-        self._converged = report[1] or self._touching_tissue(self.sim)
+        # step's answer (settled False in settle_info), not refused as a solver failure; so does
+        # one resting on the cannula in a micro limit cycle (a disk on the seam of two wall boxes:
+        # unbalanced ~2e-5 of the springs', micrometres) below _SCENE_CAP_TOL
+        sim = self.sim
+        resting = sim.contact_enabled and sim.data.ncon > 0 and self._last_imbalance < _SCENE_CAP_TOL
+        self._converged = report[1] or resting or self._touching_tissue(sim)
         if self._converged:
             self._actuation = actuation
             self._state = self._read(self.live, actuation, report)
