@@ -3,7 +3,7 @@ targets behind a soft tissue block, in MuJoCo.
 
 ## Description
 
-The arm, its drive and its observation are those of ``cj_envs/HybridArmReach-v0``
+The arm, its drive and its observation (plus the tissue's force) are those of ``cj_envs/HybridArmReach-v0``
 (:mod:`cj_envs.envs.hybrid_arm_reach`), simulated by the MuJoCo backend
 (:mod:`cj_envs.backends.mujoco_hybrid_arm`; MuJoCo only) in a surgical scene
 (:class:`~cj_envs.models.mjcf.hybrid_arm.PortScene`):
@@ -31,10 +31,13 @@ pushes it and the quasi-static rest state is a force balance. Pressed on the blo
 reaches its tolerance: in ``scripts/bench_mujoco_hybrid_arm.py --contact`` (30 steps pushing in,
 70 random) 87 of 88 steps in contact settled, median 99 MuJoCo steps (p95 182; the 600-step cap
 was hit on the step of first impact), where pyramidal cones without noslip and a frictionless
-cannula ended 50 of 88 at the cap (median 600) in a creeping limit cycle. An unsettled step in
-contact keeps its state (``settled`` False in ``info``). The contact itself is soft (MuJoCo's
-constraint impedance relative to the settle's rescaled masses): a link envelope sinks ~1 mm
-into the block at 0.15 N, in series with the mount's 2 mm/N. What it is not: a deformable continuum -- no local
+cannula ended 50 of 88 at the cap (median 600) in a creeping limit cycle; steps touching only
+the cannula take ~160. An unsettled step in contact keeps its state (``settled`` False in
+``info``). The contact itself is soft (MuJoCo's constraint impedance relative to the settle's
+rescaled masses): a link envelope sinks ~1 mm into the block at 0.15 N, in series with the
+mount's 2 mm/N; the cannula is a ring of 12 flat boxes, whose seams a disk can rest on. With
+``dynamic=True`` the block's mount is an oscillator of 400 rad/s (a 3.1 g block, ζ = 1.5), stable
+at the dynamic model's 20/3 ms step. What it is not: a deformable continuum -- no local
 indentation field, no tissue strain, stress, tearing, puncture or viscoelastic relaxation;
 the block's stiffness is one lumped number (soft tissue is 0.1-1 N/mm at this scale, its
 range unmeasured for this robot); no contact between the arm's own parts.
