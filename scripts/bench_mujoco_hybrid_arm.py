@@ -143,7 +143,7 @@ def contact(seed: int = 0, push_steps: int = 30, random_steps: int = 70, **env_k
     print("| steps | n | settle steps median / p95 | at the cap | F median / max (N) | chatter std median / max (N) "
           "| ms/step median |")
     print("|---|---|---|---|---|---|---|")
-    for name, rs in (("touching the tissue", touching), ("free", free)):
+    for name, rs in (("touching the tissue", touching), ("not touching it (the cannula may)", free)):
         if not rs:
             continue
         a = np.array([r[:5] for r in rs], dtype=float)
