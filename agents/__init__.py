@@ -35,6 +35,7 @@ CLASSICAL: dict[tuple[str, str], tuple[str, dict[str, Any], dict[str, Any]]] = {
     ("cj_envs/LatticeShape-v0", "planner"): ("cj_envs.agents.lattice_planner:LatticePlanner", {}, {}),
     ("cj_envs/LatticeShapeDiscrete-v0", "planner"): ("cj_envs.agents.lattice_planner:LatticePlanner", {}, {}),
     ("cj_envs/LatticeShapeCycles-v0", "planner"): ("cj_envs.agents.lattice_planner:LatticeCyclePlanner", {}, {}),
+    ("cj_envs/LatticeShapeCyclesBox-v0", "planner"): ("cj_envs.agents.lattice_planner:LatticeCyclePlanner", {}, {}),
     ("cj_envs/HelicalReach-v0", "inverse"): ("cj_envs.agents.helical_inverse:HelicalInverseController", {}, {}),
     ("cj_envs/HelicalReach-v0", "inverse_feedback"): (
         "cj_envs.agents.helical_inverse:HelicalInverseController", {"feedback_gain": 0.7}, {},

@@ -29,6 +29,8 @@ _SPECS: list[tuple[str, str, int, dict]] = [
      {"action_mode": "multidiscrete"}),
     # the same task, one step per melt/bend/solidify cycle (4 cycles of 24 s; the action design of issue 14)
     ("cj_envs/LatticeShapeCycles-v0", "cj_envs.envs.lattice_shape:LatticeShapeEnv", 4, {"action_mode": "cycle"}),
+    ("cj_envs/LatticeShapeCyclesBox-v0", "cj_envs.envs.lattice_shape:LatticeShapeEnv", 4,
+     {"action_mode": "cycle_box"}),
     # helical 3D-printed joint (TC4): reach a target position with two cable pairs; the series of Fig. 16
     ("cj_envs/HelicalReach-v0", "cj_envs.envs.helical_reach:HelicalReachEnv", 50, {}),
     ("cj_envs/HelicalReach2-v0", "cj_envs.envs.helical_reach:HelicalReach2Env", 50, {}),

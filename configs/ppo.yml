@@ -73,6 +73,22 @@ cj_envs/LatticeShapeCycles-v0:
   normalize: "dict(norm_obs=True, norm_reward=False)"
   policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
 
+# the same with the Box cycle action (binned axes, a continuous pull: a Gaussian keeps the pull's order)
+cj_envs/LatticeShapeCyclesBox-v0:
+  n_timesteps: !!float 2e5
+  policy: MlpPolicy
+  n_envs: 16
+  n_steps: 64
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), log_std_init=-1.0)"
+
 # helical joint reach: quasi-static, 50-step episodes
 cj_envs/HelicalReach-v0: &helical-ppo
   n_timesteps: !!float 2e5

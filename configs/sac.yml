@@ -81,6 +81,20 @@ cj_envs/LatticeShape-v0:
   gradient_steps: 1
   policy_kwargs: "dict(net_arch=[256, 256])"
 
+# the lattice, one step per melt/bend/solidify cycle, Box actions (issue 14): 4-step episodes
+cj_envs/LatticeShapeCyclesBox-v0:
+  n_timesteps: !!float 5e4
+  policy: MlpPolicy
+  learning_rate: !!float 3e-4
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.95
+  tau: 0.01
+  train_freq: 1
+  gradient_steps: 1
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
 # helical joint reach: quasi-static (each step is an equilibrium), 50-step episodes, error in mm
 cj_envs/HelicalReach-v0: &helical-sac
   n_timesteps: !!float 5e4
