@@ -66,12 +66,20 @@ frozen shape (``shape_frozen``; a zone that has not solidified within the cycle 
 The pull is relative (from where the last cycle left the tendon; the command stays within
 [0, ``max_tendon_mm``]): the tendon crosses each crease with one span, so the bend one segment
 takes in its cycle depends on its axis and its own pull only, not on the cycles before. All
-three axes 0 is "stop/freeze": heaters off, tendon held, the clock runs one cycle. Which learns
-better (measured, issue 14): the discrete mode is the ID's, for PPO on the native vector env;
-its 0.05 mm levels bound the planner's plan to 87 % success (``cycle_box``: 100 %) on the
-protocol's two-cycle targets. SAC on ``cycle_box`` ran under 20 steps/s on the shared 2-core
-machine and was not trained to a result. The reward is the flat modes' per step, with the
-energy term of the cycle's mean heater power. Needs ``backend_kwargs`` mode "displacement".
+three axes 0 is "stop/freeze": heaters off, tendon held, the clock runs one cycle. The reward
+is the flat modes' per step, with the energy term of the cycle's mean heater power. Needs
+``backend_kwargs`` mode "displacement".
+
+Which learns better (measured for issue 14, the protocol's 100 two-cycle targets): the
+planner's plan as cycles (:class:`~cj_envs.agents.lattice_planner.LatticeCyclePlanner`) reaches
+87 % with ``"cycle"`` (its 0.05 mm levels bound the pull) and 100 % with ``"cycle_box"``
+(``cj_envs/LatticeShapeCyclesBox-v0``). PPO on the native vector env (16 envs, 150k cycle steps,
+seed 0): 0 % for both, final error 11.3 mm (``"cycle"``, its training return flat after ~60k)
+and 10.5 mm (``"cycle_box"``, still rising): the Box's Gaussian keeps the pull's order, which a
+161-way categorical loses; neither policy picks the planned axes (≤ 5 % of episodes), the
+combinatorial choice of 63 selections from a tip pose is what RL does not learn at these
+budgets. SAC on ``"cycle_box"`` ran below 20 steps/s on the shared 2-core machine (not trained
+to a result).
 
 ## Observation Space
 
