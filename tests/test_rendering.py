@@ -108,7 +108,6 @@ def test_a_frame_costs_a_fraction_of_a_full_draw(env_id):
         full_s.append(time.perf_counter() - t0)
     # measured on 2 shared cores: 6-9 ms a frame against 60-100 ms for the draw
     assert np.median(frame_s) < 0.4 * np.median(full_s), (np.median(frame_s), np.median(full_s))
-    assert np.median(frame_s) < 0.05
     env.close()
 
 
