@@ -115,10 +115,17 @@ Termination when a joint yields (peak stress > yield strength). Truncation after
   target and the tip's trail, with a legend and the errors, tensions and σ/σ_y as a caption;
   with ``backend="mujoco"``, MuJoCo's own 640×480 frame of the rest state with the target as a
   green marker, ~0.2 s each through EGL on a CPU).
-  ``backend="mujoco"`` (the ``mujoco`` extra) for both IDs: the joint(s) as chains of ball-jointed
-  links run to rest every step (:mod:`cj_envs.backends.mujoco_helical`; ``backend_kwargs``
-  ``n_links``, 20 per joint); the series' distal cables run through the proximal chain.
   The params' ``cable_mu`` (default 0, the paper's frictionless cables) adds capstan friction.
+* ``backend="mujoco"`` (the ``mujoco`` extra) for both IDs: the joint(s) as chains of ball-jointed
+  links with axial slides, the cables as spatial tendons (or their forces), run to rest every
+  step (quasi-static; :mod:`cj_envs.backends.mujoco_helical`; a step that does not settle sets
+  ``solver_failed``); the series' distal cables run through the proximal chain. ``backend_kwargs``:
+  ``n_links`` (20 per joint; 10 is the fewest within 1 % / 3 % of the length for one joint, 20
+  for the series), ``gravity`` (False), ``settle_tol`` (1e-6: rad for the balls, m for the
+  slides), ``max_settle_steps`` (500), ``pull_tol`` (1e-4 mm, displacement mode), ``tendons``
+  (None: MuJoCo's tendons only where numba is missing), the generator's ``timestep`` (s),
+  ``omega`` (rad/s), ``damping_ratio``, ``density``. Cable friction (``cable_mu`` > 0) is
+  refused. Accuracy, speed and how to choose: docs/MUJOCO.md.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
   a bool) raises ``TypeError`` and one out of its range (or NaN, ±inf) ``ValueError``, each naming
   the kwarg.
