@@ -102,10 +102,15 @@ No termination; truncation after 100 steps (four targets of 25 steps) through
 * ``backend="mujoco"`` (the ``mujoco`` extra; :mod:`cj_envs.backends.mujoco_notched_tube`): the
   tube as a MuJoCo hinge chain with eq. (8)'s ring friction, run to rest every step (the same
   spaces and task; ``info`` adds ``settle_steps`` and ``settled``); ``backend_kwargs``:
-  ``links_per_beam`` (2), ``settle_tol``, ``max_settle_steps``, ``tip_force``, ``engine`` (the
-  friction rule at every MuJoCo step: ``"auto"``, numba when installed, or ``"numpy"``), and
-  ``dynamic=True``: each step advances ``control_dt`` (0.05 s) of the chain's rescaled dynamics
-  instead of settling, so the tip sways.
+  ``links_per_beam`` (2: tip within 0.31 % / 0.60 % of the 72 mm notched length of the CEIS
+  chain, median / p95; 1 is faster but misses the 1 % median), ``settle_tol`` (1e-7 rad),
+  ``max_settle_steps`` (2000), ``tip_force`` ((3,) N at the tip, base frame), ``engine`` (the
+  friction rule at every MuJoCo step: ``"auto"``, numba when installed, or ``"numpy"``),
+  ``tendons`` (None: the gap tensions as hinge torques on the numba engine, MuJoCo's gap tendons
+  on numpy's), the generator's ``timestep`` (s), ``omega`` (rad/s), ``damping_ratio``,
+  ``omega_dt``, and ``dynamic`` (False; True: each step advances ``control_dt``, 0.05 s, of the
+  chain's rescaled, overdamped dynamics instead of settling, so the tip sways). Accuracy, speed
+  and how to choose: docs/MUJOCO.md.
 * Every numeric kwarg is checked when the env is made: a value of another type (a string, None,
   a bool; a float for ``steps_per_target``) raises ``TypeError`` and one out of its range (or
   NaN, ±inf) ``ValueError``, each naming the kwarg.
