@@ -506,10 +506,13 @@ class _HelicalReachBase(CJEnv):
         batch.step(a * self._action_scale, mode=self.action_mode)
         self._prev_action = a
         obs, info = self._measure(batch, self._target_position, self._target_axis, a)
-        info.update(self._reward_terms(info["task_error"], a, info["yielded"]))
         info = _info_row(info, 0)
+        # :meth:`_reward_terms` on the row's floats: the same products, so the same bits
+        info["reward_distance"] = distance = -self.distance_weight * info["task_error"]
+        info["reward_ctrl"] = ctrl = (-self.ctrl_weight / self.n_cables) * ((a * a) @ self._ones_per_cable).item(0)
+        info["reward_yield"] = penalty = -self.yield_penalty if info["yielded"] else 0.0
         # the vector env's sum, in the same order, on the row's floats
-        reward = info["reward_distance"] + info["reward_ctrl"] + info["reward_yield"]
+        reward = distance + ctrl + penalty
         if self.render_mode is not None:
             self._trace.append(self.backend.tip_position())
         return obs[0], reward, info["yielded"], False, info
