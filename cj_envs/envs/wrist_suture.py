@@ -100,10 +100,17 @@ No termination; truncation after 500 steps (10 s, three periods of eq. 7) throug
   ``"threads": k`` (numba only, default 1): the native vector env's batch (≥ 256 envs) steps
   on k of numba's threads, with the same trajectories; it pays on idle cores only.
 * ``backend="mujoco"`` (the ``mujoco`` extra): the spring as ball-jointed links, the wires as
-  spatial tendons, the valves and chambers of the analytic model driving them in real time
-  (:mod:`cj_envs.backends.mujoco_wrist`; ``backend_kwargs``: ``n_links``, ``rod_dynamics``,
-  ``gravity``, ``mj_timestep`` (MuJoCo's step, default 5 ms; the pneumatics stay at 1 ms),
-  ``engine``); the same spaces; ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame
+  spatial tendons with eq. (4)'s friction, the valves and chambers of the analytic model driving
+  them in real time (dynamic; :mod:`cj_envs.backends.mujoco_wrist`; ``backend_kwargs``:
+  ``n_links`` (6: at rest under K(q) the tip within 0.19 % / 0.61 % of L of the pose, median /
+  p95), ``rod_dynamics`` (``"joints"``, or ``"tendons"``: where the cylinders' mass and viscous
+  term act), ``gravity`` (False), ``spring_mass`` (kg), ``jaw_length`` (mm), ``mj_timestep`` (s,
+  MuJoCo's step: a whole multiple of ``1/sim_frequency`` dividing ``1/control_frequency``, at
+  most 10 ms; default 5 ms with ``"joints"``, the pneumatics' step with ``"tendons"``; the
+  pneumatics stay at ``1/sim_frequency``, 1 ms), ``engine``
+  (``"auto"`` or ``"numpy"``, the pneumatics between MuJoCo steps)); accuracy, speed (~0.29×
+  Reacher-v5's steps/s at the defaults) and how to choose: docs/MUJOCO.md. The same spaces;
+  ``render_mode="rgb_array"`` then gives MuJoCo's 640×480 frame
   with the reference tip as an orange marker, ``render_mode="human"`` MuJoCo's viewer where a
   display exists.
 
