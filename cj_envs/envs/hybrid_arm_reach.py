@@ -122,6 +122,19 @@ solver fails on a step, the arm keeps its previous state and set point and
   close-up of the jaws; the shaft tensions at the motors and at the arm's base; about 13 ms a
   frame; with ``backend="mujoco"``, MuJoCo's own
   640 × 480 frame from its ``side`` camera, the target a green marker).
+* ``backend="mujoco"`` (the ``mujoco`` extra; :mod:`cj_envs.backends.mujoco_hybrid_arm`): the
+  backbone as ball-jointed links per 12.5 mm unit (with a twist hinge for the rod's GJ), the
+  disks with their masses, the six shafts as spatial tendons through the disk holes, the wrist
+  and insertion on position drives, run to rest every step (``info`` adds ``settle_steps`` and
+  ``settled``); tip within 0.45 % / 0.57 % (median / p95) of the 143 mm arm of the Cosserat
+  statics. ``backend_kwargs``: ``gravity`` (True), ``tip_load`` (None: (3,) N or (6,) N and
+  N·mm, world frame, at the jaw tip), ``links_per_unit`` (1), ``torsion`` (``"elastic"``, the
+  Cosserat rod's; ``"rigid"``, the PCC model's), ``chord_correction`` (True), ``settle_tol``
+  (1e-7 rad, m for the slide), ``max_settle_steps`` (3000), the generator's ``timestep`` (s),
+  ``omega`` (rad/s), ``damping_ratio``, ``mass_scale``, ``wrist_kp``, ``insertion_kp``, and
+  ``dynamic`` (False; True: real masses and gravity, each step ``control_dt``, 0.02 s, of real
+  time, so the arm sways). Accuracy, speed and how to choose: docs/MUJOCO.md;
+  ``cj_envs/HybridArmReachPort-v0`` is the MuJoCo-only port and tissue scene.
 * ``reset(options=...)``: ``{"target": (3,) mm, "target_approach": (3,)}`` to give the target.
 
 Every argument is checked when the env is made, each error naming it: numbers must be real
