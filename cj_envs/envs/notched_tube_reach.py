@@ -169,6 +169,10 @@ def axis_wires(params: NotchedTubeParams) -> np.ndarray:
 
 
 
+#: a command's two signs (:meth:`NotchedTubeReachEnv.wire_pulls`)
+_SIGNS = np.array([1.0, -1.0])
+
+
 def _tip_error(tip, target):
     """Distance (mm) between tip and target positions (..., 3): one expression for the single
     env and the vector env, so both round alike."""
@@ -291,15 +295,18 @@ class NotchedTubeReachEnv(CJEnv):
         u = np.asarray(command, dtype=float)
         if u.shape[-1:] != (2,):
             u = u.reshape(2)
-        split = np.concatenate([np.maximum(u, 0.0), np.maximum(-u, 0.0)], axis=-1)[..., [0, 2, 1, 3]]
+        # (u_x⁺, u_x⁻, u_y⁺, u_y⁻), the pull map's row order: max(±u, 0) side by side per axis
+        split = np.maximum(u[..., None] * _SIGNS, 0.0).reshape(*u.shape[:-1], 4)
         return self.pretension + split @ self._pull_map
 
     def _next_command(self, action: np.ndarray, previous: np.ndarray) -> np.ndarray:
         """The command of a checked action (..., 2): the action itself, or the moved command."""
-        a = np.clip(action, -1.0, 1.0)
+        # np.minimum(np.maximum(·)): np.clip's bits at a fraction of its per-call cost on tiny arrays
+        a = np.minimum(np.maximum(action, -1.0), 1.0)
         if self.action_mode == "absolute":
             return a
-        return np.clip(previous + self.max_delta * a, -1.0, 1.0)
+        u = previous + self.max_delta * a
+        return np.minimum(np.maximum(u, -1.0, out=u), 1.0, out=u)
 
     def _observation(self, tip_seen, target, command, step) -> tuple[np.ndarray, np.ndarray]:
         """Observation rows (..., 12) float32 from the observed tip, target, command and the
@@ -311,7 +318,8 @@ class NotchedTubeReachEnv(CJEnv):
         out = obs < self._obs_low
         out |= obs > self._obs_high
         clipped = out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
-        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32), clipped
+        np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)  # np.clip's bits
+        return obs.astype(np.float32), clipped
 
     def _reward_terms(self, error, command, previous) -> dict[str, np.ndarray]:
         """The reward terms of a step (each (...,)); the reward is their sum."""
@@ -402,7 +410,7 @@ class NotchedTubeReachEnv(CJEnv):
             raise ValueError(f"action must be 2 numbers, shape (2,), got {action!r}") from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) (a signed pull per bending axis), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
         previous = self._command
         u = self._next_command(a, previous)
@@ -413,15 +421,19 @@ class NotchedTubeReachEnv(CJEnv):
         self._step += 1
         tip = self.backend.tip_position()
         error = float(_tip_error(tip, self._target))
-        terms = self._reward_terms(np.float64(error), self._command, previous)
-        info = self._step_info(error, self._target_index, tip, self._target.copy(), self.backend.wire_pulls(),
-                               self._command.copy(), failed, self.backend.solver_residual())
-        info["is_success"] = bool(info["is_success"])
-        info["hold_end"] = False
+        success = error < self.success_threshold_mm
+        # :meth:`_step_info` and :meth:`_reward_terms` of one env, on Python floats (the same
+        # operations in the same order, so the same bits: the mean of two squares is their sum / 2)
+        info = {"tip_error_mm": error, "is_success": success, "hold_end": False,
+                "target_index": self._target_index, "tip_position_mm": tip, "target_mm": self._target.copy(),
+                "wire_pull_N": self.backend.wire_pulls(), "command": self._command.copy(),
+                "solver_failed": failed, "solver_residual": self.backend.solver_residual()}
         if hasattr(self.backend, "out_of_range"):  # a learned backend: outside its training ranges
             info["learned_out_of_range"] = self.backend.out_of_range()
-        for key, value in terms.items():
-            info[key] = float(value)
+        d0, d1 = (self._command - previous).tolist()
+        info["reward_dist"] = -self.dist_weight * error
+        info["reward_ctrl"] = -self.ctrl_weight * ((d0 * d0 + d1 * d1) / 2)
+        info["reward_success"] = self.success_bonus * (1.0 if success else 0.0)
         if self._step % self.steps_per_target == 0:  # the hold ends: judge it, draw the next target
             info["hold_end"] = True
             self._target_index += 1
