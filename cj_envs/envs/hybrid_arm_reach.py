@@ -183,9 +183,15 @@ _DEG = math.pi / 180.0
 _MAX_TARGET_TRIES = 20
 
 
+def _norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """``np.linalg.norm(x, axis=-1)`` of a float array, by its own formula (the same bits)
+    without its argument handling, which costs more than the sum on a few rows."""
+    return np.sqrt(np.add.reduce(x * x, axis=-1, keepdims=keepdims))
+
+
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3), degrees (atan2 form: accurate near 0 and 180°)."""
-    cross = np.linalg.norm(_cross(a, b), axis=-1)  # (np.cross costs ~10 µs a call on small arrays)
+    cross = _norm(_cross(a, b))  # (np.cross costs ~10 µs a call on small arrays)
     return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
 
 
@@ -415,7 +421,7 @@ class HybridArmReachEnv(CJEnv):
             "error": error,
             # soft-saturated error: linear (slope 1/threshold) where precision matters, the unit
             # direction far away -- a normalized mm error alone leaves millimetres at ~0.05
-            "error_scaled": error / (np.linalg.norm(error, axis=-1, keepdims=True) + self.success_threshold_mm),
+            "error_scaled": error / (_norm(error, keepdims=True) + self.success_threshold_mm),
             "approach": arm["approach"],
             "target_approach": target_approach,
             "command": command,
@@ -423,7 +429,9 @@ class HybridArmReachEnv(CJEnv):
         }
         flat = np.concatenate([blocks[k] for k in self._FLAT], axis=-1)
         space = self.observation_space
-        return np.clip(flat, space.low, space.high).astype(np.float32), _outside_rows(flat, space.low, space.high)
+        outside = _outside_rows(flat, space.low, space.high)
+        np.minimum(np.maximum(flat, space.low, out=flat), space.high, out=flat)  # np.clip's bits, cheaper
+        return flat.astype(np.float32), outside
 
     def _goal_vectors(self, arm: Mapping[str, np.ndarray], target: np.ndarray,
                       target_approach: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -502,11 +510,13 @@ class HybridArmReachEnv(CJEnv):
 
     def command_of_action(self, action: np.ndarray, command: np.ndarray | None = None) -> np.ndarray:
         """The set point (physical units) an action gives from ``command`` (default: the current)."""
-        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        # np.minimum(np.maximum(·)): np.clip's bits at a fraction of its per-call cost on tiny arrays
+        a = np.minimum(np.maximum(np.asarray(action, dtype=float), -1.0), 1.0)
         if self.action_mode == "absolute":
             return self.command_low + 0.5 * (a + 1.0) * (self.command_high - self.command_low)
         base = self._command if command is None else command
-        return np.clip(base + a * self.command_step, self.command_low, self.command_high)
+        c = base + a * self.command_step
+        return np.minimum(np.maximum(c, self.command_low, out=c), self.command_high, out=c)
 
     def action_of_command(self, command: np.ndarray, current: np.ndarray | None = None) -> np.ndarray:
         """The action that asks for set point ``command`` (inverse of :meth:`command_of_action`,
@@ -523,7 +533,7 @@ class HybridArmReachEnv(CJEnv):
     def goal_errors(self, achieved: np.ndarray, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(distance mm, approach angle deg) of goal vectors (..., 3 or 6), batched."""
         achieved, desired = np.asarray(achieved, dtype=float), np.asarray(desired, dtype=float)
-        d = np.linalg.norm(achieved[..., :3] - desired[..., :3], axis=-1)
+        d = _norm(achieved[..., :3] - desired[..., :3])
         if self.approach_direction and achieved.shape[-1] >= 6:
             return d, _angle_deg(achieved[..., 3:6], desired[..., 3:6])
         return d, np.zeros_like(d)
@@ -614,7 +624,7 @@ class HybridArmReachEnv(CJEnv):
         if a.shape != shape:
             raise ValueError(f"action must have shape {shape} ({shape[0] - 3} shaft tensions, pitch, roll, "
                              f"insertion), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a}")
         return a
 
