@@ -177,7 +177,7 @@ def _tip_error(tip, target):
     """Distance (mm) between tip and target positions (..., 3): one expression for the single
     env and the vector env, so both round alike."""
     d = tip - target
-    return np.sqrt(np.sum(d * d, axis=-1))
+    return np.sqrt(np.add.reduce(d * d, axis=-1))  # np.sum's own reduction, without its wrapper
 
 
 def _reset_options(options: Mapping[str, Any] | None) -> tuple[str, list[np.ndarray]]:
@@ -312,9 +312,11 @@ class NotchedTubeReachEnv(CJEnv):
         """Observation rows (..., 12) float32 from the observed tip, target, command and the
         step count of the episode (the table of the module docstring), and which rows had an
         entry outside the bounds, clipped into them (``info["obs_clipped"]``)."""
-        step = np.asarray(step)
-        hold = (step % self.steps_per_target) / self.steps_per_target
-        obs = np.concatenate([tip_seen, target, target - tip_seen, command, hold[..., None]], axis=-1)
+        if isinstance(step, int):  # one env: its hold fraction as a float (the same quotient)
+            hold = np.array([(step % self.steps_per_target) / self.steps_per_target])
+        else:
+            hold = ((np.asarray(step) % self.steps_per_target) / self.steps_per_target)[..., None]
+        obs = np.concatenate([tip_seen, target, target - tip_seen, command, hold], axis=-1)
         out = obs < self._obs_low
         out |= obs > self._obs_high
         clipped = out.any(axis=-1) if out.any() else np.zeros(out.shape[:-1], dtype=bool)
