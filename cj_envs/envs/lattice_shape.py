@@ -75,7 +75,8 @@ planner's plan as cycles (:class:`~cj_envs.agents.lattice_planner.LatticeCyclePl
 87 % with ``"cycle"`` (its 0.05 mm levels bound the pull) and 100 % with ``"cycle_box"``
 (``cj_envs/LatticeShapeCyclesBox-v0``). PPO on the native vector env (16 envs, 150k cycle steps,
 seed 0): 0 % for both, final error 11.3 mm (``"cycle"``, its training return flat after ~60k)
-and 10.5 mm (``"cycle_box"``, still rising): the Box's Gaussian keeps the pull's order, which a
+and 10.5 mm (``"cycle_box"``, still rising; at 300k, 3 seeds: IQM 0 % [0, 0], final error
+10.96 [9.82, 12.9] mm, 95 % bootstrap CI, 3-6 min each): the Box's Gaussian keeps the pull's order, which a
 161-way categorical loses; neither policy picks the planned axes (≤ 5 % of episodes), the
 combinatorial choice of 63 selections from a tip pose is what RL does not learn at these
 budgets. SAC on ``"cycle_box"`` ran below 20 steps/s on the shared 2-core machine (not trained
