@@ -3,6 +3,7 @@ and the notched tube. Fast: tiny datasets, few epochs; the shipped checkpoints f
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import warnings
 
@@ -20,6 +21,7 @@ from cj_envs.learned.inference import Estimator  # noqa: E402
 from cj_envs.learned.training import fit  # noqa: E402
 
 ARM, TUBE = "cj_envs/HybridArmReach-v0", "cj_envs/NotchedTubeReach-v0"
+HELICAL, HELICAL2 = "cj_envs/HelicalReach-v0", "cj_envs/HelicalReach2-v0"
 
 
 @pytest.fixture(scope="module")
@@ -118,7 +120,7 @@ def test_shipped_tube_checkpoint_matches_the_model_on_a_loop():
     assert np.mean(errors) <= 3.0 * stated["mean_mm"] + 0.1 and max(errors) <= stated["max_mm"]
 
 
-@pytest.mark.parametrize("env_id", [ARM, TUBE])
+@pytest.mark.parametrize("env_id", [ARM, TUBE, HELICAL, HELICAL2])
 def test_learned_envs_have_the_analytic_spaces_and_pass_the_checkers(env_id):
     from gymnasium.utils.env_checker import check_env
 
@@ -130,7 +132,7 @@ def test_learned_envs_have_the_analytic_spaces_and_pass_the_checkers(env_id):
     assert info["learned_out_of_range"] is False or not info["learned_out_of_range"]
 
 
-@pytest.mark.parametrize("env_id", [ARM, TUBE])
+@pytest.mark.parametrize("env_id", [ARM, TUBE, HELICAL, HELICAL2])
 def test_vector_env_is_one_forward_pass_and_equals_the_single_env(env_id):
     vec = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", backend="learned",
                        randomization="moderate")
@@ -194,3 +196,37 @@ def test_cli_dataset_and_fit(tmp_path, capsys):
     assert "fit helical: 2 epochs" in out and "test errors" in out
     assert main(["fit", "--system", "hybrid_arm", "--data", d, "--out", str(tmp_path / "x.pt")]) == 2
     assert "holds 'helical' samples, not 'hybrid_arm'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("env_id", [HELICAL, HELICAL2])
+def test_shipped_helical_checkpoints_match_the_closed_form_within_their_stated_error(env_id):
+    learned, analytic = gym.make(env_id, backend="learned").unwrapped, gym.make(env_id).unwrapped
+    stated = learned.backend.estimator.metrics["tip"]
+    k = learned.backend.n_cables
+    forces = np.random.default_rng(3).uniform(-25.0, 25.0, (12, k))  # N, inside the training range (±30)
+    batches = [env.backend.batched(len(forces)) for env in (learned, analytic)]
+    for b in batches:
+        b.reset(np.arange(len(forces)), forces=forces)
+    errors = np.linalg.norm(batches[0].tip_position - batches[1].tip_position, axis=-1)
+    assert np.mean(errors) <= 3.0 * stated["mean_mm"] + 0.05 and errors.max() <= stated["max_mm"]
+    assert np.allclose(np.linalg.norm(batches[0].tip_axis, axis=-1), 1.0)
+    assert np.degrees(np.abs(batches[0].theta - batches[1].theta)).max() < 2.0
+    assert not batches[0].out_of_range.any()
+
+
+def test_learned_helical_refuses_a_tip_load_and_flags_out_of_range_params():
+    from cj_envs.backends.learned import LearnedRangeWarning
+    from cj_envs.models.helical_joint import HelicalJointParams
+
+    env = gym.make(HELICAL, backend="learned").unwrapped
+    with pytest.raises(ValueError, match="tip load"):
+        env.backend.set_tip_load([0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    field = env.backend.estimator.fields[0]
+    lo, hi = env.backend.estimator.params_range[0]
+    bad = dataclasses.replace(HelicalJointParams(), **{field: hi + 2.0 * (hi - lo)})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gym.make(HELICAL, backend="learned", params=bad)
+        _, info = env.reset(seed=0)
+    assert any(issubclass(w.category, LearnedRangeWarning) and field in str(w.message) for w in caught)
+    assert info["learned_out_of_range"]

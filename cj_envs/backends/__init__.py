@@ -71,6 +71,8 @@ _BUILTIN: list[tuple[str, str, str, str | None]] = [
     ("helical_series", "mujoco", "cj_envs.backends.mujoco_helical:MujocoHelicalSeriesBackend", "mujoco"),
     ("hybrid_arm", "learned", "cj_envs.backends.learned:LearnedHybridArmBackend", "learn"),
     ("notched_tube", "learned", "cj_envs.backends.learned:LearnedNotchedTubeBackend", "learn"),
+    ("helical", "learned", "cj_envs.backends.learned:LearnedHelicalBackend", "learn"),
+    ("helical_series", "learned", "cj_envs.backends.learned:LearnedHelicalSeriesBackend", "learn"),
     ("wrist", "mujoco", "cj_envs.backends.mujoco_wrist:MujocoWristBackend", "mujoco"),
     ("lattice", "mujoco", "cj_envs.backends.mujoco_lattice:MujocoLatticeBackend", "mujoco"),
     ("notched_tube", "mujoco", "cj_envs.backends.mujoco_notched_tube:MujocoNotchedTubeBackend", "mujoco"),

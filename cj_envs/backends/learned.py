@@ -24,6 +24,7 @@ says so for the current state (the envs put it in ``info["learned_out_of_range"]
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import warnings
 from collections.abc import Sequence
@@ -31,11 +32,18 @@ from typing import Any
 
 import numpy as np
 
+from cj_envs.backends.helical import (
+    AnalyticHelicalBackend,
+    AnalyticHelicalBatch,
+    AnalyticHelicalSeriesBackend,
+    AnalyticHelicalSeriesBatch,
+)
 from cj_envs.learned.inference import Estimator
 from cj_envs.learned.systems import get_system, param_matrix
 
 __all__ = ["LearnedRangeWarning", "LearnedHybridArmBackend", "LearnedArmBatch", "LearnedNotchedTubeBatch",
-           "LearnedNotchedTubeBackend", "LearnedTubeState"]
+           "LearnedNotchedTubeBackend", "LearnedTubeState", "LearnedHelicalBatch", "LearnedHelicalSeriesBatch",
+           "LearnedHelicalBackend", "LearnedHelicalSeriesBackend"]
 
 
 class LearnedRangeWarning(UserWarning):
@@ -473,3 +481,143 @@ class LearnedNotchedTubeBackend:
     def out_of_range(self) -> bool:
         """Whether the current pulls or params lie outside the training ranges."""
         return bool(self._batch.state.out_of_range[0])
+
+
+# =============================================================================================
+# helical joint and the two-joint series
+# =============================================================================================
+
+
+class _LearnedCableDrive:
+    """Mixin for the helical batches: the estimator gives the tip position, tip axis, bending
+    angle(s) and compression(s) of every env in one forward pass; the slew-rate-limited drive, the
+    action modes and the remaining statics fields (``yield_ratio``, ``pulled``, the series'
+    ``proximal_end``: outputs the estimator was not trained for) stay the closed-form model's.
+    ``out_of_range`` (n,): whether env i's forces or params left the training ranges at its last
+    solve."""
+
+    system = ""
+
+    def __init__(self, params: Any, num_envs: int, *, checkpoint: str | os.PathLike | None = None,
+                 inference: str = "auto", threads: int = 1, **drive: Any) -> None:
+        self.estimator = Estimator(checkpoint, system=self.system, params=params, engine=inference, threads=threads)
+        self.spec = get_system(self.system)
+        self.guard = _RangeGuard(self.estimator, f"backend 'learned' of {self.system!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self._values = np.array(param_matrix(params, self.estimator.fields, int(num_envs)), dtype=float)
+        self.out_of_range = np.zeros(int(num_envs), dtype=bool)
+        self._rows_of_solve: np.ndarray | None = None
+        drive["engine"] = "numpy"  # the closed-form auxiliaries only
+        super().__init__(params, num_envs, **drive)  # type: ignore[call-arg]
+
+    def set_params(self, params: Sequence[Any], idx: np.ndarray) -> None:
+        params = list(params)
+        idx = np.asarray(idx, dtype=np.intp)
+        if len(params) == len(idx) and params:
+            self._values[idx] = param_matrix(params, self.estimator.fields, len(params))
+        super().set_params(params, idx)  # type: ignore[misc]
+
+    def set_tip_load(self, load: np.ndarray, idx: np.ndarray) -> None:
+        if np.any(np.asarray(load, dtype=float) != 0.0):
+            raise ValueError(f"backend 'learned' of {self.system!r} was trained without a tip load; use "
+                             f"backend='analytic' for tip_load")
+        super().set_tip_load(load, idx)  # type: ignore[misc]
+
+    def _solve(self, forces: np.ndarray, idx: np.ndarray | None, *, warm: bool = False, strict: bool = True) -> Any:
+        self._rows_of_solve = None if idx is None else np.asarray(idx, dtype=np.intp)
+        try:
+            return super()._solve(forces, idx, warm=warm, strict=strict)  # type: ignore[misc]
+        finally:
+            self._rows_of_solve = None
+
+    def _statics(self, forces: np.ndarray, coefficients: Any, friction: bool) -> Any:  # type: ignore[override]
+        rows = self._rows_of_solve
+        if rows is not None and len(rows) != len(forces):
+            rows = None
+        values = self._values if rows is None else self._values[rows]
+        exact = type(self)._closed_form(forces, coefficients, friction)
+        out = self.guard.check(forces, values)
+        if rows is None and len(out) == len(self.out_of_range):
+            self.out_of_range = out
+        elif rows is not None:
+            self.out_of_range[rows] = out
+        y = self.estimator.predict(self.spec.features(forces, values))
+        j = self.n_joints  # type: ignore[attr-defined]
+        axis = y[:, 3:6] / np.linalg.norm(y[:, 3:6], axis=-1, keepdims=True)
+        theta, comp = y[:, 6:6 + j], y[:, 6 + j:6 + 2 * j]
+        if j == 1:
+            theta, comp = theta[:, 0], comp[:, 0]
+        return exact._replace(theta=theta, compression=comp, tip_position=y[:, 0:3].copy(), tip_axis=axis)
+
+    @staticmethod
+    def _closed_form(forces: np.ndarray, coefficients: Any, friction: bool) -> Any:
+        raise NotImplementedError
+
+
+class LearnedHelicalBatch(_LearnedCableDrive, AnalyticHelicalBatch):
+    """``num_envs`` helical joints of the learned estimator (the API of
+    :class:`~cj_envs.backends.helical.AnalyticHelicalBatch`; see :class:`_LearnedCableDrive`)."""
+
+    system = "helical"
+    _closed_form = staticmethod(AnalyticHelicalBatch._statics)
+
+
+class LearnedHelicalSeriesBatch(_LearnedCableDrive, AnalyticHelicalSeriesBatch):
+    """``num_envs`` two-joint series of the learned estimator (the API of
+    :class:`~cj_envs.backends.helical.AnalyticHelicalSeriesBatch`; see :class:`_LearnedCableDrive`)."""
+
+    system = "helical_series"
+    _closed_form = staticmethod(AnalyticHelicalSeriesBatch._statics)
+
+
+class _LearnedHelicalMixin:
+    """The backend side: the batch of one is a learned batch; ``tip_frame()`` is the learned tip
+    position and axis (the closed form's x axis made orthogonal to it)."""
+
+    def __init__(self, params: Any, *, checkpoint: str | os.PathLike | None = None, inference: str = "auto",
+                 threads: int = 1, control_dt: float = 0.05, force_rate: float = 200.0,
+                 pull_rate: float | None = None, **analytic: Any) -> None:
+        _no_analytic_kwargs(self.system, analytic, {})  # type: ignore[attr-defined]
+        self._batch_class = functools.partial(self._learned_batch_class, checkpoint=checkpoint,
+                                              inference=inference, threads=threads)
+        super().__init__(params, control_dt=control_dt, force_rate=force_rate,  # type: ignore[call-arg]
+                         pull_rate=pull_rate, engine="numpy")
+        self.estimator = self.batch.estimator  # type: ignore[attr-defined]
+
+    def tip_frame(self) -> np.ndarray:
+        frame = np.array(super().tip_frame(), dtype=float)  # type: ignore[misc]
+        z = self.tip_axis()  # type: ignore[attr-defined]
+        x = frame[:3, 0] - np.dot(frame[:3, 0], z) * z
+        x /= np.linalg.norm(x)
+        frame[:3, 0], frame[:3, 1], frame[:3, 2], frame[:3, 3] = x, np.cross(z, x), z, self.tip_position()  # type: ignore[attr-defined]
+        return frame
+
+    def out_of_range(self) -> bool:
+        """Whether the current forces or params lie outside the training ranges."""
+        return bool(self.batch.out_of_range[0])  # type: ignore[attr-defined]
+
+
+class LearnedHelicalBackend(_LearnedHelicalMixin, AnalyticHelicalBackend):
+    """The helical joint's learned estimator as a backend (``HelicalReach-v0``, ``backend="learned"``).
+
+    Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("auto", "torch" or
+    "numpy"), ``threads`` (1), the drive's ``control_dt`` (s), ``force_rate`` (N/s) and
+    ``pull_rate`` (mm/s) as the analytic backend's; ``engine`` is accepted and has no effect. The
+    estimator was trained without a tip load: a non-zero one is refused. Each solve gives the
+    tip position, axis, bending angle and compression from the network, the yield ratio and the
+    cable shortenings from the closed form (:class:`_LearnedCableDrive`).
+    """
+
+    name = "learned"
+    _learned_batch_class = LearnedHelicalBatch
+
+
+class LearnedHelicalSeriesBackend(_LearnedHelicalMixin, AnalyticHelicalSeriesBackend):
+    """The two-joint series' learned estimator as a backend (``HelicalReach2-v0``,
+    ``backend="learned"``); keyword arguments as :class:`LearnedHelicalBackend`'s. The
+    proximal joint's end (an observation of the series), the yield ratios and the cable
+    shortenings (and the displacement mode's pull → tension solve) stay the closed form's."""
+
+    name = "learned"
+    _learned_batch_class = LearnedHelicalSeriesBatch

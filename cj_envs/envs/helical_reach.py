@@ -194,7 +194,8 @@ def _observation(parts: Sequence[np.ndarray], low: np.ndarray, high: np.ndarray)
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         out = obs < low
         out |= obs > high
-        return np.minimum(np.maximum(obs, low, out=obs), high, out=obs), out.any(axis=-1)
+        # np.logical_or.reduce: ``out.any(axis=-1)`` without the method's Python wrapper
+        return np.minimum(np.maximum(obs, low, out=obs), high, out=obs), np.logical_or.reduce(out, axis=-1)
     obs_t = np.empty((low.size, B), dtype=np.float32)
     k = 0
     for part in parts:
@@ -403,6 +404,8 @@ class _HelicalReachBase(CJEnv):
             "bending_angles_deg": theta * _DEG_PER_RAD,
             "solver_failed": failed,
         }
+        if hasattr(state, "out_of_range"):  # a learned backend: outside its training ranges
+            info["learned_out_of_range"] = state.out_of_range if rows is None else state.out_of_range[rows]
         parts = [tip, axis, target_position, target_axis, d_pos, d_axis, prev_action,
                  forces / self.max_force, pulls / self.max_pull]
         if end is not None:
