@@ -1,5 +1,6 @@
 """Learned backends (``backend="learned"``): a trained estimator standing in for the analytic
-model, for the hybrid arm and the notched tube (``pip install cj_envs[learn]``).
+model, for the hybrid arm, the notched tube, the helical joint and the two-joint series
+(``pip install cj_envs[learn]``).
 
 Each step is one forward pass of the network of a checkpoint (default: the one shipped in the
 package data for the system; ``backend_kwargs={"checkpoint": PATH}`` for another) with the
@@ -19,6 +20,11 @@ says so for the current state (the envs put it in ``info["learned_out_of_range"]
   (:mod:`cj_envs.learned.arm`). Trained with gravity, without a tip load, PCC kinematics.
 * :class:`LearnedNotchedTubeBatch` / :class:`LearnedNotchedTubeBackend` — a GRU whose state
   carries the friction memory along the path of pulls, from rest.
+* :class:`LearnedHelicalBackend` / :class:`LearnedHelicalSeriesBackend` (and their batches) —
+  an MLP from the signed cable-pair tensions and the params to the tip position, tip axis,
+  bending angle(s) and compression(s); the slew-rate-limited drive, the yield ratios and the
+  cable shortenings (the displacement mode's pull → tension solve) stay the closed form's.
+  Trained without a tip load.
 """
 
 from __future__ import annotations
