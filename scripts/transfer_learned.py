@@ -55,7 +55,8 @@ def main(argv: list[str] | None = None) -> int:
             runs[backend] = (run, time.perf_counter() - t0)
         for trained_on, (run, wall) in runs.items():
             agent = load_agent(run.run_dir)
-            row = {"env_id": env_id, "algo": args.algo, "trained_on": trained_on, "timesteps": run.num_timesteps, "train_wall_s": wall}
+            row = {"env_id": env_id, "algo": args.algo, "trained_on": trained_on, "timesteps": run.num_timesteps,
+                   "train_wall_s": wall}
             for backend in BACKENDS:
                 res = evaluate(env_id, agent, n_episodes=args.episodes, env_kwargs={"backend": backend})
                 for key in ("success", "settled_error_mm"):
@@ -72,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
           "settled err learned (mm) | settled err analytic (mm) | other/own success |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['env_id'].split('/')[-1]} | {r['algo']} | {r['trained_on']} | {r['timesteps']} | {r['train_wall_s']:.1f} | "
+        print(f"| {r['env_id'].split('/')[-1]} | {r['algo']} | {r['trained_on']} | {r['timesteps']} | "
+              f"{r['train_wall_s']:.1f} | "
               f"{r['success@learned']:.3f} | {r['success@analytic']:.3f} | {r['settled_error_mm@learned']:.3f} | "
               f"{r['settled_error_mm@analytic']:.3f} | {r['transfer_ratio']:.2f} |")
     return 0
