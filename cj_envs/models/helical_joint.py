@@ -1233,14 +1233,24 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
 
 
 def _series_statics_numba(forces: np.ndarray, c: SeriesCoefficients) -> SeriesStatics:
-    """:func:`series_statics`'s frictionless path on the numba engine (forces (n, 4))."""
+    """:func:`series_statics`'s frictionless path on the numba engine (forces (n, 4)). The
+    coefficients' columns are looked up once per coefficients object, as in :func:`_joint_statics_numba`."""
     kern = _helical_kernels()
     f = forces if (forces.dtype == np.float64 and forces.flags.c_contiguous) else np.ascontiguousarray(forces, float)
-    col, p, d = _kernel_column, c.proximal, c.distal
-    return SeriesStatics(*kern.series_statics_rows(
-        f, col(p.bending_compliance), col(p.axial_compliance), col(p.l_0), col(p.lever), col(p.yield_per_newton),
-        col(d.bending_compliance), col(d.axial_compliance), col(d.l_0), col(d.lever), col(d.yield_per_newton),
-        col(c.cos_offset), col(c.sin_offset), col(c.spacer_length)))
+    if _last_series_columns[0] is c:
+        cols = _last_series_columns[1]
+    else:
+        p, d = c.proximal, c.distal
+        fields = (p.bending_compliance, p.axial_compliance, p.l_0, p.lever, p.yield_per_newton,
+                  d.bending_compliance, d.axial_compliance, d.l_0, d.lever, d.yield_per_newton,
+                  c.cos_offset, c.sin_offset, c.spacer_length)
+        cols = tuple(_kernel_column(v) for v in fields)
+        # kept only when no column is a copy (a copy would miss the in-place updates of its field)
+        _last_series_columns[:] = [c, cols] if all(a is v for a, v in zip(cols, fields, strict=True)) else [None, ()]
+    return SeriesStatics(*kern.series_statics_rows(f, *cols))
+
+
+_last_series_columns: list = [None, ()]  # as ``_last_columns``, for the series kernel
 
 
 def series_tip_pose(forces: np.ndarray | list[float],
