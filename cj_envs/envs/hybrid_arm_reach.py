@@ -192,7 +192,7 @@ def _norm(x: np.ndarray, keepdims: bool = False) -> np.ndarray:
 def _angle_deg(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between unit vectors (..., 3), degrees (atan2 form: accurate near 0 and 180°)."""
     cross = _norm(_cross(a, b))  # (np.cross costs ~10 µs a call on small arrays)
-    return np.degrees(np.arctan2(cross, np.sum(a * b, axis=-1)))
+    return np.degrees(np.arctan2(cross, np.add.reduce(a * b, axis=-1)))  # np.sum's reduction, no wrapper
 
 
 def _number(name: str, value: Any, *, low: float, high: float = math.inf, low_open: bool = True) -> float:
