@@ -3,7 +3,7 @@
 checkpoints of the systems with a learned backend into the package data (cj_envs/data/learned/).
 
     OMP_NUM_THREADS=1 python scripts/fit_estimators.py [--root runs/learned/ds] [--out runs/learned]
-        [--systems hybrid_arm notched_tube] [--ship]
+        [--systems hybrid_arm notched_tube helical helical_series] [--ship]
 
 The epoch counts below are those of the shipped checkpoints (their wall-time-bounded runs
 stopped there), so the same seed and data give the same weights.
@@ -20,10 +20,10 @@ from pathlib import Path
 from cj_envs.learned.systems import SYSTEMS
 from cj_envs.learned.training import fit
 
-#: max epochs per system (the shipped checkpoints' runs; the helical ones were not shipped)
+#: max epochs per system (where the shipped checkpoints' wall-time-bounded runs stopped)
 EPOCHS = {"hybrid_arm": 212, "notched_tube": 74, "helical": 70, "helical_series": 87}
 #: the systems with backend="learned", whose checkpoints the package ships
-SHIPPED = ("hybrid_arm", "notched_tube")
+SHIPPED = ("hybrid_arm", "notched_tube", "helical", "helical_series")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,7 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="runs/learned")
     ap.add_argument("--systems", nargs="+", default=list(SYSTEMS), choices=list(SYSTEMS))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--ship", action="store_true", help="copy the arm's and tube's checkpoints into the package")
+    ap.add_argument("--ship", action="store_true",
+                    help="copy the checkpoints of the systems with a learned backend into the package")
     args = ap.parse_args(argv)
     for system in args.systems:
         out = Path(args.out) / f"{system}.pt"
