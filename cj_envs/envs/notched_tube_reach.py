@@ -354,8 +354,10 @@ class NotchedTubeReachEnv(CJEnv):
         u = self.np_random.uniform(-self.target_range, self.target_range, 2)
         return self.backend.tip_from_rest(self.wire_pulls(u))
 
-    def _observe_tip(self) -> np.ndarray:
-        tip = self.backend.tip_position()
+    def _observe_tip(self, tip: np.ndarray | None = None) -> np.ndarray:
+        """The observed tip (mm): the backend's (or ``tip``, read from it since it last moved), noisy
+        by ``tip_noise_mm``."""
+        tip = self.backend.tip_position() if tip is None else tip.copy()
         if self.tip_noise_mm > 0:
             tip = tip + self.np_random.normal(0.0, self.tip_noise_mm, 3)
         return tip
@@ -436,12 +438,14 @@ class NotchedTubeReachEnv(CJEnv):
         info["reward_dist"] = -self.dist_weight * error
         info["reward_ctrl"] = -self.ctrl_weight * ((d0 * d0 + d1 * d1) / 2)
         info["reward_success"] = self.success_bonus * (1.0 if success else 0.0)
-        if self._step % self.steps_per_target == 0:  # the hold ends: judge it, draw the next target
+        hold_end = self._step % self.steps_per_target == 0
+        if hold_end:  # the hold ends: judge it, draw the next target
             info["hold_end"] = True
             self._target_index += 1
             self._target = self._draw_target()
             self._set_points.append(self._target.copy())
-        self._tip_seen = self._observe_tip()
+        # the tip read above, unless drawing a target used the backend since
+        self._tip_seen = self._observe_tip(None if hold_end else tip)
         if self.render_mode is not None:
             self._record_frame_data()
         obs, clipped = self._observation(self._tip_seen, self._target, self._command, self._step)
