@@ -68,7 +68,7 @@ def test_update_stacked_equals_stack_params_of_the_whole_list(make):
         before = stacked
         snapshot = {f.name: np.array(getattr(before, f.name), copy=True)
                     for f in dataclasses.fields(before) if isinstance(getattr(before, f.name), np.ndarray)}
-        for i, p in zip(rows, new):
+        for i, p in zip(rows, new, strict=True):
             params[i] = p
         stacked = update_stacked(stacked, rows, new, n)
         _assert_same_values(stacked, stack_params(params), n)

@@ -697,8 +697,8 @@ class WristSutureVectorEnv(CJVectorEnv):
     One :class:`~cj_envs.backends.wrist.AnalyticWristBackend` holds every wrist (a state of
     batch shape ``(num_envs,)``, on the engine of ``backend_kwargs``); under randomization it
     integrates each env with its own params (the stacked params of the envs' draws, whose rows
-    :func:`~cj_envs.models._params.update_stacked` rewrites for the envs that reset). Observation, reward and info are the single
-    env's formulas (:func:`_reference_angles`, :func:`_tracking_errors` and
+    :func:`~cj_envs.models._params.update_stacked` rewrites for the envs that reset).
+    Observation, reward and info are the single env's formulas (:func:`_reference_angles`, :func:`_tracking_errors` and
     ``WristSutureEnv._reward_terms``) evaluated over the batch (``_ArrayMath`` instead of Python
     floats) into preallocated buffers; ``tests/test_vector_wrist.py`` checks the two against
     each other. Env ``i`` draws, at its reset and from its own generator, in the single env's

@@ -244,7 +244,7 @@ def _as_rows(values: list[Any], dtype: Any = None) -> np.ndarray:
     first = values[0]
     numeric = (isinstance(first, (int, float)) and not isinstance(first, bool)) or isinstance(
         first, (tuple, list, np.ndarray))
-    if numeric and (dtype is None or dtype != object):
+    if numeric and (dtype is None or np.dtype(dtype).kind != "O"):
         return np.asarray(values, dtype=float)
     col = np.empty(len(values), dtype=object)
     for j, v in enumerate(values):  # element-wise: a tuple stays one entry

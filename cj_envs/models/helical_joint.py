@@ -663,7 +663,8 @@ def joint_statics(forces: np.ndarray, params: HelicalJointParams | JointCoeffici
     c = JointCoefficients.of(params)
     if friction is None:
         friction = c.has_friction
-    if engine != "numpy" and not friction and forces.ndim == 2 and (engine == "numba" or resolve_engine(engine) == "numba"):
+    if (engine != "numpy" and not friction and forces.ndim == 2
+            and (engine == "numba" or resolve_engine(engine) == "numba")):
         return _joint_statics_numba(forces, c)
     fx, fy = forces[..., 0], forces[..., 1]
     f_xy = np.hypot(fx, fy)
@@ -1203,7 +1204,8 @@ def series_statics(forces: np.ndarray, params: HelicalSeriesParams | SeriesCoeff
     c = SeriesCoefficients.of(params)
     if friction is None:
         friction = c.proximal.has_friction or c.distal.has_friction
-    if engine != "numpy" and not friction and forces.ndim == 2 and (engine == "numba" or resolve_engine(engine) == "numba"):
+    if (engine != "numpy" and not friction and forces.ndim == 2
+            and (engine == "numba" or resolve_engine(engine) == "numba")):
         return _series_statics_numba(forces, c)
     loads = _series_loads(forces, c, friction)
     y = loads.compression
