@@ -122,6 +122,7 @@ def measure_training(env_id: str, algo: str, *, steps: int, n_envs: int = 1, see
     env with ``n_envs`` envs, "sac" on ``n_envs`` envs; defaults, small networks)."""
     import torch
     from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.vec_env import VecMonitor
 
     from cj_envs.sb3_vec_env import make_sb3_vec_env
@@ -139,6 +140,7 @@ def measure_training(env_id: str, algo: str, *, steps: int, n_envs: int = 1, see
             model = SAC(policy, venv, learning_starts=min(100, steps // 4), seed=seed, device="cpu")
         else:
             raise ValueError(f"algo must be 'ppo' or 'sac', got {algo!r}")
+        model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default makes a tempdir/SB3-<time> folder
         t0 = time.perf_counter()
         model.learn(total_timesteps=steps)
         dt = time.perf_counter() - t0

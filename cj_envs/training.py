@@ -814,6 +814,10 @@ def train(
                                 "from": str(point.model_path.relative_to(run_dir)), "num_timesteps": start,
                                 "replay_buffer": point.replay_buffer_path is not None,
                                 "skipped": point.skipped}) + "\n")
+    if not tensorboard:  # SB3's own logger would leave an empty tempdir/SB3-<time> folder per run
+        from stable_baselines3.common.logger import configure
+
+        model.set_logger(configure(str(run_dir), ["stdout"] if verbose else []))
     every = int(save_freq or config.get("save_freq") or max(total // 10, 1))
     ckpt = _checkpoint_callback(run_dir / "checkpoints", every, start)
     vecnorm_path = run_dir / "vecnormalize.pkl" if hp.normalize else None

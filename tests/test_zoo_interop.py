@@ -11,6 +11,7 @@ run without rl_zoo3; the last ones run rl_zoo3 itself when it is installed.
 from __future__ import annotations
 
 import importlib.util
+import os
 import subprocess
 import sys
 from collections import OrderedDict
@@ -30,7 +31,9 @@ HYPERPARAMS = {"n_timesteps": 128, "policy": "MlpPolicy", "n_envs": 1, "n_steps"
 
 
 def _env(extra: dict | None = None) -> dict[str, str]:
-    return {"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1", **(extra or {})}
+    # rl_zoo3's models log through SB3's default folder: the tests' one (conftest), not tempdir/SB3-<time>
+    logdir = {"SB3_LOGDIR": os.environ["SB3_LOGDIR"]} if "SB3_LOGDIR" in os.environ else {}
+    return {"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1", **logdir, **(extra or {})}
 
 
 def _cli(*args, cwd):
