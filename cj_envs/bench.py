@@ -173,8 +173,9 @@ def run_bench(
 ) -> dict[str, Any]:
     """Measure the yardsticks and every env (see the module docstring); returns a JSON-able dict.
 
-    ``backends``: the backends to measure (default every backend registered for the env's system
-    whose dependencies import).
+    ``backends``: the backends to measure, each on the envs whose system has it (default every
+    backend registered for the env's system; one whose dependencies do not import gets a row
+    with its error). A backend that none of the envs has raises ``ValueError``.
     """
     import gymnasium as gym
 
@@ -187,6 +188,12 @@ def run_bench(
     for env_id in ids:  # an unknown ID fails before anything is timed
         if env_id not in cj_envs.ENV_IDS:
             raise ValueError(f"{env_id!r} is not a cj_envs ID; known: {', '.join(cj_envs.ENV_IDS)}")
+    if backends is not None:  # and so does a backend that none of the envs has
+        offered = {b for env_id in ids for b in available_backends(env_class(env_id).system)}
+        unknown = [b for b in backends if b not in offered]
+        if unknown:
+            raise ValueError(f"no env measured here has backend {', '.join(map(repr, unknown))}; "
+                             f"theirs: {', '.join(map(repr, sorted(offered)))}")
     out: dict[str, Any] = {
         "machine": {"python": platform.python_version(), "numpy": np.__version__, "gymnasium": gym.__version__,
                     "processor": platform.processor() or platform.machine(), "cj_envs": cj_envs.__version__},
@@ -209,7 +216,9 @@ def run_bench(
         ys["CartPole-v1 vector"][str(n)] = _cartpole_vector(n, seconds, repeats)
     for env_id in ids:
         system = env_class(env_id).system
-        names = list(backends) if backends is not None else available_backends(system)
+        # the asked backends that this env's system has (e.g. "learned" exists for some systems only)
+        names = available_backends(system) if backends is None else [
+            b for b in backends if b in available_backends(system)]
         for backend in names:
             key = f"{env_id} [{backend}]"
             row: dict[str, Any] = {"env_id": env_id, "system": system, "backend": backend}

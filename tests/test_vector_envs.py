@@ -240,3 +240,20 @@ def test_bench_quick_smoke(tmp_path, capsys):
     assert row["vector_vs_cartpole"]["4"] == pytest.approx(row["vector"]["4"] / cartpole)
     assert "single" in row["aims"] and "Pendulum-v1" in md.read_text()
     assert main(["bench", "--env", "CartPole-v1", "--quick", "--silent"]) == 2
+
+
+def test_bench_measures_a_backend_only_where_the_system_has_it(tmp_path):
+    """--backend learned with the wrist (no learned backend) and the helical joint (one): the
+    helical row is measured, the wrist gets no row; a backend no env has is an error."""
+    import json
+
+    from cj_envs.cli import main
+
+    out = tmp_path / "b.json"
+    rc = main(["bench", "--quick", "--env", "cj_envs/WristSuture-v0", "--env", "cj_envs/HelicalReach-v0",
+               "--backend", "learned", "--ns", "1", "--seconds", "0.02", "--json", str(out), "--silent"])
+    assert rc == 0
+    rows = json.loads(out.read_text())["envs"]
+    assert list(rows) == ["cj_envs/HelicalReach-v0 [learned]"]
+    assert rows["cj_envs/HelicalReach-v0 [learned]"]["single"] > 0
+    assert main(["bench", "--quick", "--env", "cj_envs/WristSuture-v0", "--backend", "learned", "--silent"]) == 2
