@@ -44,6 +44,7 @@ from cj_envs.backends.helical import (
     AnalyticHelicalSeriesBackend,
     AnalyticHelicalSeriesBatch,
 )
+from cj_envs.backends.notched_tube import OneTubeOfBatch
 from cj_envs.learned.inference import Estimator
 from cj_envs.learned.systems import get_system, param_matrix
 
@@ -408,7 +409,7 @@ class LearnedNotchedTubeBatch:
         return self._advance(self._pulls(pulls, k), values, rest.hidden).tip_position.copy()
 
 
-class LearnedNotchedTubeBackend:
+class LearnedNotchedTubeBackend(OneTubeOfBatch):
     """The tube's learned estimator as a backend: :class:`LearnedNotchedTubeBatch` with one tube.
 
     Keyword arguments: ``checkpoint`` (None: the shipped one), ``inference`` ("auto", "torch" or "numpy"),
@@ -456,27 +457,6 @@ class LearnedNotchedTubeBackend:
     def state(self) -> LearnedTubeState:
         return self._batch.state
 
-    def tip_position(self) -> np.ndarray:
-        return self._batch.state.tip_position[0].copy()
-
-    def tip_from_rest(self, command: np.ndarray) -> np.ndarray:
-        pulls = np.asarray(command, dtype=float).reshape(1, self._params.n_wires)
-        return self._batch.tip_from_rest(pulls, self._params)[0]
-
-    def tip_pose(self) -> np.ndarray:
-        return self._batch.state.tip_pose[0].copy()
-
-    def backbone(self) -> np.ndarray:
-        return self._batch.state.backbone[0].copy()
-
-    def wire_pulls(self) -> np.ndarray:
-        return self._batch.state.wire_pull[0].copy()
-
-    def segment_tensions(self) -> np.ndarray:
-        return self._batch.state.segment_tension[0].copy()
-
-    def bending_angles(self) -> np.ndarray:
-        return self._batch.state.bending_angles[0].copy()
 
     def converged(self) -> bool:
         return True

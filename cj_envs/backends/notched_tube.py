@@ -225,7 +225,38 @@ class AnalyticNotchedTubeBatch:
         return self._solve(self._pulls(pulls, pulls.shape[0]), params, None).tip_position.copy()
 
 
-class AnalyticNotchedTubeBackend:
+class OneTubeOfBatch:
+    """The named queries of :class:`NotchedTubeBackend` read from element 0 of a batch
+    (``self._batch``, with ``state`` and ``tip_from_rest``) under ``self._params``: shared by the
+    single-env backends that are a batch of one (analytic, learned)."""
+
+    _batch: Any
+    _params: Any
+
+    def tip_position(self) -> np.ndarray:
+        return self._batch.state.tip_position[0].copy()
+
+    def tip_from_rest(self, command: np.ndarray) -> np.ndarray:
+        pulls = np.asarray(command, dtype=float).reshape(1, self._params.n_wires)
+        return self._batch.tip_from_rest(pulls, self._params)[0]
+
+    def tip_pose(self) -> np.ndarray:
+        return self._batch.state.tip_pose[0].copy()
+
+    def backbone(self) -> np.ndarray:
+        return self._batch.state.backbone[0].copy()
+
+    def wire_pulls(self) -> np.ndarray:
+        return self._batch.state.wire_pull[0].copy()
+
+    def segment_tensions(self) -> np.ndarray:
+        return self._batch.state.segment_tension[0].copy()
+
+    def bending_angles(self) -> np.ndarray:
+        return self._batch.state.bending_angles[0].copy()
+
+
+class AnalyticNotchedTubeBackend(OneTubeOfBatch):
     """The model of :mod:`cj_envs.models.notched_tube`, one equilibrium per step.
 
     ``tol``, ``max_iter``, ``tip_force`` ((3,) N, base frame, at the tip; the tube's weight
@@ -275,27 +306,6 @@ class AnalyticNotchedTubeBackend:
         """The raw equilibrium (read only), leading axis of one."""
         return self._batch.state
 
-    def tip_position(self) -> np.ndarray:
-        return self._batch.state.tip_position[0].copy()
-
-    def tip_from_rest(self, command: np.ndarray) -> np.ndarray:
-        pulls = np.asarray(command, dtype=float).reshape(1, self._params.n_wires)
-        return self._batch.tip_from_rest(pulls, self._params)[0]
-
-    def tip_pose(self) -> np.ndarray:
-        return self._batch.state.tip_pose[0].copy()
-
-    def backbone(self) -> np.ndarray:
-        return self._batch.state.backbone[0].copy()
-
-    def wire_pulls(self) -> np.ndarray:
-        return self._batch.state.wire_pull[0].copy()
-
-    def segment_tensions(self) -> np.ndarray:
-        return self._batch.state.segment_tension[0].copy()
-
-    def bending_angles(self) -> np.ndarray:
-        return self._batch.state.bending_angles[0].copy()
 
     def converged(self) -> bool:
         return bool(self._batch.converged[0])
