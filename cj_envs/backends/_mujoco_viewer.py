@@ -25,7 +25,8 @@ import os
 import sys
 from typing import Any
 
-__all__ = ["NoDisplayError", "display_problem", "require_display", "human_available", "human_view", "HumanViewer"]
+__all__ = ["NoDisplayError", "display_problem", "require_display", "human_available", "human_view", "HumanViewer",
+           "MujocoFrames"]
 
 
 class NoDisplayError(RuntimeError):
@@ -120,3 +121,40 @@ class HumanViewer:
             self._handle.close()
         self._handle = None
         self._model = None
+
+
+class MujocoFrames:
+    """The ``rgb_array`` pictures of the mujoco backends: one ``mujoco.Renderer`` (offscreen:
+    ``MUJOCO_GL=egl`` where there is no display) kept for a model and picture size, made again when
+    either changes. It pickles empty (a GL context does not pickle); the next :meth:`draw` makes
+    its renderer again."""
+
+    def __init__(self) -> None:
+        self._renderer: Any = None
+        self.model: Any = None
+        self._size: tuple[int, int] | None = None
+
+    def draw(self, model: Any, data: Any, camera: str, width: int, height: int) -> Any:
+        """The picture (height, width, 3) uint8 of ``data`` (posed: its kinematics computed) seen
+        from ``camera``."""
+        if self._renderer is None or self.model is not model or self._size != (width, height):
+            import mujoco
+
+            self.close()
+            self._renderer = mujoco.Renderer(model, height=height, width=width)
+            self.model, self._size = model, (width, height)
+        self._renderer.update_scene(data, camera=camera)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = None
+        self.model = None
+        self._size = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__()

@@ -74,6 +74,7 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.backends._mujoco_viewer import MujocoFrames
 from cj_envs.backends.helical import (
     AnalyticHelicalBackend,
     AnalyticHelicalBatch,
@@ -579,17 +580,15 @@ class _MujocoViews:
     system = ""
 
     def _init_views(self) -> None:
-        self._renderer: Any = None
-        self._renderer_model: Any = None
-        self._renderer_size: tuple[int, int] | None = None
+        self._frames = MujocoFrames()
 
     def batched(self, num_envs: int) -> Any:
         raise BackendError(f"backend 'mujoco' of {self.system!r} has no batched form (one MuJoCo model per env): "
                            "use gym.make_vec(..., vectorization_mode='sync') or 'async'")
 
     def _after_set_params(self) -> None:
-        if self._renderer is not None and self._renderer_model is not self.model:
-            self._close_renderer()  # a rebuilt model needs a new renderer
+        if self._frames.model is not None and self._frames.model is not self.model:
+            self._frames.close()  # a rebuilt model needs a new renderer
 
     @property
     def model(self) -> Any:
@@ -638,10 +637,6 @@ class _MujocoViews:
             shown = self._render_sim[1]
             shown.data.qpos[:] = sim.data.qpos
             sim = shown
-        if self._renderer is None or self._renderer_model is not sim.model or self._renderer_size != (width, height):
-            self._close_renderer()
-            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
-            self._renderer_model, self._renderer_size = sim.model, (width, height)
         d = sim.data
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
                                          else (0.0, 0.0, -10.0 * float(sim.model.stat.extent)))
@@ -649,19 +644,12 @@ class _MujocoViews:
         if sim is not self.batch.sim:
             mujoco.mj_comPos(sim.model, d)
             mujoco.mj_tendon(sim.model, d)
-        self._renderer.update_scene(d, camera=camera)
-        return self._renderer.render().copy()
+        return self._frames.draw(sim.model, d, camera, width, height)
 
-    def _close_renderer(self) -> None:
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
-        self._renderer = None
-        self._renderer_model = None
-        self._renderer_size = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_model=None, _renderer_size=None, _render_sim=None)
+        state.update(_render_sim=None)
         return state
 
 

@@ -112,6 +112,7 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.backends._mujoco_viewer import MujocoFrames
 from cj_envs.backends.hybrid_arm import Actuation
 from cj_envs.models.hybrid_arm import HybridArmParams, HybridArmState, transmitted_tension, wrist_kinematics
 from cj_envs.models.mjcf.hybrid_arm import (
@@ -364,8 +365,7 @@ class MujocoHybridArmBackend:
         self.settle_steps = 0
         self.settled = True
         self.total_steps = 0
-        self._renderer: Any = None
-        self._renderer_key: Any = None
+        self._frames = MujocoFrames()
         self._load_cache: tuple[Any, ...] | None = None
         self._last_imbalance = math.inf
         self.reset(actuation=Actuation.home(params))
@@ -404,7 +404,7 @@ class MujocoHybridArmBackend:
             self.sim = _Sim(params, dict(self._twin_options, quasi_static=True))
             self.live = _Sim(params, dict(self._options, quasi_static=False)) if self.dynamic else self.sim
         self._params = params
-        self._close_renderer()
+        self._frames.close()
 
     # --- driving MuJoCo ----------------------------------------------------------------------
     def _apply(self, sim: _Sim, actuation: Actuation) -> None:
@@ -745,24 +745,11 @@ class MujocoHybridArmBackend:
         (offscreen: ``MUJOCO_GL=egl`` before mujoco is imported where there is no display);
         ``target`` (mm, world frame) places the green target marker (default: hidden)."""
         sim = self.live
-        key = (id(sim.model), width, height)
-        if self._renderer is None or self._renderer_key != key:
-            self._close_renderer()
-            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
-            self._renderer_key = key
         d = sim.data
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None else (0.0, 0.0, -1.0))
         mujoco.mj_kinematics(sim.model, d)
-        self._renderer.update_scene(d, camera=camera)
-        return self._renderer.render().copy()
+        return self._frames.draw(sim.model, d, camera, width, height)
 
-    def _close_renderer(self) -> None:
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
-        self._renderer = None
-        self._renderer_key = None
 
     def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_key=None)
-        return state
+        return self.__dict__.copy()  # MjModel and MjData pickle; the renderer pickles empty

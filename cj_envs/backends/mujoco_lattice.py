@@ -57,6 +57,7 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.backends._mujoco_viewer import MujocoFrames
 from cj_envs.models import fm_lattice as fl
 from cj_envs.models.fm_lattice import LatticeParams, LatticeReference
 from cj_envs.models.mjcf.lattice import (
@@ -167,9 +168,7 @@ class MujocoLatticeBackend:
         self.max_settle_steps = int(max_settle_steps)
         self.sim = _Sim(params, mjcf)
         self.total_settle_steps = 0
-        self._renderer: Any = None
-        self._renderer_model: Any = None
-        self._renderer_size: tuple[int, int] | None = None
+        self._frames = MujocoFrames()
         self.reset()
 
     # --- Backend --------------------------------------------------------------------------------
@@ -197,7 +196,7 @@ class MujocoLatticeBackend:
             self.sim = _Sim(params, self.sim.mjcf)
             self.sim.data.qpos[:], self.sim.data.eq_active[:] = qpos, eq_active
             self.sim.model.eq_data[:] = eq_data
-            self._close_renderer()
+            self._frames.close()
         self.sim.set_stiffness(params)
         self._configure()
         mujoco.mj_forward(self.sim.model, self.sim.data)
@@ -475,10 +474,6 @@ class MujocoLatticeBackend:
         offscreen); ``target`` (21, 3) mm places the orange markers of a target shape's vertices
         (default: hidden below the floor)."""
         sim = self.sim
-        if self._renderer is None or self._renderer_model is not sim.model or self._renderer_size != (width, height):
-            self._close_renderer()
-            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
-            self._renderer_model, self._renderer_size = sim.model, (width, height)
         d = sim.data
         if target is None:
             d.mocap_pos[sim.target_mocap] = fl.grid_vertices(self.params) * _MM + np.array([0.0, 0.0, -1.0])
@@ -488,24 +483,15 @@ class MujocoLatticeBackend:
                 raise ValueError(f"target must be the (21, 3) vertices of a shape (mm), got shape {t.shape}")
             d.mocap_pos[sim.target_mocap] = t * _MM
         mujoco.mj_kinematics(sim.model, d)
-        self._renderer.update_scene(d, camera=camera)
-        return self._renderer.render().copy()
+        return self._frames.draw(sim.model, d, camera, width, height)
 
-    def _close_renderer(self) -> None:
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
-        self._renderer = None
-        self._renderer_model = None
-        self._renderer_size = None
 
     def close(self) -> None:
-        self._close_renderer()
+        self._frames.close()
 
     def batched(self, num_envs: int) -> Any:
         raise BackendError("backend 'mujoco' of 'lattice' has no batched form (one MuJoCo model per env): use "
                            "gym.make_vec(..., vectorization_mode='sync') or 'async'")
 
     def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_model=None, _renderer_size=None)
-        return state
+        return self.__dict__.copy()  # MjModel and MjData pickle; the renderer pickles empty

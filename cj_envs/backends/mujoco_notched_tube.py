@@ -74,6 +74,7 @@ import mujoco
 import numpy as np
 
 from cj_envs.backends import BackendError
+from cj_envs.backends._mujoco_viewer import MujocoFrames
 from cj_envs.models._engines import load_kernels, resolve_engine
 from cj_envs.models.mjcf.notched_tube import notched_tube_mjcf, tube_constants, wire_names
 from cj_envs.models.notched_tube import NotchedTubeParams
@@ -262,8 +263,7 @@ class MujocoNotchedTubeBackend:
         self.sim = _TubeSim(params, {**mjcf, "wire_tendons": tendons})
         #: (sim, its copy with tendons) for the pictures of a model without tendons
         self._render_sim: tuple[_TubeSim, _TubeSim] | None = None
-        self._renderer: Any = None
-        self._renderer_key: tuple[Any, int, int] | None = None
+        self._frames = MujocoFrames()
         self.settle_steps = 0
         self.settled = True
         self._residual = 0.0
@@ -302,7 +302,7 @@ class MujocoNotchedTubeBackend:
         else:
             d = self.sim.data
             qpos = d.qpos.copy()
-            self._close_renderer()
+            self._frames.close()
             self.sim = _TubeSim(params, self.sim.mjcf)
             self.sim.data.qpos[:] = qpos
         if self.dynamic:
@@ -602,32 +602,21 @@ class MujocoNotchedTubeBackend:
             shown = self._render_sim[1]
             shown.data.qpos[:] = sim.data.qpos
             sim = shown
-        key = (sim.model, width, height)
-        if self._renderer is None or self._renderer_key != key:
-            self._close_renderer()
-            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
-            self._renderer_key = key
         d = sim.data
         d.mocap_pos[sim.target_mocap] = (np.asarray(target, float) * _MM if target is not None
                                          else (0.0, 0.0, -100.0 * sim.params.tube_length * _MM))
         mujoco.mj_kinematics(sim.model, d)
         mujoco.mj_comPos(sim.model, d)
         mujoco.mj_tendon(sim.model, d)
-        self._renderer.update_scene(d, camera=camera)
-        return self._renderer.render().copy()
+        return self._frames.draw(sim.model, d, camera, width, height)
 
-    def _close_renderer(self) -> None:
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
-        self._renderer = None
-        self._renderer_key = None
 
     def close(self) -> None:
-        self._close_renderer()
+        self._frames.close()
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_key=None, _render_sim=None, _kernels=None)  # a module does not pickle
+        state.update(_render_sim=None, _kernels=None)  # a module does not pickle
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:

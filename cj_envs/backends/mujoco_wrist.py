@@ -43,6 +43,7 @@ import numpy as np
 
 from cj_envs.backends import BackendError
 from cj_envs.backends import _mujoco_wrist_kernels as mk
+from cj_envs.backends._mujoco_viewer import MujocoFrames
 from cj_envs.models import pneumatic_wrist as pw
 from cj_envs.models._engines import resolve_engine
 from cj_envs.models.mjcf.wrist import (
@@ -201,9 +202,7 @@ class MujocoWristBackend:
         if jaw_length is not None:
             mjcf["jaw_length"] = jaw_length
         wrist_chain_constants(params, n_links, h, rod_dynamics)  # a clear error before compiling
-        self._renderer: Any = None
-        self._renderer_model: Any = None
-        self._renderer_size: tuple[int, int] | None = None
+        self._frames = MujocoFrames()
         self._build(params, mjcf)
         self.reset(q=np.zeros(2))
 
@@ -263,8 +262,7 @@ class MujocoWristBackend:
         self._read()
         self._set_friction()
         self._sync_to_kernel()
-        if self._renderer is not None:
-            self._close_renderer()
+        self._frames.close()
 
     def reset(self, *, q: np.ndarray, rows: np.ndarray | None = None) -> None:
         """At rest at q = (δ, θ) (a uniform bend of the chain), valves closed, the chamber pressures
@@ -472,28 +470,15 @@ class MujocoWristBackend:
         ``MUJOCO_GL=egl`` before importing mujoco where there is no display); ``target`` (mm, base
         frame) places the orange reference-tip marker (default: hidden below the floor)."""
         sim = self.sim
-        if self._renderer is None or self._renderer_model is not sim.model or self._renderer_size != (width, height):
-            self._close_renderer()
-            self._renderer = mujoco.Renderer(sim.model, height=height, width=width)
-            self._renderer_model, self._renderer_size = sim.model, (width, height)
         d = sim.data
         d.mocap_pos[sim.reference_mocap] = (np.asarray(target, float) * _MM if target is not None
                                             else (0.0, 0.0, -10.0 * sim.params.L * _MM))
         mujoco.mj_kinematics(sim.model, d)
-        self._renderer.update_scene(d, camera=camera)
-        return self._renderer.render().copy()
+        return self._frames.draw(sim.model, d, camera, width, height)
 
-    def _close_renderer(self) -> None:
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.close()
-        self._renderer = None
-        self._renderer_model = None
-        self._renderer_size = None
 
     def close(self) -> None:
-        self._close_renderer()
+        self._frames.close()
 
     def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()  # MjModel and MjData pickle; the renderer (a GL context) does not
-        state.update(_renderer=None, _renderer_model=None, _renderer_size=None)
-        return state
+        return self.__dict__.copy()  # MjModel and MjData pickle; the renderer pickles empty
